@@ -1,0 +1,1 @@
+"""Shared math of sb3_robust: one concept per module."""

@@ -1,0 +1,394 @@
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, polyak_update, update_learning_rate
+from stable_baselines3.td3.td3 import TD3
+from torch.nn import functional as F
+
+from sb3_robust.action_robust.policies import ActionRobustPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy
+from sb3_robust.common.mixing import MIXTURES, mix_behaviour_actions, robust_next_q
+from sb3_robust.common.utils import check_choice, check_range
+
+SelfActionRobustDDPG = TypeVar("SelfActionRobustDDPG", bound="ActionRobustDDPG")
+
+#: Default number of actor steps per adversary step, from the original code: 10 for PR-MDP, 1 for NR-MDP.
+DEFAULT_N_ACTOR_STEPS = {"probabilistic": 10, "noisy": 1}
+
+
+class ActionRobustDDPG(TD3):
+    """
+    Action-Robust Deep Deterministic Policy Gradient (AR-DDPG): DDPG on the probabilistic (PR-MDP) or noisy
+    (NR-MDP) action-robust MDP, an actor μ_θ (maximises) against an adversary μ̄_φ (minimises) with a critic Q
+    of the jointly played action.
+
+    Paper: Tessler, Efroni & Mannor, "Action Robust Reinforcement Learning and Applications in Continuous Control",
+    ICML 2019, https://arxiv.org/abs/1901.09184
+
+    Original implementation: https://github.com/tesslerc/ActionRobustRL
+
+    Note: like SB3's DDPG, this is built on TD3 with its tricks removed (one critic, no target smoothing,
+    no policy delay). Differences from the original code are listed in the docs (``docs/modules/ar_ddpg.md``).
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param mixture: ``"probabilistic"`` (PR-MDP: with probability α the adversary's action is played) or
+        ``"noisy"`` (NR-MDP: the played action is (1 − α)·a + α·ā)
+    :param alpha: α ∈ [0, 1], the adversary's probability (PR) or weight (NR); α = 0 is DDPG
+    :param n_actor_steps: N ≥ 1 actor gradient steps per adversary gradient step (the critic is updated on every
+        step). ``None`` takes the original code's default: 10 for PR-MDP, 1 for NR-MDP
+    :param flip_schedule: if True, N adversary steps per actor step instead
+    :param other_player: which network of the *other* player the NR-MDP policy losses use:
+        ``"target"`` (the original code) or ``"online"`` (the paper's Algorithm 5). PR-MDP losses do not involve it
+    :param behaviour: who collects the data: ``"mixture"`` (the joint policy, the paper) or ``"actor"``
+        (the noisy actor alone while the robust updates are kept: the paper's off-policy action-robustness ablation)
+    :param robust_updates: if False, the critic and actor get plain DDPG updates (target Q′(s′, μ′(s′)),
+        actor loss −Q(s, μ(s))) while the data is still collected by ``behaviour`` and the adversary is still
+        trained: the reverse ablation
+    :param learning_rate: learning rate for adam optimizer of the critic (and of the actor and adversary when
+        ``actor_learning_rate`` is None); it can be a function of the current progress remaining (from 1 to 0)
+    :param actor_learning_rate: learning rate (or schedule) of the actor and of the adversary;
+        ``None`` uses ``learning_rate`` (the original code used 1e-4 here and 1e-3 for the critic)
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts
+    :param batch_size: Minibatch size for each gradient update
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1), applied to all three targets
+    :param gamma: the discount factor
+    :param train_freq: Update the model every ``train_freq`` steps. Alternatively pass a tuple of frequency and unit
+        like ``(5, "step")`` or ``(2, "episode")``.
+    :param gradient_steps: How many gradient steps to do after each rollout (see ``train_freq``)
+        Set to ``-1`` means to do as many gradient steps as steps done in the environment
+        during the rollout.
+    :param action_noise: the exploration noise ε added to the actor's action only (the adversary gets none),
+        e.g. ``OrnsteinUhlenbeckActionNoise`` (θ=0.15, σ=0.2 in the paper) or ``NormalActionNoise``
+    :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
+        If ``None``, it will be automatically selected.
+    :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
+    :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
+        at a cost of more complexity.
+    :param n_steps: When n_step > 1, uses n-step return (with the NStepReplayBuffer) when updating the Q-value network.
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages (such as device or wrappers used), 2 for
+        debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+        Setting it to auto, the code will be run on the GPU if possible.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    policy: ActionRobustPolicy
+
+    def __init__(
+        self,
+        policy: str | type[ActionRobustPolicy],
+        env: GymEnv | str,
+        mixture: str = "probabilistic",
+        alpha: float = 0.1,
+        n_actor_steps: int | None = None,
+        flip_schedule: bool = False,
+        other_player: str = "target",
+        behaviour: str = "mixture",
+        robust_updates: bool = True,
+        learning_rate: float | Schedule = 1e-3,
+        actor_learning_rate: float | Schedule | None = None,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        # User errors first, before the env or any network is built
+        check_choice("mixture", mixture, MIXTURES)
+        check_range("alpha", alpha, 0.0, 1.0)
+        if n_actor_steps is None:
+            n_actor_steps = DEFAULT_N_ACTOR_STEPS[mixture]
+        check_range("n_actor_steps", n_actor_steps, 1, float("inf"), integer=True)
+        check_choice("other_player", other_player, ("target", "online"))
+        check_choice("behaviour", behaviour, ("mixture", "actor"))
+        for name, flag in (("flip_schedule", flip_schedule), ("robust_updates", robust_updates)):
+            if not isinstance(flag, bool):
+                raise TypeError(f"{name} must be a bool, got {flag!r}")
+        if actor_learning_rate is not None and not callable(actor_learning_rate):
+            check_range("actor_learning_rate", actor_learning_rate, 0.0, float("inf"))
+
+        super().__init__(
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_kwargs=policy_kwargs,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            # DDPG: no TD3 tricks (target_policy_noise is unused: we never add target smoothing noise)
+            policy_delay=1,
+            target_noise_clip=0.0,
+            target_policy_noise=0.1,
+            _init_setup_model=False,
+        )
+        self.mixture = mixture
+        self.alpha = float(alpha)
+        self.n_actor_steps = int(n_actor_steps)
+        self.flip_schedule = flip_schedule
+        self.other_player = other_player
+        self.behaviour = behaviour
+        self.robust_updates = robust_updates
+        self.actor_learning_rate = actor_learning_rate
+        # Plain-Python state lives here (not in _setup_model) so that load() keeps it.
+        # A generator of its own for the PR coin flips: the exploration noise stream stays the same as DDPG's.
+        self._mixture_rng = np.random.default_rng(seed)
+        self._n_adversary_actions = 0
+        self._n_policy_actions = 0
+        # Use only one critic (DDPG)
+        if "n_critics" not in self.policy_kwargs:
+            self.policy_kwargs["n_critics"] = 1
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        lr = self.learning_rate if self.actor_learning_rate is None else self.actor_learning_rate
+        self.actor_lr_schedule = FloatSchedule(lr)
+        for optimizer in (self.actor.optimizer, self.adversary.optimizer):
+            update_learning_rate(optimizer, self.actor_lr_schedule(1.0))
+        self.adversary_batch_norm_stats = get_parameters_by_name(self.adversary, ["running_"])
+        self.adversary_batch_norm_stats_target = get_parameters_by_name(self.adversary_target, ["running_"])
+
+    def _create_aliases(self) -> None:
+        super()._create_aliases()
+        self.adversary = self.policy.adversary
+        self.adversary_target = self.policy.adversary_target
+
+    def set_random_seed(self, seed: int | None = None) -> None:
+        """
+        Set the seed of the pseudo-random generators (python, numpy, pytorch, gym, action space)
+        and of the PR-MDP coin flips.
+
+        :param seed: the seed
+        """
+        super().set_random_seed(seed)
+        if seed is not None:
+            self._mixture_rng = np.random.default_rng(seed)
+
+    def is_adversary_step(self, update_index: int) -> bool:
+        """
+        Whether gradient step number ``update_index`` (1-based) updates the adversary instead of the actor.
+
+        N actor steps, then one adversary step (``update_index % (N + 1) == 0``, as in the original code);
+        reversed when ``flip_schedule``.
+
+        :param update_index: the 1-based index of the gradient step (``self._n_updates``)
+        :return: True on an adversary step
+        """
+        minority_step = update_index % (self.n_actor_steps + 1) == 0
+        return minority_step != self.flip_schedule
+
+    def _sample_action(
+        self,
+        learning_starts: int,
+        action_noise: ActionNoise | None = None,
+        n_envs: int = 1,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        # Warm-up (uniform random actions) and actor-only collection: exactly SB3's DDPG behaviour
+        if self.num_timesteps < learning_starts or self.behaviour == "actor":
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        assert self._last_obs is not None, "self._last_obs was not set"
+        # Actor: clip(μ(s) + ε), the same computation as SB3's DDPG
+        actor_action, _ = self.predict(self._last_obs, deterministic=False)
+        actor_action = self.policy.scale_action(actor_action)
+        if action_noise is not None:
+            actor_action = np.clip(actor_action + action_noise(), -1, 1)
+        # Adversary: clip(μ̄(s)), no exploration noise
+        with th.no_grad():
+            obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)
+            adversary_action = self.policy.adversary_predict(obs_tensor).cpu().numpy().reshape(actor_action.shape)
+        buffer_action, adversary_plays = mix_behaviour_actions(
+            actor_action, np.clip(adversary_action, -1, 1), self.alpha, self.mixture, self._mixture_rng
+        )
+        self._n_adversary_actions += int(adversary_plays.sum())
+        self._n_policy_actions += n_envs
+        return self.policy.unscale_action(buffer_action), buffer_action
+
+    def _critic_target(self, replay_data: Any) -> th.Tensor:
+        """
+        The critic's regression target y (no gradient).
+
+        :param replay_data: a replay batch
+        :return: y, shape (B, 1)
+        """
+        # For n-step replay, discount factor is gamma**n_steps (when no early termination)
+        discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+        with th.no_grad():
+            next_obs = replay_data.next_observations
+            next_actor_actions = self.actor_target(next_obs)  # μ′(s′), (B, action_dim)
+            if self.robust_updates:
+                next_adversary_actions = self.adversary_target(next_obs)  # μ̄′(s′), (B, action_dim)
+                # PR: (1 − α)Q′(s′, μ′(s′)) + αQ′(s′, μ̄′(s′));  NR: Q′(s′, (1 − α)μ′(s′) + αμ̄′(s′))
+                next_q = robust_next_q(
+                    self.critic_target, next_obs, next_actor_actions, next_adversary_actions, self.alpha, self.mixture
+                )
+            else:
+                # Plain DDPG target Q′(s′, μ′(s′)) (reverse ablation)
+                next_q = th.cat(self.critic_target(next_obs, next_actor_actions), dim=1)
+            next_q, _ = th.min(next_q, dim=1, keepdim=True)  # (B, 1), min over critics (one for DDPG)
+            # y = r + γ·m·V′(s′), m = 1 − terminated (time-outs are handled by the buffer)
+            return replay_data.rewards + (1 - replay_data.dones) * discounts * next_q
+
+    def _actor_loss(self, observations: th.Tensor) -> th.Tensor:
+        """
+        Loss of the actor μ_θ on states s. Always Q(s, π(s)), never the original code's Q(s, π(s′)).
+
+        :param observations: s
+        :return: the scalar loss
+        """
+        actions = self.actor(observations)  # μ_θ(s)
+        if not self.robust_updates:
+            return -self.critic.q1_forward(observations, actions).mean()
+        if self.mixture == "probabilistic":
+            # PR: −(1 − α)·Q(s, μ_θ(s))
+            return -(1.0 - self.alpha) * self.critic.q1_forward(observations, actions).mean()
+        # NR: −Q(s, (1 − α)μ_θ(s) + α·μ̄(s)), the adversary from its target (or online) net, no gradient to it
+        adversary = self.adversary_target if self.other_player == "target" else self.adversary
+        with th.no_grad():
+            adversary_actions = adversary(observations)
+        mixed = (1.0 - self.alpha) * actions + self.alpha * adversary_actions
+        return -self.critic.q1_forward(observations, mixed).mean()
+
+    def _adversary_loss(self, observations: th.Tensor) -> th.Tensor:
+        """
+        Loss of the adversary μ̄_φ on states s (it minimises Q).
+
+        :param observations: s
+        :return: the scalar loss
+        """
+        adversary_actions = self.adversary(observations)  # μ̄_φ(s)
+        if self.mixture == "probabilistic":
+            # PR: +α·Q(s, μ̄_φ(s))
+            return self.alpha * self.critic.q1_forward(observations, adversary_actions).mean()
+        # NR: +Q(s, (1 − α)μ(s) + α·μ̄_φ(s)), the actor from its target (or online) net, no gradient to it
+        actor = self.actor_target if self.other_player == "target" else self.actor
+        with th.no_grad():
+            actor_actions = actor(observations)
+        mixed = (1.0 - self.alpha) * actor_actions + self.alpha * adversary_actions
+        return self.critic.q1_forward(observations, mixed).mean()
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        # Switch to train mode (this affects batch norm / dropout)
+        self.policy.set_training_mode(True)
+        # Update learning rates: critic on learning_rate, actor and adversary on actor_learning_rate
+        self._update_learning_rate([self.critic.optimizer])
+        actor_lr = self.actor_lr_schedule(self._current_progress_remaining)
+        update_learning_rate(self.actor.optimizer, actor_lr)
+        update_learning_rate(self.adversary.optimizer, actor_lr)
+
+        actor_losses, adversary_losses, critic_losses = [], [], []
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+
+            # Critic, on every gradient step: MSE(Q(s, a_played), y)
+            target_q_values = self._critic_target(replay_data)
+            current_q_values = self.critic(replay_data.observations, replay_data.actions)
+            critic_loss = sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
+            assert isinstance(critic_loss, th.Tensor)
+            critic_losses.append(critic_loss.item())
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+
+            # One player per step: N actor steps per adversary step (or the flipped schedule)
+            if self.is_adversary_step(self._n_updates):
+                adversary_loss = self._adversary_loss(replay_data.observations)
+                adversary_losses.append(adversary_loss.item())
+                self.adversary.optimizer.zero_grad()
+                adversary_loss.backward()
+                self.adversary.optimizer.step()
+            else:
+                actor_loss = self._actor_loss(replay_data.observations)
+                actor_losses.append(actor_loss.item())
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+
+            # All three targets Polyak-updated after every gradient step
+            polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+            polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+            polyak_update(self.adversary.parameters(), self.adversary_target.parameters(), self.tau)
+            # Copy running stats, see SB3 GH issue #996
+            polyak_update(self.critic_batch_norm_stats, self.critic_batch_norm_stats_target, 1.0)
+            polyak_update(self.actor_batch_norm_stats, self.actor_batch_norm_stats_target, 1.0)
+            polyak_update(self.adversary_batch_norm_stats, self.adversary_batch_norm_stats_target, 1.0)
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/actor_learning_rate", actor_lr)
+        self.logger.record("train/critic_loss", np.mean(critic_losses))
+        if len(actor_losses) > 0:
+            self.logger.record("train/actor_loss", np.mean(actor_losses))
+        if len(adversary_losses) > 0:
+            self.logger.record("train/adversary_loss", np.mean(adversary_losses))
+        if self.mixture == "probabilistic" and self._n_policy_actions > 0:
+            # Fraction of the (post-warm-up) behaviour actions that the adversary played (PR-MDP), since the start
+            self.logger.record("rollout/adversary_fraction", self._n_adversary_actions / self._n_policy_actions)
+
+    def learn(
+        self: SelfActionRobustDDPG,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "ActionRobustDDPG",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfActionRobustDDPG:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "adversary", "adversary_target"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, torch_variables = super()._get_torch_save_params()
+        return [*state_dicts, "adversary.optimizer"], torch_variables
+
+
+__all__ = ["ActionRobustDDPG"]

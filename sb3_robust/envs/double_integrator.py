@@ -1,0 +1,266 @@
+"""Double-integrator robot MDP (seed 003) with its exact LQR oracle."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import scipy.linalg
+from gymnasium import spaces
+
+
+def _as_vector(name: str, value: float | np.ndarray, size: int) -> np.ndarray:
+    """Broadcast a scalar or per-joint value to a float64 vector of length ``size``."""
+    array = np.asarray(value, dtype=np.float64)
+    try:
+        array = np.broadcast_to(array, (size,)).copy()
+    except ValueError:
+        raise ValueError(f"{name} must be a scalar or have shape ({size},), got {value!r}") from None
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return array
+
+
+class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
+    """
+    Double-integrator robot MDP: ``n_dof`` unit-inertia joints driven by torques, with a quadratic cost.
+
+    The continuous-state, continuous-action robot MDP of seed 003, with a learning oracle: since the
+    dynamics are linear and the cost quadratic, the discrete-time LQR gives the optimal policy and its
+    exact expected return, against which a learned policy can be scored.
+
+    State ``x = (q, dq)`` in R^{2n}, action ``u`` in R^n (torques, clipped to ``[-action_limit, action_limit]``).
+    Semi-implicit (symplectic) Euler, as written in SPEC §6:
+
+    .. code-block:: text
+
+        dq' = dq + dt * u        q' = q + dt * dq'        i.e. x' = A x + B u,
+        A = [[I, dt I], [0, I]],  B = [[dt^2 I], [dt I]]
+
+    (the listing in seed 003 updates ``q`` with the old velocity, explicit Euler; both are linear, we follow the
+    spec). Reward at step t: ``-(x_t^T Q x_t + u_t^T R u_t)`` with the state *before* the step and the applied
+    (clipped) action, ``Q = diag(q_weight, dq_weight)``, ``R = r_weight * I``. The observation is ``x`` (float32;
+    the state is kept in float64 internally, see :attr:`state`).
+
+    Departures from the seed: the joint positions are NOT clipped (the seed's joint limits would make the
+    dynamics nonlinear and the LQR solution no longer optimal); episodes never terminate by default (only the
+    ``TimeLimit`` of the registration, 200 steps, truncates them); the seed's termination on ``||x'|| > 1e3``
+    can be enabled with ``max_state_norm=1e3``. The defaults keep the seed's ``Q = I`` and
+    torque limit 10 but raise ``R`` from 0.01 to 0.1: with ``R = 0.01`` the optimal action from the corners of
+    the initial box reaches 12.1 and would be clipped; with ``R = 0.1`` it peaks at 5.68 (``n_dof=1``), so
+    clipping never binds on the optimal path from any initial state (``u_t`` is linear in ``x_0``, so its
+    maximum over the box is attained at a corner) and the LQR oracle is exact for the clipped environment.
+
+    :param n_dof: Number of joints ``n`` (the state has dimension ``2n``, the action ``n``)
+    :param dt: Integration time step
+    :param q_weight: State-cost weight on the joint positions (scalar or one per joint)
+    :param dq_weight: State-cost weight on the joint velocities (scalar or one per joint)
+    :param r_weight: Action-cost weight: ``R = r_weight * I``
+    :param action_limit: Torque limit ``u_max``: the action space is ``Box(-u_max, u_max)``
+    :param init_low: Lower corner of the uniform initial-state box (scalar or shape ``(2n,)``)
+    :param init_high: Upper corner of the uniform initial-state box (scalar or shape ``(2n,)``)
+    :param gamma: Discount factor used by the LQR oracle by default
+    :param horizon: Horizon used by the LQR oracle by default (match the ``TimeLimit``, 200 when registered)
+    :param max_state_norm: If not None, terminate when ``||x'|| > max_state_norm`` (the seed uses 1e3)
+    :param render_mode: Unsupported, must be None (kept for ``gym.make`` compatibility)
+    :raises ValueError: If a parameter is out of its domain
+    """
+
+    metadata = {"render_modes": [], "render_fps": 10}
+
+    def __init__(
+        self,
+        n_dof: int = 1,
+        dt: float = 0.1,
+        q_weight: float | np.ndarray = 1.0,
+        dq_weight: float | np.ndarray = 1.0,
+        r_weight: float = 0.1,
+        action_limit: float = 10.0,
+        init_low: float | np.ndarray = -1.0,
+        init_high: float | np.ndarray = 1.0,
+        gamma: float = 0.99,
+        horizon: int = 200,
+        max_state_norm: float | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if int(n_dof) != n_dof or n_dof < 1:
+            raise ValueError(f"n_dof must be a positive integer, got {n_dof}")
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        if not r_weight > 0:
+            raise ValueError(f"r_weight must be > 0, got {r_weight}")
+        if not action_limit > 0:
+            raise ValueError(f"action_limit must be > 0, got {action_limit}")
+        if not 0 < gamma <= 1:
+            raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+        if int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"horizon must be a positive integer, got {horizon}")
+        if max_state_norm is not None and not max_state_norm > 0:
+            raise ValueError(f"max_state_norm must be > 0 or None, got {max_state_norm}")
+        if render_mode is not None:
+            raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
+        n = self.n_dof = int(n_dof)
+        q_w, dq_w = _as_vector("q_weight", q_weight, n), _as_vector("dq_weight", dq_weight, n)
+        if np.any(q_w < 0) or np.any(dq_w < 0):
+            raise ValueError(f"q_weight and dq_weight must be >= 0, got {q_weight} and {dq_weight}")
+        self.init_low = _as_vector("init_low", init_low, 2 * n)
+        self.init_high = _as_vector("init_high", init_high, 2 * n)
+        if np.any(self.init_low > self.init_high):
+            raise ValueError(f"init_low must be <= init_high, got {init_low} and {init_high}")
+
+        self.dt, self.gamma, self.horizon = float(dt), float(gamma), int(horizon)
+        self.action_limit, self.max_state_norm = float(action_limit), max_state_norm
+        self.render_mode = render_mode
+        eye, zero = np.eye(n), np.zeros((n, n))
+        self.A = np.block([[eye, self.dt * eye], [zero, eye]])
+        self.B = np.vstack([self.dt**2 * eye, self.dt * eye])
+        self.Q = np.diag(np.concatenate([q_w, dq_w]))
+        self.R = float(r_weight) * eye
+
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(2 * n,), dtype=np.float32)
+        self.action_space = spaces.Box(-self.action_limit, self.action_limit, shape=(n,), dtype=np.float32)
+        self.state = np.zeros(2 * n)
+
+    # ----------------------------------------------------------------------------------------- MDP
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """
+        Draw ``x_0 ~ U[init_low, init_high]``, or start from ``options["state"]`` if given.
+
+        :param seed: Seed of the environment's random generator
+        :param options: Optional ``{"state": x0}`` to start from a given state of shape ``(2n,)``
+        :return: The first observation and an empty info dict
+        """
+        super().reset(seed=seed)
+        if options is not None and "state" in options:
+            self.state = _as_vector('options["state"]', options["state"], 2 * self.n_dof)
+        else:
+            self.state = self.np_random.uniform(self.init_low, self.init_high)
+        return self.state.astype(np.float32), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """
+        Apply the clipped torque for one time step.
+
+        :param action: Torques of shape ``(n,)``
+        :return: observation, reward ``-(x^T Q x + u^T R u)``, terminated, truncated (always False), info
+        """
+        u = np.clip(np.asarray(action, dtype=np.float64).reshape(self.n_dof), -self.action_limit, self.action_limit)
+        x = self.state
+        reward = -float(x @ self.Q @ x + u @ self.R @ u)
+        self.state = self.A @ x + self.B @ u  # dq' = dq + dt u, q' = q + dt dq'
+        terminated = self.max_state_norm is not None and bool(np.linalg.norm(self.state) > self.max_state_norm)
+        return self.state.astype(np.float32), reward, terminated, False, {}
+
+    # -------------------------------------------------------------------------------------- oracle
+    def _oracle_args(self, horizon: int | None, gamma: float | None) -> tuple[int, float]:
+        horizon = self.horizon if horizon is None else horizon
+        gamma = self.gamma if gamma is None else gamma
+        if int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"horizon must be a positive integer, got {horizon}")
+        if not 0 < gamma <= 1:
+            raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+        return int(horizon), float(gamma)
+
+    def lqr_gain(self, horizon: int | None = None, gamma: float | None = None) -> np.ndarray:
+        """
+        Optimal time-varying gains of the finite-horizon discounted LQR, ``u_t = -K_t x_t``.
+
+        Riccati recursion backwards from ``P_H = 0``:
+        ``K_t = (R + g B^T P_{t+1} B)^{-1} g B^T P_{t+1} A``,
+        ``P_t = Q + K_t^T R K_t + g (A - B K_t)^T P_{t+1} (A - B K_t)``.
+
+        :param horizon: Number of steps ``H`` (default: the env's ``horizon``)
+        :param gamma: Discount ``g`` (default: the env's ``gamma``)
+        :return: Gains of shape ``(H, n, 2n)``, ``K[t]`` applies at step ``t``
+        """
+        return self._riccati(horizon, gamma)[0]
+
+    def _riccati(self, horizon: int | None, gamma: float | None) -> tuple[np.ndarray, np.ndarray]:
+        horizon, gamma = self._oracle_args(horizon, gamma)
+        A, B, Q, R = self.A, self.B, self.Q, self.R
+        gains = np.empty((horizon, self.n_dof, 2 * self.n_dof))
+        P = np.zeros_like(Q)  # P_H = 0: no terminal cost
+        for t in reversed(range(horizon)):
+            K = np.linalg.solve(R + gamma * B.T @ P @ B, gamma * B.T @ P @ A)
+            closed = A - B @ K
+            P = Q + K.T @ R @ K + gamma * closed.T @ P @ closed
+            gains[t] = K
+        return gains, P
+
+    def optimal_policy(self, horizon: int | None = None, gamma: float | None = None) -> Callable[[np.ndarray, int], np.ndarray]:
+        """
+        The optimal (time-varying linear) policy as a callable ``policy(x, t) -> u = -K_t x``.
+
+        :param horizon: Number of steps ``H`` (default: the env's ``horizon``)
+        :param gamma: Discount (default: the env's ``gamma``)
+        :return: A function of the state (or observation) ``x`` of shape ``(2n,)`` and the step ``t`` in ``[0, H)``
+        """
+        gains = self.lqr_gain(horizon, gamma)
+
+        def policy(x: np.ndarray, t: int) -> np.ndarray:
+            return -gains[t] @ np.asarray(x, dtype=np.float64)
+
+        return policy
+
+    def stationary_lqr_gain(self, gamma: float | None = None) -> np.ndarray:
+        """
+        Infinite-horizon discounted LQR gain ``K`` (``u = -K x``), the best stationary linear policy as ``H -> inf``.
+
+        Solved with ``scipy.linalg.solve_discrete_are`` on ``(sqrt(g) A, sqrt(g) B)``, which turns the discounted
+        problem into an undiscounted one: ``K = (R + g B^T P B)^{-1} g B^T P A``.
+
+        :param gamma: Discount (default: the env's ``gamma``)
+        :return: Gain of shape ``(n, 2n)``
+        """
+        _, gamma = self._oracle_args(None, gamma)
+        A, B = np.sqrt(gamma) * self.A, np.sqrt(gamma) * self.B
+        P = scipy.linalg.solve_discrete_are(A, B, self.Q, self.R)
+        return np.linalg.solve(self.R + B.T @ P @ B, B.T @ P @ A)
+
+    def expected_return(self, gain: np.ndarray, horizon: int | None = None, gamma: float | None = None) -> float:
+        """
+        Exact expected discounted return of the linear policy ``u_t = -K_t x_t`` from the uniform initial state.
+
+        Policy evaluation by the Lyapunov recursion ``P_t = Q + K_t^T R K_t + g (A - B K_t)^T P_{t+1} (A - B K_t)``,
+        ``P_H = 0``, then ``E[x_0^T P_0 x_0] = tr(P_0 S) + m^T P_0 m`` with ``m`` the mean and
+        ``S = diag((high - low)^2 / 12)`` the covariance of the initial box. Action clipping is ignored: the value
+        is exact only while ``|K_t x_t| <= action_limit`` along the trajectories (true for the optimal gains
+        with the default parameters, see the class docstring; check it for other gains).
+
+        :param gain: Stationary gain of shape ``(n, 2n)`` or time-varying gains of shape ``(H, n, 2n)``
+        :param horizon: Number of steps ``H`` (default: the env's ``horizon``, or ``len(gain)`` if time-varying)
+        :param gamma: Discount (default: the env's ``gamma``)
+        :return: The expected return ``E[sum_t g^t r_t]`` (a negative number)
+        """
+        gain = np.asarray(gain, dtype=np.float64)
+        shape = (self.n_dof, 2 * self.n_dof)
+        if gain.ndim == 3 and horizon is None:
+            horizon = len(gain)
+        horizon, gamma = self._oracle_args(horizon, gamma)
+        if gain.shape == shape:
+            gain = np.broadcast_to(gain, (horizon, *shape))
+        if gain.shape != (horizon, *shape):
+            raise ValueError(f"gain must have shape {shape} or {(horizon, *shape)}, got {gain.shape}")
+        P = np.zeros_like(self.Q)
+        for K in gain[::-1]:
+            closed = self.A - self.B @ K
+            P = self.Q + K.T @ self.R @ K + gamma * closed.T @ P @ closed
+        return -self._initial_quadratic(P)
+
+    def optimal_expected_return(self, horizon: int | None = None, gamma: float | None = None) -> float:
+        """
+        Exact optimal expected discounted return ``-E[x_0^T P_0 x_0]`` over ``H`` steps from the uniform initial state.
+
+        :param horizon: Number of steps ``H`` (default: the env's ``horizon``)
+        :param gamma: Discount (default: the env's ``gamma``)
+        :return: The optimal expected return (a negative number)
+        """
+        return -self._initial_quadratic(self._riccati(horizon, gamma)[1])
+
+    def _initial_quadratic(self, P: np.ndarray) -> float:
+        """``E[x_0^T P x_0]`` for ``x_0 ~ U[init_low, init_high]``."""
+        mean = (self.init_low + self.init_high) / 2
+        variance = (self.init_high - self.init_low) ** 2 / 12
+        return float(np.sum(np.diag(P) * variance) + mean @ P @ mean)

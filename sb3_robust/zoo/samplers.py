@@ -1,0 +1,41 @@
+"""Optuna hyperparameter samplers and converters for the sb3_robust algorithms (rl_zoo3 format)."""
+
+from typing import Any
+
+import optuna
+from rl_zoo3.hyperparams_opt import convert_offpolicy_params, sample_td3_params
+
+
+def sample_ar_ddpg_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Sampler for ActionRobustDDPG: rl_zoo3's TD3/DDPG search space plus α and N.
+
+    The mixture (PR or NR) is not searched: it is a modelling choice, taken from the config.
+
+    :param trial: the optuna trial
+    :param n_actions: action dimension (for the exploration noise)
+    :param n_envs: number of parallel environments
+    :param additional_args: zoo extras (HER settings)
+    :return: constructor keyword arguments
+    """
+    hyperparams = sample_td3_params(trial, n_actions, n_envs, additional_args)
+    # α: the adversary's probability (PR) or weight (NR); N: actor steps per adversary step
+    hyperparams["alpha"] = trial.suggest_float("alpha", 0.0, 0.3)
+    hyperparams["n_actor_steps"] = trial.suggest_int("n_actor_steps", 1, 10)
+    return hyperparams
+
+
+def convert_ar_ddpg_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """
+    Turn the raw parameters of a stored trial (``--trial-id``) back into constructor arguments.
+
+    :param sampled_params: ``trial.params``
+    :return: constructor keyword arguments
+    """
+    return convert_offpolicy_params(sampled_params)
+
+
+#: algorithm name → (sampler, converter)
+SAMPLERS = {
+    "ar_ddpg": (sample_ar_ddpg_params, convert_ar_ddpg_params),
+}

@@ -1,0 +1,73 @@
+# ActionRobustDDPG (Tessler et al. 2019) — rl-zoo format, one block per environment id.
+# SB3-DDPG-like settings (rl_zoo3's ddpg.yml) plus the action-robust ones: PR-MDP, alpha=0.1, N=10 (the paper's).
+# Plain YAML mappings only: nothing here is evaluated as Python.
+
+Pendulum-v1:
+  n_timesteps: 20000
+  policy: MlpPolicy
+  mixture: probabilistic
+  alpha: 0.1
+  n_actor_steps: 10
+  gamma: 0.98
+  buffer_size: 200000
+  learning_starts: 10000
+  noise_type: normal
+  noise_std: 0.1
+  gradient_steps: 1
+  train_freq: 1
+  learning_rate: !!float 1e-3
+  policy_kwargs:
+    net_arch: [400, 300]
+
+InvertedPendulum-v5:
+  n_timesteps: !!float 3e4
+  policy: MlpPolicy
+  mixture: probabilistic
+  alpha: 0.1
+  n_actor_steps: 10
+  learning_starts: 1000
+  noise_type: normal
+  noise_std: 0.1
+  batch_size: 256
+  learning_rate: !!float 1e-3
+  policy_kwargs:
+    net_arch: [64, 64]
+    activation_fn: relu
+
+HalfCheetah-v5: &mujoco-defaults
+  n_timesteps: !!float 1e6
+  policy: MlpPolicy
+  mixture: probabilistic
+  alpha: 0.1
+  n_actor_steps: 10
+  learning_starts: 10000
+  noise_type: normal
+  noise_std: 0.1
+  train_freq: 1
+  gradient_steps: 1
+  learning_rate: !!float 1e-3
+  batch_size: 256
+  policy_kwargs:
+    net_arch: [400, 300]
+
+Hopper-v5:
+  <<: *mujoco-defaults
+
+Walker2d-v5:
+  <<: *mujoco-defaults
+
+# The double-integrator robot MDP (sb3_robust), with its exact LQR optimum as an oracle
+DoubleIntegrator-v0:
+  n_timesteps: !!float 3e4
+  policy: MlpPolicy
+  mixture: probabilistic
+  alpha: 0.1
+  n_actor_steps: 10
+  gamma: 0.99
+  learning_starts: 1000
+  noise_type: normal
+  noise_std: 0.1
+  batch_size: 256
+  learning_rate: !!float 1e-3
+  policy_kwargs:
+    net_arch: [64, 64]

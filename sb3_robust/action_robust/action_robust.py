@@ -12,7 +12,7 @@ from torch.nn import functional as F
 
 from sb3_robust.action_robust.policies import ActionRobustPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy
 from sb3_robust.common.mixing import MIXTURES, mix_behaviour_actions, robust_next_q
-from sb3_robust.common.utils import check_choice, check_range
+from sb3_robust.common.utils import SpaceCheckMixin, check_choice, check_range
 
 SelfActionRobustDDPG = TypeVar("SelfActionRobustDDPG", bound="ActionRobustDDPG")
 
@@ -20,7 +20,7 @@ SelfActionRobustDDPG = TypeVar("SelfActionRobustDDPG", bound="ActionRobustDDPG")
 DEFAULT_N_ACTOR_STEPS = {"probabilistic": 10, "noisy": 1}
 
 
-class ActionRobustDDPG(TD3):
+class ActionRobustDDPG(SpaceCheckMixin, TD3):
     """
     Action-Robust Deep Deterministic Policy Gradient (AR-DDPG): DDPG on the probabilistic (PR-MDP) or noisy
     (NR-MDP) action-robust MDP, an actor μ_θ (maximises) against an adversary μ̄_φ (minimises) with a critic Q

@@ -151,7 +151,8 @@ def robustness(argv: Sequence[str]) -> None:
         progress_bar=True,
     )
     print(format_table(summarize(df)))
-    print(format_table(robustness_summary(df)))
+    if 0.0 in args.noise:
+        print(format_table(robustness_summary(df)))
     paths = write_report(df, args.out)
     for kind, file in paths.items():
         print(f"{kind}: {file}")

@@ -10,6 +10,8 @@ import numpy as np
 import scipy.linalg
 from gymnasium import spaces
 
+LinearPolicy = Callable[[np.ndarray, int], np.ndarray]  # policy(x, t) -> u
+
 
 def _as_vector(name: str, value: float | np.ndarray, size: int) -> np.ndarray:
     """Broadcast a scalar or per-joint value to a float64 vector of length ``size``."""
@@ -189,7 +191,7 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
             gains[t] = K
         return gains, P
 
-    def optimal_policy(self, horizon: int | None = None, gamma: float | None = None) -> Callable[[np.ndarray, int], np.ndarray]:
+    def optimal_policy(self, horizon: int | None = None, gamma: float | None = None) -> LinearPolicy:
         """
         The optimal (time-varying linear) policy as a callable ``policy(x, t) -> u = -K_t x``.
 

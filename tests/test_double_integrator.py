@@ -1,0 +1,156 @@
+"""Tests of the double-integrator robot MDP and its LQR oracle."""
+
+import itertools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+from sb3_robust.envs import register_envs
+from sb3_robust.envs.double_integrator import DoubleIntegratorEnv
+
+
+def discounted_return(env: DoubleIntegratorEnv, x0: np.ndarray, policy, horizon: int, gamma: float) -> tuple[float, float]:
+    """Roll ``policy(x, t)`` on the env from ``x0``; return the discounted return and the largest |u|."""
+    env.reset(options={"state": x0})
+    total, max_u = 0.0, 0.0
+    for t in range(horizon):
+        u = policy(env.state, t)
+        max_u = max(max_u, float(np.max(np.abs(u))))
+        _, reward, terminated, truncated, _ = env.step(u)
+        assert not terminated and not truncated
+        total += gamma**t * reward
+    return total, max_u
+
+
+@pytest.mark.parametrize("n_dof", [1, 3])
+@pytest.mark.filterwarnings("ignore:.*symmetric and normalized")  # our actions are torques in [-u_max, u_max]
+@pytest.mark.filterwarnings("ignore:.*Box observation space m..imum value is")  # unbounded: x is not clipped
+def test_check_env(n_dof) -> None:
+    check_env(DoubleIntegratorEnv(n_dof=n_dof), skip_render_check=True)
+    sb3_check_env(DoubleIntegratorEnv(n_dof=n_dof))
+
+
+def test_gym_make_registered() -> None:
+    register_envs()
+    env = gym.make("DoubleIntegrator-v0")
+    assert env.spec.max_episode_steps == 200 == env.unwrapped.horizon
+    env.reset(seed=0)
+    for t in range(200):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        assert not terminated and truncated == (t == 199)
+
+
+def test_one_step_dynamics_and_reward_exact() -> None:
+    env = DoubleIntegratorEnv(n_dof=2, dt=0.05, q_weight=[1.0, 2.0], dq_weight=0.5, r_weight=0.3, action_limit=4.0)
+    q, dq, u = np.array([0.3, -0.2]), np.array([0.7, 0.1]), np.array([2.0, -9.0])  # second torque clipped to -4
+    obs, _ = env.reset(options={"state": np.concatenate([q, dq])})
+    np.testing.assert_array_equal(obs, np.float32([0.3, -0.2, 0.7, 0.1]))
+    obs, reward, terminated, truncated, _ = env.step(u)
+    u_clip = np.array([2.0, -4.0])
+    dq_next = dq + 0.05 * u_clip
+    q_next = q + 0.05 * dq_next
+    np.testing.assert_allclose(env.state, np.concatenate([q_next, dq_next]), rtol=0, atol=1e-15)
+    assert obs.dtype == np.float32
+    cost = 1.0 * 0.3**2 + 2.0 * 0.2**2 + 0.5 * (0.7**2 + 0.1**2) + 0.3 * (2.0**2 + 4.0**2)
+    assert reward == pytest.approx(-cost, rel=1e-14)
+    assert not terminated and not truncated
+
+
+def test_initial_state_distribution_and_seeding() -> None:
+    env = DoubleIntegratorEnv(init_low=[-1.0, -0.5], init_high=[1.0, 0.5])
+    starts = np.array([env.reset(seed=s)[0] for s in range(500)])
+    assert np.all(starts >= [-1.0, -0.5]) and np.all(starts <= [1.0, 0.5])
+    np.testing.assert_array_equal(env.reset(seed=7)[0], env.reset(seed=7)[0])
+
+
+def test_optional_termination() -> None:
+    env = DoubleIntegratorEnv(max_state_norm=5.0)
+    env.reset(options={"state": [4.0, 0.0]})
+    assert env.step(np.array([0.0]))[2] is False
+    env.reset(options={"state": [4.9, 10.0]})
+    assert env.step(np.array([10.0]))[2] is True
+
+
+@pytest.mark.parametrize("n_dof, gamma, horizon", [(1, 0.99, 200), (2, 0.95, 50), (1, 1.0, 30)])
+def test_lqr_return_exact_from_fixed_states(n_dof, gamma, horizon) -> None:
+    env = DoubleIntegratorEnv(n_dof=n_dof, q_weight=np.linspace(1, 2, n_dof), gamma=gamma, horizon=horizon)
+    _, P0 = env._riccati(None, None)
+    policy = env.optimal_policy()
+    rng = np.random.default_rng(0)
+    for x0 in rng.uniform(-1, 1, size=(3, 2 * n_dof)):
+        total, _ = discounted_return(env, x0, policy, horizon, gamma)
+        assert total == pytest.approx(-x0 @ P0 @ x0, rel=1e-9)
+
+
+def test_lqr_monte_carlo_matches_expected_return() -> None:
+    env = DoubleIntegratorEnv()
+    gains = env.lqr_gain()
+    n_starts, horizon, gamma = 2000, env.horizon, env.gamma
+    returns = np.zeros(n_starts)
+    x = np.array([env.reset(seed=0 if i == 0 else None)[0] for i in range(n_starts)], dtype=np.float64)
+    # batched rollout of the same dynamics as step(): x' = A x + B u (no clipping binds, checked below)
+    for t in range(horizon):
+        u = -x @ gains[t].T
+        returns += -(gamma**t) * (np.einsum("bi,ij,bj->b", x, env.Q, x) + np.einsum("bi,ij,bj->b", u, env.R, u))
+        x = x @ env.A.T + u @ env.B.T
+    mean, sem = returns.mean(), returns.std(ddof=1) / np.sqrt(n_starts)
+    assert abs(mean - env.optimal_expected_return()) < 3 * sem
+    assert sem < 0.05 * abs(mean)
+
+
+def test_clipping_does_not_bind_on_optimal_paths() -> None:
+    # u_t = -K_t Phi_t x0 is linear in x0, so max |u_t| over the initial box is attained at a corner
+    env = DoubleIntegratorEnv()
+    policy = env.optimal_policy()
+    max_u = max(
+        discounted_return(env, np.array(corner), policy, env.horizon, env.gamma)[1]
+        for corner in itertools.product(*zip(env.init_low, env.init_high, strict=True))
+    )
+    assert max_u < 0.6 * env.action_limit  # 5.68 < 10 with the defaults
+
+
+def test_stationary_gain() -> None:
+    env = DoubleIntegratorEnv()
+    K = env.stationary_lqr_gain()
+    assert K.shape == (1, 2)
+    np.testing.assert_allclose(env.lqr_gain()[0], K, rtol=1e-6)  # long horizon: K_0 -> stationary gain
+    optimum = env.optimal_expected_return()
+    stationary = env.expected_return(K)
+    assert stationary <= optimum * (1 - 1e-12)  # optimum < 0; the gap is ~1e-15 at H = 200 (states ~0 by the end)
+    assert stationary == pytest.approx(optimum, rel=1e-3)
+    short = env.expected_return(K, horizon=10), env.optimal_expected_return(horizon=10)
+    assert short[0] < short[1] and short[0] == pytest.approx(short[1], rel=0.2)  # a visible gap on a short horizon
+    assert env.expected_return(env.lqr_gain()) == pytest.approx(optimum, rel=1e-12)
+    assert env.expected_return(2 * K) < optimum and env.expected_return(0.5 * K) < optimum
+    # the exact evaluation matches an env rollout of the stationary policy from a fixed state
+    x0 = np.array([0.4, -0.8])
+    total, _ = discounted_return(env, x0, lambda x, t: -K @ x, env.horizon, env.gamma)
+    single = DoubleIntegratorEnv(init_low=x0, init_high=x0)
+    assert total == pytest.approx(single.expected_return(K), rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"n_dof": 0}, r"n_dof .*got 0"),
+        ({"dt": 0.0}, r"dt .*got 0\.0"),
+        ({"r_weight": -1.0}, r"r_weight .*got -1\.0"),
+        ({"action_limit": 0}, r"action_limit .*got 0"),
+        ({"gamma": 1.5}, r"gamma .*got 1\.5"),
+        ({"horizon": 0}, r"horizon .*got 0"),
+        ({"q_weight": [1.0, 2.0]}, r"q_weight .*got \[1\.0, 2\.0\]"),
+        ({"init_low": 1.0, "init_high": -1.0}, r"init_low must be <= init_high, got 1\.0 and -1\.0"),
+        ({"render_mode": "human"}, r"render_mode .*got 'human'"),
+    ],
+)
+def test_invalid_args(kwargs, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        DoubleIntegratorEnv(**kwargs)
+
+
+def test_expected_return_bad_gain_shape() -> None:
+    with pytest.raises(ValueError, match=r"gain must have shape"):
+        DoubleIntegratorEnv().expected_return(np.zeros((2, 2)))

@@ -181,7 +181,10 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
             self._setup_model()
 
     def _setup_model(self) -> None:
+        # SB3 calls set_random_seed(self.seed) here, on load too: keep the saved coin-flip stream instead
+        mixture_rng = self._mixture_rng
         super()._setup_model()
+        self._mixture_rng = mixture_rng
         lr = self.learning_rate if self.actor_learning_rate is None else self.actor_learning_rate
         self.actor_lr_schedule = FloatSchedule(lr)
         for optimizer in (self.actor.optimizer, self.adversary.optimizer):

@@ -1,0 +1,45 @@
+# The README's commands. `make demo` and `make test` set up the virtual environment themselves.
+VENV ?= .venv
+PYTHON ?= python3
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.sb3_robust-installed
+
+.PHONY: install demo test test-all lint format docs benchmarks clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+	# the CPU build of torch first: any other route pulls a multi-GB CUDA build
+	$(PY) -m pip install torch==2.13.0
+	$(PY) -m pip install -e ".[all]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+# Train ActionRobustDDPG (PR-MDP) and DDPG, evaluate both over a body-mass grid: table, CSV and PNG in demo_output/
+demo: install
+	$(PY) -m sb3_robust.demo --out demo_output
+
+# The test suite (what CI runs); `make test-all` adds the slow learning tests
+test: install
+	$(PY) -m pytest -n 2 -m "not slow" tests
+
+test-all: install
+	$(PY) -m pytest -n 2 tests
+
+lint: install
+	$(VENV)/bin/ruff check sb3_robust tests benchmarks
+	$(VENV)/bin/ruff format --check sb3_robust tests benchmarks
+
+format: install
+	$(VENV)/bin/ruff check --fix sb3_robust tests benchmarks
+	$(VENV)/bin/ruff format sb3_robust tests benchmarks
+
+docs: install
+	$(VENV)/bin/sphinx-build -W --keep-going -b html docs docs/_build/html
+
+benchmarks: install
+	$(PY) benchmarks/throughput.py
+
+clean:
+	rm -rf docs/_build demo_output .pytest_cache .ruff_cache

@@ -1,0 +1,302 @@
+"""ActionRobustDDPG fidelity: exact reduction to DDPG, the PR/NR targets, Q(s, π(s)), the N:1 schedule, behaviour."""
+
+from typing import Any
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import DDPG
+from stable_baselines3.common.buffers import ReplayBufferSamples
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.noise import NormalActionNoise
+
+from sb3_robust import ActionRobustDDPG
+
+ENV_ID = "Pendulum-v1"
+TINY = dict(learning_starts=100, batch_size=32, policy_kwargs=dict(net_arch=[16]))
+
+
+def _batch(seed: int = 0, batch_size: int = 32, obs_dim: int = 3, act_dim: int = 1) -> ReplayBufferSamples:
+    """A fixed replay batch whose next states differ from its states, with some terminal transitions."""
+    gen = th.Generator().manual_seed(seed)
+    return ReplayBufferSamples(
+        observations=th.randn(batch_size, obs_dim, generator=gen),
+        actions=th.rand(batch_size, act_dim, generator=gen) * 2 - 1,
+        next_observations=th.randn(batch_size, obs_dim, generator=gen) * 3,
+        dones=(th.rand(batch_size, 1, generator=gen) < 0.2).float(),
+        rewards=th.randn(batch_size, 1, generator=gen),
+    )
+
+
+def _fixed_batch(model: Any, batch: ReplayBufferSamples) -> None:
+    """Make every replay sample return ``batch`` and give the model a silent logger."""
+    model.replay_buffer.sample = lambda *args, **kwargs: batch
+    model.set_logger(configure(None, [""]))
+
+
+def _state(module: th.nn.Module) -> dict[str, th.Tensor]:
+    return {k: v.detach().clone() for k, v in module.state_dict().items()}
+
+
+def _assert_close(a: dict[str, th.Tensor], b: dict[str, th.Tensor], atol: float = 1e-6) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        th.testing.assert_close(a[key], b[key], rtol=0, atol=atol, msg=lambda m, key=key: f"{key}: {m}")
+
+
+def _ddpg_and_ar(mixture: str, **ar_kwargs: Any) -> tuple[DDPG, ActionRobustDDPG]:
+    ddpg = DDPG("MlpPolicy", ENV_ID, seed=0, **TINY)
+    ar = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture=mixture, alpha=0.0, seed=0, **TINY, **ar_kwargs)
+    # the same initial weights for the shared players
+    for name in ("actor", "actor_target", "critic", "critic_target"):
+        getattr(ar.policy, name).load_state_dict(getattr(ddpg.policy, name).state_dict())
+    batch = _batch()
+    _fixed_batch(ddpg, batch)
+    _fixed_batch(ar, batch)
+    return ddpg, ar
+
+
+@pytest.mark.parametrize("mixture", ["probabilistic", "noisy"])
+def test_alpha_zero_reduces_to_ddpg_on_actor_steps(mixture: str) -> None:
+    ddpg, ar = _ddpg_and_ar(mixture, n_actor_steps=3)
+    adversary_before = _state(ar.policy.adversary)
+    for _ in range(3):  # three actor steps of the 3:1 schedule
+        ddpg.train(gradient_steps=1, batch_size=32)
+        ar.train(gradient_steps=1, batch_size=32)
+        for name in ("critic", "critic_target", "actor", "actor_target"):
+            _assert_close(_state(getattr(ddpg.policy, name)), _state(getattr(ar.policy, name)))
+    # the adversary was not touched on actor steps
+    _assert_close(adversary_before, _state(ar.policy.adversary), atol=0)
+
+
+@pytest.mark.parametrize("mixture", ["probabilistic", "noisy"])
+def test_alpha_zero_adversary_step_gets_no_gradient(mixture: str) -> None:
+    ddpg, ar = _ddpg_and_ar(mixture, n_actor_steps=1)
+    ddpg.train(gradient_steps=1, batch_size=32)
+    ar.train(gradient_steps=1, batch_size=32)  # step 1: actor
+    actor_before = _state(ar.policy.actor)
+    adversary_before = _state(ar.policy.adversary)
+    ddpg.train(gradient_steps=1, batch_size=32)
+    ar.train(gradient_steps=1, batch_size=32)  # step 2: adversary
+    assert ar.is_adversary_step(2)
+    # the critic and its target still follow DDPG's on every step
+    for name in ("critic", "critic_target"):
+        _assert_close(_state(getattr(ddpg.policy, name)), _state(getattr(ar.policy, name)))
+    # α = 0: the adversary's loss has zero gradient, so it does not move; the actor is not trained on this step
+    for param in ar.policy.adversary.parameters():
+        assert param.grad is not None
+        assert th.count_nonzero(param.grad) == 0
+    _assert_close(adversary_before, _state(ar.policy.adversary), atol=0)
+    _assert_close(actor_before, _state(ar.policy.actor), atol=0)
+
+
+@pytest.mark.parametrize("mixture", ["probabilistic", "noisy"])
+def test_alpha_zero_behaviour_is_ddpg(mixture: str) -> None:
+    """Same seed, same noise: α = 0 builds DDPG's actor and critic and collects exactly DDPG's transitions."""
+    runs = []
+    for algo, extra in ((DDPG, {}), (ActionRobustDDPG, dict(mixture=mixture, alpha=0.0))):
+        noise = NormalActionNoise(np.zeros(1), 0.3 * np.ones(1))
+        model = algo("MlpPolicy", ENV_ID, seed=5, action_noise=noise, **{**TINY, "learning_starts": 50}, **extra)
+        model.train = lambda *args, **kwargs: None  # acting only: no updates
+        model.learn(120)
+        runs.append((model.replay_buffer.actions[:120].copy(), _state(model.policy.actor), _state(model.policy.critic)))
+    _assert_close(runs[0][1], runs[1][1], atol=0)
+    _assert_close(runs[0][2], runs[1][2], atol=0)
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.3, 1.0])
+def test_pr_target_is_exact_expectation(alpha: float) -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture="probabilistic", alpha=alpha, gamma=0.9, seed=0, **TINY)
+    batch = _batch(seed=1)
+    with th.no_grad():
+        s2 = batch.next_observations
+        q_actor = model.critic_target.q1_forward(s2, model.actor_target(s2))
+        q_adversary = model.critic_target.q1_forward(s2, model.adversary_target(s2))
+        expected = batch.rewards + 0.9 * (1 - batch.dones) * ((1 - alpha) * q_actor + alpha * q_adversary)
+    th.testing.assert_close(model._critic_target(batch), expected, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.3, 1.0])
+def test_nr_target_mixes_actions(alpha: float) -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture="noisy", alpha=alpha, gamma=0.9, seed=0, **TINY)
+    batch = _batch(seed=2)
+    with th.no_grad():
+        s2 = batch.next_observations
+        mixed = (1 - alpha) * model.actor_target(s2) + alpha * model.adversary_target(s2)
+        expected = batch.rewards + 0.9 * (1 - batch.dones) * model.critic_target.q1_forward(s2, mixed)
+    th.testing.assert_close(model._critic_target(batch), expected, rtol=0, atol=1e-6)
+
+
+def test_plain_updates_use_ddpg_target() -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, alpha=0.5, robust_updates=False, gamma=0.9, seed=0, **TINY)
+    batch = _batch(seed=3)
+    with th.no_grad():
+        s2 = batch.next_observations
+        expected = batch.rewards + 0.9 * (1 - batch.dones) * model.critic_target.q1_forward(s2, model.actor_target(s2))
+    th.testing.assert_close(model._critic_target(batch), expected, rtol=0, atol=1e-6)
+    obs = batch.observations
+    th.testing.assert_close(model._actor_loss(obs), -model.critic.q1_forward(obs, model.actor(obs)).mean())
+
+
+@pytest.mark.parametrize("other_player", ["target", "online"])
+@pytest.mark.parametrize("mixture", ["probabilistic", "noisy"])
+def test_policy_losses_use_q_of_s_and_pi_of_s(mixture: str, other_player: str) -> None:
+    """Pin Q(s, π(s)) — the original code evaluated Q(s, π(s′))."""
+    alpha = 0.3
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture=mixture, alpha=alpha, other_player=other_player, seed=0, **TINY)
+    # make the online and target nets differ so the choice of other player is visible
+    with th.no_grad():
+        for param in model.policy.adversary.parameters():
+            param.add_(0.5)
+        for param in model.policy.actor.parameters():
+            param.add_(-0.5)
+    batch = _batch(seed=4)
+    s, s2 = batch.observations, batch.next_observations
+    q = model.critic.q1_forward
+    actor, adversary = model.actor, model.adversary
+    other_adversary = model.adversary_target if other_player == "target" else model.adversary
+    other_actor = model.actor_target if other_player == "target" else model.actor
+    with th.no_grad():
+        if mixture == "probabilistic":
+            actor_loss = -(1 - alpha) * q(s, actor(s)).mean()
+            adversary_loss = alpha * q(s, adversary(s)).mean()
+            wrong_actor_loss = -(1 - alpha) * q(s, actor(s2)).mean()
+        else:
+            actor_loss = -q(s, (1 - alpha) * actor(s) + alpha * other_adversary(s)).mean()
+            adversary_loss = q(s, (1 - alpha) * other_actor(s) + alpha * adversary(s)).mean()
+            wrong_actor_loss = -q(s, (1 - alpha) * actor(s2) + alpha * other_adversary(s2)).mean()
+    th.testing.assert_close(model._actor_loss(s), actor_loss)
+    th.testing.assert_close(model._adversary_loss(s), adversary_loss)
+    assert not th.isclose(model._actor_loss(s), wrong_actor_loss)
+
+
+def test_policy_losses_send_no_gradient_to_the_other_player() -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture="noisy", alpha=0.5, other_player="online", seed=0, **TINY)
+    s = _batch().observations
+    model._actor_loss(s).backward()
+    assert all(p.grad is None for p in model.adversary.parameters())
+    assert any(p.grad is not None and th.count_nonzero(p.grad) > 0 for p in model.actor.parameters())
+    model.actor.zero_grad(set_to_none=True)
+    model._adversary_loss(s).backward()
+    assert all(p.grad is None for p in model.actor.parameters())
+    assert any(p.grad is not None and th.count_nonzero(p.grad) > 0 for p in model.adversary.parameters())
+
+
+@pytest.mark.parametrize("flip_schedule", [False, True])
+def test_schedule_n_to_one(flip_schedule: bool) -> None:
+    n = 3
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, alpha=0.3, n_actor_steps=n, flip_schedule=flip_schedule, seed=0, **TINY)
+    _fixed_batch(model, _batch())
+    moved = []
+    for _ in range(2 * (n + 1)):
+        actor, adversary = _state(model.actor), _state(model.adversary)
+        critic, targets = _state(model.critic), [_state(m) for m in (model.actor_target, model.adversary_target)]
+        model.train(gradient_steps=1, batch_size=32)
+        actor_moved = any(not th.equal(v, model.actor.state_dict()[k]) for k, v in actor.items())
+        adversary_moved = any(not th.equal(v, model.adversary.state_dict()[k]) for k, v in adversary.items())
+        assert actor_moved != adversary_moved, "exactly one player moves per gradient step"
+        assert any(not th.equal(v, model.critic.state_dict()[k]) for k, v in critic.items()), "critic moves every step"
+        for before, net in zip(targets, (model.actor_target, model.adversary_target), strict=True):
+            assert any(not th.equal(v, net.state_dict()[k]) for k, v in before.items()), "targets Polyak-updated"
+        moved.append("adversary" if adversary_moved else "actor")
+    majority, minority = ("adversary", "actor") if flip_schedule else ("actor", "adversary")
+    assert moved == ([majority] * n + [minority]) * 2
+
+
+def test_default_n_actor_steps() -> None:
+    assert ActionRobustDDPG("MlpPolicy", ENV_ID, mixture="probabilistic").n_actor_steps == 10
+    assert ActionRobustDDPG("MlpPolicy", ENV_ID, mixture="noisy").n_actor_steps == 1
+
+
+def _sample(model: ActionRobustDDPG, n: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    model._last_obs = model.env.reset()
+    model.num_timesteps = model.learning_starts
+    obs_tensor, _ = model.policy.obs_to_tensor(model._last_obs)
+    with th.no_grad():
+        mu, nu = model.actor(obs_tensor).numpy(), model.adversary(obs_tensor).numpy()
+    rows = [model._sample_action(model.learning_starts, model.action_noise, n_envs=1)[1] for _ in range(n)]
+    return np.concatenate(rows), mu, nu
+
+
+def test_pr_behaviour_plays_adversary_with_probability_alpha() -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture="probabilistic", alpha=0.25, seed=0, **TINY)
+    played, mu, nu = _sample(model, n=2000)
+    is_adversary = np.isclose(played, nu).all(axis=1)
+    is_actor = np.isclose(played, mu).all(axis=1)
+    assert np.all(is_adversary | is_actor)
+    assert abs(is_adversary.mean() - 0.25) < 0.04
+    assert model._n_adversary_actions == is_adversary.sum()
+    assert model._n_policy_actions == 2000
+
+
+def test_pr_behaviour_noise_goes_to_the_actor_only() -> None:
+    noise = NormalActionNoise(np.zeros(1), 0.5 * np.ones(1))
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, alpha=0.5, action_noise=noise, seed=0, **TINY)
+    played, mu, nu = _sample(model, n=400)
+    from_adversary = np.isclose(played, nu).all(axis=1)
+    assert 0.35 < from_adversary.mean() < 0.65  # the adversary's actions come noise-free
+    assert not np.isclose(played[~from_adversary], mu).all(axis=1).any()  # the actor's come noisy
+
+
+def test_nr_behaviour_is_convex_combination() -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture="noisy", alpha=0.3, seed=0, **TINY)
+    played, mu, nu = _sample(model, n=3)
+    np.testing.assert_allclose(played, np.repeat(0.7 * mu + 0.3 * nu, 3, axis=0), rtol=0, atol=1e-6)
+
+
+def test_actor_only_behaviour_ablation() -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, alpha=1.0, behaviour="actor", n_actor_steps=1, seed=0, **TINY)
+    played, mu, _ = _sample(model, n=5)
+    np.testing.assert_allclose(played, np.repeat(mu, 5, axis=0), rtol=0, atol=1e-6)
+    adversary_before = _state(model.adversary)
+    model.learn(200)
+    assert model._n_adversary_actions == 0
+    # the robust updates are kept: the adversary is still trained
+    assert any(not th.equal(v, model.adversary.state_dict()[k]) for k, v in adversary_before.items())
+
+
+def test_logged_metrics() -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, alpha=0.5, n_actor_steps=1, seed=0, **TINY)
+    model.learn(200)
+    keys = set(model.logger.name_to_value)
+    for key in ("train/actor_loss", "train/adversary_loss", "train/critic_loss", "rollout/adversary_fraction"):
+        assert key in keys, key
+    assert 0.3 < model.logger.name_to_value["rollout/adversary_fraction"] < 0.7
+
+
+def test_actor_learning_rate() -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, learning_rate=1e-3, actor_learning_rate=1e-4, seed=0, **TINY)
+    model.learn(150)
+    assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
+    for optimizer in (model.actor.optimizer, model.adversary.optimizer):
+        assert optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+
+
+def test_activation_fn_by_name() -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, policy_kwargs=dict(net_arch=[8], activation_fn="tanh"))
+    assert any(isinstance(m, th.nn.Tanh) for m in model.adversary.modules())
+    with pytest.raises(ValueError, match="activation_fn"):
+        ActionRobustDDPG("MlpPolicy", ENV_ID, policy_kwargs=dict(activation_fn="nope"))
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        (dict(alpha=-0.1), ValueError, "alpha"),
+        (dict(alpha=1.5), ValueError, "alpha"),
+        (dict(alpha="0.1"), TypeError, "alpha"),
+        (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
+        (dict(n_actor_steps=2.5), TypeError, "n_actor_steps"),
+        (dict(mixture="adversarial"), ValueError, "mixture"),
+        (dict(other_player="both"), ValueError, "other_player"),
+        (dict(behaviour="adversary"), ValueError, "behaviour"),
+        (dict(flip_schedule="yes"), TypeError, "flip_schedule"),
+        (dict(robust_updates=1), TypeError, "robust_updates"),
+        (dict(actor_learning_rate=-1.0), ValueError, "actor_learning_rate"),
+    ],
+)
+def test_invalid_hyperparameters(kwargs: dict, error: type[Exception], match: str) -> None:
+    # an env id that does not exist: the check must come before the env (or any network) is built
+    with pytest.raises(error, match=match):
+        ActionRobustDDPG("MlpPolicy", "NoSuchEnv-v0", **kwargs)

@@ -18,7 +18,9 @@ def _ar_ddpg_extra_state(model: ActionRobustDDPG) -> dict[str, Any]:
     return {
         "adversary": {k: v.clone() for k, v in model.policy.adversary.state_dict().items()},
         "adversary_target": {k: v.clone() for k, v in model.policy.adversary_target.state_dict().items()},
-        "adversary_optimizer_steps": [s["step"].item() for s in model.policy.adversary.optimizer.state_dict()["state"].values()],
+        "adversary_optimizer_steps": [
+            s["step"].item() for s in model.policy.adversary.optimizer.state_dict()["state"].values()
+        ],
         "n_adversary_actions": model._n_adversary_actions,
         "n_policy_actions": model._n_policy_actions,
         "mixture_rng": model._mixture_rng.bit_generator.state,

@@ -132,6 +132,12 @@ def test_stationary_gain() -> None:
     assert total == pytest.approx(single.expected_return(K), rel=1e-9)
 
 
+def test_render_mode_is_a_type_error() -> None:
+    # TypeError, so that SB3's maybe_make_env (which tries render_mode="rgb_array" first) falls back
+    with pytest.raises(TypeError, match=r"render_mode .*got 'human'"):
+        DoubleIntegratorEnv(render_mode="human")
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [
@@ -143,7 +149,6 @@ def test_stationary_gain() -> None:
         ({"horizon": 0}, r"horizon .*got 0"),
         ({"q_weight": [1.0, 2.0]}, r"q_weight .*got \[1\.0, 2\.0\]"),
         ({"init_low": 1.0, "init_high": -1.0}, r"init_low must be <= init_high, got 1\.0 and -1\.0"),
-        ({"render_mode": "human"}, r"render_mode .*got 'human'"),
     ],
 )
 def test_invalid_args(kwargs, match) -> None:

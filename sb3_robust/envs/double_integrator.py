@@ -1,4 +1,4 @@
-"""Double-integrator robot MDP (seed 003) with its exact LQR oracle."""
+"""Double-integrator robot MDP (unit-inertia joints, quadratic cost) with its exact LQR oracle."""
 
 from __future__ import annotations
 
@@ -29,27 +29,27 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     """
     Double-integrator robot MDP: ``n_dof`` unit-inertia joints driven by torques, with a quadratic cost.
 
-    The continuous-state, continuous-action robot MDP of seed 003, with a learning oracle: since the
+    The continuous-state, continuous-action robot MDP of a linearised manipulator, with a learning oracle: since the
     dynamics are linear and the cost quadratic, the discrete-time LQR gives the optimal policy and its
     exact expected return, against which a learned policy can be scored.
 
     State ``x = (q, dq)`` in R^{2n}, action ``u`` in R^n (torques, clipped to ``[-action_limit, action_limit]``).
-    Semi-implicit (symplectic) Euler, as written in SPEC §6:
+    Semi-implicit (symplectic) Euler:
 
     .. code-block:: text
 
         dq' = dq + dt * u        q' = q + dt * dq'        i.e. x' = A x + B u,
         A = [[I, dt I], [0, I]],  B = [[dt^2 I], [dt I]]
 
-    (the listing in seed 003 updates ``q`` with the old velocity, explicit Euler; both are linear, we follow the
-    spec). Reward at step t: ``-(x_t^T Q x_t + u_t^T R u_t)`` with the state *before* the step and the applied
+    (explicit Euler, which updates ``q`` with the old velocity, is linear too; we use the semi-implicit form).
+    Reward at step t: ``-(x_t^T Q x_t + u_t^T R u_t)`` with the state *before* the step and the applied
     (clipped) action, ``Q = diag(q_weight, dq_weight)``, ``R = r_weight * I``. The observation is ``x`` (float32;
-    the state is kept in float64 internally, see :attr:`state`).
+    the state is kept in float64 internally, see ``state``).
 
-    Departures from the seed: the joint positions are NOT clipped (the seed's joint limits would make the
+    Choices: the joint positions are NOT clipped (joint limits would make the
     dynamics nonlinear and the LQR solution no longer optimal); episodes never terminate by default (only the
-    ``TimeLimit`` of the registration, 200 steps, truncates them); the seed's termination on ``||x'|| > 1e3``
-    can be enabled with ``max_state_norm=1e3``. The defaults keep the seed's ``Q = I`` and
+    ``TimeLimit`` of the registration, 200 steps, truncates them); a termination on ``||x'|| > 1e3``
+    can be enabled with ``max_state_norm=1e3``. The defaults keep ``Q = I`` and
     torque limit 10 but raise ``R`` from 0.01 to 0.1: with ``R = 0.01`` the optimal action from the corners of
     the initial box reaches 12.1 and would be clipped; with ``R = 0.1`` it peaks at 5.68 (``n_dof=1``), so
     clipping never binds on the optimal path from any initial state (``u_t`` is linear in ``x_0``, so its
@@ -65,9 +65,10 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     :param init_high: Upper corner of the uniform initial-state box (scalar or shape ``(2n,)``)
     :param gamma: Discount factor used by the LQR oracle by default
     :param horizon: Horizon used by the LQR oracle by default (match the ``TimeLimit``, 200 when registered)
-    :param max_state_norm: If not None, terminate when ``||x'|| > max_state_norm`` (the seed uses 1e3)
+    :param max_state_norm: If not None, terminate when ``||x'|| > max_state_norm`` (e.g. 1e3)
     :param render_mode: Unsupported, must be None (kept for ``gym.make`` compatibility)
     :raises ValueError: If a parameter is out of its domain
+    :raises TypeError: If ``render_mode`` is not None (so SB3's ``make_vec_env`` falls back to no rendering)
     """
 
     metadata = {"render_modes": [], "render_fps": 10}
@@ -102,7 +103,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         if max_state_norm is not None and not max_state_norm > 0:
             raise ValueError(f"max_state_norm must be > 0 or None, got {max_state_norm}")
         if render_mode is not None:
-            raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
+            # TypeError: SB3's maybe_make_env retries gym.make without render_mode on a TypeError
+            raise TypeError(f"render_mode must be None (no rendering), got {render_mode!r}")
         n = self.n_dof = int(n_dof)
         q_w, dq_w = _as_vector("q_weight", q_weight, n), _as_vector("dq_weight", dq_weight, n)
         if np.any(q_w < 0) or np.any(dq_w < 0):

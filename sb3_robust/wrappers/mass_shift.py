@@ -174,11 +174,11 @@ class MassShiftWrapper(ParameterRandomizationWrapper):
     """
     Mass shift: scale ``model.body_mass`` of a MuJoCo env (all bodies or a named subset) by a fixed or random factor.
 
-    The robustness protocol of the seeds: evaluate (or train) with the masses set to ``nominal * scale``; with
+    The robustness protocol of Tessler et al. (2019): evaluate (or train) with the masses set to ``nominal * scale``; with
     ``scale_range`` a factor is drawn uniformly per episode (domain randomisation). A specialisation of
     :class:`ParameterRandomizationWrapper` on the ``body_mass`` field; the factor is in ``info["mass_scale"]``
     (and in ``info["model_scales"]``) after ``reset()`` and ``step()``, and the nominal masses are restored by
-    ``close()``. Only ``body_mass`` is changed (not ``body_inertia``), as in the seeds' protocol.
+    ``close()``. Only ``body_mass`` is changed (not ``body_inertia``), as in that protocol.
 
     Example:
         >>> import gymnasium as gym

@@ -28,6 +28,26 @@ def config_path(algo: str) -> Path:
     return Path(str(files("sb3_robust.zoo_configs").joinpath(f"{algo}.yml")))
 
 
+class _TrialId(int):
+    """A trial id that is true even when it is 0 (rl_zoo3 2.9 tests ``if ... and self.trial_id:``)."""
+
+    def __bool__(self) -> bool:
+        return True
+
+
+def _experiment_manager_class() -> type:
+    """rl_zoo3's ExperimentManager, with ``--trial-id 0`` honoured (upstream silently ignores trial 0)."""
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    class RobustExperimentManager(ExperimentManager):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            if self.trial_id is not None:
+                self.trial_id = _TrialId(self.trial_id)
+
+    return RobustExperimentManager
+
+
 def register_zoo() -> None:
     """Add the sb3_robust algorithms to rl_zoo3's ALGOS, HYPERPARAMS_SAMPLER and HYPERPARAMS_CONVERTER (idempotent)."""
     import rl_zoo3
@@ -44,6 +64,10 @@ def register_zoo() -> None:
     for algo, (sampler, converter) in SAMPLERS.items():
         rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER[algo] = sampler
         rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER[algo] = converter
+    if not getattr(rl_zoo3.train.ExperimentManager, "_sb3_robust", False):
+        manager = _experiment_manager_class()
+        manager._sb3_robust = True
+        rl_zoo3.train.ExperimentManager = manager
 
 
 __all__ = ["ALGOS", "config_path", "register_zoo"]

@@ -86,10 +86,10 @@ def robustness(argv: Sequence[str]) -> None:
 
     :param argv: command-line arguments (see ``--help``)
     """
+    import gymnasium as gym
     import rl_zoo3.utils
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    import gymnasium as gym
     from sb3_robust.evaluation import (
         DEFAULT_MASS_SCALES,
         evaluate_robustness,
@@ -101,7 +101,10 @@ def robustness(argv: Sequence[str]) -> None:
     from sb3_robust.zoo import register_zoo
 
     register_zoo()
-    parser = argparse.ArgumentParser(prog="sb3-robust robustness", description=robustness.__doc__)
+    parser = argparse.ArgumentParser(
+        prog="sb3-robust robustness",
+        description="Evaluate trained models over a body-mass grid and a mass x action-noise grid; write CSVs and PNGs.",
+    )
     parser.add_argument("--env", required=True, help="Gymnasium MuJoCo environment id, e.g. Hopper-v5")
     parser.add_argument(
         "--model",
@@ -131,7 +134,10 @@ def robustness(argv: Sequence[str]) -> None:
             parser.error(f"unknown algorithm {algo!r} in --model; choose from {sorted(rl_zoo3.utils.ALGOS)}")
         if name in models:
             parser.error(f"two models are named {name!r}: name them NAME:ALGO=PATH")
-        model_file, stats_file = _find_model(Path(path), args.env)
+        try:
+            model_file, stats_file = _find_model(Path(path), args.env)
+        except FileNotFoundError as error:
+            parser.error(f"--model {spec}: {error}")
         models[name] = rl_zoo3.utils.ALGOS[algo].load(model_file, device="cpu")
         if stats_file is not None:
             vec_normalize = VecNormalize.load(str(stats_file), DummyVecEnv([lambda: gym.make(args.env)]))

@@ -32,7 +32,12 @@ def convert_ar_ddpg_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     :param sampled_params: ``trial.params``
     :return: constructor keyword arguments
     """
-    return convert_offpolicy_params(sampled_params)
+    hyperparams = convert_offpolicy_params(sampled_params)
+    if hyperparams.get("noise_type") is None:
+        # rl_zoo3 turns noise_type/noise_std into an action noise only when a type is set: drop them otherwise
+        hyperparams.pop("noise_type", None)
+        hyperparams.pop("noise_std", None)
+    return hyperparams
 
 
 #: algorithm name → (sampler, converter)

@@ -6,9 +6,11 @@ from typing import Any
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import BitFlippingEnv
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_robust import ActionRobustDDPG
@@ -175,3 +177,21 @@ def test_cuda(case: AlgoCase, tmp_path) -> None:
     loaded = case.algo.load(tmp_path / "model.zip", device="cuda")
     obs = model.observation_space.sample()
     np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+
+
+def test_her_multi_input(case: AlgoCase) -> None:
+    """Goal-conditioned Dict observations with SB3's HerReplayBuffer and the MultiInputPolicy."""
+    env = BitFlippingEnv(n_bits=4, continuous=True, max_steps=4)
+    model = case.algo(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs=dict(n_sampled_goal=2, goal_selection_strategy="future"),
+        **{**case.kwargs, "learning_starts": 50},
+        seed=0,
+    )
+    model.learn(150)
+    assert model._n_updates > 0
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == env.action_space.shape

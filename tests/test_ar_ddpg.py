@@ -8,7 +8,7 @@ import torch as th
 from stable_baselines3 import DDPG
 from stable_baselines3.common.buffers import ReplayBufferSamples
 from stable_baselines3.common.logger import configure
-from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
 from sb3_robust import ActionRobustDDPG
 
@@ -300,3 +300,13 @@ def test_invalid_hyperparameters(kwargs: dict, error: type[Exception], match: st
     # an env id that does not exist: the check must come before the env (or any network) is built
     with pytest.raises(error, match=match):
         ActionRobustDDPG("MlpPolicy", "NoSuchEnv-v0", **kwargs)
+
+
+@pytest.mark.parametrize("mixture", ["probabilistic", "noisy"])
+def test_ornstein_uhlenbeck_noise(mixture: str) -> None:
+    """The paper's OU exploration noise (θ=0.15, σ=0.2) drives the actor's part of the behaviour."""
+    noise = OrnsteinUhlenbeckActionNoise(np.zeros(1), 0.2 * np.ones(1), theta=0.15)
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture=mixture, alpha=0.1, action_noise=noise, seed=0, **TINY)
+    model.learn(250)
+    assert model._n_updates > 0
+    assert not np.allclose(noise.noise_prev, 0.0)

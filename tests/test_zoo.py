@@ -463,3 +463,23 @@ def test_cli_unknown_command(capsys):
         cli.main(["bogus"])
     assert error.value.code != 0
     assert "bogus" in capsys.readouterr().err
+
+
+def test_wheel_ships_the_zoo_configs(tmp_path):
+    """A non-editable install finds zoo_configs/: the wheel carries them as sb3_robust/zoo_configs/*.yml."""
+    import zipfile
+
+    repo = Path(__file__).resolve().parents[1]
+    result = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(repo)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    (wheel,) = tmp_path.glob("sb3_robust-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    for config in (repo / "zoo_configs").glob("*.yml"):
+        assert f"sb3_robust/zoo_configs/{config.name}" in names
+    assert "sb3_robust/py.typed" in names
+    assert "sb3_robust/version.txt" in names

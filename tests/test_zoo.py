@@ -320,20 +320,13 @@ def test_cli_trial_id_without_noise(optimized_study):
     assert ActionRobustDDPG.load(model_file, device="cpu").alpha == params["alpha"]
 
 
-def test_cli_trial_id_zero_runs(optimized_study):
-    cwd, _, optimize_result = optimized_study
+def test_cli_trial_id_zero_uses_the_trial(optimized_study):
+    """rl_zoo3 2.9.2 tests ``if ... and self.trial_id:`` and ignores trial 0; our bridge honours it."""
+    cwd, storage, optimize_result = optimized_study
     assert optimize_result.returncode == 0, _explain(optimize_result)
     result, model_file = _train_trial(cwd, 0, "logs_trial0")
     assert result.returncode == 0, _explain(result)
     assert model_file.is_file()
-
-
-def test_cli_trial_id_zero_uses_the_trial(optimized_study):
-    """rl_zoo3 2.9.2 tests ``if ... and self.trial_id:`` and ignores trial 0; our bridge honours it."""
-    cwd, storage, _ = optimized_study
-    model_file = cwd / "logs_trial0" / "ar_ddpg" / "Pendulum-v1_1" / "Pendulum-v1.zip"
-    if not model_file.is_file():
-        pytest.fail("test_cli_trial_id_zero_runs did not produce a model")
     params = _load_study(storage, "s").trials[0].params
     model = ActionRobustDDPG.load(model_file, device="cpu")
     assert (model.alpha, model.n_actor_steps) == (params["alpha"], params["n_actor_steps"])

@@ -29,7 +29,7 @@ def discounted_return(env: DoubleIntegratorEnv, x0: np.ndarray, policy, horizon:
 @pytest.mark.filterwarnings("ignore:.*symmetric and normalized")  # our actions are torques in [-u_max, u_max]
 @pytest.mark.filterwarnings("ignore:.*Box observation space m..imum value is")  # unbounded: x is not clipped
 def test_check_env(n_dof) -> None:
-    check_env(DoubleIntegratorEnv(n_dof=n_dof), skip_render_check=True)
+    check_env(gym.make("DoubleIntegrator-v0", n_dof=n_dof, render_mode="rgb_array").unwrapped)
     sb3_check_env(DoubleIntegratorEnv(n_dof=n_dof))
 
 
@@ -132,10 +132,18 @@ def test_stationary_gain() -> None:
     assert total == pytest.approx(single.expected_return(K), rel=1e-9)
 
 
-def test_render_mode_is_a_type_error() -> None:
-    # TypeError, so that SB3's maybe_make_env (which tries render_mode="rgb_array" first) falls back
+def test_render_mode() -> None:
     with pytest.raises(TypeError, match=r"render_mode .*got 'human'"):
         DoubleIntegratorEnv(render_mode="human")
+    env = DoubleIntegratorEnv(n_dof=2, render_mode="rgb_array")
+    env.reset(seed=0, options={"state": [0.0, 1.0, 0.0, 0.0]})
+    image = env.render()
+    assert image.shape == (48, 200, 3) and image.dtype == np.uint8
+    red = np.argwhere((image == (220, 30, 30)).all(axis=2))
+    # joint 0 at q=0 is drawn in the middle of the first row, joint 1 at q=1 (half of the half-span) further right
+    assert abs(np.median(red[red[:, 0] < 24][:, 1]) - 100) <= 1
+    assert abs(np.median(red[red[:, 0] >= 24][:, 1]) - 149) <= 1
+    assert DoubleIntegratorEnv().render() is None
 
 
 @pytest.mark.parametrize(

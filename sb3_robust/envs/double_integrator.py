@@ -66,12 +66,13 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     :param gamma: Discount factor used by the LQR oracle by default
     :param horizon: Horizon used by the LQR oracle by default (match the ``TimeLimit``, 200 when registered)
     :param max_state_norm: If not None, terminate when ``||x'|| > max_state_norm`` (e.g. 1e3)
-    :param render_mode: Unsupported, must be None (kept for ``gym.make`` compatibility)
+    :param render_mode: None or ``"rgb_array"`` (one row per joint: a red dot at ``q`` on a track over
+        ``[-2 * init_high, 2 * init_high]``, drawn with numpy)
     :raises ValueError: If a parameter is out of its domain
-    :raises TypeError: If ``render_mode`` is not None (so SB3's ``make_vec_env`` falls back to no rendering)
+    :raises TypeError: If ``render_mode`` is not None or ``"rgb_array"``
     """
 
-    metadata = {"render_modes": [], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -102,9 +103,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"horizon must be a positive integer, got {horizon}")
         if max_state_norm is not None and not max_state_norm > 0:
             raise ValueError(f"max_state_norm must be > 0 or None, got {max_state_norm}")
-        if render_mode is not None:
-            # TypeError: SB3's maybe_make_env retries gym.make without render_mode on a TypeError
-            raise TypeError(f"render_mode must be None (no rendering), got {render_mode!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise TypeError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         n = self.n_dof = int(n_dof)
         q_w, dq_w = _as_vector("q_weight", q_weight, n), _as_vector("dq_weight", dq_weight, n)
         if np.any(q_w < 0) or np.any(dq_w < 0):
@@ -158,6 +158,25 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         return self.state.astype(np.float32), reward, terminated, False, {}
 
     # -------------------------------------------------------------------------------------- oracle
+    def render(self) -> np.ndarray | None:
+        """
+        Render the joint positions: one 24-pixel row per joint, a grey track with a centre tick and a red dot at ``q``.
+
+        :return: an ``(24 * n_dof, 200, 3)`` uint8 image for ``render_mode="rgb_array"``, else None
+        """
+        if self.render_mode != "rgb_array":
+            return None
+        height, width = 24, 200
+        image = np.full((height * self.n_dof, width, 3), 255, dtype=np.uint8)
+        half_span = 2.0 * max(float(np.max(np.abs(self.init_high[: self.n_dof]))), 1e-6)
+        for joint in range(self.n_dof):
+            top = joint * height
+            image[top + height // 2, :] = 160  # the track
+            image[top + 4 : top + height - 4, width // 2] = 100  # q = 0
+            column = int(np.clip((self.state[joint] / half_span + 1.0) / 2.0 * (width - 1), 0, width - 1))
+            image[top + 6 : top + height - 6, max(column - 3, 0) : column + 4] = (220, 30, 30)
+        return image
+
     def _oracle_args(self, horizon: int | None, gamma: float | None) -> tuple[int, float]:
         horizon = self.horizon if horizon is None else horizon
         gamma = self.gamma if gamma is None else gamma

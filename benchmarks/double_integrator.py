@@ -21,6 +21,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 import sb3_robust  # noqa: F401  (registers DoubleIntegrator-v0)
 from sb3_robust import ActionRobustDDPG
+from sb3_robust.common.utils import resolve_activation_fn
 
 ENV_ID = "DoubleIntegrator-v0"
 
@@ -46,10 +47,17 @@ def main() -> None:
     parser.add_argument("--timesteps", type=int, default=30_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--learning-starts", type=int, default=1_000)
+    parser.add_argument("--learning-rate", type=float, default=1e-3)
+    parser.add_argument("--noise-std", type=float, default=0.1, help="Gaussian exploration noise, in [-1, 1] units")
+    parser.add_argument("--net-arch", type=int, nargs="+", default=[64, 64])
+    parser.add_argument("--activation", default="relu", help="activation function name (relu, tanh, ...)")
+    parser.add_argument("--action-limit", type=float, default=None, help="the env's torque limit (default: the env's)")
     args = parser.parse_args()
     th.set_num_threads(1)
 
-    env = gym.make(ENV_ID)
+    env_kwargs = {} if args.action_limit is None else {"action_limit": args.action_limit}
+    env = gym.make(ENV_ID, **env_kwargs)
     base = env.unwrapped
     gamma = base.gamma
     eval_seeds = range(10_000, 10_000 + args.episodes)
@@ -63,18 +71,19 @@ def main() -> None:
         ratios = []
         for seed in args.seeds:
             kwargs = dict(
-                learning_starts=1_000,
+                learning_starts=args.learning_starts,
+                learning_rate=args.learning_rate,
                 batch_size=256,
                 gamma=gamma,
-                policy_kwargs=dict(net_arch=[64, 64]),
-                action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)),
+                policy_kwargs=dict(net_arch=args.net_arch, activation_fn=resolve_activation_fn(args.activation)),
+                action_noise=NormalActionNoise(np.zeros(1), args.noise_std * np.ones(1)),
                 seed=seed,
             )
             if algo == "ddpg":
-                model = DDPG("MlpPolicy", ENV_ID, **kwargs)
+                model = DDPG("MlpPolicy", gym.make(ENV_ID, **env_kwargs), **kwargs)
             else:
                 mixture = "noisy" if algo == "ar_ddpg_nr" else "probabilistic"
-                model = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture=mixture, alpha=0.1, **kwargs)
+                model = ActionRobustDDPG("MlpPolicy", gym.make(ENV_ID, **env_kwargs), mixture=mixture, alpha=0.1, **kwargs)
             start = time.time()
             model.learn(args.timesteps)
             learned = discounted_cost(env, lambda obs, t, m=model: m.predict(obs, deterministic=True)[0], eval_seeds, gamma)

@@ -20,10 +20,8 @@ from pathlib import Path
 import pandas as pd
 import torch as th
 
-from sb3_robust.demo import DEMO_ENV_ID, DEMO_TIMESTEPS, make_model
+from sb3_robust.demo import DEMO_ENV_ID, DEMO_TIMESTEPS, VARIANTS, make_model
 from sb3_robust.evaluation import DEFAULT_MASS_SCALES, evaluate_robustness, plot_mass_sweep, robustness_summary
-
-VARIANTS = ("ar_ddpg", "ddpg", "ddpg_mass_rand")
 
 
 def run(args: argparse.Namespace) -> None:
@@ -82,7 +80,7 @@ def main() -> None:
     parser.add_argument("--env", default=DEMO_ENV_ID)
     parser.add_argument("--timesteps", type=int, default=DEMO_TIMESTEPS)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    parser.add_argument("--variants", nargs="+", default=["ar_ddpg", "ddpg", "ddpg_mass_rand"], choices=VARIANTS)
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--out", default="benchmarks/results/robustness")
     args = parser.parse_args()

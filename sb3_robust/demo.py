@@ -26,6 +26,7 @@ from sb3_robust.wrappers import MassShiftWrapper
 #: The task and recipe of the demo (and of ``benchmarks/robustness.py``).
 DEMO_ENV_ID = "InvertedDoublePendulum-v5"
 DEMO_TIMESTEPS = 30_000
+VARIANTS = ("ar_ddpg", "ar_ddpg_nr", "ddpg", "ddpg_mass_rand")
 DEMO_MASSES = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
 
 
@@ -51,7 +52,8 @@ def make_model(variant: str, env_id: str, seed: int) -> BaseAlgorithm:
     """
     Build one contender.
 
-    :param variant: ``"ar_ddpg"`` (PR-MDP, α = 0.1, N = 10), ``"ddpg"``, or ``"ddpg_mass_rand"``
+    :param variant: ``"ar_ddpg"`` (PR-MDP, α = 0.1, N = 10), ``"ar_ddpg_nr"`` (NR-MDP, α = 0.1, N = 1), ``"ddpg"``,
+        or ``"ddpg_mass_rand"``
         (DDPG trained with the masses of all bodies drawn per episode from U[0.5, 2.0])
     :param env_id: the environment id
     :param seed: the seed
@@ -60,11 +62,13 @@ def make_model(variant: str, env_id: str, seed: int) -> BaseAlgorithm:
     kwargs = common_kwargs(env_id, seed)
     if variant == "ar_ddpg":
         return ActionRobustDDPG("MlpPolicy", env_id, mixture="probabilistic", alpha=0.1, n_actor_steps=10, **kwargs)
+    if variant == "ar_ddpg_nr":
+        return ActionRobustDDPG("MlpPolicy", env_id, mixture="noisy", alpha=0.1, n_actor_steps=1, **kwargs)
     if variant == "ddpg":
         return DDPG("MlpPolicy", env_id, **kwargs)
     if variant == "ddpg_mass_rand":
         return DDPG("MlpPolicy", MassShiftWrapper(gym.make(env_id), scale_range=(0.5, 2.0)), **kwargs)
-    raise ValueError(f"variant must be one of ('ar_ddpg', 'ddpg', 'ddpg_mass_rand'), got {variant!r}")
+    raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
 
 
 def main(argv: Sequence[str] | None = None) -> None:

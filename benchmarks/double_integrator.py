@@ -51,6 +51,7 @@ def main() -> None:
     parser.add_argument("--learning-rate", type=float, default=1e-3)
     parser.add_argument("--noise-std", type=float, default=0.1, help="Gaussian exploration noise, in [-1, 1] units")
     parser.add_argument("--net-arch", type=int, nargs="+", default=[64, 64])
+    parser.add_argument("--n-critics", type=int, default=1, help="critics (2: the min over twins in the target)")
     parser.add_argument("--activation", default="relu", help="activation function name (relu, tanh, ...)")
     parser.add_argument("--action-limit", type=float, default=None, help="the env's torque limit (default: the env's)")
     args = parser.parse_args()
@@ -75,7 +76,9 @@ def main() -> None:
                 learning_rate=args.learning_rate,
                 batch_size=256,
                 gamma=gamma,
-                policy_kwargs=dict(net_arch=args.net_arch, activation_fn=resolve_activation_fn(args.activation)),
+                policy_kwargs=dict(
+                    net_arch=args.net_arch, activation_fn=resolve_activation_fn(args.activation), n_critics=args.n_critics
+                ),
                 action_noise=NormalActionNoise(np.zeros(1), args.noise_std * np.ones(1)),
                 seed=seed,
             )

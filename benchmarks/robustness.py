@@ -71,7 +71,27 @@ def report(args: argparse.Namespace) -> None:
         out / "mass_sweep.png",
         title=f"{args.env}, {df.seed.nunique()} seeds (mean ± std over seeds)",
     )
-    print(f"wrote {out / 'summary.csv'}, {out / 'mass_table.csv'}, {out / 'mass_sweep.png'}")
+    (out / "table.md").write_text(markdown_table(per_seed, pd.concat(per_seed_summary)))
+    print(f"wrote {out / 'summary.csv'}, {out / 'mass_table.csv'}, {out / 'table.md'}, {out / 'mass_sweep.png'}")
+
+
+def markdown_table(per_seed: pd.DataFrame, per_seed_summary: pd.DataFrame, masses=(0.5, 0.7, 0.9, 1.0, 1.2, 1.5, 2.0)) -> str:
+    """Mean ± std over seeds at a few masses, the worst case and the normalised area, as a Markdown table."""
+    header = "| variant | seeds | " + " | ".join(f"m = {m}" for m in masses) + " | worst case | area (normalised) |"
+    lines = [header, "|---" * (len(masses) + 4) + "|"]
+    for model, group in per_seed.groupby("model"):
+        cells = []
+        for mass in masses:
+            values = group[group.mass_scale == mass]["return"]
+            cells.append(f"{values.mean():.0f} ± {values.std():.0f}")
+        summary = per_seed_summary[per_seed_summary.model == model]
+        worst, area = summary.worst_case_return, summary.normalized_auc
+        lines.append(
+            f"| {model} | {group.seed.nunique()} | "
+            + " | ".join(cells)
+            + f" | {worst.mean():.0f} ± {worst.std():.0f} | {area.mean():.0f} ± {area.std():.0f} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def main() -> None:

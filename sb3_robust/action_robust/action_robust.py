@@ -236,12 +236,16 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
         actor_action = self.policy.scale_action(actor_action)
         if action_noise is not None:
             actor_action = np.clip(actor_action + action_noise(), -1, 1)
-        # Adversary: clip(μ̄(s)), no exploration noise
-        with th.no_grad():
-            obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)
-            adversary_action = self.policy.adversary_predict(obs_tensor).cpu().numpy().reshape(actor_action.shape)
+
+        def adversary_action() -> np.ndarray:
+            # Adversary: clip(μ̄(s)), no exploration noise
+            with th.no_grad():
+                obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)
+                action = self.policy.adversary_predict(obs_tensor).cpu().numpy().reshape(actor_action.shape)
+            return np.clip(action, -1, 1)
+
         buffer_action, adversary_plays = mix_behaviour_actions(
-            actor_action, np.clip(adversary_action, -1, 1), self.alpha, self.mixture, self._mixture_rng
+            actor_action, adversary_action, self.alpha, self.mixture, self._mixture_rng
         )
         self._n_adversary_actions += int(adversary_plays.sum())
         self._n_policy_actions += n_envs

@@ -5,6 +5,8 @@ PR-MDP (``"probabilistic"``): with probability 1 − α the actor's action is pl
 NR-MDP (``"noisy"``): the played action is the convex combination (1 − α)·a + α·ā.
 """
 
+from collections.abc import Callable
+
 import numpy as np
 import torch as th
 from stable_baselines3.common.policies import ContinuousCritic
@@ -14,7 +16,7 @@ MIXTURES = ("probabilistic", "noisy")
 
 def mix_behaviour_actions(
     actor_action: np.ndarray,
-    adversary_action: np.ndarray,
+    adversary_action: Callable[[], np.ndarray],
     alpha: float,
     mixture: str,
     rng: np.random.Generator,
@@ -23,18 +25,21 @@ def mix_behaviour_actions(
     The joint behaviour policy π_mix(μ, μ̄) on a batch of actions (one row per env).
 
     :param actor_action: the actor's (noisy, clipped) actions, shape (n_envs, action_dim)
-    :param adversary_action: the adversary's actions, shape (n_envs, action_dim)
+    :param adversary_action: returns the adversary's actions, shape (n_envs, action_dim); called only when
+        needed (PR-MDP: only on steps where the adversary plays in some env, so most steps skip its forward pass)
     :param alpha: α, the adversary's probability (PR) or weight (NR)
     :param mixture: ``"probabilistic"`` or ``"noisy"``
     :param rng: generator for the PR coin flips (one per env)
     :return: the played actions and a boolean mask of the rows where the adversary played (PR; all False for NR)
     """
     if mixture == "probabilistic":
-        # PR-MDP: one Bernoulli(α) draw per env; shape (n_envs, 1) broadcasts over the action dims
+        # PR-MDP: one Bernoulli(α) draw per env, shape (n_envs,)
         adversary_plays = rng.random(actor_action.shape[0]) < alpha
-        return np.where(adversary_plays[:, None], adversary_action, actor_action), adversary_plays
+        if not adversary_plays.any():
+            return actor_action, adversary_plays
+        return np.where(adversary_plays[:, None], adversary_action(), actor_action), adversary_plays
     # NR-MDP: (1 − α)·a + α·ā
-    played = (1.0 - alpha) * actor_action + alpha * adversary_action
+    played = (1.0 - alpha) * actor_action + alpha * adversary_action()
     return played, np.zeros(actor_action.shape[0], dtype=bool)
 
 

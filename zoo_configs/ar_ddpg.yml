@@ -56,18 +56,23 @@ Hopper-v5:
 Walker2d-v5:
   <<: *mujoco-defaults
 
-# The double-integrator robot MDP (sb3_robust), with its exact LQR optimum as an oracle
+# The double-integrator robot MDP (sb3_robust), with its exact LQR optimum as an oracle.
+# The recipe of benchmarks/double_integrator.py: torque limit 6 (above the optimal policy's largest torque, 5.68),
+# a short warm-up, twin critics with the min in the target.
 DoubleIntegrator-v0:
   n_timesteps: !!float 3e4
   policy: MlpPolicy
+  env_kwargs:
+    action_limit: 6.0
   mixture: probabilistic
   alpha: 0.1
   n_actor_steps: 10
   gamma: 0.99
-  learning_starts: 1000
+  learning_starts: 100
   noise_type: normal
   noise_std: 0.1
   batch_size: 256
-  learning_rate: !!float 1e-3
+  learning_rate: !!float 3e-4
   policy_kwargs:
     net_arch: [64, 64]
+    n_critics: 2

@@ -49,7 +49,10 @@ def _experiment_manager_class() -> type:
 
 
 def register_zoo() -> None:
-    """Add the sb3_robust algorithms to rl_zoo3's ALGOS, HYPERPARAMS_SAMPLER and HYPERPARAMS_CONVERTER (idempotent)."""
+    """
+    Add the sb3_robust algorithms to rl_zoo3's ALGOS, HYPERPARAMS_SAMPLER and HYPERPARAMS_CONVERTER, and make
+    ``rl_zoo3.train`` use an ExperimentManager that honours ``--trial-id 0`` (idempotent).
+    """
     import rl_zoo3
     import rl_zoo3.enjoy
     import rl_zoo3.exp_manager

@@ -167,3 +167,15 @@ def test_invalid_args(kwargs, match) -> None:
 def test_expected_return_bad_gain_shape() -> None:
     with pytest.raises(ValueError, match=r"gain must have shape"):
         DoubleIntegratorEnv().expected_return(np.zeros((2, 2)))
+
+
+def test_subprocess_workers_register_the_env() -> None:
+    """``sb3_robust:DoubleIntegrator-v0`` imports the package (and registers the env) in worker processes."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    env = make_vec_env("sb3_robust:DoubleIntegrator-v0", n_envs=2, vec_env_cls=SubprocVecEnv, seed=0)
+    try:
+        assert env.reset().shape == (2, 2)
+    finally:
+        env.close()

@@ -4,7 +4,6 @@ from typing import Any
 
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor, NatureCNN
 from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.td3.policies import Actor, TD3Policy
@@ -141,4 +140,4 @@ class MultiInputPolicy(ActionRobustPolicy):
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
 
-__all__ = ["ActionRobustPolicy", "BasePolicy", "CnnPolicy", "MlpPolicy", "MultiInputPolicy"]
+__all__ = ["ActionRobustPolicy", "CnnPolicy", "MlpPolicy", "MultiInputPolicy"]

@@ -1,9 +1,18 @@
-"""sb3_robust: robust, risk-sensitive and ensemble RL algorithms for Stable-Baselines3."""
+"""
+sb3_robust: robust, risk-sensitive and ensemble RL algorithms for Stable-Baselines3.
 
+``import sb3_robust`` registers the package's Gymnasium environments; the algorithms (and torch behind them) are
+imported on first use (``from sb3_robust import ActionRobustDDPG``), so the command line starts quickly.
+"""
+
+import importlib
 import os
+from typing import TYPE_CHECKING, Any
 
-from sb3_robust.action_robust import ActionRobustDDPG
 from sb3_robust.envs import register_envs
+
+if TYPE_CHECKING:
+    from sb3_robust.ar_ddpg import ActionRobustDDPG
 
 # Read version from file
 version_file = os.path.join(os.path.dirname(__file__), "version.txt")
@@ -11,5 +20,23 @@ with open(version_file) as file_handler:
     __version__ = file_handler.read().strip()
 
 register_envs()
+
+#: public name → module that defines it (imported lazily, PEP 562)
+_LAZY = {
+    "ActionRobustDDPG": "sb3_robust.ar_ddpg",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'sb3_robust' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
 
 __all__ = ["ActionRobustDDPG", "__version__", "register_envs"]

@@ -1,7 +1,10 @@
 """ActionRobustDDPG fidelity: exact reduction to DDPG, the PR/NR targets, Q(s, π(s)), the N:1 schedule, behaviour."""
 
+import inspect
+import warnings
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -105,6 +108,7 @@ def test_alpha_zero_behaviour_is_ddpg(mixture: str) -> None:
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
 
 
+@pytest.mark.filterwarnings("ignore:alpha=1.0:UserWarning")
 @pytest.mark.parametrize("alpha", [0.0, 0.3, 1.0])
 def test_pr_target_is_exact_expectation(alpha: float) -> None:
     model = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture="probabilistic", alpha=alpha, gamma=0.9, seed=0, **TINY)
@@ -117,6 +121,7 @@ def test_pr_target_is_exact_expectation(alpha: float) -> None:
     th.testing.assert_close(model._critic_target(batch), expected, rtol=0, atol=1e-6)
 
 
+@pytest.mark.filterwarnings("ignore:alpha=1.0:UserWarning")
 @pytest.mark.parametrize("alpha", [0.0, 0.3, 1.0])
 def test_nr_target_mixes_actions(alpha: float) -> None:
     model = ActionRobustDDPG("MlpPolicy", ENV_ID, mixture="noisy", alpha=alpha, gamma=0.9, seed=0, **TINY)
@@ -245,6 +250,7 @@ def test_nr_behaviour_is_convex_combination() -> None:
     np.testing.assert_allclose(played, np.repeat(0.7 * mu + 0.3 * nu, 3, axis=0), rtol=0, atol=1e-6)
 
 
+@pytest.mark.filterwarnings("ignore:alpha=1.0:UserWarning")
 def test_actor_only_behaviour_ablation() -> None:
     model = ActionRobustDDPG("MlpPolicy", ENV_ID, alpha=1.0, behaviour="actor", n_actor_steps=1, seed=0, **TINY)
     played, mu, _ = _sample(model, n=5)
@@ -310,3 +316,111 @@ def test_ornstein_uhlenbeck_noise(mixture: str) -> None:
     model.learn(250)
     assert model._n_updates > 0
     assert not np.allclose(noise.noise_prev, 0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# The input contract: DDPG's signature first, checks at construction and again after load()
+# ---------------------------------------------------------------------------------------------
+
+
+def test_signature_starts_with_ddpgs() -> None:
+    """A positional DDPG call keeps its meaning: DDPG's parameters first, in DDPG's order, ours after n_steps."""
+    ddpg = list(inspect.signature(DDPG.__init__).parameters)
+    ours = list(inspect.signature(ActionRobustDDPG.__init__).parameters)
+    n_base = ddpg.index("n_steps") + 1
+    assert ours[:n_base] == ddpg[:n_base]
+    own = ["mixture", "alpha", "n_actor_steps", "flip_schedule", "other_player", "behaviour", "robust_updates"]
+    own.append("actor_learning_rate")
+    assert ours[n_base : n_base + len(own)] == own
+    # then the rest of DDPG's (tensorboard_log, policy_kwargs, verbose, seed, device, _init_setup_model), in its order
+    assert ours[n_base + len(own) :] == ddpg[n_base:]
+    # the positional meaning is DDPG's
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, 3e-4, 5_000, 7, 16, policy_kwargs=dict(net_arch=[8]))
+    assert (model.learning_rate, model.buffer_size, model.learning_starts, model.batch_size) == (3e-4, 5_000, 7, 16)
+
+
+def test_numpy_scalars_are_numbers() -> None:
+    model = ActionRobustDDPG(
+        "MlpPolicy", ENV_ID, alpha=np.float32(0.25), n_actor_steps=np.int64(3), gamma=np.float64(0.9), **TINY
+    )
+    assert type(model.alpha) is float and model.alpha == pytest.approx(0.25)
+    assert type(model.n_actor_steps) is int and model.n_actor_steps == 3
+
+
+def test_alpha_one_warns() -> None:
+    with pytest.warns(UserWarning, match="alpha=1.0"):
+        ActionRobustDDPG("MlpPolicy", ENV_ID, alpha=1.0, **TINY)
+    # the reverse ablation trains the actor on plain DDPG updates: nothing to warn about
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ActionRobustDDPG("MlpPolicy", ENV_ID, alpha=1.0, robust_updates=False, **TINY)
+
+
+@pytest.fixture(scope="module")
+def saved_model(tmp_path_factory) -> Any:
+    path = tmp_path_factory.mktemp("ar_ddpg") / "model.zip"
+    ActionRobustDDPG("MlpPolicy", ENV_ID, seed=0, **TINY).save(path)
+    return path
+
+
+@pytest.mark.parametrize(
+    "overrides, error, match",
+    [
+        (dict(alpha=float("nan")), ValueError, "alpha"),
+        (dict(alpha=5.0), ValueError, "alpha"),
+        (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
+        (dict(mixture="both"), ValueError, "mixture"),
+        (dict(batch_size=0), ValueError, "batch_size"),
+        (dict(tau=2.0), ValueError, "tau"),
+        (dict(gamma=1.5), ValueError, "gamma"),
+        (dict(learning_starts=-1), ValueError, "learning_starts"),
+        (dict(actor_learning_rate="fast"), TypeError, "actor_learning_rate"),
+    ],
+)
+def test_load_checks_overrides(saved_model: Any, overrides: dict, error: type[Exception], match: str, monkeypatch) -> None:
+    """``load()`` skips ``__init__``: its overrides are checked before anything is trained."""
+    monkeypatch.setattr(ActionRobustDDPG, "train", lambda *args, **kwargs: pytest.fail("training started"))
+    with pytest.raises(error, match=match):
+        ActionRobustDDPG.load(saved_model, env=gym.make(ENV_ID), **overrides)
+
+
+def test_load_checks_saved_values(saved_model: Any, tmp_path) -> None:
+    """A zip whose saved values are broken (edited by hand, or saved by an older version) is rejected on load."""
+    model = ActionRobustDDPG.load(saved_model)
+    model.alpha = float("nan")
+    model.save(tmp_path / "broken.zip")
+    with pytest.raises(ValueError, match="alpha"):
+        ActionRobustDDPG.load(tmp_path / "broken.zip")
+
+
+def test_load_accepts_good_overrides(saved_model: Any) -> None:
+    model = ActionRobustDDPG.load(saved_model, env=gym.make(ENV_ID), alpha=np.float32(0.5), n_actor_steps=2)
+    assert (model.alpha, model.n_actor_steps) == (0.5, 2)
+    model.learn(150)
+    assert model._n_updates > 0
+
+
+def test_coin_flip_stream_survives_load(tmp_path) -> None:
+    """The PR coin flips: seeded like the model, saved with it, not restarted by load() (see _setup_model)."""
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, alpha=0.5, seed=7, **TINY)
+    assert model._mixture_rng.bit_generator.state == np.random.default_rng(7).bit_generator.state
+    model.learn(150)
+    state = model._mixture_rng.bit_generator.state
+    assert state != np.random.default_rng(7).bit_generator.state
+    model.save(tmp_path / "model.zip")
+    loaded = ActionRobustDDPG.load(tmp_path / "model.zip")
+    assert loaded.seed == 7
+    assert loaded._mixture_rng.bit_generator.state == state
+    loaded.set_random_seed(11)
+    assert loaded._mixture_rng.bit_generator.state == np.random.default_rng(11).bit_generator.state
+
+
+def test_budget_below_warm_up_warns() -> None:
+    model = ActionRobustDDPG("MlpPolicy", ENV_ID, **{**TINY, "learning_starts": 500})
+    with pytest.warns(UserWarning, match="learning_starts=500"):
+        model.learn(100)
+    assert model._n_updates == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model.learn(450, reset_num_timesteps=False)  # ends at 550: past the warm-up
+    assert model._n_updates > 0

@@ -99,7 +99,7 @@ FUNCTIONS = _public_functions()
 
 def test_the_expected_classes_are_checked():
     """The collection really sees the public classes (a guard against the meta-test silently checking nothing)."""
-    from sb3_robust.action_robust.policies import ActionRobustPolicy, CnnPolicy, MultiInputPolicy
+    from sb3_robust.ar_ddpg.policies import ActionRobustPolicy, CnnPolicy, MultiInputPolicy
     from sb3_robust.envs.double_integrator import DoubleIntegratorEnv
     from sb3_robust.wrappers import ActionPerturbationWrapper, MassShiftWrapper, ParameterRandomizationWrapper
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_robust.action_robust import ActionRobustDDPG
+from sb3_robust.ar_ddpg import ActionRobustDDPG
 
 #: algorithm name (``--algo``) → class
 ALGOS: dict[str, type[BaseAlgorithm]] = {

@@ -1,3 +1,4 @@
+import warnings
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -10,11 +11,46 @@ from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name
 from stable_baselines3.td3.td3 import TD3
 from torch.nn import functional as F
 
-from sb3_robust.action_robust.policies import ActionRobustPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy
-from sb3_robust.common.mixing import MIXTURES, mix_behaviour_actions, robust_next_q
-from sb3_robust.common.utils import SpaceCheckMixin, check_choice, check_range
+from sb3_robust.ar_ddpg.mixing import MIXTURES, mix_behaviour_actions, robust_next_q
+from sb3_robust.ar_ddpg.policies import ActionRobustPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy
+from sb3_robust.common.checks import (
+    SpaceCheckMixin,
+    check_bool,
+    check_choice,
+    check_int,
+    check_learning_rate,
+    check_off_policy_args,
+    check_probability,
+    warn_if_no_gradient_steps,
+)
 
 SelfActionRobustDDPG = TypeVar("SelfActionRobustDDPG", bound="ActionRobustDDPG")
+
+#: Hyperparameters checked in ``__init__`` and again after ``load()`` (see ``ActionRobustDDPG._check_arguments``).
+_CHECKED_ARGUMENTS = (
+    "learning_rate",
+    "buffer_size",
+    "learning_starts",
+    "batch_size",
+    "tau",
+    "gamma",
+    "train_freq",
+    "gradient_steps",
+    "action_noise",
+    "optimize_memory_usage",
+    "n_steps",
+    "mixture",
+    "alpha",
+    "n_actor_steps",
+    "flip_schedule",
+    "other_player",
+    "behaviour",
+    "robust_updates",
+    "actor_learning_rate",
+    "policy_kwargs",
+    "verbose",
+    "seed",
+)
 
 #: Default number of actor steps per adversary step, from the original code: 10 for PR-MDP, 1 for NR-MDP.
 DEFAULT_N_ACTOR_STEPS = {"probabilistic": 10, "noisy": 1}
@@ -36,23 +72,8 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
     :param env: The environment to learn from (if registered in Gym, can be str)
-    :param mixture: ``"probabilistic"`` (PR-MDP: with probability α the adversary's action is played) or
-        ``"noisy"`` (NR-MDP: the played action is (1 − α)·a + α·ā)
-    :param alpha: α ∈ [0, 1], the adversary's probability (PR) or weight (NR); α = 0 is DDPG
-    :param n_actor_steps: N ≥ 1 actor gradient steps per adversary gradient step (the critic is updated on every
-        step). ``None`` takes the original code's default: 10 for PR-MDP, 1 for NR-MDP
-    :param flip_schedule: if True, N adversary steps per actor step instead
-    :param other_player: which network of the *other* player the NR-MDP policy losses use:
-        ``"target"`` (the original code) or ``"online"`` (the paper's Algorithm 5). PR-MDP losses do not involve it
-    :param behaviour: who collects the data: ``"mixture"`` (the joint policy, the paper) or ``"actor"``
-        (the noisy actor alone while the robust updates are kept: the paper's off-policy action-robustness ablation)
-    :param robust_updates: if False, the critic and actor get plain DDPG updates (target Q′(s′, μ′(s′)),
-        actor loss −Q(s, μ(s))) while the data is still collected by ``behaviour`` and the adversary is still
-        trained: the reverse ablation
     :param learning_rate: learning rate for adam optimizer of the critic (and of the actor and adversary when
         ``actor_learning_rate`` is None); it can be a function of the current progress remaining (from 1 to 0)
-    :param actor_learning_rate: learning rate (or schedule) of the actor and of the adversary;
-        ``None`` uses ``learning_rate`` (the original code used 1e-4 here and 1e-3 for the critic)
     :param buffer_size: size of the replay buffer
     :param learning_starts: how many steps of the model to collect transitions for before learning starts
     :param batch_size: Minibatch size for each gradient update
@@ -71,6 +92,21 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
     :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
         at a cost of more complexity.
     :param n_steps: When n_step > 1, uses n-step return (with the NStepReplayBuffer) when updating the Q-value network.
+    :param mixture: ``"probabilistic"`` (PR-MDP: with probability α the adversary's action is played) or
+        ``"noisy"`` (NR-MDP: the played action is (1 − α)·a + α·ā)
+    :param alpha: α ∈ [0, 1], the adversary's probability (PR) or weight (NR); α = 0 is DDPG
+    :param n_actor_steps: N ≥ 1 actor gradient steps per adversary gradient step (the critic is updated on every
+        step). ``None`` takes the original code's default: 10 for PR-MDP, 1 for NR-MDP
+    :param flip_schedule: if True, N adversary steps per actor step instead
+    :param other_player: which network of the *other* player the NR-MDP policy losses use:
+        ``"target"`` (the original code) or ``"online"`` (the paper's Algorithm 5). PR-MDP losses do not involve it
+    :param behaviour: who collects the data: ``"mixture"`` (the joint policy, the paper) or ``"actor"``
+        (the noisy actor alone while the robust updates are kept: the paper's off-policy action-robustness ablation)
+    :param robust_updates: if False, the critic and actor get plain DDPG updates (target Q′(s′, μ′(s′)),
+        actor loss −Q(s, μ(s))) while the data is still collected by ``behaviour`` and the adversary is still
+        trained: the reverse ablation
+    :param actor_learning_rate: learning rate (or schedule) of the actor and of the adversary;
+        ``None`` uses ``learning_rate`` (the original code used 1e-4 here and 1e-3 for the critic)
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
     :param policy_kwargs: additional arguments to be passed to the policy on creation
     :param verbose: Verbosity level: 0 for no output, 1 for info messages (such as device or wrappers used), 2 for
@@ -92,15 +128,7 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
         self,
         policy: str | type[ActionRobustPolicy],
         env: GymEnv | str,
-        mixture: str = "probabilistic",
-        alpha: float = 0.1,
-        n_actor_steps: int | None = None,
-        flip_schedule: bool = False,
-        other_player: str = "target",
-        behaviour: str = "mixture",
-        robust_updates: bool = True,
         learning_rate: float | Schedule = 1e-3,
-        actor_learning_rate: float | Schedule | None = None,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
         batch_size: int = 256,
@@ -113,6 +141,14 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
         replay_buffer_kwargs: dict[str, Any] | None = None,
         optimize_memory_usage: bool = False,
         n_steps: int = 1,
+        mixture: str = "probabilistic",
+        alpha: float = 0.1,
+        n_actor_steps: int | None = None,
+        flip_schedule: bool = False,
+        other_player: str = "target",
+        behaviour: str = "mixture",
+        robust_updates: bool = True,
+        actor_learning_rate: float | Schedule | None = None,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
         verbose: int = 0,
@@ -120,19 +156,35 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        # User errors first, before the env or any network is built
-        check_choice("mixture", mixture, MIXTURES)
-        check_range("alpha", alpha, 0.0, 1.0)
-        if n_actor_steps is None:
+        if n_actor_steps is None and mixture in DEFAULT_N_ACTOR_STEPS:
             n_actor_steps = DEFAULT_N_ACTOR_STEPS[mixture]
-        check_range("n_actor_steps", n_actor_steps, 1, float("inf"), integer=True)
-        check_choice("other_player", other_player, ("target", "online"))
-        check_choice("behaviour", behaviour, ("mixture", "actor"))
-        for name, flag in (("flip_schedule", flip_schedule), ("robust_updates", robust_updates)):
-            if not isinstance(flag, bool):
-                raise TypeError(f"{name} must be a bool, got {flag!r}")
-        if actor_learning_rate is not None and not callable(actor_learning_rate):
-            check_range("actor_learning_rate", actor_learning_rate, 0.0, float("inf"))
+        # User errors first, before the env or any network is built (and again in _setup_model, after load())
+        self._check_arguments(
+            dict(
+                learning_rate=learning_rate,
+                buffer_size=buffer_size,
+                learning_starts=learning_starts,
+                batch_size=batch_size,
+                tau=tau,
+                gamma=gamma,
+                train_freq=train_freq,
+                gradient_steps=gradient_steps,
+                action_noise=action_noise,
+                optimize_memory_usage=optimize_memory_usage,
+                n_steps=n_steps,
+                mixture=mixture,
+                alpha=alpha,
+                n_actor_steps=n_actor_steps,
+                flip_schedule=flip_schedule,
+                other_player=other_player,
+                behaviour=behaviour,
+                robust_updates=robust_updates,
+                actor_learning_rate=actor_learning_rate,
+                policy_kwargs=policy_kwargs,
+                verbose=verbose,
+                seed=seed,
+            )
+        )
 
         super().__init__(
             policy=policy,
@@ -162,8 +214,8 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
             _init_setup_model=False,
         )
         self.mixture = mixture
-        self.alpha = float(alpha)
-        self.n_actor_steps = int(n_actor_steps)
+        self.alpha = alpha
+        self.n_actor_steps = n_actor_steps
         self.flip_schedule = flip_schedule
         self.other_player = other_player
         self.behaviour = behaviour
@@ -180,8 +232,54 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
         if _init_setup_model:
             self._setup_model()
 
+    @staticmethod
+    def _check_arguments(args: dict[str, Any]) -> dict[str, Any]:
+        """
+        Check the hyperparameters: SB3's off-policy ones (where SB3 would train on nonsense) and ours.
+
+        Called by ``__init__`` on its arguments, before the env or any network is built, and by ``_setup_model``
+        on the model's attributes: ``load()`` skips ``__init__``'s checks, then applies the saved values and the
+        caller's overrides (``load(path, alpha=...)``, the zoo's ``-i model.zip -params alpha:...``) and only
+        then calls ``_setup_model``.
+
+        :param args: name → value of the hyperparameters listed in ``_CHECKED_ARGUMENTS``
+        :return: our own hyperparameters as plain Python values (numpy scalars converted)
+        :raises TypeError: for a value of the wrong kind
+        :raises ValueError: for a value out of range
+        """
+        check_off_policy_args(args)
+        check_bool("optimize_memory_usage", args["optimize_memory_usage"])
+        own = dict(
+            mixture=check_choice("mixture", args["mixture"], MIXTURES),
+            alpha=check_probability("alpha", args["alpha"]),
+            n_actor_steps=check_int("n_actor_steps", args["n_actor_steps"], 1),
+            flip_schedule=check_bool("flip_schedule", args["flip_schedule"]),
+            other_player=check_choice("other_player", args["other_player"], ("target", "online")),
+            behaviour=check_choice("behaviour", args["behaviour"], ("mixture", "actor")),
+            robust_updates=check_bool("robust_updates", args["robust_updates"]),
+            actor_learning_rate=args["actor_learning_rate"],
+        )
+        if own["actor_learning_rate"] is not None:
+            own["actor_learning_rate"] = check_learning_rate("actor_learning_rate", own["actor_learning_rate"])
+        return own
+
     def _setup_model(self) -> None:
-        # SB3 calls set_random_seed(self.seed) here, on load too: keep the saved coin-flip stream instead
+        # Again after load() (which skips __init__): the saved values and the caller's overrides
+        self.__dict__.update(self._check_arguments({name: getattr(self, name) for name in _CHECKED_ARGUMENTS}))
+        if self.alpha == 1.0 and self.robust_updates:
+            # A choice: a warning, not an error. Training an adversary against a fixed (e.g. loaded) actor is a
+            # legitimate use of α = 1; an actor trained this way learns nothing, which the user must know.
+            warnings.warn(
+                f"alpha=1.0 with mixture={self.mixture!r}: the actor gets zero gradient (PR: its loss is "
+                "−(1 − α)·Q = 0; NR: the played action is the adversary's alone), so only the critic and the "
+                "adversary learn. Use alpha < 1 to train the actor.",
+                UserWarning,
+                stacklevel=3,
+            )
+        # OffPolicyAlgorithm._setup_model (stable_baselines3/common/off_policy_algorithm.py, SB3 2.x) calls
+        # self.set_random_seed(self.seed), on load() too, which would restart the PR coin flips from the seed and
+        # lose the saved stream: keep the generator this model has (built in __init__ or loaded with the model).
+        # tests/test_ar_ddpg.py::test_coin_flip_stream_survives_load fails if that stops holding.
         mixture_rng = self._mixture_rng
         super()._setup_model()
         self._mixture_rng = mixture_rng
@@ -381,6 +479,7 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfActionRobustDDPG:
+        warn_if_no_gradient_steps(self, total_timesteps, reset_num_timesteps)
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,

@@ -1,0 +1,484 @@
+"""
+The one set of argument checks of sb3_robust: algorithms, wrappers, envs, the evaluator and the CLI use these.
+
+Every check raises a ``TypeError`` (wrong kind of value) or a ``ValueError`` (right kind, wrong value) whose message
+names the parameter and shows the value given (``"alpha must be in [0, 1], got 1.5"``), and returns the value
+converted to a plain Python type. Numpy scalars are numbers (``np.float32(0.1)`` is a float, ``np.int64(3)`` an
+int); booleans are not numbers; strings are not sequences of numbers (``"12"`` is not ``(1, 2)``).
+Never ``assert``: ``python -O`` removes asserts.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+import tempfile
+import warnings
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.type_aliases import GymEnv
+    from stable_baselines3.common.vec_env import VecEnv
+
+_NO_BOUND = None
+
+
+def _is_bool(value: Any) -> bool:
+    return isinstance(value, (bool, np.bool_))
+
+
+def _interval(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
+    left = "(" if low_open else "["
+    right = ")" if high_open else "]"
+    low_text = "-inf" if low is None else f"{low:g}"
+    high_text = "inf" if high is None else f"{high:g}"
+    return f"{left}{low_text}, {high_text}{right}"
+
+
+def _check_bounds(
+    name: str, value: float, low: float | None, high: float | None, low_open: bool, high_open: bool, shown: Any
+) -> None:
+    too_low = low is not None and (value <= low if low_open else value < low)
+    too_high = high is not None and (value >= high if high_open else value > high)
+    if too_low or too_high:
+        raise ValueError(f"{name} must be in {_interval(low, high, low_open, high_open)}, got {shown!r}")
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """
+    A boolean (Python or numpy).
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :return: the value as a Python ``bool``
+    :raises TypeError: for anything else (``0``, ``1`` and ``"yes"`` included)
+    """
+    if not _is_bool(value):
+        raise TypeError(f"{name} must be a bool, got {value!r}")
+    return bool(value)
+
+
+def check_int(name: str, value: Any, low: int | None = _NO_BOUND, high: int | None = _NO_BOUND) -> int:
+    """
+    An integer (Python or numpy, not a bool) in ``[low, high]``.
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :param low: smallest allowed value (``None``: unbounded)
+    :param high: largest allowed value (``None``: unbounded)
+    :return: the value as a Python ``int``
+    :raises TypeError: if the value is not an integer (``2.0`` and ``2.5`` included)
+    :raises ValueError: if it is out of bounds
+    """
+    if _is_bool(value) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an int, got {value!r}")
+    _check_bounds(name, int(value), low, high, False, False, value)
+    return int(value)
+
+
+def check_float(
+    name: str,
+    value: Any,
+    low: float | None = _NO_BOUND,
+    high: float | None = _NO_BOUND,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> float:
+    """
+    A finite real number (Python or numpy, not a bool) in the interval given.
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :param low: lower bound (``None``: unbounded)
+    :param high: upper bound (``None``: unbounded)
+    :param low_open: exclude ``low`` itself
+    :param high_open: exclude ``high`` itself
+    :return: the value as a Python ``float``
+    :raises TypeError: if the value is not a real number (strings included)
+    :raises ValueError: if it is NaN, infinite or out of bounds
+    """
+    if _is_bool(value) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    _check_bounds(name, number, low, high, low_open, high_open, value)
+    return number
+
+
+def check_probability(name: str, value: Any) -> float:
+    """
+    A probability in ``[0, 1]``.
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :return: the value as a Python ``float``
+    :raises TypeError: if the value is not a real number
+    :raises ValueError: if it is outside ``[0, 1]`` or NaN
+    """
+    return check_float(name, value, 0.0, 1.0)
+
+
+def check_choice(name: str, value: Any, choices: Iterable[Any]) -> Any:
+    """
+    One of ``choices``.
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :param choices: the allowed values
+    :return: the value
+    :raises ValueError: if it is not one of them
+    """
+    choices = tuple(choices)
+    try:
+        known = value in choices
+    except TypeError:  # an unhashable or incomparable value
+        known = False
+    if not known:
+        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+    return value
+
+
+def check_str(name: str, value: Any) -> str:
+    """
+    A non-empty string.
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :return: the string
+    :raises TypeError: if the value is not a string
+    :raises ValueError: if it is empty
+    """
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be a string, got {value!r}")
+    if not value:
+        raise ValueError(f"{name} must be a non-empty string, got {value!r}")
+    return value
+
+
+def _as_items(name: str, values: Any, kind: str) -> list[Any]:
+    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        raise TypeError(f"{name} must be a sequence of {kind}, got {values!r}")
+    return list(np.asarray(values).reshape(-1)) if isinstance(values, np.ndarray) else list(values)
+
+
+def check_float_sequence(
+    name: str,
+    values: Any,
+    low: float | None = _NO_BOUND,
+    high: float | None = _NO_BOUND,
+    low_open: bool = False,
+    high_open: bool = False,
+    allow_scalar: bool = False,
+    unique: bool = False,
+    min_length: int = 1,
+) -> tuple[float, ...]:
+    """
+    A sequence of finite real numbers, each in the interval given (a grid of masses, of probabilities, ...).
+
+    :param name: parameter name, used in the message
+    :param values: the values given
+    :param low: lower bound of every value (``None``: unbounded)
+    :param high: upper bound of every value (``None``: unbounded)
+    :param low_open: exclude ``low`` itself
+    :param high_open: exclude ``high`` itself
+    :param allow_scalar: accept a single number as a sequence of one
+    :param unique: reject duplicates
+    :param min_length: fewest values allowed
+    :return: the values as a tuple of Python floats
+    :raises TypeError: for a string, a non-iterable, or an element that is not a number
+    :raises ValueError: for too few values, duplicates, or a value out of bounds
+    """
+    if allow_scalar and not _is_bool(values) and isinstance(values, numbers.Real):
+        values = [values]
+    items = _as_items(name, values, "numbers")
+    result = tuple(check_float(f"{name}[{i}]", item, low, high, low_open, high_open) for i, item in enumerate(items))
+    if len(result) < min_length:
+        raise ValueError(f"{name} must contain at least {min_length} value(s), got {values!r}")
+    if unique and len(set(result)) != len(result):
+        raise ValueError(f"{name} must not contain duplicates, got {list(result)}")
+    return result
+
+
+def check_int_sequence(
+    name: str,
+    values: Any,
+    low: int | None = _NO_BOUND,
+    high: int | None = _NO_BOUND,
+    unique: bool = False,
+    min_length: int = 1,
+) -> tuple[int, ...]:
+    """
+    A sequence of integers (indices, seeds), each in ``[low, high]``.
+
+    :param name: parameter name, used in the message
+    :param values: the values given
+    :param low: smallest allowed value (``None``: unbounded)
+    :param high: largest allowed value (``None``: unbounded)
+    :param unique: reject duplicates
+    :param min_length: fewest values allowed
+    :return: the values as a tuple of Python ints
+    :raises TypeError: for a string, a non-iterable, or an element that is not an integer (``1.7`` included)
+    :raises ValueError: for too few values, duplicates, or a value out of bounds
+    """
+    items = _as_items(name, values, "ints")
+    result = tuple(check_int(f"{name}[{i}]", item, low, high) for i, item in enumerate(items))
+    if len(result) < min_length:
+        raise ValueError(f"{name} must contain at least {min_length} value(s), got {values!r}")
+    if unique and len(set(result)) != len(result):
+        raise ValueError(f"{name} must not contain duplicates, got {list(result)}")
+    return result
+
+
+def check_str_sequence(name: str, values: Any, allow_single: bool = False, min_length: int = 1) -> tuple[str, ...]:
+    """
+    A sequence of non-empty strings (body names, model names).
+
+    :param name: parameter name, used in the message
+    :param values: the values given
+    :param allow_single: accept one string as a sequence of one
+    :param min_length: fewest values allowed (an empty list is usually a mistake: it selects nothing)
+    :return: the strings as a tuple
+    :raises TypeError: for a non-iterable or an element that is not a string
+    :raises ValueError: for too few values or an empty string
+    """
+    if allow_single and isinstance(values, str):
+        values = [values]
+    items = _as_items(name, values, "strings")
+    result = tuple(check_str(f"{name}[{i}]", item) for i, item in enumerate(items))
+    if len(result) < min_length:
+        raise ValueError(f"{name} must contain at least {min_length} value(s), got {values!r}")
+    return result
+
+
+def check_interval(
+    name: str, value: Any, low: float | None = _NO_BOUND, high: float | None = _NO_BOUND, low_open: bool = False
+) -> tuple[float, float]:
+    """
+    A pair ``(a, b)`` of finite numbers with ``a <= b``, both in the bounds given (a range to draw from).
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :param low: lower bound of ``a`` (``None``: unbounded)
+    :param high: upper bound of ``b`` (``None``: unbounded)
+    :param low_open: exclude ``low`` itself
+    :return: ``(a, b)`` as Python floats
+    :raises TypeError: for a string or anything that is not a pair of numbers
+    :raises ValueError: for a pair with ``a > b`` or a bound out of range
+    """
+    items = _as_items(name, value, "two numbers (low, high)")
+    if len(items) != 2:
+        raise ValueError(f"{name} must be a pair (low, high), got {value!r}")
+    first = check_float(f"{name}[0]", items[0], low, high, low_open)
+    second = check_float(f"{name}[1]", items[1], low, high, low_open)
+    if first > second:
+        raise ValueError(f"{name} must satisfy low <= high, got {value!r}")
+    return first, second
+
+
+def check_mapping(name: str, value: Any, optional: bool = True) -> dict[str, Any]:
+    """
+    A mapping (``None`` is the empty mapping when ``optional``).
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :param optional: accept ``None``
+    :return: a new ``dict``
+    :raises TypeError: for anything else
+    """
+    if value is None and optional:
+        return {}
+    if not isinstance(value, Mapping):
+        raise TypeError(f"{name} must be a mapping{' or None' if optional else ''}, got {value!r}")
+    return dict(value)
+
+
+def check_learning_rate(name: str, value: Any) -> float | Callable[[float], float]:
+    """
+    A learning rate: a finite number > 0, or a schedule (a callable of the progress remaining).
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :return: the value (a float, or the callable unchanged)
+    :raises TypeError: for anything else
+    :raises ValueError: for a number <= 0, NaN or infinite
+    """
+    if callable(value):
+        return value
+    return check_float(name, value, low=0.0, low_open=True)
+
+
+def check_seed(name: str, value: Any) -> int | None:
+    """
+    A seed: ``None`` or an int in ``[0, 2**32)`` (numpy's range).
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :return: the seed as a Python int, or None
+    :raises TypeError: for a non-integer
+    :raises ValueError: for a negative or too large seed
+    """
+    if value is None:
+        return None
+    return check_int(name, value, 0, 2**32 - 1)
+
+
+def check_train_freq(name: str, value: Any) -> None:
+    """
+    SB3's ``train_freq``: an int >= 1, or a pair ``(frequency, unit)`` with unit ``"step"`` or ``"episode"``
+    (SB3's ``TrainFreq`` after construction or load).
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :raises TypeError: for anything else
+    :raises ValueError: for a frequency < 1 or an unknown unit
+    """
+    if isinstance(value, tuple) and len(value) == 2:
+        frequency, unit = value
+        unit = getattr(unit, "value", unit)  # SB3's TrainFrequencyUnit enum
+        check_int(f"{name}[0]", frequency, 1)
+        check_choice(f"{name}[1]", unit, ("step", "episode"))
+        return
+    if isinstance(value, (list, str)):
+        raise TypeError(f"{name} must be an int or a tuple (frequency, unit), got {value!r}")
+    check_int(name, value, 1)
+
+
+def check_off_policy_args(args: Mapping[str, Any]) -> None:
+    """
+    The arguments every SB3 off-policy algorithm shares (DDPG/TD3/SAC/DQN), checked where SB3 itself would train on
+    nonsense: ``batch_size`` 0 (NaN losses), ``buffer_size`` 0 (silently one transition), ``gamma`` outside
+    ``[0, 1]``, ``tau`` outside ``(0, 1]`` (0 freezes the targets), ``learning_starts`` < 0, ``n_critics`` < 1.
+
+    Keys that are missing from ``args`` are not checked, so one function serves the constructor (its arguments)
+    and ``load()`` (the model's attributes, after the saved values and the caller's overrides are applied).
+
+    :param args: argument name → value
+    :raises TypeError: for a value of the wrong kind
+    :raises ValueError: for a value out of range
+    """
+    from stable_baselines3.common.noise import ActionNoise
+
+    checks: dict[str, Callable[[str, Any], Any]] = {
+        "learning_rate": check_learning_rate,
+        "buffer_size": lambda name, value: check_int(name, value, 1),
+        "learning_starts": lambda name, value: check_int(name, value, 0),
+        "batch_size": lambda name, value: check_int(name, value, 1),
+        "tau": lambda name, value: check_float(name, value, 0.0, 1.0, low_open=True),
+        "gamma": lambda name, value: check_float(name, value, 0.0, 1.0),
+        "train_freq": check_train_freq,
+        "n_steps": lambda name, value: check_int(name, value, 1),
+        "seed": check_seed,
+        "verbose": lambda name, value: check_int(name, value, 0),
+        "policy_delay": lambda name, value: check_int(name, value, 1),
+    }
+    for name, check in checks.items():
+        if name in args:
+            check(name, args[name])
+    if "gradient_steps" in args:
+        steps = check_int("gradient_steps", args["gradient_steps"])
+        if steps == 0 or steps < -1:
+            raise ValueError(f"gradient_steps must be -1 (as many as env steps) or >= 1, got {args['gradient_steps']!r}")
+    if args.get("action_noise") is not None and not isinstance(args["action_noise"], ActionNoise):
+        raise TypeError(f"action_noise must be an SB3 ActionNoise or None, got {args['action_noise']!r}")
+    if "policy_kwargs" in args:
+        policy_kwargs = check_mapping("policy_kwargs", args["policy_kwargs"])
+        if "n_critics" in policy_kwargs:
+            check_int("policy_kwargs['n_critics']", policy_kwargs["n_critics"], 1)
+
+
+def check_output_dir(name: str, path: Any) -> Path:
+    """
+    A folder the caller can write into: created if missing, then probed with a temporary file, so that a long
+    job fails at its start rather than after it has run.
+
+    :param name: parameter name, used in the message
+    :param path: the folder
+    :return: the folder as a ``Path``
+    :raises TypeError: if ``path`` is not a string or a path
+    :raises ValueError: if it is a file, cannot be created or is not writable
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"{name} must be a folder path, got {path!r}")
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{name} must be a folder, got {str(folder)!r}, which is a file")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        raise ValueError(f"{name} must be a writable folder, got {str(folder)!r} ({error.strerror or error})") from None
+    return folder
+
+
+def warn_if_no_gradient_steps(model: Any, total_timesteps: int, reset_num_timesteps: bool = True) -> None:
+    """
+    Warn when ``model.learn(total_timesteps)`` will end before ``learning_starts``: SB3 then makes no gradient
+    step at all and says nothing (a short ``-n`` run or tuning trial under a long warm-up).
+
+    :param model: an SB3 off-policy algorithm (anything with ``learning_starts`` and ``num_timesteps``)
+    :param total_timesteps: the ``learn()`` budget
+    :param reset_num_timesteps: as in ``learn()``: whether the step counter restarts at 0
+    """
+    start = 0 if reset_num_timesteps else int(getattr(model, "num_timesteps", 0))
+    learning_starts = getattr(model, "learning_starts", 0)
+    if start + total_timesteps <= learning_starts:
+        warnings.warn(
+            f"learn(total_timesteps={total_timesteps}) ends at step {start + total_timesteps}, before "
+            f"learning_starts={learning_starts}: no gradient step will be taken. Lower learning_starts or "
+            "raise the budget.",
+            UserWarning,
+            stacklevel=3,
+        )
+
+
+class SpaceCheckMixin:
+    """
+    Mixin for SB3 algorithms: an unsupported action space raises a ``TypeError`` naming ``env.action_space``, both
+    when the model is built and when a saved one is loaded with a new env (SB3 itself only asserts, which
+    ``python -O`` removes).
+
+    It overrides ``BaseAlgorithm._wrap_env`` (stable_baselines3/common/base_class.py, SB3 2.x), the classmethod that
+    ``BaseAlgorithm.__init__`` and ``BaseAlgorithm.load`` both call on the user's env before anything else uses it;
+    ``tests/test_algorithms.py::test_unsupported_action_space`` fails if a new SB3 stops calling it there.
+    Classes using it set ``_supported_action_space_types``.
+    """
+
+    _supported_action_space_types: ClassVar[tuple[type[spaces.Space], ...]] = (spaces.Box,)
+
+    @classmethod
+    def _wrap_env(cls, env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
+        action_space = env.action_space
+        if not isinstance(action_space, cls._supported_action_space_types):
+            names = ", ".join(space.__name__ for space in cls._supported_action_space_types)
+            raise TypeError(f"{cls.__name__} supports action spaces of type {names} only, got env.action_space={action_space}")
+        return super()._wrap_env(env, verbose, monitor_wrapper)  # type: ignore[misc]
+
+
+__all__ = [
+    "SpaceCheckMixin",
+    "check_bool",
+    "check_choice",
+    "check_float",
+    "check_float_sequence",
+    "check_int",
+    "check_int_sequence",
+    "check_interval",
+    "check_learning_rate",
+    "check_mapping",
+    "check_off_policy_args",
+    "check_output_dir",
+    "check_probability",
+    "check_seed",
+    "check_str",
+    "check_str_sequence",
+    "check_train_freq",
+    "warn_if_no_gradient_steps",
+]

@@ -3,14 +3,19 @@ VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.sb3_robust-installed
+# How torch is installed, before the package (whose range torch>=2.8 this satisfies, so pip adds no other build).
+# On the project's CI machines a CPU wheel of torch 2.13.0 is available locally and this pin picks it. Elsewhere
+# pip takes PyPI's default wheel for your platform: on Linux that is the CUDA build (several GB). For the CPU
+# build, use PyTorch's CPU wheel index, e.g.
+#   make install TORCH_SPEC="torch --index-url https://download.pytorch.org/whl/cpu"
+TORCH_SPEC ?= torch==2.13.0
 
 .PHONY: install demo test test-all lint format docs benchmarks clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
-	# the CPU build of torch first: any other route pulls a multi-GB CUDA build
-	$(PY) -m pip install torch==2.13.0
+	$(PY) -m pip install $(TORCH_SPEC)
 	$(PY) -m pip install -e ".[all]"
 	touch $(STAMP)
 

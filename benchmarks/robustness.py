@@ -1,6 +1,6 @@
 """
 Robustness benchmark: ActionRobustDDPG (PR-MDP) vs DDPG vs DDPG trained under mass randomisation,
-over relative masses 0.5–2.0, several seeds, the demo's recipe (``sb3_robust.demo``).
+over relative masses 0.5–2.0, several seeds, the demo's recipe (``sb3_robust.recipes``).
 
 Usage (each ``run`` call can go to its own core; ``report`` merges what is there)::
 
@@ -20,8 +20,8 @@ from pathlib import Path
 import pandas as pd
 import torch as th
 
-from sb3_robust.demo import DEMO_ENV_ID, DEMO_TIMESTEPS, VARIANTS, make_model
 from sb3_robust.evaluation import DEFAULT_MASS_SCALES, evaluate_robustness, plot_mass_sweep, robustness_summary
+from sb3_robust.recipes import DEMO_ENV_ID, DEMO_TIMESTEPS, VARIANTS, make_model
 
 
 def run(args: argparse.Namespace) -> None:

@@ -1,5 +1,6 @@
 """
-Training throughput of ActionRobustDDPG (PR, N=10; NR, N=1) relative to SB3's DDPG.
+Training throughput of each sb3_robust algorithm relative to its SB3 base (``--algo``, a zoo key):
+``ar_ddpg`` — ActionRobustDDPG (PR, N=10; NR, N=1) against SB3's DDPG.
 
 Same env, networks, batch size and one gradient step per env step; the contenders are interleaved round by round
 in one process (so drifts of the machine's speed hit all of them alike), and each figure is the median over rounds.
@@ -10,7 +11,7 @@ Two measures:
 
 Usage::
 
-    python benchmarks/throughput.py --env Pendulum-v1 --rounds 5 --steps 1000
+    python benchmarks/throughput.py --algo ar_ddpg --env Pendulum-v1 --rounds 5 --steps 1000
 """
 
 import argparse
@@ -28,7 +29,20 @@ from stable_baselines3.common.noise import NormalActionNoise
 from sb3_robust import ActionRobustDDPG
 
 
-def contenders(env_id: str, net_arch: list[int], batch_size: int, device: str) -> dict[str, BaseAlgorithm]:
+def ar_ddpg_contenders(env_id: str, kwargs: dict[str, Any]) -> dict[str, BaseAlgorithm]:
+    """SB3's DDPG (the base, first) and ActionRobustDDPG's two mixtures with their default schedules."""
+    return {
+        "ddpg": DDPG("MlpPolicy", env_id, **kwargs),
+        "ar_ddpg_pr_n10": ActionRobustDDPG("MlpPolicy", env_id, mixture="probabilistic", n_actor_steps=10, **kwargs),
+        "ar_ddpg_nr_n1": ActionRobustDDPG("MlpPolicy", env_id, mixture="noisy", n_actor_steps=1, **kwargs),
+    }
+
+
+#: zoo key → builder of {name: model}, the SB3 base first (its rate is the denominator of every ratio)
+CONTENDERS = {"ar_ddpg": ar_ddpg_contenders}
+
+
+def contenders(algo: str, env_id: str, net_arch: list[int], batch_size: int, device: str) -> dict[str, BaseAlgorithm]:
     kwargs: dict[str, Any] = dict(
         learning_starts=batch_size,
         batch_size=batch_size,
@@ -36,11 +50,7 @@ def contenders(env_id: str, net_arch: list[int], batch_size: int, device: str) -
         seed=0,
         device=device,
     )
-    models: dict[str, BaseAlgorithm] = {
-        "ddpg": DDPG("MlpPolicy", env_id, **kwargs),
-        "ar_ddpg_pr_n10": ActionRobustDDPG("MlpPolicy", env_id, mixture="probabilistic", n_actor_steps=10, **kwargs),
-        "ar_ddpg_nr_n1": ActionRobustDDPG("MlpPolicy", env_id, mixture="noisy", n_actor_steps=1, **kwargs),
-    }
+    models = CONTENDERS[algo](env_id, kwargs)
     for model in models.values():
         n_actions = model.action_space.shape[0]
         model.action_noise = NormalActionNoise(np.zeros(n_actions), 0.1 * np.ones(n_actions))
@@ -49,6 +59,7 @@ def contenders(env_id: str, net_arch: list[int], batch_size: int, device: str) -
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", default="ar_ddpg", choices=sorted(CONTENDERS))
     parser.add_argument("--env", default="Pendulum-v1")
     parser.add_argument("--net-arch", type=int, nargs="+", default=[256, 256])
     parser.add_argument("--batch-size", type=int, default=256)
@@ -59,7 +70,8 @@ def main() -> None:
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
-    models = contenders(args.env, args.net_arch, args.batch_size, args.device)
+    models = contenders(args.algo, args.env, args.net_arch, args.batch_size, args.device)
+    base = next(iter(models))
     learn_rates: dict[str, list[float]] = {name: [] for name in models}
     train_rates: dict[str, list[float]] = {name: [] for name in models}
     for model in models.values():  # warm-up: fill past learning_starts, first updates
@@ -76,11 +88,11 @@ def main() -> None:
             train_rates[name].append(args.steps / (time.perf_counter() - start))
 
     print(
-        f"env={args.env} net_arch={args.net_arch} batch={args.batch_size} rounds={args.rounds} steps/round={args.steps} "
-        f"threads={args.threads} device={args.device} torch={th.__version__}"
+        f"algo={args.algo} env={args.env} net_arch={args.net_arch} batch={args.batch_size} rounds={args.rounds} "
+        f"steps/round={args.steps} threads={args.threads} device={args.device} torch={th.__version__}"
     )
-    base_learn = statistics.median(learn_rates["ddpg"])
-    base_train = statistics.median(train_rates["ddpg"])
+    base_learn = statistics.median(learn_rates[base])
+    base_train = statistics.median(train_rates[base])
     print(f"{'contender':<16} {'learn steps/s':>14} {'ratio':>6} {'train grad steps/s':>19} {'ratio':>6}")
     for name in models:
         learn, train = statistics.median(learn_rates[name]), statistics.median(train_rates[name])

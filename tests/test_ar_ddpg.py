@@ -286,28 +286,6 @@ def test_activation_fn_by_name() -> None:
         ActionRobustDDPG("MlpPolicy", ENV_ID, policy_kwargs=dict(activation_fn="nope"))
 
 
-@pytest.mark.parametrize(
-    "kwargs, error, match",
-    [
-        (dict(alpha=-0.1), ValueError, "alpha"),
-        (dict(alpha=1.5), ValueError, "alpha"),
-        (dict(alpha="0.1"), TypeError, "alpha"),
-        (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
-        (dict(n_actor_steps=2.5), TypeError, "n_actor_steps"),
-        (dict(mixture="adversarial"), ValueError, "mixture"),
-        (dict(other_player="both"), ValueError, "other_player"),
-        (dict(behaviour="adversary"), ValueError, "behaviour"),
-        (dict(flip_schedule="yes"), TypeError, "flip_schedule"),
-        (dict(robust_updates=1), TypeError, "robust_updates"),
-        (dict(actor_learning_rate=-1.0), ValueError, "actor_learning_rate"),
-    ],
-)
-def test_invalid_hyperparameters(kwargs: dict, error: type[Exception], match: str) -> None:
-    # an env id that does not exist: the check must come before the env (or any network) is built
-    with pytest.raises(error, match=match):
-        ActionRobustDDPG("MlpPolicy", "NoSuchEnv-v0", **kwargs)
-
-
 @pytest.mark.parametrize("mixture", ["probabilistic", "noisy"])
 def test_ornstein_uhlenbeck_noise(mixture: str) -> None:
     """The paper's OU exploration noise (θ=0.15, σ=0.2) drives the actor's part of the behaviour."""

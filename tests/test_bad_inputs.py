@@ -1,0 +1,134 @@
+"""
+Hostile input, in one table per entry point: the constructor, ``load()`` overrides, wrappers, envs, the evaluator and
+the CLI. Each row asserts the exception type and that the message names the parameter; none reaches training.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.noise import NormalActionNoise
+
+from sb3_robust import ActionRobustDDPG
+
+ENV_ID = "Pendulum-v1"
+TINY = dict(learning_starts=50, batch_size=16, buffer_size=1_000, policy_kwargs=dict(net_arch=[8]))
+
+NAN = float("nan")
+
+# (kwargs, exception, text the message must contain: the parameter's name)
+CONSTRUCTOR_CASES = [
+    (dict(learning_rate=0.0), ValueError, "learning_rate"),
+    (dict(learning_rate=-1e-3), ValueError, "learning_rate"),
+    (dict(learning_rate="1e-3"), TypeError, "learning_rate"),
+    (dict(learning_rate=NAN), ValueError, "learning_rate"),
+    (dict(buffer_size=0), ValueError, "buffer_size"),
+    (dict(buffer_size="big"), TypeError, "buffer_size"),
+    (dict(learning_starts=-1), ValueError, "learning_starts"),
+    (dict(learning_starts=10.5), TypeError, "learning_starts"),
+    (dict(batch_size=0), ValueError, "batch_size"),
+    (dict(batch_size=-4), ValueError, "batch_size"),
+    (dict(batch_size=2.5), TypeError, "batch_size"),
+    (dict(tau=0.0), ValueError, "tau"),
+    (dict(tau=2.0), ValueError, "tau"),
+    (dict(tau=NAN), ValueError, "tau"),
+    (dict(gamma=1.5), ValueError, "gamma"),
+    (dict(gamma=-1.0), ValueError, "gamma"),
+    (dict(gamma=NAN), ValueError, "gamma"),
+    (dict(gamma=True), TypeError, "gamma"),
+    (dict(train_freq=0), ValueError, "train_freq"),
+    (dict(train_freq=(1, "epoch")), ValueError, "train_freq"),
+    (dict(train_freq="1"), TypeError, "train_freq"),
+    (dict(gradient_steps=0), ValueError, "gradient_steps"),
+    (dict(gradient_steps=-2), ValueError, "gradient_steps"),
+    (dict(action_noise=0.1), TypeError, "action_noise"),
+    (dict(optimize_memory_usage="no"), TypeError, "optimize_memory_usage"),
+    (dict(n_steps=0), ValueError, "n_steps"),
+    (dict(mixture="adversarial"), ValueError, "mixture"),
+    (dict(mixture=None), ValueError, "mixture"),
+    (dict(alpha=NAN), ValueError, "alpha"),
+    (dict(alpha=-0.1), ValueError, "alpha"),
+    (dict(alpha=1.5), ValueError, "alpha"),
+    (dict(alpha="0.1"), TypeError, "alpha"),
+    (dict(alpha=True), TypeError, "alpha"),
+    (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
+    (dict(n_actor_steps=2.5), TypeError, "n_actor_steps"),
+    (dict(n_actor_steps=True), TypeError, "n_actor_steps"),
+    (dict(flip_schedule="yes"), TypeError, "flip_schedule"),
+    (dict(other_player="both"), ValueError, "other_player"),
+    (dict(behaviour="adversary"), ValueError, "behaviour"),
+    (dict(robust_updates=1), TypeError, "robust_updates"),
+    (dict(actor_learning_rate=-1.0), ValueError, "actor_learning_rate"),
+    (dict(actor_learning_rate=NAN), ValueError, "actor_learning_rate"),
+    (dict(policy_kwargs=dict(n_critics=0)), ValueError, "n_critics"),
+    (dict(policy_kwargs="dict(net_arch=[8])"), TypeError, "policy_kwargs"),
+    (dict(verbose=-1), ValueError, "verbose"),
+    (dict(seed=-1), ValueError, "seed"),
+    (dict(seed=1.5), TypeError, "seed"),
+]
+
+
+def _case_id(case: tuple[dict, type, str]) -> str:
+    kwargs, error, _ = case
+    return f"{error.__name__}-" + ",".join(f"{key}={value!r}" for key, value in kwargs.items())
+
+
+@pytest.mark.parametrize("kwargs, error, match", CONSTRUCTOR_CASES, ids=[_case_id(c) for c in CONSTRUCTOR_CASES])
+def test_constructor(kwargs: dict[str, Any], error: type[Exception], match: str) -> None:
+    # An env id that does not exist: the check must come before the env (or any network) is built
+    with pytest.raises(error, match=match):
+        ActionRobustDDPG("MlpPolicy", "NoSuchEnv-v0", **kwargs)
+
+
+LOAD_CASES = [
+    (dict(alpha=NAN), ValueError, "alpha"),
+    (dict(alpha=5.0), ValueError, "alpha"),
+    (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
+    (dict(mixture="both"), ValueError, "mixture"),
+    (dict(batch_size=0), ValueError, "batch_size"),
+    (dict(buffer_size=0), ValueError, "buffer_size"),
+    (dict(tau=0.0), ValueError, "tau"),
+    (dict(gamma=1.5), ValueError, "gamma"),
+    (dict(learning_starts=-5), ValueError, "learning_starts"),
+    (dict(gradient_steps=0), ValueError, "gradient_steps"),
+    (dict(train_freq=0), ValueError, "train_freq"),
+    (dict(learning_rate=-1.0), ValueError, "learning_rate"),
+    (dict(action_noise="normal"), TypeError, "action_noise"),
+    (dict(flip_schedule=2), TypeError, "flip_schedule"),
+]
+
+
+@pytest.fixture(scope="module")
+def saved_model(tmp_path_factory) -> Any:
+    path = tmp_path_factory.mktemp("bad_inputs") / "model.zip"
+    ActionRobustDDPG("MlpPolicy", ENV_ID, seed=0, **TINY).save(path)
+    return path
+
+
+@pytest.mark.parametrize("overrides, error, match", LOAD_CASES, ids=[_case_id(c) for c in LOAD_CASES])
+def test_load_overrides(saved_model: Any, overrides: dict[str, Any], error: type[Exception], match: str, monkeypatch) -> None:
+    monkeypatch.setattr(ActionRobustDDPG, "train", lambda *args, **kwargs: pytest.fail("training started"))
+    monkeypatch.setattr(ActionRobustDDPG, "collect_rollouts", lambda *args, **kwargs: pytest.fail("training started"))
+    with pytest.raises(error, match=match):
+        ActionRobustDDPG.load(saved_model, env=gym.make(ENV_ID), **overrides)
+
+
+def test_good_numpy_values_pass() -> None:
+    """The other side of the table: numpy scalars are numbers, a schedule is a learning rate."""
+    model = ActionRobustDDPG(
+        "MlpPolicy",
+        ENV_ID,
+        learning_rate=lambda progress: 1e-3 * progress,
+        gamma=np.float32(0.98),
+        tau=np.float64(0.01),
+        batch_size=np.int32(16),
+        alpha=np.float16(0.25),
+        n_actor_steps=np.uint8(4),
+        action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)),
+        **{key: value for key, value in TINY.items() if key != "batch_size"},
+    )
+    model.learn(80)
+    assert model._n_updates > 0

@@ -65,11 +65,11 @@ def report(args: argparse.Namespace) -> None:
     print(summary.round(1).to_string())
     summary.to_csv(out / "summary.csv")
     table.to_csv(out / "mass_table.csv")
-    # the plot: mean over seeds with a ±std band (seed-level means as "episodes")
+    # the plot: mean over seeds with an interquartile band (seed-level means as "episodes")
     plot_mass_sweep(
         per_seed.assign(noise_prob=0.0, episode=per_seed.seed),
         out / "mass_sweep.png",
-        title=f"{args.env}, {df.seed.nunique()} seeds (mean ± std over seeds)",
+        title=f"{args.env}, {df.seed.nunique()} seeds: mean over seeds, band from the 25th to the 75th percentile",
     )
     (out / "table.md").write_text(markdown_table(per_seed, pd.concat(per_seed_summary)))
     print(f"wrote {out / 'summary.csv'}, {out / 'mass_table.csv'}, {out / 'table.md'}, {out / 'mass_sweep.png'}")

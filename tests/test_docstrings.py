@@ -114,8 +114,8 @@ def test_the_expected_classes_are_checked():
         ParameterRandomizationWrapper,
     }
     assert expected <= set(CLASSES.values())
-    assert "sb3_robust.evaluation.robustness.evaluate_robustness" in FUNCTIONS
-    assert "sb3_robust.evaluation.robustness.write_report" in FUNCTIONS
+    assert "sb3_robust.evaluation.grid.evaluate_robustness" in FUNCTIONS
+    assert "sb3_robust.evaluation.report.write_report" in FUNCTIONS
 
 
 def test_every_constructor_argument_is_documented():

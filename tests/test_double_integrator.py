@@ -1,6 +1,7 @@
 """Tests of the double-integrator robot MDP and its LQR oracle."""
 
 import itertools
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -146,22 +147,105 @@ def test_render_mode() -> None:
     assert DoubleIntegratorEnv().render() is None
 
 
+NAN, INF = float("nan"), float("inf")
+
+
 @pytest.mark.parametrize(
-    "kwargs, match",
+    "kwargs, error, name",
     [
-        ({"n_dof": 0}, r"n_dof .*got 0"),
-        ({"dt": 0.0}, r"dt .*got 0\.0"),
-        ({"r_weight": -1.0}, r"r_weight .*got -1\.0"),
-        ({"action_limit": 0}, r"action_limit .*got 0"),
-        ({"gamma": 1.5}, r"gamma .*got 1\.5"),
-        ({"horizon": 0}, r"horizon .*got 0"),
-        ({"q_weight": [1.0, 2.0]}, r"q_weight .*got \[1\.0, 2\.0\]"),
-        ({"init_low": 1.0, "init_high": -1.0}, r"init_low must be <= init_high, got 1\.0 and -1\.0"),
+        ({"n_dof": 0}, ValueError, "n_dof"),
+        ({"n_dof": True}, TypeError, "n_dof"),
+        ({"n_dof": 2.5}, TypeError, "n_dof"),
+        ({"n_dof": 2.0}, TypeError, "n_dof"),
+        ({"n_dof": "2"}, TypeError, "n_dof"),
+        ({"dt": 0.0}, ValueError, "dt"),
+        ({"dt": NAN}, ValueError, "dt"),
+        ({"dt": INF}, ValueError, "dt"),
+        ({"dt": "0.1"}, TypeError, "dt"),
+        ({"dt": True}, TypeError, "dt"),
+        ({"r_weight": -1.0}, ValueError, "r_weight"),
+        ({"r_weight": NAN}, ValueError, "r_weight"),
+        ({"action_limit": 0}, ValueError, "action_limit"),
+        ({"action_limit": INF}, ValueError, "action_limit"),
+        ({"action_limit": None}, TypeError, "action_limit"),
+        ({"gamma": 1.5}, ValueError, "gamma"),
+        ({"gamma": 0.0}, ValueError, "gamma"),
+        ({"gamma": NAN}, ValueError, "gamma"),
+        ({"gamma": True}, TypeError, "gamma"),
+        ({"horizon": 0}, ValueError, "horizon"),
+        ({"horizon": 2.5}, TypeError, "horizon"),
+        ({"horizon": True}, TypeError, "horizon"),
+        ({"max_state_norm": 0.0}, ValueError, "max_state_norm"),
+        ({"max_state_norm": NAN}, ValueError, "max_state_norm"),
+        ({"max_state_norm": "1e3"}, TypeError, "max_state_norm"),
+        ({"q_weight": [1.0, 2.0]}, ValueError, "q_weight"),
+        ({"q_weight": -1.0}, ValueError, "q_weight"),
+        ({"q_weight": NAN}, ValueError, "q_weight"),
+        ({"q_weight": "1"}, TypeError, "q_weight"),
+        ({"q_weight": True}, TypeError, "q_weight"),
+        ({"q_weight": np.ones((1, 1))}, ValueError, "q_weight"),
+        ({"dq_weight": [-0.5]}, ValueError, "dq_weight"),
+        ({"dq_weight": [True]}, TypeError, "dq_weight"),
+        ({"init_low": [NAN, 0.0]}, ValueError, "init_low"),
+        ({"init_low": "a"}, TypeError, "init_low"),
+        ({"init_high": INF}, ValueError, "init_high"),
+        ({"init_high": [1.0, 1.0, 1.0]}, ValueError, "init_high"),
+        ({"init_low": 1.0, "init_high": -1.0}, ValueError, "init_low"),
+        ({"render_mode": "human"}, TypeError, "render_mode"),
     ],
 )
-def test_invalid_args(kwargs, match) -> None:
-    with pytest.raises(ValueError, match=match):
+def test_invalid_args(kwargs, error, name) -> None:
+    with pytest.raises(error) as raised:
         DoubleIntegratorEnv(**kwargs)
+    message = str(raised.value)
+    assert type(raised.value) is error
+    assert re.search(rf"(?<!\w){re.escape(name)}(?!\w)", message) and "got" in message, message
+
+
+def test_invalid_init_box_message() -> None:
+    with pytest.raises(ValueError, match=r"init_low must be <= init_high, got 1\.0 and -1\.0"):
+        DoubleIntegratorEnv(init_low=1.0, init_high=-1.0)
+
+
+@pytest.mark.parametrize(
+    "call, error, name",
+    [
+        (lambda env: env.lqr_gain(horizon=2.5), TypeError, "horizon"),
+        (lambda env: env.lqr_gain(horizon=0), ValueError, "horizon"),
+        (lambda env: env.optimal_expected_return(gamma=0.0), ValueError, "gamma"),
+        (lambda env: env.stationary_lqr_gain(gamma="0.9"), TypeError, "gamma"),
+        (lambda env: env.optimal_policy(gamma=NAN), ValueError, "gamma"),
+        (lambda env: env.reset(options={"state": [0.0, NAN]}), ValueError, "state"),
+        (lambda env: env.reset(options={"state": [0.0, 1.0, 2.0]}), ValueError, "state"),
+        (lambda env: env.reset(options={"state": "ab"}), TypeError, "state"),
+    ],
+)
+def test_invalid_method_args(call, error, name) -> None:
+    with pytest.raises(error, match=name) as raised:
+        call(DoubleIntegratorEnv())
+    assert type(raised.value) is error
+
+
+def test_numpy_scalars_accepted() -> None:
+    env = DoubleIntegratorEnv(
+        n_dof=np.int64(2),
+        dt=np.float32(0.5),
+        q_weight=np.float32(2.0),
+        dq_weight=np.array([1.0, 3.0]),
+        r_weight=np.float64(0.2),
+        action_limit=np.int32(5),
+        init_low=np.float64(-0.5),
+        gamma=np.float64(0.9),
+        horizon=np.int32(10),
+        max_state_norm=np.float32(100.0),
+    )
+    assert type(env.n_dof) is int and type(env.horizon) is int and type(env.dt) is float and type(env.gamma) is float
+    assert env.n_dof == 2 and env.horizon == 10 and env.dt == 0.5 and env.action_limit == 5.0
+    np.testing.assert_array_equal(np.diag(env.Q), [2.0, 2.0, 1.0, 3.0])
+    np.testing.assert_array_equal(env.init_low, [-0.5] * 4)
+    assert env.lqr_gain(horizon=np.int64(3)).shape == (3, 2, 4)
+    obs, _ = env.reset(options={"state": np.float32([0.1, 0.2, 0.3, 0.4])})
+    np.testing.assert_array_equal(obs, np.float32([0.1, 0.2, 0.3, 0.4]))
 
 
 def test_expected_return_bad_gain_shape() -> None:

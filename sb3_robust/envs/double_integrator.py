@@ -10,19 +10,19 @@ import numpy as np
 import scipy.linalg
 from gymnasium import spaces
 
+from sb3_robust.common.checks import check_float, check_float_sequence, check_int
+
 LinearPolicy = Callable[[np.ndarray, int], np.ndarray]  # policy(x, t) -> u
 
 
-def _as_vector(name: str, value: float | np.ndarray, size: int) -> np.ndarray:
-    """Broadcast a scalar or per-joint value to a float64 vector of length ``size``."""
-    array = np.asarray(value, dtype=np.float64)
-    try:
-        array = np.broadcast_to(array, (size,)).copy()
-    except ValueError:
-        raise ValueError(f"{name} must be a scalar or have shape ({size},), got {value!r}") from None
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return array
+def _as_vector(name: str, value: float | np.ndarray, size: int, low: float | None = None) -> np.ndarray:
+    """Broadcast a scalar or per-joint value (finite numbers, each >= ``low`` if given) to a float64 vector of ``size``."""
+    if isinstance(value, np.ndarray) and value.ndim > 1:
+        raise ValueError(f"{name} must be a scalar or have shape ({size},), got {value!r}")
+    values = check_float_sequence(name, value, low=low, allow_scalar=True)
+    if len(values) not in (1, size):
+        raise ValueError(f"{name} must be a scalar or have shape ({size},), got {value!r}")
+    return np.broadcast_to(np.asarray(values, dtype=np.float64), (size,)).copy()
 
 
 class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -68,8 +68,12 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     :param max_state_norm: If not None, terminate when ``||x'|| > max_state_norm`` (e.g. 1e3)
     :param render_mode: None or ``"rgb_array"`` (one row per joint: a red dot at ``q`` on a track over
         ``[-2 * init_high, 2 * init_high]``, drawn with numpy)
-    :raises ValueError: If a parameter is out of its domain
-    :raises TypeError: If ``render_mode`` is not None or ``"rgb_array"``
+    :raises TypeError: If ``n_dof`` or ``horizon`` is not an integer (``2.5``, ``2.0`` and booleans included; numpy
+        integers are integers), a real-valued parameter is not a real number (strings and booleans included; numpy
+        scalars are numbers), or ``render_mode`` is not None or ``"rgb_array"``
+    :raises ValueError: If a parameter is out of its domain (``n_dof``, ``horizon`` >= 1; ``dt``, ``r_weight``,
+        ``action_limit``, ``max_state_norm`` > 0; ``gamma`` in ``(0, 1]``; weights >= 0; ``init_low <= init_high``),
+        is NaN or infinite, or a per-joint value has the wrong length
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -89,39 +93,30 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         max_state_norm: float | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if int(n_dof) != n_dof or n_dof < 1:
-            raise ValueError(f"n_dof must be a positive integer, got {n_dof}")
-        if not dt > 0:
-            raise ValueError(f"dt must be > 0, got {dt}")
-        if not r_weight > 0:
-            raise ValueError(f"r_weight must be > 0, got {r_weight}")
-        if not action_limit > 0:
-            raise ValueError(f"action_limit must be > 0, got {action_limit}")
-        if not 0 < gamma <= 1:
-            raise ValueError(f"gamma must be in (0, 1], got {gamma}")
-        if int(horizon) != horizon or horizon < 1:
-            raise ValueError(f"horizon must be a positive integer, got {horizon}")
-        if max_state_norm is not None and not max_state_norm > 0:
-            raise ValueError(f"max_state_norm must be > 0 or None, got {max_state_norm}")
+        n = self.n_dof = check_int("n_dof", n_dof, 1)
+        dt = check_float("dt", dt, 0.0, low_open=True)
+        r_weight = check_float("r_weight", r_weight, 0.0, low_open=True)
+        action_limit = check_float("action_limit", action_limit, 0.0, low_open=True)
+        gamma = check_float("gamma", gamma, 0.0, 1.0, low_open=True)
+        horizon = check_int("horizon", horizon, 1)
+        if max_state_norm is not None:
+            max_state_norm = check_float("max_state_norm", max_state_norm, 0.0, low_open=True)
         if render_mode not in (None, "rgb_array"):
             raise TypeError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        n = self.n_dof = int(n_dof)
-        q_w, dq_w = _as_vector("q_weight", q_weight, n), _as_vector("dq_weight", dq_weight, n)
-        if np.any(q_w < 0) or np.any(dq_w < 0):
-            raise ValueError(f"q_weight and dq_weight must be >= 0, got {q_weight} and {dq_weight}")
+        q_w, dq_w = _as_vector("q_weight", q_weight, n, low=0.0), _as_vector("dq_weight", dq_weight, n, low=0.0)
         self.init_low = _as_vector("init_low", init_low, 2 * n)
         self.init_high = _as_vector("init_high", init_high, 2 * n)
         if np.any(self.init_low > self.init_high):
             raise ValueError(f"init_low must be <= init_high, got {init_low} and {init_high}")
 
-        self.dt, self.gamma, self.horizon = float(dt), float(gamma), int(horizon)
-        self.action_limit, self.max_state_norm = float(action_limit), max_state_norm
+        self.dt, self.gamma, self.horizon = dt, gamma, horizon
+        self.action_limit, self.max_state_norm = action_limit, max_state_norm
         self.render_mode = render_mode
         eye, zero = np.eye(n), np.zeros((n, n))
         self.A = np.block([[eye, self.dt * eye], [zero, eye]])
         self.B = np.vstack([self.dt**2 * eye, self.dt * eye])
         self.Q = np.diag(np.concatenate([q_w, dq_w]))
-        self.R = float(r_weight) * eye
+        self.R = r_weight * eye
 
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(2 * n,), dtype=np.float32)
         self.action_space = spaces.Box(-self.action_limit, self.action_limit, shape=(n,), dtype=np.float32)
@@ -135,6 +130,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         :param seed: Seed of the environment's random generator
         :param options: Optional ``{"state": x0}`` to start from a given state of shape ``(2n,)``
         :return: The first observation and an empty info dict
+        :raises TypeError: If ``options["state"]`` is not a sequence of real numbers
+        :raises ValueError: If ``options["state"]`` has the wrong length or is not finite
         """
         super().reset(seed=seed)
         if options is not None and "state" in options:
@@ -178,13 +175,9 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         return image
 
     def _oracle_args(self, horizon: int | None, gamma: float | None) -> tuple[int, float]:
-        horizon = self.horizon if horizon is None else horizon
-        gamma = self.gamma if gamma is None else gamma
-        if int(horizon) != horizon or horizon < 1:
-            raise ValueError(f"horizon must be a positive integer, got {horizon}")
-        if not 0 < gamma <= 1:
-            raise ValueError(f"gamma must be in (0, 1], got {gamma}")
-        return int(horizon), float(gamma)
+        horizon = check_int("horizon", self.horizon if horizon is None else horizon, 1)
+        gamma = check_float("gamma", self.gamma if gamma is None else gamma, 0.0, 1.0, low_open=True)
+        return horizon, gamma
 
     def lqr_gain(self, horizon: int | None = None, gamma: float | None = None) -> np.ndarray:
         """
@@ -197,6 +190,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         :param horizon: Number of steps ``H`` (default: the env's ``horizon``)
         :param gamma: Discount ``g`` (default: the env's ``gamma``)
         :return: Gains of shape ``(H, n, 2n)``, ``K[t]`` applies at step ``t``
+        :raises TypeError: If ``horizon`` is not an integer or ``gamma`` is not a real number
+        :raises ValueError: If ``horizon`` < 1 or ``gamma`` is not in ``(0, 1]``
         """
         return self._riccati(horizon, gamma)[0]
 
@@ -219,6 +214,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         :param horizon: Number of steps ``H`` (default: the env's ``horizon``)
         :param gamma: Discount (default: the env's ``gamma``)
         :return: A function of the state (or observation) ``x`` of shape ``(2n,)`` and the step ``t`` in ``[0, H)``
+        :raises TypeError: If ``horizon`` is not an integer or ``gamma`` is not a real number
+        :raises ValueError: If ``horizon`` < 1 or ``gamma`` is not in ``(0, 1]``
         """
         gains = self.lqr_gain(horizon, gamma)
 
@@ -236,6 +233,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
 
         :param gamma: Discount (default: the env's ``gamma``)
         :return: Gain of shape ``(n, 2n)``
+        :raises TypeError: If ``gamma`` is not a real number
+        :raises ValueError: If ``gamma`` is not in ``(0, 1]``
         """
         _, gamma = self._oracle_args(None, gamma)
         A, B = np.sqrt(gamma) * self.A, np.sqrt(gamma) * self.B
@@ -256,6 +255,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         :param horizon: Number of steps ``H`` (default: the env's ``horizon``, or ``len(gain)`` if time-varying)
         :param gamma: Discount (default: the env's ``gamma``)
         :return: The expected return ``E[sum_t g^t r_t]`` (a negative number)
+        :raises TypeError: If ``horizon`` is not an integer or ``gamma`` is not a real number
+        :raises ValueError: If ``horizon`` < 1, ``gamma`` is not in ``(0, 1]`` or ``gain`` has the wrong shape
         """
         gain = np.asarray(gain, dtype=np.float64)
         shape = (self.n_dof, 2 * self.n_dof)
@@ -279,6 +280,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         :param horizon: Number of steps ``H`` (default: the env's ``horizon``)
         :param gamma: Discount (default: the env's ``gamma``)
         :return: The optimal expected return (a negative number)
+        :raises TypeError: If ``horizon`` is not an integer or ``gamma`` is not a real number
+        :raises ValueError: If ``horizon`` < 1 or ``gamma`` is not in ``(0, 1]``
         """
         return -self._initial_quadratic(self._riccati(horizon, gamma)[1])
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import numbers
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+
+from sb3_robust.common.checks import check_probability
 
 
 class ActionPerturbationWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
@@ -38,21 +39,20 @@ class ActionPerturbationWrapper(gym.ActionWrapper, gym.utils.RecordConstructorAr
         v0.1.0 - Initially added
 
     :param env: Environment with a bounded ``Box`` action space
-    :param p: Probability of replacing the action, in ``[0, 1]``
-    :raises TypeError: If the action space is not a ``Box``
-    :raises ValueError: If ``p`` is not in ``[0, 1]`` or the action space is unbounded
+    :param p: Probability of replacing the action, a real number in ``[0, 1]``
+    :raises TypeError: If ``p`` is not a real number (booleans and strings included) or the action space is not a ``Box``
+    :raises ValueError: If ``p`` is not in ``[0, 1]`` (NaN included) or the action space is unbounded
     """
 
     def __init__(self, env: gym.Env, p: float) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, p=p)
         gym.ActionWrapper.__init__(self, env)
-        if not (isinstance(p, numbers.Real) and 0 <= p <= 1):
-            raise ValueError(f"p must be a probability in [0, 1], got {p!r}")
+        p = check_probability("p", p)
         if not isinstance(env.action_space, spaces.Box):
             raise TypeError(f"ActionPerturbationWrapper needs a Box action space, got {env.action_space}")
         if not env.action_space.is_bounded():
             raise ValueError(f"ActionPerturbationWrapper needs a bounded action space, got {env.action_space}")
-        self.p = float(p)
+        self.p = p
         self._rng = np.random.default_rng()
         self._perturbed = False
 

@@ -132,3 +132,97 @@ def test_good_numpy_values_pass() -> None:
     )
     model.learn(80)
     assert model._n_updates > 0
+
+
+class _NeverCalled:
+    """A model that fails the test if the evaluator ever asks it for an action."""
+
+    def predict(self, *args: Any, **kwargs: Any) -> Any:
+        pytest.fail("an episode started")
+
+
+def _evaluate(**kwargs: Any) -> Any:
+    from sb3_robust.evaluation import evaluate_robustness
+
+    arguments = dict(models={"never": _NeverCalled()}, env_id="InvertedPendulum-v5", mass_scales=[1.0], n_episodes=1)
+    return evaluate_robustness(**{**arguments, **kwargs})
+
+
+def _wrap(wrapper: str, **kwargs: Any) -> Any:
+    from sb3_robust import wrappers
+
+    return getattr(wrappers, wrapper)(gym.make("InvertedPendulum-v5"), **kwargs)
+
+
+# (callable, exception, text the message must contain) for the tools around the algorithms
+TOOL_CASES = [
+    (lambda: _wrap("MassShiftWrapper", scale_range="12"), TypeError, "scale_range"),
+    (lambda: _wrap("MassShiftWrapper", scale=True), TypeError, "scale"),
+    (lambda: _wrap("MassShiftWrapper", scale=NAN), ValueError, "scale"),
+    (lambda: _wrap("MassShiftWrapper", body_names=[]), ValueError, "body_names"),
+    (lambda: _wrap("MassShiftWrapper", body_names=["no_such_body"]), ValueError, "body_names"),
+    (
+        lambda: _wrap("ParameterRandomizationWrapper", scales={"body_mass": 2.0}, indices={"body_mass": [1.7]}),
+        TypeError,
+        "indices",
+    ),
+    (lambda: _wrap("ParameterRandomizationWrapper", scale_ranges={"body_mass": (2.0, 1.0)}), ValueError, "scale_ranges"),
+    (lambda: _wrap("ActionPerturbationWrapper", p=True), TypeError, "p"),
+    (lambda: _wrap("ActionPerturbationWrapper", p=1.5), ValueError, "p"),
+    (lambda: gym.make("DoubleIntegrator-v0", n_dof=True), TypeError, "n_dof"),
+    (lambda: gym.make("DoubleIntegrator-v0", dt=NAN), ValueError, "dt"),
+    (lambda: gym.make("DoubleIntegrator-v0", gamma=1.5), ValueError, "gamma"),
+    (lambda: _evaluate(mass_scales="12"), TypeError, "mass_scales"),
+    (lambda: _evaluate(mass_scales=[0.0]), ValueError, "mass_scales"),
+    (lambda: _evaluate(noise_probs=[1.5]), ValueError, "noise_probs"),
+    (lambda: _evaluate(n_episodes=0), ValueError, "n_episodes"),
+    (lambda: _evaluate(body_names=[]), ValueError, "body_names"),
+    (lambda: _evaluate(env_id="Pendulum-v1"), TypeError, "env_id"),
+]
+TOOL_IDS = [
+    "mass_shift-scale_range-str",
+    "mass_shift-scale-bool",
+    "mass_shift-scale-nan",
+    "mass_shift-body_names-empty",
+    "mass_shift-body_names-unknown",
+    "parameters-indices-float",
+    "parameters-range-reversed",
+    "action_perturbation-p-bool",
+    "action_perturbation-p-1.5",
+    "double_integrator-n_dof-bool",
+    "double_integrator-dt-nan",
+    "double_integrator-gamma-1.5",
+    "evaluator-mass_scales-str",
+    "evaluator-mass_scales-zero",
+    "evaluator-noise_probs-1.5",
+    "evaluator-n_episodes-0",
+    "evaluator-body_names-empty",
+    "evaluator-env_id-not-mujoco",
+]
+
+
+@pytest.mark.parametrize("call, error, match", TOOL_CASES, ids=TOOL_IDS)
+def test_tools(call: Any, error: type[Exception], match: str) -> None:
+    with pytest.raises(error, match=match):
+        call()
+
+
+@pytest.mark.parametrize(
+    "argv, flag",
+    [
+        (["--threads", "0"], "--threads"),
+        (["--timesteps", "-5"], "--timesteps"),
+        (["--out", "{file}/out"], "--out"),
+    ],
+)
+def test_demo_command_line(argv: list[str], flag: str, tmp_path, capsys, monkeypatch) -> None:
+    """The demo's arguments are checked before it trains anything (``--out`` included)."""
+    from sb3_robust import demo, recipes
+
+    monkeypatch.setattr(recipes, "make_model", lambda *args, **kwargs: pytest.fail("training started"))
+    (tmp_path / "file").write_text("")
+    argv = [arg.format(file=tmp_path / "file") for arg in argv]
+    with pytest.raises(SystemExit) as error:
+        demo.main(argv)
+    assert error.value.code == 2
+    assert flag in capsys.readouterr().err

@@ -21,7 +21,7 @@ NAN = float("nan")
 
 # (kwargs, exception, text the message must contain: the parameter's name)
 CONSTRUCTOR_CASES = [
-    (dict(learning_rate=0.0), ValueError, "learning_rate"),
+    (dict(learning_rate=float("inf")), ValueError, "learning_rate"),
     (dict(learning_rate=-1e-3), ValueError, "learning_rate"),
     (dict(learning_rate="1e-3"), TypeError, "learning_rate"),
     (dict(learning_rate=NAN), ValueError, "learning_rate"),

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import argparse
 import inspect
 import os
 import re
+import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +26,7 @@ from stable_baselines3 import TD3
 import sb3_robust  # noqa: F401  (registers DoubleIntegrator-v0)
 from sb3_robust import ActionRobustDDPG
 from sb3_robust.zoo import ALGOS, cli, config_path, register_zoo
+from sb3_robust.zoo.experiment import TRIAL_ID_WORKAROUND, RobustExperimentManager, trial_id_zero_is_ignored
 from sb3_robust.zoo.samplers import convert_ar_ddpg_params, sample_ar_ddpg_params
 
 CONFIG_DIR = Path(config_path("ar_ddpg")).parent
@@ -44,14 +48,22 @@ ZOO_ONLY_KEYS = {
 }
 # A string value that looks like Python (rl_zoo3 would eval it): calls, brackets, module attributes, lambdas
 CODE_LIKE = re.compile(r"[()\[\]{}]|\blambda\b|\bimport\b|\b(nn|th|torch|np|numpy)\.")
-# Tiny networks for everything the CLI trains (rl_zoo3 evaluates this -params string itself)
-TINY = ["learning_starts:50", "policy_kwargs:dict(net_arch=[16])"]
+# Tiny networks for everything the CLI trains (rl_zoo3 evaluates this -params string itself). No learning_starts:
+# the config's (10000 for Pendulum-v1) is scaled to 10% of the short budgets used here.
+TINY = ["policy_kwargs:dict(net_arch=[16])"]
 TIMEOUT = 120
 
 
 # ---------------------------------------------------------------------------------------------
 # Helpers
 # ---------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(autouse=True)
+def _run_in_tmp_path(tmp_path, monkeypatch):
+    """Every test runs in its own folder: nothing lands in the source tree (MuJoCo writes MUJOCO_LOG.TXT to the
+    working directory on a model-compiler warning, e.g. HalfCheetah's deprecated ``settotalmass``)."""
+    monkeypatch.chdir(tmp_path)
 
 
 def _cli() -> list[str]:
@@ -183,6 +195,17 @@ def test_config_builds_model(algo, env_id, block):
     model.env.close()
 
 
+@pytest.mark.parametrize(
+    ("algo", "env_id", "block"),
+    _config_blocks(),
+    ids=[f"{algo}-{env_id}" for algo, env_id, _ in _config_blocks()],
+)
+def test_config_trains_within_its_budget(algo, env_id, block):
+    """Every block makes gradient steps at its own n_timesteps: its warm-up (or the algorithm's default) ends first."""
+    learning_starts = block.get("learning_starts", inspect.signature(ALGOS[algo]).parameters["learning_starts"].default)
+    assert learning_starts < float(block["n_timesteps"]), f"{env_id}: learning_starts={learning_starts}"
+
+
 @pytest.mark.filterwarnings("ignore:.*render_mode:UserWarning")
 def test_env_id_string_double_integrator():
     """``ActionRobustDDPG("MlpPolicy", "DoubleIntegrator-v0")``, the SB3 idiom, builds the env from its id."""
@@ -221,6 +244,149 @@ def test_sampler_and_converter():
 
 
 # ---------------------------------------------------------------------------------------------
+# In-process: the ExperimentManager (warm-up fitted to the budget, --trial-id 0), sampler corners
+# ---------------------------------------------------------------------------------------------
+
+
+def _manager(tmp_path: Path, n_timesteps: int, config: Path | None = None, **kwargs: Any) -> RobustExperimentManager:
+    register_zoo()
+    config = config or config_path("ar_ddpg")
+    return RobustExperimentManager(
+        argparse.Namespace(), "ar_ddpg", "Pendulum-v1", str(tmp_path), n_timesteps=n_timesteps, config=str(config), **kwargs
+    )
+
+
+def _processed(manager: RobustExperimentManager) -> dict[str, Any]:
+    """The constructor arguments after rl_zoo3's reading and pre-processing (what a run and a trial use)."""
+    hyperparams, _ = manager.read_hyperparameters()
+    return manager._preprocess_hyperparams(hyperparams)[0]
+
+
+def test_register_zoo_uses_our_manager():
+    import rl_zoo3.train
+
+    register_zoo()
+    assert rl_zoo3.train.ExperimentManager is RobustExperimentManager
+
+
+@pytest.mark.parametrize(
+    ("n_timesteps", "optimize", "expected"),
+    [(300, False, 30), (10000, False, 1000), (100, True, 10)],
+    ids=["train-n-300", "train-n-equal-to-warm-up", "tuning-trial"],
+)
+def test_warm_up_is_scaled(tmp_path, capsys, n_timesteps, optimize, expected):
+    """A config warm-up (Pendulum-v1: 10000) that the budget would not pass is scaled to 10% of it, with a warning."""
+    manager = _manager(tmp_path, n_timesteps, optimize_hyperparameters=optimize, n_evaluations=1)
+    with pytest.warns(
+        UserWarning, match=r"learning_starts=10000 \(from .*ar_ddpg.yml\).*scaled to learning_starts="
+    ) as record:
+        hyperparams = _processed(manager)
+    assert manager.n_timesteps == n_timesteps
+    assert hyperparams["learning_starts"] == expected
+    assert f"learning_starts={expected}" in str(record[0].message)
+    assert ("trial budget" in str(record[0].message)) == optimize
+
+
+def test_warm_up_set_in_params_only_warns(tmp_path):
+    manager = _manager(tmp_path, 300, hyperparams={"learning_starts": 500})
+    with pytest.warns(UserWarning, match=r"learning_starts=500 \(set in -params\).*no gradient step"):
+        hyperparams = _processed(manager)
+    assert hyperparams["learning_starts"] == 500
+
+
+def test_warm_up_within_the_budget_is_kept(tmp_path):
+    """The config's own n_timesteps (no -n), and -params that fit: nothing changes, nothing is said."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _processed(_manager(tmp_path, -1))["learning_starts"] == 10000
+        assert _processed(_manager(tmp_path, 300, hyperparams={"learning_starts": 50}))["learning_starts"] == 50
+
+
+def test_warm_up_default_of_the_algorithm_is_scaled(tmp_path):
+    """A block without learning_starts trains with the algorithm's default (100): scaled too under -n 50."""
+    config = tmp_path / "config.yml"
+    config.write_text(yaml.safe_dump({"Pendulum-v1": {"n_timesteps": 1000, "policy": "MlpPolicy"}}))
+    with pytest.warns(UserWarning, match=r"learning_starts=100 \(ActionRobustDDPG's default\)"):
+        hyperparams = _processed(_manager(tmp_path, 50, config=config))
+    assert hyperparams["learning_starts"] == 5
+
+
+@pytest.mark.filterwarnings("ignore:.*learning_starts=10000:UserWarning")
+@pytest.mark.parametrize(
+    "corner",
+    [
+        # every sampled value at its low end (normal noise with σ = 0, α = 0: DDPG)
+        dict(batch_size_pow=2, train_freq=1, noise_type="normal", noise_std=0.0, alpha=0.0, n_actor_steps=1),
+        # at its high end
+        dict(batch_size_pow=11, train_freq=10, noise_type="ornstein-uhlenbeck", noise_std=0.5, alpha=0.3, n_actor_steps=10),
+        dict(batch_size_pow=5, train_freq=3, noise_type=None, noise_std=0.2, alpha=0.15, n_actor_steps=5),
+    ],
+    ids=["low", "high", "no-noise"],
+)
+def test_sampler_corners_train(tmp_path, corner):
+    """Corners of the search space, under a short trial budget (100 steps, config warm-up 10000), make gradient
+    steps for the actor and the adversary: the sampler proposes no trial that cannot train."""
+    manager = _manager(tmp_path, 100, optimize_hyperparameters=True, n_evaluations=1)
+    hyperparams, saved = manager.read_hyperparameters()
+    hyperparams = manager._preprocess_hyperparams(hyperparams)[0]
+    env = gym.make("Pendulum-v1")
+    base = manager._preprocess_action_noise(hyperparams, saved, env)
+    low = "low" if corner["alpha"] == 0.0 else "high"
+    params = {
+        "one_minus_gamma": {"low": 0.0001, "high": 0.03}[low],
+        "learning_rate": {"low": 1e-5, "high": 0.002}[low],
+        "tau": {"low": 0.001, "high": 0.08}[low],
+        "net_arch": "small",
+        **corner,
+    }
+    sampled = sample_ar_ddpg_params(
+        optuna.trial.FixedTrial(params), 1, 1, {"using_her_replay_buffer": False, "her_kwargs": {}}
+    )
+    # as in ExperimentManager.objective, with a tiny network and buffer for speed
+    kwargs = {**base, **sampled, "policy_kwargs": {"net_arch": [16]}, "buffer_size": 1000}
+    model = ActionRobustDDPG(env=env, seed=0, **kwargs)
+    assert model.learning_starts == 10
+    model.learn(manager.n_timesteps)
+    # N actor steps, then an adversary step: both players were updated
+    assert model._n_updates >= model.n_actor_steps + 1
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("version", "needed"),
+    [
+        ("2.9.2", True),
+        ("2.9.10", True),
+        ("2.8.0", True),
+        ("2.9.3.post1", True),
+        ("2.10.0a1", False),
+        ("2.10.0", False),
+        ("3.0", False),
+    ],
+)
+def test_trial_id_gate_versions(version, needed):
+    assert trial_id_zero_is_ignored(version) is needed
+
+
+def test_trial_id_gate_matches_upstream():
+    """The --trial-id 0 workaround is on exactly where the installed rl_zoo3 still has the bug it works around."""
+    import rl_zoo3
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    source = inspect.getsource(ExperimentManager.read_hyperparameters)
+    buggy = "if self.storage and self.study_name and self.trial_id:" in source
+    if TRIAL_ID_WORKAROUND:
+        assert buggy, (
+            f"rl_zoo3 {rl_zoo3.__version__} no longer tests `self.trial_id` for truth in ExperimentManager."
+            "read_hyperparameters: lift the gate in sb3_robust/zoo/experiment.py (trial_id_zero_is_ignored)"
+        )
+    else:
+        assert not buggy, (
+            f"rl_zoo3 {rl_zoo3.__version__} still ignores --trial-id 0: extend the gate in sb3_robust/zoo/experiment.py"
+        )
+
+
+# ---------------------------------------------------------------------------------------------
 # CLI: train, enjoy, tune, --trial-id
 # ---------------------------------------------------------------------------------------------
 
@@ -229,7 +395,8 @@ def test_sampler_and_converter():
 def trained_run(tmp_path_factory):
     """``sb3-robust train`` without -conf on Pendulum-v1: (cwd, run folder, process result)."""
     cwd = tmp_path_factory.mktemp("train")
-    args = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "200", "-f", "logs", "--seed", "3"]
+    # -n 300 under the config's learning_starts=10000, not overridden: the warm-up is scaled to 30
+    args = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "300", "-f", "logs", "--seed", "3"]
     args += ["--eval-freq", "100", "--eval-episodes", "1", "-params", *TINY]
     result = run_cli(args, cwd)
     return cwd, cwd / "logs" / "ar_ddpg" / "Pendulum-v1_1", result
@@ -249,9 +416,18 @@ def test_cli_train_uses_our_config(trained_run):
     assert model.n_actor_steps == config["n_actor_steps"]
     assert model.gamma == config["gamma"]
     # -params override the config
-    assert model.learning_starts == 50
     assert model.policy.net_arch == [16]
-    assert model.num_timesteps == 200
+    assert model.num_timesteps == 300
+
+
+def test_cli_train_scales_the_warm_up(trained_run):
+    """-n 300 under the config's learning_starts=10000: scaled to 10% with a warning, and the run does train."""
+    _, run_dir, result = trained_run
+    assert result.returncode == 0, _explain(result)
+    assert "the warm-up is scaled to learning_starts=30" in result.stdout + result.stderr
+    model = ActionRobustDDPG.load(run_dir / "Pendulum-v1.zip", device="cpu")
+    assert model.learning_starts == 30 < 300
+    assert model._n_updates > 0
 
 
 def test_cli_enjoy(trained_run):
@@ -274,6 +450,8 @@ def optimized_study(tmp_path_factory):
 def test_cli_optimize(optimized_study):
     _, storage, result = optimized_study
     assert result.returncode == 0, _explain(result)
+    # the trials (-n 100) train: the config's learning_starts=10000 is scaled for them
+    assert "the trial budget n_timesteps=100" in result.stdout + result.stderr
     assert storage.is_file()
     study = _load_study(storage, "s")
     assert [trial.state for trial in study.trials] == [TrialState.COMPLETE] * 2
@@ -332,10 +510,21 @@ def test_cli_trial_id_zero_uses_the_trial(optimized_study):
     assert (model.alpha, model.n_actor_steps) == (params["alpha"], params["n_actor_steps"])
 
 
+def test_cli_resume_with_bad_params_fails_before_training(tmp_path):
+    """``train -i model.zip -params alpha:5.0``: load() checks the overrides, so the run stops before it trains."""
+    model_file = tmp_path / "model.zip"
+    ActionRobustDDPG("MlpPolicy", "Pendulum-v1", buffer_size=1000, policy_kwargs={"net_arch": [16]}).save(model_file)
+    args = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-i", str(model_file), "-n", "100", "-f", "logs"]
+    result = run_cli([*args, "-params", "alpha:5.0"], tmp_path)
+    assert result.returncode != 0, _explain(result)
+    assert "alpha" in result.stdout + result.stderr
+    assert list((tmp_path / "logs").rglob("*.zip")) == []
+
+
 def test_cli_tune_is_train_optimize(monkeypatch):
     """``sb3-robust tune`` hands ``train -optimize`` (once) and our config to rl_zoo3."""
     calls = []
-    monkeypatch.setattr(cli, "_run_zoo", lambda script, argv: calls.append((script, argv)))
+    monkeypatch.setattr(cli, "_run_zoo", lambda script, argv, command=None: calls.append((script, argv)))
     cli.main(["tune", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "--n-trials", "1"])
     cli.main(["tune", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-optimize", "-conf", "mine.yml"])
     (script, argv), (_, argv_with_conf) = calls
@@ -370,9 +559,11 @@ def robustness_models(tmp_path_factory):
     """A tiny ActionRobustDDPG zip, a stock TD3 zip and a fake zoo run folder, all on InvertedPendulum-v5."""
     root = tmp_path_factory.mktemp("robustness")
     tiny = {"policy_kwargs": {"net_arch": [16]}, "buffer_size": 1000, "seed": 0}
-    ar_ddpg = ActionRobustDDPG("MlpPolicy", ROBUST_ENV, learning_starts=50, **tiny).learn(150)
-    ar_ddpg.save(root / "ar_ddpg.zip")
-    TD3("MlpPolicy", ROBUST_ENV, **tiny).save(root / "td3.zip")
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        monkeypatch.chdir(root)
+        ar_ddpg = ActionRobustDDPG("MlpPolicy", ROBUST_ENV, learning_starts=50, **tiny).learn(150)
+        ar_ddpg.save(root / "ar_ddpg.zip")
+        TD3("MlpPolicy", ROBUST_ENV, **tiny).save(root / "td3.zip")
     run_dir = root / "logs" / "ar_ddpg" / f"{ROBUST_ENV}_1"
     run_dir.mkdir(parents=True)
     ar_ddpg.save(run_dir / f"{ROBUST_ENV}.zip")
@@ -394,7 +585,7 @@ def test_cli_robustness(robustness_models):
     result = run_cli(_robustness_args(*models), root)
     assert result.returncode == 0, _explain(result)
     out = root / "out"
-    for name in ("episodes.csv", "summary.csv", "robustness.csv", "mass_sweep.png", "noise_heatmap.png"):
+    for name in ("episodes.csv", "per_cell.csv", "per_model.csv", "mass_sweep.png", "noise_heatmap.png"):
         assert (out / f"robustness_{name}").is_file(), name
     episodes = pd.read_csv(out / "robustness_episodes.csv")
     assert set(episodes["model"]) == {"ar_ddpg", "td3", "zoo"}
@@ -432,6 +623,93 @@ def test_cli_robustness_missing_model(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def _no_model_loading(monkeypatch):
+    """Make any model load fail the test: the checks under test must come first."""
+
+    def load(cls, *args, **kwargs):
+        pytest.fail(f"{cls.__name__}.load() was called before the arguments were checked")
+
+    monkeypatch.setattr(ActionRobustDDPG, "load", classmethod(load))
+
+
+def _robustness_error(args: list[str], capsys) -> str:
+    """Run ``robustness`` in-process; it must exit with a parser error: return that one error line."""
+    with pytest.raises(SystemExit) as error:
+        cli.robustness(args)
+    assert error.value.code == 2
+    err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("sb3-robust robustness: error: "), err
+    assert "Traceback" not in err
+    return last
+
+
+@pytest.fixture
+def dummy_model(tmp_path) -> str:
+    """A --model whose file exists (nothing loads it: the tests check that arguments fail first)."""
+    (tmp_path / "model.zip").write_bytes(b"")
+    return f"ar_ddpg={tmp_path / 'model.zip'}"
+
+
+@pytest.mark.parametrize("where", ["file", "under-file"])
+def test_cli_robustness_out_is_checked_first(tmp_path, capsys, monkeypatch, dummy_model, where):
+    if not _env_available(ROBUST_ENV):
+        pytest.skip(f"{ROBUST_ENV} cannot be made here")
+    _no_model_loading(monkeypatch)
+    (tmp_path / "a_file").write_text("")
+    out = tmp_path / "a_file" if where == "file" else tmp_path / "a_file" / "sub"
+    line = _robustness_error(_robustness_args(dummy_model, out=str(out))[1:], capsys)
+    assert "--out" in line and "a_file" in line
+
+
+def test_cli_robustness_non_mujoco_env(tmp_path, capsys, monkeypatch, dummy_model):
+    _no_model_loading(monkeypatch)
+    args = _robustness_args(dummy_model, out=str(tmp_path / "out"))[1:]
+    args[args.index(ROBUST_ENV)] = "Pendulum-v1"
+    line = _robustness_error(args, capsys)
+    assert "Pendulum-v1" in line and "MuJoCo" in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_robustness_unknown_env(tmp_path, capsys, monkeypatch, dummy_model):
+    _no_model_loading(monkeypatch)
+    args = _robustness_args(dummy_model, out=str(tmp_path / "out"))[1:]
+    args[args.index(ROBUST_ENV)] = "NoSuchEnv-v0"
+    assert "NoSuchEnv-v0" in _robustness_error(args, capsys)
+
+
+@pytest.mark.parametrize(
+    ("option", "values", "message"),
+    [
+        ("--masses", ["1", "0"], "--masses[1] must be in (0, "),
+        ("--masses", ["-0.5"], "--masses[0] must be in (0, "),
+        ("--masses", ["inf"], "--masses[0] must be a finite number"),
+        ("--masses", ["1", "1"], "--masses must not contain duplicates"),
+        ("--noise", ["0", "1.5"], "--noise[1] must be in [0, 1]"),
+        ("--noise", ["-0.1"], "--noise[0] must be in [0, 1]"),
+        ("--episodes", ["0"], "--episodes must be in [1, "),
+        ("--noise-episodes", ["0"], "--noise-episodes must be in [1, "),
+    ],
+)
+def test_cli_robustness_bad_grid(tmp_path, capsys, monkeypatch, dummy_model, option, values, message):
+    _no_model_loading(monkeypatch)
+    args = [*_robustness_args(dummy_model, out=str(tmp_path / "out"))[1:], option, *values]
+    assert message in _robustness_error(args, capsys)
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_robustness_help_shows_defaults(capsys):
+    with pytest.raises(SystemExit) as error:
+        cli.robustness(["--help"])
+    assert error.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert out.startswith("usage: sb3-robust robustness")
+    for default in ("(default: 100)", "(default: 10)", "(default: [0.0])", "(default: robustness)", "(default: 0)"):
+        assert default in out
+    assert "(default: [0.5, 0.55," in out
+    assert "(default: None)" not in out
+
+
 # ---------------------------------------------------------------------------------------------
 # CLI: usage
 # ---------------------------------------------------------------------------------------------
@@ -448,7 +726,66 @@ def test_cli_help(capsys):
     with pytest.raises(SystemExit) as error:
         cli.main(["--help"])
     assert error.value.code == 0
-    assert "usage" in capsys.readouterr().out.lower()
+    out = capsys.readouterr().out
+    assert out.startswith("usage: sb3-robust")
+    # every command on one line, with its summary
+    for command, (summary, _) in cli.COMMANDS.items():
+        assert re.search(rf"^  {command} +{re.escape(summary)}$", out, re.MULTILINE), f"{command}:\n{out}"
+
+
+def test_cli_help_imports_nothing_heavy(tmp_path):
+    """``sb3-robust --help`` imports neither torch, SB3, rl_zoo3 nor the plotting stack (it must answer at once)."""
+    code = (
+        "import sys\n"
+        "from sb3_robust.zoo.cli import main\n"
+        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "heavy = ('torch', 'stable_baselines3', 'rl_zoo3', 'optuna', 'pandas', 'matplotlib', 'sb3_robust.ar_ddpg')\n"
+        "print('IMPORTED', sorted(name for name in heavy if name in sys.modules))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=TIMEOUT)
+    assert result.returncode == 0, result.stderr
+    assert "IMPORTED []" in result.stdout, result.stdout
+
+
+@pytest.mark.parametrize("command", ["train", "tune", "enjoy"])
+def test_cli_zoo_command_help(capsys, command):
+    """Each zoo command's help is its own: prog, description, and defaults shown."""
+    import rl_zoo3.enjoy
+    import rl_zoo3.train
+
+    with pytest.raises(SystemExit) as error:
+        cli.main([command, "--help"])
+    assert error.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: sb3-robust {command} ")
+    assert " ".join(cli.COMMANDS[command][1].split()[:6]) in " ".join(out.split())
+    assert "(default: " in out
+    # the parser is ours for the duration of the call only
+    assert rl_zoo3.train.argparse is argparse
+    assert rl_zoo3.enjoy.argparse is argparse
+
+
+def test_cli_zoo_error_names_our_command(capsys):
+    with pytest.raises(SystemExit) as error:
+        cli.main(["tune", "--algo", "no_such_algo"])
+    assert error.value.code == 2
+    assert "sb3-robust tune: error: argument --algo" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("script", ["train", "enjoy"])
+def test_zoo_scripts_build_a_bare_parser(script):
+    """cli._our_parser relies on rl_zoo3's train()/enjoy() building ``argparse.ArgumentParser()`` through the name
+    ``argparse`` of their module (rl_zoo3 2.9.2): if upstream changes that, our help and prog are silently lost."""
+    import importlib
+
+    import rl_zoo3
+
+    module = importlib.import_module(f"rl_zoo3.{script}")
+    source = inspect.getsource(getattr(module, script))
+    assert module.argparse is argparse and "parser = argparse.ArgumentParser()" in source, (
+        f"rl_zoo3 {rl_zoo3.__version__}: {script}() no longer builds `parser = argparse.ArgumentParser()`; "
+        "update sb3_robust/zoo/cli.py::_our_parser"
+    )
 
 
 def test_cli_unknown_command(capsys):
@@ -459,20 +796,33 @@ def test_cli_unknown_command(capsys):
 
 
 def test_wheel_ships_the_zoo_configs(tmp_path):
-    """A non-editable install finds zoo_configs/: the wheel carries them as sb3_robust/zoo_configs/*.yml."""
+    """A non-editable install finds zoo_configs/: the wheel carries them as sb3_robust/zoo_configs/*.yml.
+
+    The wheel is built from a copy of the sources in tmp_path: nothing is written into the repository."""
     import zipfile
 
     repo = Path(__file__).resolve().parents[1]
+    build_artifacts = {path.name for path in repo.iterdir() if path.name in ("build", "dist") or path.suffix == ".egg-info"}
+    source = tmp_path / "src"
+    source.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(repo / name, source / name)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for name in ("sb3_robust", "zoo_configs"):
+        shutil.copytree(repo / name, source / name, ignore=ignore)
     result = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(repo)],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path / "wheels"), str(source)],
+        cwd=tmp_path,
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert result.returncode == 0, result.stderr[-2000:]
-    (wheel,) = tmp_path.glob("sb3_robust-*.whl")
+    (wheel,) = (tmp_path / "wheels").glob("sb3_robust-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     for config in (repo / "zoo_configs").glob("*.yml"):
         assert f"sb3_robust/zoo_configs/{config.name}" in names
     assert "sb3_robust/py.typed" in names
     assert "sb3_robust/version.txt" in names
+    after = {path.name for path in repo.iterdir() if path.name in ("build", "dist") or path.suffix == ".egg-info"}
+    assert after == build_artifacts, f"the build wrote {sorted(after - build_artifacts)} into {repo}"

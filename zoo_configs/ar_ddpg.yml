@@ -1,6 +1,9 @@
 # ActionRobustDDPG (Tessler et al. 2019) — rl-zoo format, one block per environment id.
 # SB3-DDPG-like settings (rl_zoo3's ddpg.yml) plus the action-robust ones: PR-MDP, alpha=0.1, N=10 (the paper's).
 # Plain YAML mappings only: nothing here is evaluated as Python.
+# Every block trains at its own n_timesteps: learning_starts < n_timesteps (tests/test_zoo.py checks it). A shorter
+# run (-n, or a tuning trial) whose budget does not pass learning_starts gets the warm-up scaled to 10% of its budget,
+# with a warning (sb3_robust/zoo/experiment.py); set learning_starts in -params to choose it yourself.
 
 Pendulum-v1:
   n_timesteps: 20000

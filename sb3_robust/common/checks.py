@@ -301,17 +301,20 @@ def check_mapping(name: str, value: Any, optional: bool = True) -> dict[str, Any
 
 def check_learning_rate(name: str, value: Any) -> float | Callable[[float], float]:
     """
-    A learning rate: a finite number > 0, or a schedule (a callable of the progress remaining).
+    A learning rate: a finite number >= 0, or a schedule (a callable of the progress remaining).
+
+    0 freezes the weights: it is the value rl_zoo3's ``enjoy`` and SB3's ``load(custom_objects=...)`` idiom give a
+    model loaded for inference only, so it is accepted.
 
     :param name: parameter name, used in the message
     :param value: the value given
     :return: the value (a float, or the callable unchanged)
     :raises TypeError: for anything else
-    :raises ValueError: for a number <= 0, NaN or infinite
+    :raises ValueError: for a negative, NaN or infinite number
     """
     if callable(value):
         return value
-    return check_float(name, value, low=0.0, low_open=True)
+    return check_float(name, value, low=0.0)
 
 
 def check_seed(name: str, value: Any) -> int | None:

@@ -3,19 +3,49 @@ Bridge to rl_zoo3: registers the sb3_robust algorithms, their optuna samplers an
 
 rl_zoo3 reads ``rl_zoo3.utils.ALGOS`` when ``train()`` builds its parser, so :func:`register_zoo` must run first;
 the ``sb3-robust`` console script does this.
+
+Importing this package is cheap (no torch, SB3 or rl_zoo3), so that ``sb3-robust --help`` answers at once:
+``ALGOS`` imports the algorithms on first access, and the ExperimentManager subclass lives in
+:mod:`sb3_robust.zoo.experiment`, imported by :func:`register_zoo`.
 """
 
+from __future__ import annotations
+
+import importlib
 from importlib.resources import files
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from stable_baselines3.common.base_class import BaseAlgorithm
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_robust.ar_ddpg import ActionRobustDDPG
-
-#: algorithm name (``--algo``) → class
-ALGOS: dict[str, type[BaseAlgorithm]] = {
-    "ar_ddpg": ActionRobustDDPG,
+#: algorithm name (``--algo``) → ``"module:class"``; :data:`ALGOS` imports them on first access
+ALGO_CLASSES: dict[str, str] = {
+    "ar_ddpg": "sb3_robust.ar_ddpg:ActionRobustDDPG",
 }
+
+
+def _algos() -> dict[str, type[BaseAlgorithm]]:
+    """The algorithm classes of :data:`ALGO_CLASSES`, imported (torch and SB3 with them)."""
+    algos = {}
+    for name, target in ALGO_CLASSES.items():
+        module, _, attribute = target.partition(":")
+        algos[name] = getattr(importlib.import_module(module), attribute)
+    return algos
+
+
+def _loaded_algos() -> dict[str, type[BaseAlgorithm]]:
+    """:data:`ALGOS`, built once (the same dict object on every access)."""
+    if "ALGOS" not in globals():
+        globals()["ALGOS"] = _algos()
+    return globals()["ALGOS"]
+
+
+def __getattr__(name: str) -> Any:
+    # PEP 562: ``ALGOS`` (algorithm name → class) is built on first access, which imports torch and SB3
+    if name == "ALGOS":
+        return _loaded_algos()
+    raise AttributeError(f"module 'sb3_robust.zoo' has no attribute {name!r}")
 
 
 def config_path(algo: str) -> Path:
@@ -28,30 +58,10 @@ def config_path(algo: str) -> Path:
     return Path(str(files("sb3_robust.zoo_configs").joinpath(f"{algo}.yml")))
 
 
-class _TrialId(int):
-    """A trial id that is true even when it is 0 (rl_zoo3 2.9 tests ``if ... and self.trial_id:``)."""
-
-    def __bool__(self) -> bool:
-        return True
-
-
-def _experiment_manager_class() -> type:
-    """rl_zoo3's ExperimentManager, with ``--trial-id 0`` honoured (upstream silently ignores trial 0)."""
-    from rl_zoo3.exp_manager import ExperimentManager
-
-    class RobustExperimentManager(ExperimentManager):
-        def __init__(self, *args, **kwargs) -> None:
-            super().__init__(*args, **kwargs)
-            if self.trial_id is not None:
-                self.trial_id = _TrialId(self.trial_id)
-
-    return RobustExperimentManager
-
-
 def register_zoo() -> None:
     """
     Add the sb3_robust algorithms to rl_zoo3's ALGOS, HYPERPARAMS_SAMPLER and HYPERPARAMS_CONVERTER, and make
-    ``rl_zoo3.train`` use an ExperimentManager that honours ``--trial-id 0`` (idempotent).
+    ``rl_zoo3.train`` use :class:`~sb3_robust.zoo.experiment.RobustExperimentManager` (idempotent).
     """
     import rl_zoo3
     import rl_zoo3.enjoy
@@ -60,17 +70,16 @@ def register_zoo() -> None:
     import rl_zoo3.train
     import rl_zoo3.utils
 
+    from sb3_robust.zoo.experiment import RobustExperimentManager
     from sb3_robust.zoo.samplers import SAMPLERS
 
     # train.py, enjoy.py and the package namespace import ALGOS by name: they share the same dict object
-    rl_zoo3.utils.ALGOS.update(ALGOS)
+    rl_zoo3.utils.ALGOS.update(_loaded_algos())
     for algo, (sampler, converter) in SAMPLERS.items():
         rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER[algo] = sampler
         rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER[algo] = converter
-    if not getattr(rl_zoo3.train.ExperimentManager, "_sb3_robust", False):
-        manager = _experiment_manager_class()
-        manager._sb3_robust = True
-        rl_zoo3.train.ExperimentManager = manager
+    # train() builds its manager from the name ExperimentManager in rl_zoo3/train.py's namespace (rl_zoo3 2.9.2)
+    rl_zoo3.train.ExperimentManager = RobustExperimentManager
 
 
-__all__ = ["ALGOS", "config_path", "register_zoo"]
+__all__ = ["ALGOS", "ALGO_CLASSES", "config_path", "register_zoo"]  # ALGOS: served by the module __getattr__

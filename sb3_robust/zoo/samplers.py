@@ -1,4 +1,17 @@
-"""Optuna hyperparameter samplers and converters for the sb3_robust algorithms (rl_zoo3 format)."""
+"""
+Optuna hyperparameter samplers and converters for the sb3_robust algorithms (rl_zoo3 format).
+
+Every trial the sampler proposes can train (``tests/test_zoo.py::test_sampler_corners_train`` trains the corners of
+the search space under a short trial budget):
+
+- rl_zoo3's TD3 space: batch sizes 2**2 .. 2**11 (SB3 draws a batch with replacement, so a batch larger than the
+  buffer still trains), ``gradient_steps = train_freq`` in 1 .. 10, exploration noise ``None``, normal or
+  Ornstein-Uhlenbeck with σ in [0, 0.5] (σ = 0 is no exploration noise, not an error);
+- α in [0, 0.3] (α = 0 is DDPG) and N in 1 .. 10, inside ActionRobustDDPG's checks (α ∈ [0, 1], N ≥ 1);
+- ``learning_starts`` is not sampled: it comes from the config, and
+  :class:`~sb3_robust.zoo.experiment.RobustExperimentManager` scales a warm-up that the trial budget would not
+  pass, so a short trial does make gradient steps.
+"""
 
 from typing import Any
 

@@ -341,27 +341,6 @@ def saved_model(tmp_path_factory) -> Any:
     return path
 
 
-@pytest.mark.parametrize(
-    "overrides, error, match",
-    [
-        (dict(alpha=float("nan")), ValueError, "alpha"),
-        (dict(alpha=5.0), ValueError, "alpha"),
-        (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
-        (dict(mixture="both"), ValueError, "mixture"),
-        (dict(batch_size=0), ValueError, "batch_size"),
-        (dict(tau=2.0), ValueError, "tau"),
-        (dict(gamma=1.5), ValueError, "gamma"),
-        (dict(learning_starts=-1), ValueError, "learning_starts"),
-        (dict(actor_learning_rate="fast"), TypeError, "actor_learning_rate"),
-    ],
-)
-def test_load_checks_overrides(saved_model: Any, overrides: dict, error: type[Exception], match: str, monkeypatch) -> None:
-    """``load()`` skips ``__init__``: its overrides are checked before anything is trained."""
-    monkeypatch.setattr(ActionRobustDDPG, "train", lambda *args, **kwargs: pytest.fail("training started"))
-    with pytest.raises(error, match=match):
-        ActionRobustDDPG.load(saved_model, env=gym.make(ENV_ID), **overrides)
-
-
 def test_load_checks_saved_values(saved_model: Any, tmp_path) -> None:
     """A zip whose saved values are broken (edited by hand, or saved by an older version) is rejected on load."""
     model = ActionRobustDDPG.load(saved_model)

@@ -98,6 +98,7 @@ LOAD_CASES = [
     (dict(learning_rate=-1.0), ValueError, "learning_rate"),
     (dict(action_noise="normal"), TypeError, "action_noise"),
     (dict(flip_schedule=2), TypeError, "flip_schedule"),
+    (dict(alpah=0.3), TypeError, "alpah"),  # a typo: SB3 alone would set an unused attribute
 ]
 
 

@@ -14,6 +14,7 @@ from torch.nn import functional as F
 from sb3_robust.ar_ddpg.mixing import MIXTURES, mix_behaviour_actions, robust_next_q
 from sb3_robust.ar_ddpg.policies import ActionRobustPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy
 from sb3_robust.common.checks import (
+    CheckedLoadMixin,
     SpaceCheckMixin,
     check_bool,
     check_choice,
@@ -56,7 +57,7 @@ _CHECKED_ARGUMENTS = (
 DEFAULT_N_ACTOR_STEPS = {"probabilistic": 10, "noisy": 1}
 
 
-class ActionRobustDDPG(SpaceCheckMixin, TD3):
+class ActionRobustDDPG(CheckedLoadMixin, SpaceCheckMixin, TD3):
     """
     Action-Robust Deep Deterministic Policy Gradient (AR-DDPG): DDPG on the probabilistic (PR-MDP) or noisy
     (NR-MDP) action-robust MDP, an actor μ_θ (maximises) against an adversary μ̄_φ (minimises) with a critic Q
@@ -159,32 +160,8 @@ class ActionRobustDDPG(SpaceCheckMixin, TD3):
         if n_actor_steps is None and mixture in DEFAULT_N_ACTOR_STEPS:
             n_actor_steps = DEFAULT_N_ACTOR_STEPS[mixture]
         # User errors first, before the env or any network is built (and again in _setup_model, after load())
-        self._check_arguments(
-            dict(
-                learning_rate=learning_rate,
-                buffer_size=buffer_size,
-                learning_starts=learning_starts,
-                batch_size=batch_size,
-                tau=tau,
-                gamma=gamma,
-                train_freq=train_freq,
-                gradient_steps=gradient_steps,
-                action_noise=action_noise,
-                optimize_memory_usage=optimize_memory_usage,
-                n_steps=n_steps,
-                mixture=mixture,
-                alpha=alpha,
-                n_actor_steps=n_actor_steps,
-                flip_schedule=flip_schedule,
-                other_player=other_player,
-                behaviour=behaviour,
-                robust_updates=robust_updates,
-                actor_learning_rate=actor_learning_rate,
-                policy_kwargs=policy_kwargs,
-                verbose=verbose,
-                seed=seed,
-            )
-        )
+        arguments = locals()
+        self._check_arguments({name: arguments[name] for name in _CHECKED_ARGUMENTS})
 
         super().__init__(
             policy=policy,

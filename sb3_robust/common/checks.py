@@ -10,6 +10,7 @@ Never ``assert``: ``python -O`` removes asserts.
 
 from __future__ import annotations
 
+import inspect
 import math
 import numbers
 import os
@@ -442,6 +443,27 @@ def warn_if_no_gradient_steps(model: Any, total_timesteps: int, reset_num_timest
         )
 
 
+def check_load_overrides(algorithm: type, overrides: Mapping[str, Any]) -> None:
+    """
+    The keyword overrides of ``algorithm.load(path, **overrides)`` must be constructor arguments of ``algorithm`` (or of one of
+    its bases): SB3's ``load()`` sets any name it is given as an attribute, so a typo (``alpah=0.5``) would be
+    accepted and ignored. Their values are checked by the algorithm's own checks after ``load()`` applies them.
+
+    :param algorithm: the algorithm class
+    :param overrides: the keyword arguments given to ``load()``
+    :raises TypeError: naming the unknown overrides
+    """
+    known: set[str] = set()
+    for klass in algorithm.__mro__:
+        init = vars(klass).get("__init__")
+        if init is not None and inspect.isfunction(init):
+            known.update(inspect.signature(init).parameters)
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        name = algorithm.__name__
+        raise TypeError(f"{name}.load() got overrides that are not arguments of {name}, got {unknown}")
+
+
 class SpaceCheckMixin:
     """
     Mixin for SB3 algorithms: an unsupported action space raises a ``TypeError`` naming ``env.action_space``, both
@@ -465,7 +487,35 @@ class SpaceCheckMixin:
         return super()._wrap_env(env, verbose, monitor_wrapper)  # type: ignore[misc]
 
 
+class CheckedLoadMixin:
+    """
+    Mixin for SB3 algorithms: ``load(path, **overrides)`` rejects an override that is not a constructor argument
+    (:func:`check_load_overrides`) before SB3 reads the file. The values are checked again by the algorithm's
+    ``_setup_model``, which ``load()`` calls after applying the saved values and the overrides.
+    """
+
+    @classmethod
+    def load(cls, path: Any, env: Any = None, device: Any = "auto", custom_objects: Any = None, **kwargs: Any) -> Any:
+        """
+        Load the model from a zip file (SB3's ``load``), rejecting unknown keyword overrides first.
+
+        :param path: path to the file (or a file-like) where to load the agent from
+        :param env: the new environment to run the loaded model on (can be None if you only need prediction
+            from a trained model); it has priority over any saved environment
+        :param device: device on which the code should run
+        :param custom_objects: dictionary of objects to replace upon loading, as in SB3
+        :param kwargs: extra arguments to change the model when loading (constructor arguments only), and SB3's
+            ``print_system_info`` and ``force_reset``
+        :return: new model instance with loaded parameters
+        :raises TypeError: for an override that is not a constructor argument
+        """
+        own = {key: kwargs.pop(key) for key in ("print_system_info", "force_reset") if key in kwargs}
+        check_load_overrides(cls, kwargs)
+        return super().load(path, env=env, device=device, custom_objects=custom_objects, **own, **kwargs)  # type: ignore[misc]
+
+
 __all__ = [
+    "CheckedLoadMixin",
     "SpaceCheckMixin",
     "check_bool",
     "check_choice",
@@ -475,6 +525,7 @@ __all__ = [
     "check_int_sequence",
     "check_interval",
     "check_learning_rate",
+    "check_load_overrides",
     "check_mapping",
     "check_off_policy_args",
     "check_output_dir",

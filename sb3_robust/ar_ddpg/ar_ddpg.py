@@ -302,6 +302,9 @@ class ActionRobustDDPG(CheckedLoadMixin, SpaceCheckMixin, TD3):
         action_noise: ActionNoise | None = None,
         n_envs: int = 1,
     ) -> tuple[np.ndarray, np.ndarray]:
+        # Overrides OffPolicyAlgorithm._sample_action (stable_baselines3/common/off_policy_algorithm.py, SB3 2.x) and
+        # mirrors its actor branch: predict, scale_action, add the noise, clip, unscale for the env.
+        # tests/test_ar_ddpg.py::test_alpha_zero_behaviour_is_ddpg fails if upstream acting changes.
         # Warm-up (uniform random actions) and actor-only collection: exactly SB3's DDPG behaviour
         if self.num_timesteps < learning_starts or self.behaviour == "actor":
             return super()._sample_action(learning_starts, action_noise, n_envs)
@@ -390,6 +393,10 @@ class ActionRobustDDPG(CheckedLoadMixin, SpaceCheckMixin, TD3):
         return self.critic.q1_forward(observations, mixed).mean()
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        # The structure of TD3.train (stable_baselines3/td3/td3.py, SB3 2.x: replay sampling with the VecNormalize env,
+        # n-step discounts, critic loss summed over critics, Polyak updates, batch-norm stats copies) with the
+        # robust targets and the actor/adversary schedule. tests/test_ar_ddpg.py::test_alpha_zero_reduces_to_ddpg_*
+        # compare it update by update with SB3's DDPG and fail if upstream changes.
         # Switch to train mode (this affects batch norm / dropout)
         self.policy.set_training_mode(True)
         # Update learning rates: critic on learning_rate, actor and adversary on actor_learning_rate

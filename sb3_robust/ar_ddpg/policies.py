@@ -74,7 +74,9 @@ class ActionRobustPolicy(TD3Policy):
         )
 
     def _build(self, lr_schedule: Schedule) -> None:
-        # Actor μ_θ, critic Q_ψ and their targets, as in TD3Policy
+        # Actor μ_θ, critic Q_ψ and their targets, built by TD3Policy._build (stable_baselines3/td3/policies.py,
+        # SB3 2.x) first, so a given seed gives them DDPG's initial weights (the adversary's draws come after);
+        # tests/test_ar_ddpg.py::test_alpha_zero_behaviour_is_ddpg fails if that stops holding.
         super()._build(lr_schedule)
         # Adversary μ̄_φ and its target μ̄′, with its own features extractor and optimizer
         self.adversary = self.make_actor(features_extractor=None)

@@ -492,6 +492,11 @@ class CheckedLoadMixin:
     Mixin for SB3 algorithms: ``load(path, **overrides)`` rejects an override that is not a constructor argument
     (:func:`check_load_overrides`) before SB3 reads the file. The values are checked again by the algorithm's
     ``_setup_model``, which ``load()`` calls after applying the saved values and the overrides.
+
+    It wraps ``BaseAlgorithm.load`` (stable_baselines3/common/base_class.py, SB3 2.x: ``cls(...,
+    _init_setup_model=False)``, ``__dict__.update(data)``, ``__dict__.update(kwargs)``, ``_setup_model()``);
+    ``tests/test_bad_inputs.py::test_load_overrides`` fails if a new SB3 stops applying overrides before
+    ``_setup_model``.
     """
 
     @classmethod

@@ -35,12 +35,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--out", default="demo_output", help="output folder (default: demo_output)")
     args = parser.parse_args(argv)
 
-    from sb3_robust.common.checks import check_int, check_output_dir
+    from sb3_robust.common.checks import check_int, check_output_dir, check_seed
 
     try:
         for name in ("timesteps", "episodes", "threads"):
             check_int(f"--{name}", getattr(args, name), 1)
-        check_int("--seed", args.seed, 0)
+        check_seed("--seed", args.seed)
         out = check_output_dir("--out", args.out)  # before training, not after
     except (TypeError, ValueError) as error:
         parser.error(str(error))

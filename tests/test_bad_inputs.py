@@ -49,11 +49,14 @@ CONSTRUCTOR_CASES = [
     (dict(n_steps=0), ValueError, "n_steps"),
     (dict(mixture="adversarial"), ValueError, "mixture"),
     (dict(mixture=None), ValueError, "mixture"),
+    (dict(mixture=["noisy"]), ValueError, "mixture"),
+    (dict(mixture=np.array(["noisy", "probabilistic"])), ValueError, "mixture"),
     (dict(alpha=NAN), ValueError, "alpha"),
     (dict(alpha=-0.1), ValueError, "alpha"),
     (dict(alpha=1.5), ValueError, "alpha"),
     (dict(alpha="0.1"), TypeError, "alpha"),
     (dict(alpha=True), TypeError, "alpha"),
+    (dict(alpha=10**400), ValueError, "alpha"),
     (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
     (dict(n_actor_steps=2.5), TypeError, "n_actor_steps"),
     (dict(n_actor_steps=True), TypeError, "n_actor_steps"),
@@ -68,6 +71,10 @@ CONSTRUCTOR_CASES = [
     (dict(verbose=-1), ValueError, "verbose"),
     (dict(seed=-1), ValueError, "seed"),
     (dict(seed=1.5), TypeError, "seed"),
+    (dict(seed=2**32), ValueError, "seed"),
+    (dict(replay_buffer_class=int), TypeError, "replay_buffer_class"),
+    (dict(replay_buffer_kwargs=[("n_sampled_goal", 4)]), TypeError, "replay_buffer_kwargs"),
+    (dict(tensorboard_log=3), TypeError, "tensorboard_log"),
 ]
 
 
@@ -99,6 +106,8 @@ LOAD_CASES = [
     (dict(action_noise="normal"), TypeError, "action_noise"),
     (dict(flip_schedule=2), TypeError, "flip_schedule"),
     (dict(alpah=0.3), TypeError, "alpah"),  # a typo: SB3 alone would set an unused attribute
+    (dict(policy_delay=5), TypeError, "policy_delay"),  # TD3's, fixed to 1 by ActionRobustDDPG
+    (dict(replay_buffer_class=int), TypeError, "replay_buffer_class"),
 ]
 
 
@@ -122,7 +131,9 @@ def test_good_numpy_values_pass() -> None:
     model = ActionRobustDDPG(
         "MlpPolicy",
         ENV_ID,
-        learning_rate=lambda progress: 1e-3 * progress,
+        learning_rate=np.float32(1e-3),
+        train_freq=(np.int64(2), "step"),
+        seed=np.int64(3),
         gamma=np.float32(0.98),
         tau=np.float64(0.01),
         batch_size=np.int32(16),
@@ -133,6 +144,16 @@ def test_good_numpy_values_pass() -> None:
     )
     model.learn(80)
     assert model._n_updates > 0
+    assert type(model.learning_rate) is float and type(model.seed) is int
+
+
+def test_load_resolves_like_the_constructor(saved_model: Any) -> None:
+    """``n_actor_steps=None`` means the mixture's default in load() as in __init__; an env id works as env."""
+    model = ActionRobustDDPG.load(saved_model, env=ENV_ID, mixture="noisy", n_actor_steps=None, learning_rate=lambda p: 1e-4)
+    assert (model.mixture, model.n_actor_steps) == ("noisy", 1)
+    assert ActionRobustDDPG.load(saved_model, n_actor_steps=np.int64(4), seed=np.int64(9)).n_actor_steps == 4
+    with pytest.raises(TypeError, match="env"):
+        ActionRobustDDPG.load(saved_model, env=3.0)
 
 
 class _NeverCalled:

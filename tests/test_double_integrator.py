@@ -263,3 +263,11 @@ def test_subprocess_workers_register_the_env() -> None:
         assert env.reset().shape == (2, 2)
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("state", [0.3, [0.5], [0.1, 0.2, 0.3], [[0.1, 0.2]], "0.1", [float("nan"), 0.0]])
+def test_reset_state_must_have_the_state_shape(state) -> None:
+    """A start state is 2n numbers: a scalar or a shorter list is not broadcast."""
+    env = DoubleIntegratorEnv()
+    with pytest.raises((TypeError, ValueError), match=r'options\["state"\]'):
+        env.reset(options={"state": state})

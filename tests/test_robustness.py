@@ -61,6 +61,17 @@ class NaNRewardPendulum(InvertedPendulumEnv):
         return obs, float("nan"), terminated, truncated, info
 
 
+class SelfRandomisingPendulum(InvertedPendulumEnv):
+    """InvertedPendulum that draws its own masses on every reset (not through our wrappers)."""
+
+    def reset_model(self):
+        nominal = getattr(self, "_nominal_mass", None)
+        if nominal is None:
+            nominal = self._nominal_mass = self.model.body_mass.copy()
+        self.model.body_mass[:] = nominal * self.np_random.uniform(0.5, 1.5)
+        return super().reset_model()
+
+
 TEST_ENVS = {
     # an env id that already shifts the masses, or randomises them: a mass sweep on it would measure nothing
     "sb3_robust_test/ShiftedPendulum-v0": dict(
@@ -76,6 +87,7 @@ TEST_ENVS = {
         ),
     ),
     "sb3_robust_test/NaNRewardPendulum-v0": dict(entry_point=NaNRewardPendulum, max_episode_steps=1000),
+    "sb3_robust_test/SelfRandomisingPendulum-v0": dict(entry_point=SelfRandomisingPendulum, max_episode_steps=1000),
 }
 
 
@@ -464,6 +476,14 @@ def test_env_that_already_shifts_mass_rejected(env_id: str) -> None:
         check_mass_env(env_id)
     with pytest.raises(ValueError, match="mass sweep on it would measure nothing"):
         evaluate_robustness({"x": ExplodingPolicy()}, env_id, mass_scales=[1.0], n_episodes=1)
+
+
+def test_env_that_randomises_its_own_masses_rejected() -> None:
+    """An env that changes model.body_mass in its own reset (no sb3_robust wrapper reports it) is caught too."""
+    with pytest.raises(ValueError, match=r"changes model\.body_mass on reset"):
+        check_mass_env("sb3_robust_test/SelfRandomisingPendulum-v0")
+    with pytest.raises(ValueError, match="measure nothing"):
+        evaluate_robustness({"x": ExplodingPolicy()}, "sb3_robust_test/SelfRandomisingPendulum-v0", mass_scales=[1.0])
 
 
 def test_mass_checked_after_every_reset(monkeypatch) -> None:

@@ -430,3 +430,18 @@ def test_action_perturbation_rate_and_seed() -> None:
 def test_docstring_examples(module) -> None:
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+@pytest.mark.parametrize(
+    "wrapper", [lambda env: MassShiftWrapper(env, scale=2.0), lambda env: MassShiftWrapper(env, scale_range=(0.5, 2))]
+)
+def test_use_after_close_is_a_clear_error(wrapper) -> None:
+    env = wrapper(gym.make(ENV_ID))
+    env.reset(seed=0)
+    env.close()
+    np.testing.assert_array_equal(env.unwrapped.model.body_mass, nominal())
+    with pytest.raises(RuntimeError, match=r"reset\(\) after close\(\)"):
+        env.reset(seed=0)
+    with pytest.raises(RuntimeError, match=r"step\(\) after close\(\)"):
+        env.step(env.action_space.sample())
+    env.close()  # closing twice is harmless

@@ -27,8 +27,8 @@ from sb3_robust.common.checks import (
 
 SelfActionRobustDDPG = TypeVar("SelfActionRobustDDPG", bound="ActionRobustDDPG")
 
-#: Hyperparameters checked in ``__init__`` and again after ``load()`` (see ``ActionRobustDDPG._check_arguments``).
-_CHECKED_ARGUMENTS = (
+#: SB3's off-policy arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
+_BASE_ARGUMENTS = (
     "learning_rate",
     "buffer_size",
     "learning_starts",
@@ -37,9 +37,12 @@ _CHECKED_ARGUMENTS = (
     "gamma",
     "train_freq",
     "gradient_steps",
-    "action_noise",
-    "optimize_memory_usage",
     "n_steps",
+    "verbose",
+    "seed",
+)
+#: Our own arguments
+_OWN_ARGUMENTS = (
     "mixture",
     "alpha",
     "n_actor_steps",
@@ -48,9 +51,17 @@ _CHECKED_ARGUMENTS = (
     "behaviour",
     "robust_updates",
     "actor_learning_rate",
+)
+#: Every argument checked in ``__init__`` and again after ``load()`` (see ``ActionRobustDDPG._check_arguments``)
+_CHECKED_ARGUMENTS = (
+    *_BASE_ARGUMENTS,
+    "action_noise",
+    "replay_buffer_class",
+    "replay_buffer_kwargs",
+    "optimize_memory_usage",
     "policy_kwargs",
-    "verbose",
-    "seed",
+    "tensorboard_log",
+    *_OWN_ARGUMENTS,
 )
 
 #: Default number of actor steps per adversary step, from the original code: 10 for PR-MDP, 1 for NR-MDP.
@@ -157,50 +168,32 @@ class ActionRobustDDPG(CheckedLoadMixin, SpaceCheckMixin, TD3):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        if n_actor_steps is None and mixture in DEFAULT_N_ACTOR_STEPS:
-            n_actor_steps = DEFAULT_N_ACTOR_STEPS[mixture]
         # User errors first, before the env or any network is built (and again in _setup_model, after load())
         arguments = locals()
-        self._check_arguments({name: arguments[name] for name in _CHECKED_ARGUMENTS})
-
+        checked = self._check_arguments({name: arguments[name] for name in _CHECKED_ARGUMENTS})
         super().__init__(
             policy=policy,
             env=env,
-            learning_rate=learning_rate,
-            buffer_size=buffer_size,
-            learning_starts=learning_starts,
-            batch_size=batch_size,
-            tau=tau,
-            gamma=gamma,
-            train_freq=train_freq,
-            gradient_steps=gradient_steps,
             action_noise=action_noise,
             replay_buffer_class=replay_buffer_class,
             replay_buffer_kwargs=replay_buffer_kwargs,
             optimize_memory_usage=optimize_memory_usage,
-            n_steps=n_steps,
             policy_kwargs=policy_kwargs,
             tensorboard_log=tensorboard_log,
-            verbose=verbose,
             device=device,
-            seed=seed,
+            # learning_rate, buffer_size, ..., n_steps, verbose, seed: the checked values
+            **{name: checked[name] for name in _BASE_ARGUMENTS},
             # DDPG: no TD3 tricks (target_policy_noise is unused: we never add target smoothing noise)
             policy_delay=1,
             target_noise_clip=0.0,
             target_policy_noise=0.1,
             _init_setup_model=False,
         )
-        self.mixture = mixture
-        self.alpha = alpha
-        self.n_actor_steps = n_actor_steps
-        self.flip_schedule = flip_schedule
-        self.other_player = other_player
-        self.behaviour = behaviour
-        self.robust_updates = robust_updates
-        self.actor_learning_rate = actor_learning_rate
+        # mixture, alpha, n_actor_steps (None resolved), flip_schedule, other_player, behaviour, robust_updates, ...
+        self.__dict__.update({name: checked[name] for name in _OWN_ARGUMENTS})
         # Plain-Python state lives here (not in _setup_model) so that load() keeps it.
         # A generator of its own for the PR coin flips: the exploration noise stream stays the same as DDPG's.
-        self._mixture_rng = np.random.default_rng(seed)
+        self._mixture_rng = np.random.default_rng(self.seed)
         self._n_adversary_actions = 0
         self._n_policy_actions = 0
         # Use only one critic (DDPG)
@@ -220,16 +213,21 @@ class ActionRobustDDPG(CheckedLoadMixin, SpaceCheckMixin, TD3):
         then calls ``_setup_model``.
 
         :param args: name → value of the hyperparameters listed in ``_CHECKED_ARGUMENTS``
-        :return: our own hyperparameters as plain Python values (numpy scalars converted)
+        :return: the values of ``_BASE_ARGUMENTS``, ``_OWN_ARGUMENTS`` and ``optimize_memory_usage`` as plain
+            Python values (numpy scalars converted; ``n_actor_steps=None`` resolved to the mixture's default)
         :raises TypeError: for a value of the wrong kind
         :raises ValueError: for a value out of range
         """
-        check_off_policy_args(args)
-        check_bool("optimize_memory_usage", args["optimize_memory_usage"])
+        checked = check_off_policy_args(args)
+        checked["optimize_memory_usage"] = check_bool("optimize_memory_usage", args["optimize_memory_usage"])
+        mixture = check_choice("mixture", args["mixture"], MIXTURES)
+        n_actor_steps = args["n_actor_steps"]
+        if n_actor_steps is None:
+            n_actor_steps = DEFAULT_N_ACTOR_STEPS[mixture]
         own = dict(
-            mixture=check_choice("mixture", args["mixture"], MIXTURES),
+            mixture=mixture,
             alpha=check_probability("alpha", args["alpha"]),
-            n_actor_steps=check_int("n_actor_steps", args["n_actor_steps"], 1),
+            n_actor_steps=check_int("n_actor_steps", n_actor_steps, 1),
             flip_schedule=check_bool("flip_schedule", args["flip_schedule"]),
             other_player=check_choice("other_player", args["other_player"], ("target", "online")),
             behaviour=check_choice("behaviour", args["behaviour"], ("mixture", "actor")),
@@ -238,7 +236,7 @@ class ActionRobustDDPG(CheckedLoadMixin, SpaceCheckMixin, TD3):
         )
         if own["actor_learning_rate"] is not None:
             own["actor_learning_rate"] = check_learning_rate("actor_learning_rate", own["actor_learning_rate"])
-        return own
+        return {**checked, **own}
 
     def _setup_model(self) -> None:
         # Again after load() (which skips __init__): the saved values and the caller's overrides

@@ -16,7 +16,7 @@ import numbers
 import os
 import tempfile
 import warnings
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -27,18 +27,20 @@ if TYPE_CHECKING:
     from stable_baselines3.common.type_aliases import GymEnv
     from stable_baselines3.common.vec_env import VecEnv
 
-_NO_BOUND = None
-
 
 def _is_bool(value: Any) -> bool:
     return isinstance(value, (bool, np.bool_))
 
 
+def _number(bound: float) -> str:
+    return str(bound) if isinstance(bound, int) else f"{bound:g}"
+
+
 def _interval(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
     left = "(" if low_open or low is None else "["
     right = ")" if high_open or high is None else "]"
-    low_text = "-inf" if low is None else f"{low:g}"
-    high_text = "inf" if high is None else f"{high:g}"
+    low_text = "-inf" if low is None else _number(low)
+    high_text = "inf" if high is None else _number(high)
     return f"{left}{low_text}, {high_text}{right}"
 
 
@@ -65,7 +67,7 @@ def check_bool(name: str, value: Any) -> bool:
     return bool(value)
 
 
-def check_int(name: str, value: Any, low: int | None = _NO_BOUND, high: int | None = _NO_BOUND) -> int:
+def check_int(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
     """
     An integer (Python or numpy, not a bool) in ``[low, high]``.
 
@@ -86,8 +88,8 @@ def check_int(name: str, value: Any, low: int | None = _NO_BOUND, high: int | No
 def check_float(
     name: str,
     value: Any,
-    low: float | None = _NO_BOUND,
-    high: float | None = _NO_BOUND,
+    low: float | None = None,
+    high: float | None = None,
     low_open: bool = False,
     high_open: bool = False,
 ) -> float:
@@ -106,7 +108,10 @@ def check_float(
     """
     if _is_bool(value) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a number, got {value!r}")
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond the float range
+        number = math.inf
     if not math.isfinite(number):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
     _check_bounds(name, number, low, high, low_open, high_open, value)
@@ -138,8 +143,8 @@ def check_choice(name: str, value: Any, choices: Iterable[Any]) -> Any:
     """
     choices = tuple(choices)
     try:
-        known = value in choices
-    except TypeError:  # an unhashable or incomparable value
+        known = bool(value in choices)
+    except (TypeError, ValueError):  # an unhashable or incomparable value (a numpy array: ambiguous truth value)
         known = False
     if not known:
         raise ValueError(f"{name} must be one of {choices}, got {value!r}")
@@ -164,16 +169,22 @@ def check_str(name: str, value: Any) -> str:
 
 
 def _as_items(name: str, values: Any, kind: str) -> list[Any]:
-    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
-        raise TypeError(f"{name} must be a sequence of {kind}, got {values!r}")
-    return list(np.asarray(values).reshape(-1)) if isinstance(values, np.ndarray) else list(values)
+    """The elements of an ordered, one-dimensional sequence (a list, a tuple, a range or a 1-D numpy array)."""
+    if isinstance(values, np.ndarray):
+        if values.ndim != 1:
+            raise ValueError(f"{name} must be one-dimensional, got an array of shape {values.shape}")
+        return list(values)
+    if isinstance(values, (str, bytes)) or not isinstance(values, Sequence):
+        # strings are not sequences of numbers; sets have no order; a mapping would give its keys
+        raise TypeError(f"{name} must be a sequence (list or tuple) of {kind}, got {values!r}")
+    return list(values)
 
 
 def check_float_sequence(
     name: str,
     values: Any,
-    low: float | None = _NO_BOUND,
-    high: float | None = _NO_BOUND,
+    low: float | None = None,
+    high: float | None = None,
     low_open: bool = False,
     high_open: bool = False,
     allow_scalar: bool = False,
@@ -210,8 +221,8 @@ def check_float_sequence(
 def check_int_sequence(
     name: str,
     values: Any,
-    low: int | None = _NO_BOUND,
-    high: int | None = _NO_BOUND,
+    low: int | None = None,
+    high: int | None = None,
     unique: bool = False,
     min_length: int = 1,
 ) -> tuple[int, ...]:
@@ -259,7 +270,7 @@ def check_str_sequence(name: str, values: Any, allow_single: bool = False, min_l
 
 
 def check_interval(
-    name: str, value: Any, low: float | None = _NO_BOUND, high: float | None = _NO_BOUND, low_open: bool = False
+    name: str, value: Any, low: float | None = None, high: float | None = None, low_open: bool = False
 ) -> tuple[float, float]:
     """
     A pair ``(a, b)`` of finite numbers with ``a <= b``, both in the bounds given (a range to draw from).
@@ -354,7 +365,21 @@ def check_train_freq(name: str, value: Any) -> None:
     check_int(name, value, 1)
 
 
-def check_off_policy_args(args: Mapping[str, Any]) -> None:
+def check_train_freq_value(name: str, value: Any) -> int | tuple[int, str]:
+    """
+    :func:`check_train_freq`, returning the value with plain Python types.
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :return: an int, or a tuple ``(int, "step" | "episode")``
+    """
+    check_train_freq(name, value)
+    if isinstance(value, tuple):
+        return int(value[0]), str(getattr(value[1], "value", value[1]))
+    return int(value)
+
+
+def check_off_policy_args(args: Mapping[str, Any]) -> dict[str, Any]:
     """
     The arguments every SB3 off-policy algorithm shares (DDPG/TD3/SAC/DQN), checked where SB3 itself would train on
     nonsense: ``batch_size`` 0 (NaN losses), ``buffer_size`` 0 (silently one transition), ``gamma`` outside
@@ -364,9 +389,13 @@ def check_off_policy_args(args: Mapping[str, Any]) -> None:
     and ``load()`` (the model's attributes, after the saved values and the caller's overrides are applied).
 
     :param args: argument name → value
+    :return: the checked values with plain Python types (numpy scalars converted: SB3 rejects some of them), for
+        the keys that were given; ``action_noise``, ``policy_kwargs`` and the replay-buffer arguments are returned
+        unchanged
     :raises TypeError: for a value of the wrong kind
     :raises ValueError: for a value out of range
     """
+    from stable_baselines3.common.buffers import ReplayBuffer
     from stable_baselines3.common.noise import ActionNoise
 
     checks: dict[str, Callable[[str, Any], Any]] = {
@@ -376,17 +405,14 @@ def check_off_policy_args(args: Mapping[str, Any]) -> None:
         "batch_size": lambda name, value: check_int(name, value, 1),
         "tau": lambda name, value: check_float(name, value, 0.0, 1.0, low_open=True),
         "gamma": lambda name, value: check_float(name, value, 0.0, 1.0),
-        "train_freq": check_train_freq,
+        "train_freq": check_train_freq_value,
         "n_steps": lambda name, value: check_int(name, value, 1),
         "seed": check_seed,
         "verbose": lambda name, value: check_int(name, value, 0),
-        "policy_delay": lambda name, value: check_int(name, value, 1),
     }
-    for name, check in checks.items():
-        if name in args:
-            check(name, args[name])
+    checked = {name: check(name, args[name]) for name, check in checks.items() if name in args}
     if "gradient_steps" in args:
-        steps = check_int("gradient_steps", args["gradient_steps"])
+        steps = checked["gradient_steps"] = check_int("gradient_steps", args["gradient_steps"])
         if steps == 0 or steps < -1:
             raise ValueError(f"gradient_steps must be -1 (as many as env steps) or >= 1, got {args['gradient_steps']!r}")
     if args.get("action_noise") is not None and not isinstance(args["action_noise"], ActionNoise):
@@ -395,6 +421,15 @@ def check_off_policy_args(args: Mapping[str, Any]) -> None:
         policy_kwargs = check_mapping("policy_kwargs", args["policy_kwargs"])
         if "n_critics" in policy_kwargs:
             check_int("policy_kwargs['n_critics']", policy_kwargs["n_critics"], 1)
+    buffer_class = args.get("replay_buffer_class")
+    if buffer_class is not None and not (isinstance(buffer_class, type) and issubclass(buffer_class, ReplayBuffer)):
+        raise TypeError(f"replay_buffer_class must be an SB3 ReplayBuffer subclass or None, got {buffer_class!r}")
+    if "replay_buffer_kwargs" in args:
+        check_mapping("replay_buffer_kwargs", args["replay_buffer_kwargs"])
+    log = args.get("tensorboard_log")
+    if log is not None and not isinstance(log, (str, os.PathLike)):
+        raise TypeError(f"tensorboard_log must be a folder path or None, got {log!r}")
+    return checked
 
 
 def check_output_dir(name: str, path: Any) -> Path:
@@ -445,23 +480,20 @@ def warn_if_no_gradient_steps(model: Any, total_timesteps: int, reset_num_timest
 
 def check_load_overrides(algorithm: type, overrides: Mapping[str, Any]) -> None:
     """
-    The keyword overrides of ``algorithm.load(path, **overrides)`` must be constructor arguments of ``algorithm`` (or of one of
-    its bases): SB3's ``load()`` sets any name it is given as an attribute, so a typo (``alpah=0.5``) would be
-    accepted and ignored. Their values are checked by the algorithm's own checks after ``load()`` applies them.
+    The keyword overrides of ``algorithm.load(path, **overrides)`` must be arguments of ``algorithm``'s constructor
+    (not of its bases': TD3's ``policy_delay`` is fixed by ActionRobustDDPG): SB3's ``load()`` sets any name it is
+    given as an attribute, so a typo (``alpah=0.5``) would be accepted and ignored. Their values are checked by the
+    algorithm's own checks after ``load()`` applies them.
 
     :param algorithm: the algorithm class
     :param overrides: the keyword arguments given to ``load()``
     :raises TypeError: naming the unknown overrides
     """
-    known: set[str] = set()
-    for klass in algorithm.__mro__:
-        init = vars(klass).get("__init__")
-        if init is not None and inspect.isfunction(init):
-            known.update(inspect.signature(init).parameters)
+    known = set(inspect.signature(algorithm.__init__).parameters) - {"self", "policy", "env", "_init_setup_model"}
     unknown = sorted(set(overrides) - known)
     if unknown:
         name = algorithm.__name__
-        raise TypeError(f"{name}.load() got overrides that are not arguments of {name}, got {unknown}")
+        raise TypeError(f"{name}.load() takes constructor arguments of {name} as overrides, got unknown {unknown}")
 
 
 class SpaceCheckMixin:
@@ -480,7 +512,14 @@ class SpaceCheckMixin:
 
     @classmethod
     def _wrap_env(cls, env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
-        action_space = env.action_space
+        if isinstance(env, str):
+            # load(path, env="Pendulum-v1"): __init__ makes an env id into an env before this, load() does not
+            from stable_baselines3.common.base_class import maybe_make_env
+
+            env = maybe_make_env(env, verbose)
+        action_space = getattr(env, "action_space", None)
+        if action_space is None:
+            raise TypeError(f"env must be a Gymnasium env, a VecEnv or an env id, got {env!r}")
         if not isinstance(action_space, cls._supported_action_space_types):
             names = ", ".join(space.__name__ for space in cls._supported_action_space_types)
             raise TypeError(f"{cls.__name__} supports action spaces of type {names} only, got env.action_space={action_space}")
@@ -539,5 +578,6 @@ __all__ = [
     "check_str",
     "check_str_sequence",
     "check_train_freq",
+    "check_train_freq_value",
     "warn_if_no_gradient_steps",
 ]

@@ -17,8 +17,6 @@ LinearPolicy = Callable[[np.ndarray, int], np.ndarray]  # policy(x, t) -> u
 
 def _as_vector(name: str, value: float | np.ndarray, size: int, low: float | None = None) -> np.ndarray:
     """Broadcast a scalar or per-joint value (finite numbers, each >= ``low`` if given) to a float64 vector of ``size``."""
-    if isinstance(value, np.ndarray) and value.ndim > 1:
-        raise ValueError(f"{name} must be a scalar or have shape ({size},), got {value!r}")
     values = check_float_sequence(name, value, low=low, allow_scalar=True)
     if len(values) not in (1, size):
         raise ValueError(f"{name} must be a scalar or have shape ({size},), got {value!r}")
@@ -135,7 +133,10 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         """
         super().reset(seed=seed)
         if options is not None and "state" in options:
-            self.state = _as_vector('options["state"]', options["state"], 2 * self.n_dof)
+            state = check_float_sequence('options["state"]', options["state"])
+            if len(state) != 2 * self.n_dof:
+                raise ValueError(f'options["state"] must have shape ({2 * self.n_dof},), got {options["state"]!r}')
+            self.state = np.array(state, dtype=np.float64)
         else:
             self.state = self.np_random.uniform(self.init_low, self.init_high)
         return self.state.astype(np.float32), {}

@@ -129,7 +129,7 @@ def check_mass_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None, bod
     """
     Check, before any episode runs, that a mass sweep can run on ``env_id``: the env is built once with
     ``gym.make(env_id, **env_kwargs)``, wrapped with :class:`~sb3_robust.wrappers.MassShiftWrapper` (nominal
-    masses), reset once, and closed.
+    masses), reset three times (checking that the masses stay those of the freshly built env), and closed.
 
     :func:`evaluate_robustness` calls it first; call it yourself to fail fast before loading models.
 
@@ -147,17 +147,22 @@ def check_mass_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None, bod
     body_names = _check_body_names(body_names)
     env = gym.make(env_id, **env_kwargs)
     try:
-        if not hasattr(getattr(env.unwrapped, "model", None), "body_mass"):
-            raise TypeError(
-                f"env_id {env_id!r} is not a MuJoCo environment ({type(env.unwrapped).__name__} has no mujoco.MjModel "
-                f"`model`): a mass sweep needs one, got env_id={env_id!r}"
-            )
         try:
             env = MassShiftWrapper(env, scale=1.0, body_names=body_names)
+        except TypeError as error:
+            raise TypeError(f"env_id {env_id!r} is not a MuJoCo environment, a mass sweep needs one: {error}") from None
         except ValueError as error:
             raise ValueError(f"{error} (env_id={env_id!r})") from None
-        _, info = env.reset()
-        _check_mass_factor(info, 1.0, env_id)
+        built = np.array(env.unwrapped.model.body_mass, copy=True)  # the masses of the freshly built env
+        for seed in range(3):
+            _, info = env.reset(seed=seed)
+            _check_mass_factor(info, 1.0, env_id)
+            # an env (or a wrapper not of ours) that draws its own masses on reset
+            if not np.array_equal(env.unwrapped.model.body_mass, built):
+                raise ValueError(
+                    f"env_id {env_id!r} changes model.body_mass on reset (it randomises masses itself), so a mass "
+                    "sweep on it would measure nothing (evaluate its unrandomised version)"
+                )
     finally:
         env.close()  # the wrapper's close restores the nominal masses, then closes the env
 

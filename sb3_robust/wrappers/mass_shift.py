@@ -205,6 +205,7 @@ class ParameterRandomizationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs
         # Everything is checked: only now touch the model
         self._state = _ParameterLayers.of(env, self._model)
         self._layer = self._state.add(masks)
+        self._closed = False
         self._rng = np.random.default_rng()
         for field, factor in self._fixed.items():
             self._layer.set(field, factor)
@@ -261,6 +262,7 @@ class ParameterRandomizationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs
         :param options: Passed to the environment
         :return: The first observation and the info dict with the effective factors
         """
+        self._check_open("reset")
         if seed is not None:
             # derived stream, independent of the env's; stacked wrappers (serial > 0) get streams of their own
             serial = self._layer.serial
@@ -278,12 +280,21 @@ class ParameterRandomizationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs
         :param action: Passed to the environment
         :return: The environment's transition with the factors added to ``info``
         """
+        self._check_open("step")
         obs, reward, terminated, truncated, info = self.env.step(action)
         return obs, reward, terminated, truncated, self._record(info)
+
+    def _check_open(self, method: str) -> None:
+        if self._closed:
+            raise RuntimeError(
+                f"{type(self).__name__}.{method}() after close(): the wrapper has removed its factors from the model; "
+                "wrap the env again to shift its parameters"
+            )
 
     def close(self) -> None:
         """Remove this wrapper's factors (the pristine values once no wrapper is left), then close the environment."""
         self._state.remove(self._layer)
+        self._closed = True
         super().close()
 
 

@@ -69,7 +69,8 @@ def report(args: argparse.Namespace) -> None:
     plot_mass_sweep(
         per_seed.assign(noise_prob=0.0, episode=per_seed.seed),
         out / "mass_sweep.png",
-        title=f"{args.env}, {df.seed.nunique()} seeds: mean over seeds, band from the 25th to the 75th percentile",
+        title=f"{args.env}: return vs relative mass, {df.seed.nunique()} seeds",
+        samples="seeds",
     )
     (out / "table.md").write_text(markdown_table(per_seed, pd.concat(per_seed_summary)))
     print(f"wrote {out / 'summary.csv'}, {out / 'mass_table.csv'}, {out / 'table.md'}, {out / 'mass_sweep.png'}")

@@ -38,7 +38,12 @@ def _prepare_path(path: Any) -> Path:
 
 
 def plot_mass_sweep(
-    df: pd.DataFrame, path: str | Path, title: str | None = None, noise_prob: float = 0.0, env_id: str | None = None
+    df: pd.DataFrame,
+    path: str | Path,
+    title: str | None = None,
+    noise_prob: float = 0.0,
+    env_id: str | None = None,
+    samples: str = "episodes",
 ) -> Path:
     """
     Plot the mean episode return against the relative mass, one curve per model, with a shaded band from the
@@ -52,14 +57,18 @@ def plot_mass_sweep(
         (without the env id when ``env_id`` is None).
     :param noise_prob: Which noise level's mass sweep to plot (the noise-free sweep by default).
     :param env_id: The evaluated env id, named in the default title.
+    :param samples: What the rows of ``df`` are, named in the legend: ``"episodes"``, or e.g. ``"seeds"`` for a
+        table of per-seed mean returns (``benchmarks/robustness.py``).
     :return: The path of the written image.
-    :raises TypeError: for a ``df`` that is not a DataFrame, or a ``title``/``env_id`` that is not a string
+    :raises TypeError: for a ``df`` that is not a DataFrame, or a ``title``/``env_id``/``samples`` that is not a
+        string
     :raises ValueError: if ``df`` has no episode at ``noise_prob``, or the folder of ``path`` is not writable
     """
     _check_episode_frame(df)
     env_id = _check_env_id(env_id)
     if title is not None:
         title = check_str("title", title)
+    samples = check_str("samples", samples)
     stats = summarize(_noise_slice(df, noise_prob))
     path = _prepare_path(path)
     fig = Figure(figsize=(7.0, 4.5), layout="constrained")
@@ -73,7 +82,7 @@ def plot_mass_sweep(
     ax.axvline(1.0, color="grey", linestyle="--", linewidth=1, label="nominal mass")
     handles, labels = ax.get_legend_handles_labels()
     handles.append(Patch(facecolor="grey", alpha=0.3, linewidth=0))
-    labels.append("25th–75th percentile of episodes")
+    labels.append(f"25th–75th percentile of {samples}")
     ax.set_xlabel(_MASS_LABEL)
     ax.set_ylabel("Episode return (line: mean, band: 25th–75th percentile)")
     if title is None:

@@ -706,8 +706,25 @@ def test_cli_robustness_help_shows_defaults(capsys):
     assert out.startswith("usage: sb3-robust robustness")
     for default in ("(default: 100)", "(default: 10)", "(default: [0.0])", "(default: robustness)", "(default: 0)"):
         assert default in out
-    assert "(default: [0.5, 0.55," in out
+    assert "(default: the protocol's 21 masses 0.5, 0.55," in out
     assert "(default: None)" not in out
+
+
+def test_cli_robustness_default_masses(robustness_models, tmp_path, monkeypatch):
+    """Without --masses the evaluation runs on the protocol's grid (filled in after parsing, for a fast --help)."""
+    import sb3_robust.evaluation
+
+    root, _ = robustness_models
+    seen = {}
+
+    def fake_evaluate(models, env_id, mass_scales, **kwargs):
+        seen["mass_scales"] = tuple(mass_scales)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(sb3_robust.evaluation, "evaluate_robustness", fake_evaluate)
+    with pytest.raises(SystemExit):
+        cli.robustness(["--env", ROBUST_ENV, "--model", f"ar_ddpg={root / 'ar_ddpg.zip'}", "--out", str(tmp_path / "out")])
+    assert seen["mass_scales"] == sb3_robust.evaluation.DEFAULT_MASS_SCALES
 
 
 # ---------------------------------------------------------------------------------------------
@@ -733,12 +750,13 @@ def test_cli_help(capsys):
         assert re.search(rf"^  {command} +{re.escape(summary)}$", out, re.MULTILINE), f"{command}:\n{out}"
 
 
-def test_cli_help_imports_nothing_heavy(tmp_path):
+@pytest.mark.parametrize("argv", [["--help"], ["robustness", "--help"]], ids=["top", "robustness"])
+def test_cli_help_imports_nothing_heavy(tmp_path, argv):
     """``sb3-robust --help`` imports neither torch, SB3, rl_zoo3 nor the plotting stack (it must answer at once)."""
     code = (
         "import sys\n"
         "from sb3_robust.zoo.cli import main\n"
-        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+        f"try:\n    main({argv!r})\nexcept SystemExit:\n    pass\n"
         "heavy = ('torch', 'stable_baselines3', 'rl_zoo3', 'optuna', 'pandas', 'matplotlib', 'sb3_robust.ar_ddpg')\n"
         "print('IMPORTED', sorted(name for name in heavy if name in sys.modules))\n"
     )

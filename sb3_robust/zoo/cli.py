@@ -180,9 +180,10 @@ def _one_line(error: BaseException) -> str:
 
 
 def _robustness_parser() -> argparse.ArgumentParser:
-    """The parser of ``sb3-robust robustness`` (its defaults come from :mod:`sb3_robust.evaluation`)."""
-    from sb3_robust.evaluation import DEFAULT_MASS_SCALES
-
+    """
+    The parser of ``sb3-robust robustness``. It imports nothing heavy (``--help`` answers at once): the default mass
+    grid, :data:`sb3_robust.evaluation.grid.DEFAULT_MASS_SCALES`, is filled in after parsing.
+    """
     parser = argparse.ArgumentParser(
         prog=f"{PROG} robustness",
         description=COMMANDS["robustness"][1],
@@ -197,7 +198,13 @@ def _robustness_parser() -> argparse.ArgumentParser:
         help="a trained model: algorithm name (ar_ddpg, td3, sac, ddpg, ...) and a .zip or an rl_zoo3 run folder; "
         "repeat for several models",
     )
-    parser.add_argument("--masses", type=float, nargs="+", default=list(DEFAULT_MASS_SCALES), help="relative masses, each > 0")
+    parser.add_argument(
+        "--masses",
+        type=float,
+        nargs="+",
+        default=None,
+        help="relative masses, each > 0 (default: the protocol's 21 masses 0.5, 0.55, ..., 1.0, 1.1, ..., 2.0)",
+    )
     parser.add_argument("--noise", type=float, nargs="+", default=[0.0], help="action-perturbation probabilities p in [0, 1]")
     parser.add_argument("--episodes", type=int, default=100, help="episodes per mass with p = 0 (the mass sweep)")
     parser.add_argument("--noise-episodes", type=int, default=10, help="episodes per (mass, p) cell with p > 0")
@@ -292,6 +299,10 @@ def robustness(argv: Sequence[str]) -> None:
     """
     parser = _robustness_parser()
     args = parser.parse_args(list(argv))
+    if args.masses is None:
+        from sb3_robust.evaluation import DEFAULT_MASS_SCALES
+
+        args.masses = list(DEFAULT_MASS_SCALES)
     _check_grid(parser, args)
 
     from sb3_robust.zoo import register_zoo

@@ -306,7 +306,8 @@ class ActionRobustDDPG(CheckedLoadMixin, SpaceCheckMixin, TD3):
         # Warm-up (uniform random actions) and actor-only collection: exactly SB3's DDPG behaviour
         if self.num_timesteps < learning_starts or self.behaviour == "actor":
             return super()._sample_action(learning_starts, action_noise, n_envs)
-        assert self._last_obs is not None, "self._last_obs was not set"
+        if self._last_obs is None:  # set by OffPolicyAlgorithm._setup_learn before any rollout
+            raise RuntimeError("_sample_action called before learn() reset the env (self._last_obs is None)")
         # Actor: clip(μ(s) + ε), the same computation as SB3's DDPG
         actor_action, _ = self.predict(self._last_obs, deterministic=False)
         actor_action = self.policy.scale_action(actor_action)

@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from sb3_robust.common.checks import check_bool, check_output_dir, check_str
+from sb3_robust.common.files import atomic_path
 from sb3_robust.evaluation.statistics import _GROUP_KEYS, _check_episode_frame, _model_order, _noise_slice, summarize
 
 _MASS_LABEL = "Relative mass ($\\times$ nominal body_mass)"
@@ -91,7 +92,8 @@ def plot_mass_sweep(
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(handles, labels)
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:  # a kill mid-write keeps the previous image
+        fig.savefig(tmp, dpi=120)
     return path
 
 
@@ -166,5 +168,6 @@ def plot_noise_heatmap(
     fig.colorbar(image, ax=list(axes), label="Mean episode return")
     if suptitle is not None:
         fig.suptitle(suptitle)
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:  # a kill mid-write keeps the previous image
+        fig.savefig(tmp, dpi=120)
     return path

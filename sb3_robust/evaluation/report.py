@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from sb3_robust.common.checks import check_output_dir, check_str
+from sb3_robust.common.files import atomic_path
 from sb3_robust.evaluation.plots import plot_mass_sweep, plot_noise_heatmap
 from sb3_robust.evaluation.statistics import _check_episode_frame, robustness_summary, summarize
 
@@ -64,7 +65,8 @@ def write_report(
     paths: dict[str, Path] = {}
     for key, table in tables.items():
         paths[key] = out_dir / f"{prefix}_{key}.csv"
-        table.to_csv(paths[key], index=False)
+        with atomic_path(paths[key]) as tmp:  # a kill mid-write keeps the previous file
+            table.to_csv(tmp, index=False)
     if has_sweep:
         paths["mass_sweep"] = plot_mass_sweep(df, out_dir / f"{prefix}_mass_sweep.png", env_id=env_id)
     if df["noise_prob"].nunique() > 1:

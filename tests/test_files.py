@@ -1,0 +1,61 @@
+"""Atomic writes (``sb3_robust.common.files``): a failure or a kill mid-write keeps the previous file."""
+
+import doctest
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from sb3_robust.common import files
+from sb3_robust.common.files import atomic_path
+from sb3_robust.evaluation import write_report
+
+
+def test_doctest() -> None:
+    failures, tests = doctest.testmod(files)
+    assert tests > 0 and failures == 0
+
+
+def test_exception_keeps_the_previous_file(tmp_path) -> None:
+    target = tmp_path / "table.csv"
+    target.write_text("good\n")
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("interrupted")
+    assert target.read_text() == "good\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["table.csv"]  # no temporary file left
+
+
+def test_sigkill_mid_write_keeps_the_previous_file(tmp_path) -> None:
+    target = tmp_path / "table.csv"
+    target.write_text("good\n")
+    code = (
+        "import os, signal\n"
+        "from sb3_robust.common.files import atomic_path\n"
+        f"with atomic_path({str(target)!r}) as tmp:\n"
+        "    tmp.write_text('half')\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60, check=False)
+    assert result.returncode == -9
+    assert target.read_text() == "good\n"
+
+
+def test_write_report_replaces_its_files(tmp_path) -> None:
+    """A second report over the first one replaces every file, with no temporary file left behind."""
+    df = pd.DataFrame(
+        {
+            "model": ["a"] * 4,
+            "mass_scale": [0.5, 0.5, 1.0, 1.0],
+            "noise_prob": 0.0,
+            "episode": [0, 1, 0, 1],
+            "return": [1.0, 2.0, 3.0, 4.0],
+            "length": 10,
+        }
+    )
+    first = write_report(df, tmp_path, env_id="Test-v0")
+    second = write_report(df.assign(**{"return": df["return"] * 10}), tmp_path, env_id="Test-v0")
+    assert first == second
+    assert pd.read_csv(second["episodes"])["return"].tolist() == [10.0, 20.0, 30.0, 40.0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(path.name for path in second.values())

@@ -428,6 +428,11 @@ def test_cli_train_scales_the_warm_up(trained_run):
     model = ActionRobustDDPG.load(run_dir / "Pendulum-v1.zip", device="cpu")
     assert model.learning_starts == 30 < 300
     assert model._n_updates > 0
+    # the run's config.yml records the warm-up the run used (rl_zoo3 writes it with yaml.dump of an OrderedDict)
+    with open(run_dir / "Pendulum-v1" / "config.yml") as file:
+        saved = dict(yaml.load(file, Loader=yaml.UnsafeLoader))  # our own test file, not user input
+    assert saved["learning_starts"] == 30
+    assert saved["alpha"] == 0.1
 
 
 def test_cli_enjoy(trained_run):

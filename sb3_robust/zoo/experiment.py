@@ -84,6 +84,20 @@ class RobustExperimentManager(ExperimentManager):
         self._fit_warm_up(processed[0])
         return processed
 
+    def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
+        """
+        Save the run's ``config.yml`` (and ``args.yml``, ``command.txt``) as rl_zoo3 does, with the warm-up the run
+        really used: ``ExperimentManager.setup_experiment`` (rl_zoo3/exp_manager.py, rl_zoo3 2.9.2) hands this method
+        the hyperparameters read before :meth:`_preprocess_hyperparams` fitted the warm-up.
+        ``tests/test_zoo.py::test_cli_train_uses_our_config`` checks the saved value against the model's.
+
+        :param saved_hyperparams: the hyperparameters to save
+        """
+        fitted = getattr(self, "_fitted_learning_starts", None)
+        if fitted is not None:
+            saved_hyperparams = type(saved_hyperparams)({**saved_hyperparams, "learning_starts": fitted})
+        super()._save_config(saved_hyperparams)
+
     def _fit_warm_up(self, hyperparams: dict[str, Any]) -> None:
         """
         Scale (or only warn about) a ``learning_starts`` that the budget ``self.n_timesteps`` would not pass.
@@ -114,7 +128,7 @@ class RobustExperimentManager(ExperimentManager):
             warnings.warn(f"{problem}: this run makes no gradient step.", UserWarning, stacklevel=2)
             return
         scaled = int(self.n_timesteps * WARM_UP_FRACTION)
-        hyperparams["learning_starts"] = scaled
+        hyperparams["learning_starts"] = self._fitted_learning_starts = scaled
         warnings.warn(
             f"{problem}: no gradient step would be made, so the warm-up is scaled to learning_starts={scaled} "
             f"({WARM_UP_FRACTION:.0%} of the {budget}). Set learning_starts in -params to choose it.",

@@ -12,7 +12,9 @@ from typing import TYPE_CHECKING, Any
 from sb3_robust.envs import register_envs
 
 if TYPE_CHECKING:
+    from sb3_robust.aeap import AEAP
     from sb3_robust.ar_ddpg import ActionRobustDDPG
+    from sb3_robust.gamid_td3 import GamidTD3
 
 # Read version from file
 version_file = os.path.join(os.path.dirname(__file__), "version.txt")
@@ -24,6 +26,8 @@ register_envs()
 #: public name → module that defines it (imported lazily, PEP 562)
 _LAZY = {
     "ActionRobustDDPG": "sb3_robust.ar_ddpg",
+    "AEAP": "sb3_robust.aeap",
+    "GamidTD3": "sb3_robust.gamid_td3",
 }
 
 
@@ -39,4 +43,4 @@ def __dir__() -> list[str]:
     return sorted([*globals(), *_LAZY])
 
 
-__all__ = ["ActionRobustDDPG", "__version__", "register_envs"]
+__all__ = ["AEAP", "ActionRobustDDPG", "GamidTD3", "__version__", "register_envs"]

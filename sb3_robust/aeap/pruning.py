@@ -1,0 +1,85 @@
+"""AEAP's dual pruning rule: performance (mean Q against the best) and redundancy (action-space distance)."""
+
+from dataclasses import dataclass, field
+
+import torch as th
+
+
+@dataclass
+class PruningDecision:
+    """
+    What one pruning round decided.
+
+    :param active: the new active mask, shape (K,)
+    :param values: Q̄_i = E_B[min_k Q_k(s, μ_i(s))] per member (NaN for members that were already inactive)
+    :param reference: R = E_B[max_{j ∈ A} min_k Q_k(s, μ_j(s))], the performance test's reference
+    :param performance: members pruned by the performance test
+    :param redundancy: (pruned, kept) pairs of the redundancy test: ``pruned`` lay within ζ of ``kept``
+    """
+
+    active: th.Tensor
+    values: list[float]
+    reference: float
+    performance: list[int] = field(default_factory=list)
+    redundancy: list[tuple[int, int]] = field(default_factory=list)
+
+
+def prune_members(
+    q_values: th.Tensor,
+    actions: th.Tensor,
+    active: th.Tensor,
+    performance_threshold: float,
+    distance_threshold: float,
+    performance: bool = True,
+    redundancy: bool = True,
+) -> PruningDecision:
+    """
+    One round of AEAP's dual pruning on a batch of B states (no gradient; the best member is never pruned).
+
+    1. Performance: Q̄_i = E_B[q_i(s)] with q_i(s) = min_k Q_k(s, μ_i(s)), against the paper's reference
+       R = E_B[max_{j ∈ A} q_j(s)]. The paper prunes i when Q̄_i < ξ·R, which only means "below ξ of the best" for
+       R > 0: for R < 0 every member, the best included, lies below ξ·R. We use the sign-safe form
+       Q̄_i < R − (1 − ξ)·|R| (the same test when R ≥ 0; for R < 0, more than (1 − ξ)·|R| below R).
+    2. Redundancy, among the survivors, best first: D_ij = max_{s ∈ B} ‖μ_i(s) − μ_j(s)‖₂ < ζ ⇒ prune the one with
+       the lower Q̄ (a member is compared only with members that are still kept).
+
+    :param q_values: q_i(s), shape (B, K)
+    :param actions: μ_i(s) in SB3's [-1, 1] units, shape (B, K, action_dim)
+    :param active: the current active mask, shape (K,)
+    :param performance_threshold: ξ ∈ [0, 1]
+    :param distance_threshold: ζ ≥ 0, in the units of ``actions``
+    :param performance: apply the performance test
+    :param redundancy: apply the redundancy test
+    :return: the decision (the new mask has at least one member, and only members of ``active``)
+    """
+    keep = active.clone()
+    indices = th.nonzero(active, as_tuple=False).flatten()
+    values = q_values.mean(dim=0)  # Q̄_i, (K,)
+    reference = q_values[:, indices].max(dim=1).values.mean()  # R = E_B[max_{j ∈ A} q_j(s)]
+    order = indices[th.argsort(values[indices], descending=True)]  # active members, best Q̄ first (stable ties)
+    best = int(order[0])
+    decision = PruningDecision(
+        keep, [float(v) if a else float("nan") for v, a in zip(values, active)], float(reference)
+    )
+    if performance:
+        floor = reference - (1.0 - performance_threshold) * reference.abs()
+        for member in order[1:].tolist():
+            if values[member] < floor:
+                keep[member] = False
+                decision.performance.append(member)
+    if redundancy:
+        distances = (actions.unsqueeze(2) - actions.unsqueeze(1)).norm(dim=3).max(dim=0).values  # D_ij, (K, K)
+        kept = [best]
+        for member in order[1:].tolist():
+            if not keep[member]:
+                continue
+            close = [other for other in kept if distances[member, other] < distance_threshold]
+            if close:
+                keep[member] = False
+                decision.redundancy.append((member, close[0]))
+            else:
+                kept.append(member)
+    return decision
+
+
+__all__ = ["PruningDecision", "prune_members"]

@@ -8,43 +8,17 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from helpers import assert_states_close as _assert_close
+from helpers import fixed_batch as _batch
+from helpers import state as _state
+from helpers import use_fixed_batch as _fixed_batch
 from stable_baselines3 import DDPG
-from stable_baselines3.common.buffers import ReplayBufferSamples
-from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
 from sb3_robust import ActionRobustDDPG
 
 ENV_ID = "Pendulum-v1"
 TINY = dict(learning_starts=100, batch_size=32, policy_kwargs=dict(net_arch=[16]))
-
-
-def _batch(seed: int = 0, batch_size: int = 32, obs_dim: int = 3, act_dim: int = 1) -> ReplayBufferSamples:
-    """A fixed replay batch whose next states differ from its states, with some terminal transitions."""
-    gen = th.Generator().manual_seed(seed)
-    return ReplayBufferSamples(
-        observations=th.randn(batch_size, obs_dim, generator=gen),
-        actions=th.rand(batch_size, act_dim, generator=gen) * 2 - 1,
-        next_observations=th.randn(batch_size, obs_dim, generator=gen) * 3,
-        dones=(th.rand(batch_size, 1, generator=gen) < 0.2).float(),
-        rewards=th.randn(batch_size, 1, generator=gen),
-    )
-
-
-def _fixed_batch(model: Any, batch: ReplayBufferSamples) -> None:
-    """Make every replay sample return ``batch`` and give the model a silent logger."""
-    model.replay_buffer.sample = lambda *args, **kwargs: batch
-    model.set_logger(configure(None, [""]))
-
-
-def _state(module: th.nn.Module) -> dict[str, th.Tensor]:
-    return {k: v.detach().clone() for k, v in module.state_dict().items()}
-
-
-def _assert_close(a: dict[str, th.Tensor], b: dict[str, th.Tensor], atol: float = 1e-6) -> None:
-    assert a.keys() == b.keys()
-    for key in a:
-        th.testing.assert_close(a[key], b[key], rtol=0, atol=atol, msg=lambda m, key=key: f"{key}: {m}")
 
 
 def _ddpg_and_ar(mixture: str, **ar_kwargs: Any) -> tuple[DDPG, ActionRobustDDPG]:

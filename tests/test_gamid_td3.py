@@ -1,0 +1,173 @@
+"""GamidTD3 fidelity: K = 1 is TD3, the repulsive entropy term, the greedy target, the temperature schedule."""
+
+from typing import Any
+
+import numpy as np
+import pytest
+import torch as th
+from helpers import assert_states_close, fixed_batch, state, use_fixed_batch
+from stable_baselines3 import TD3
+from stable_baselines3.common.noise import NormalActionNoise
+
+from sb3_robust import GamidTD3
+from sb3_robust.common.ensemble import ensemble_q_values, mean_pairwise_distance
+from sb3_robust.gamid_td3.gamid_td3 import diversity_loss
+
+ENV_ID = "Pendulum-v1"
+TINY = dict(learning_starts=100, batch_size=32)
+
+
+def _as_td3_actor(ensemble_state: dict[str, th.Tensor]) -> dict[str, th.Tensor]:
+    """Member 0 of an ensemble's state_dict under TD3's actor keys (``members.0.`` → ``mu.``)."""
+    return {k.replace("members.0.", "mu."): v for k, v in ensemble_state.items() if k != "active"}
+
+
+def _td3_and_gamid(**kwargs: Any) -> tuple[TD3, GamidTD3]:
+    net = dict(net_arch=[16])
+    td3 = TD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=net, **TINY)
+    gamid = GamidTD3("MlpPolicy", ENV_ID, seed=1, policy_kwargs=dict(n_actors=1, **net), **TINY, **kwargs)
+    # the same initial weights (from another seed, so the copy is what makes them equal)
+    for name in ("actor", "actor_target"):
+        weights = {k.replace("mu.", "members.0."): v for k, v in getattr(td3.policy, name).state_dict().items()}
+        getattr(gamid.policy, name).load_state_dict({**weights, "active": th.ones(1, dtype=th.bool)})
+    for name in ("critic", "critic_target"):
+        getattr(gamid.policy, name).load_state_dict(getattr(td3.policy, name).state_dict())
+    batch = fixed_batch()
+    use_fixed_batch(td3, batch)
+    use_fixed_batch(gamid, batch)
+    return td3, gamid
+
+
+@pytest.mark.parametrize("temperature", [0.0, 0.1, 0.9])
+def test_single_member_is_td3(temperature: float) -> None:
+    td3, gamid = _td3_and_gamid(temperature_initial=temperature, temperature_final=temperature)
+    for step in range(4):  # critic-only and delayed actor steps (policy_delay=2)
+        th.manual_seed(step)  # the same target smoothing noise
+        td3.train(gradient_steps=1, batch_size=32)
+        th.manual_seed(step)
+        gamid.train(gradient_steps=1, batch_size=32)
+        for name in ("critic", "critic_target"):
+            assert_states_close(state(getattr(td3.policy, name)), state(getattr(gamid.policy, name)))
+        for name in ("actor", "actor_target"):
+            assert_states_close(state(getattr(td3.policy, name)), _as_td3_actor(state(getattr(gamid.policy, name))))
+    assert gamid._n_updates == td3._n_updates == 4
+
+
+def test_single_member_never_nan() -> None:
+    actions = th.zeros(4, 1, 2, requires_grad=True)
+    loss = diversity_loss(actions, std=0.1).sum()
+    loss.backward()
+    assert loss.item() == 0.0 and th.isfinite(actions.grad).all() and (actions.grad == 0).all()
+
+
+def test_identical_members_have_finite_gradients() -> None:
+    # j = i and coincident members: squared distances, never the NaN gradient of the norm at 0
+    actions = th.zeros(4, 3, 2, requires_grad=True)
+    diversity_loss(actions, std=0.1).sum().backward()
+    assert th.isfinite(actions.grad).all()
+
+
+def test_diversity_term_matches_the_formula() -> None:
+    actions = th.tensor([[[0.0], [0.1], [0.3]]])  # B = 1, K = 3, one action dimension
+    sigma = 0.2
+    expected = sum(
+        np.log(sum(np.exp(-((a - b) ** 2) / (2 * sigma**2)) for b in (0.0, 0.1, 0.3))) for a in (0.0, 0.1, 0.3)
+    )
+    assert diversity_loss(actions, sigma).item() == pytest.approx(expected, rel=1e-5)
+
+
+def test_diversity_step_repels() -> None:
+    # One gradient step on the entropy term alone (τ = 1 in the loss) increases the mean pairwise distance:
+    # the paper's repulsion, not the original code's attraction.
+    model = GamidTD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=dict(net_arch=[16], n_actors=3), **TINY)
+    obs = th.randn(64, 3)
+    optimizer = th.optim.SGD(model.actor.parameters(), lr=0.05)
+    before = mean_pairwise_distance(model.actor(obs)).item()
+    diversity_loss(model.actor(obs), model.mixture_std).mean().backward()
+    optimizer.step()
+    after = mean_pairwise_distance(model.actor(obs)).item()
+    assert after > before
+
+
+def test_actor_loss_weights_return_and_entropy() -> None:
+    model = GamidTD3(
+        "MlpPolicy",
+        ENV_ID,
+        seed=0,
+        policy_kwargs=dict(net_arch=[16], n_actors=3),
+        temperature_initial=0.3,
+        temperature_final=0.3,
+        **TINY,
+    )
+    obs = th.randn(16, 3)
+    model.temperature = 0.3
+    actions = model.actor(obs)
+    q1 = ensemble_q_values(model.critic, obs, actions, first_only=True).squeeze(2)
+    expected = (0.7 * (-q1.sum(1)) + 0.3 * diversity_loss(actions, 0.1)).mean()
+    th.testing.assert_close(model._actor_loss(obs), expected)
+
+
+def test_target_goes_through_the_greedy_target_member() -> None:
+    model = GamidTD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=dict(net_arch=[16], n_actors=4), **TINY)
+    next_obs = th.randn(50, 3)
+    with th.no_grad():
+        # online networks moved away from the targets: the target must use μ′ and Q′ only
+        for param in (*model.actor.parameters(), *model.critic.parameters()):
+            param.add_(th.randn_like(param))
+        candidates = model.actor_target(next_obs)  # (50, 4, 1)
+        values = ensemble_q_values(model.critic_target, next_obs, candidates).min(dim=2).values
+        expected = candidates[th.arange(50), values.argmax(dim=1)]
+        th.testing.assert_close(model._target_actions(next_obs), expected)
+        # the online critic would choose differently on some states (otherwise the test could not fail)
+        online = ensemble_q_values(model.critic, next_obs, candidates).min(dim=2).values
+        assert (online.argmax(dim=1) != values.argmax(dim=1)).any()
+
+
+def test_temperature_schedule_and_logs() -> None:
+    model = GamidTD3(
+        "MlpPolicy",
+        ENV_ID,
+        seed=0,
+        policy_kwargs=dict(net_arch=[16], n_actors=2),
+        temperature_initial=0.1,
+        temperature_final=0.01,
+        temperature_fraction=0.5,
+        learning_starts=50,
+        batch_size=16,
+    )
+    seen = []
+    original = model._record_train_stats
+
+    def record() -> None:
+        original()
+        seen.append((model.num_timesteps, model.logger.name_to_value["train/temperature"]))
+
+    model._record_train_stats = record
+    model.learn(200)
+    for step, temperature in seen:
+        progress = min((step - 1) / 200 / 0.5, 1.0)  # train() runs before the step count of its rollout is final
+        assert temperature == pytest.approx(0.1 + progress * (0.01 - 0.1), abs=0.01)
+    assert seen[-1][1] == pytest.approx(0.01)
+    assert model.logger.name_to_value["train/diversity"] > 0
+
+
+def test_behaviour_explores_other_members_and_evaluation_is_greedy() -> None:
+    model = GamidTD3(
+        "MlpPolicy", ENV_ID, seed=0, policy_kwargs=dict(net_arch=[16], n_actors=3), random_actor_prob=0.5, **TINY
+    )
+    obs = np.tile(np.array([[0.3, -0.2, 0.5]], dtype=np.float32), (400, 1))
+    greedy, _ = model.predict(obs, deterministic=True)
+    behaviour, _ = model.predict(obs, deterministic=False)
+    assert np.all(greedy == greedy[0])
+    other = ~np.isclose(behaviour, greedy).all(axis=1)
+    # with ε = 0.5 and K = 3 a non-greedy member acts with probability 1/3
+    assert 0.25 < other.mean() < 0.42
+
+
+def test_default_noise_is_the_mixture_std() -> None:
+    model = GamidTD3("MlpPolicy", ENV_ID, mixture_std=0.2, **TINY)
+    assert isinstance(model.action_noise, NormalActionNoise)
+    assert model.action_noise._sigma.tolist() == [0.2]
+    given = NormalActionNoise(np.zeros(1), 0.3 * np.ones(1))
+    assert GamidTD3("MlpPolicy", ENV_ID, action_noise=given, **TINY).action_noise is given
+    assert GamidTD3("MlpPolicy", ENV_ID, **TINY).policy.n_actors == 3  # the default K

@@ -61,7 +61,7 @@ from stable_baselines3.common.preprocessing import get_flattened_obs_dim
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from sb3_robust import ActionRobustDDPG
+from sb3_robust import AEAP, ActionRobustDDPG, GamidTD3
 
 #: the action-space kinds a row may declare in ``action_spaces``
 ACTION_KINDS = ("box", "discrete")
@@ -95,6 +95,27 @@ def _ar_ddpg_extra_state(model: ActionRobustDDPG) -> dict[str, Any]:
         "n_policy_actions": model._n_policy_actions,
         "mixture_rng": model._mixture_rng.bit_generator.state,
         "hyperparams": (model.mixture, model.alpha, model.n_actor_steps, model.flip_schedule, model.other_player),
+    }
+
+
+def _gamid_extra_state(model: GamidTD3) -> dict[str, Any]:
+    return {
+        "member_rng": model._member_rng.bit_generator.state,
+        "temperature": (model.temperature, model.temperature_initial, model.temperature_final, model.temperature_fraction),
+        "hyperparams": (model.random_actor_prob, model.mixture_std, model.policy.n_actors, model.policy.random_member_prob),
+        "noise": (type(model.action_noise).__name__, model.action_noise._sigma.tolist()),
+    }
+
+
+def _aeap_extra_state(model: AEAP) -> dict[str, Any]:
+    return {
+        "active": model.actor.active.clone(),
+        "active_target": model.actor_target.active.clone(),
+        "member_rng": model._member_rng.bit_generator.state,
+        "acting_members": None if model._acting_members is None else model._acting_members.tolist(),
+        "next_prune": model._next_prune,
+        "history": [(r["timestep"], r["active"], r["performance"], r["redundancy"]) for r in model.pruning_history],
+        "hyperparams": (model.preset, model.pruning, model.performance_threshold, model.distance_coef, model.target_actor),
     }
 
 
@@ -133,6 +154,7 @@ TINY_OFF_POLICY = dict(learning_starts=100, batch_size=32, policy_kwargs=dict(ne
 AR_DDPG_CAPABILITIES = dict(
     kind="off_policy", action_spaces=("box",), her=True, action_noise=True, cnn=True, extra_state=_ar_ddpg_extra_state
 )
+ENSEMBLE_CAPABILITIES = dict(kind="off_policy", action_spaces=("box",), her=True, action_noise=True, cnn=True)
 
 ALGO_CASES = [
     AlgoCase(
@@ -148,6 +170,23 @@ ALGO_CASES = [
         "Pendulum-v1",
         dict(mixture="noisy", alpha=0.2, n_actor_steps=1, other_player="online", **TINY_OFF_POLICY),
         **AR_DDPG_CAPABILITIES,
+    ),
+    AlgoCase(
+        "gamid_td3",
+        GamidTD3,
+        "Pendulum-v1",
+        dict(random_actor_prob=0.2, **{**TINY_OFF_POLICY, "policy_kwargs": dict(net_arch=[16], n_actors=3)}),
+        **ENSEMBLE_CAPABILITIES,
+        extra_state=_gamid_extra_state,
+    ),
+    AlgoCase(
+        # aggressive preset, pruning every 60 steps: the saved model has a pruned active set
+        "aeap",
+        AEAP,
+        "Pendulum-v1",
+        dict(preset="aggressive", prune_interval=60, target_actor="max", **TINY_OFF_POLICY),
+        **ENSEMBLE_CAPABILITIES,
+        extra_state=_aeap_extra_state,
     ),
 ]
 

@@ -286,7 +286,7 @@ class AEAP(EnsembleTD3):
             timestep=self.num_timesteps,
             active=decision.active.nonzero().flatten().tolist(),
             performance=decision.performance,
-            redundancy=decision.redundancy,
+            redundancy=[list(pair) for pair in decision.redundancy],  # lists: the record is saved as JSON
             values=decision.values,
             reference=decision.reference,
         )

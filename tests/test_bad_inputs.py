@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_robust import ActionRobustDDPG
+from sb3_robust import AEAP, ActionRobustDDPG, GamidTD3
 
 ENV_ID = "Pendulum-v1"
 TINY = dict(learning_starts=50, batch_size=16, buffer_size=1_000, policy_kwargs=dict(net_arch=[8]))
 
 NAN = float("nan")
 
-# (kwargs, exception, text the message must contain: the parameter's name)
-CONSTRUCTOR_CASES = [
+# (kwargs, exception, text the message must contain: the parameter's name): every algorithm's shared arguments
+SHARED_CASES = [
     (dict(learning_rate=float("inf")), ValueError, "learning_rate"),
     (dict(learning_rate=-1e-3), ValueError, "learning_rate"),
     (dict(learning_rate="1e-3"), TypeError, "learning_rate"),
@@ -47,25 +47,6 @@ CONSTRUCTOR_CASES = [
     (dict(action_noise=0.1), TypeError, "action_noise"),
     (dict(optimize_memory_usage="no"), TypeError, "optimize_memory_usage"),
     (dict(n_steps=0), ValueError, "n_steps"),
-    (dict(mixture="adversarial"), ValueError, "mixture"),
-    (dict(mixture=None), ValueError, "mixture"),
-    (dict(mixture=["noisy"]), ValueError, "mixture"),
-    (dict(mixture=np.array(["noisy", "probabilistic"])), ValueError, "mixture"),
-    (dict(alpha=NAN), ValueError, "alpha"),
-    (dict(alpha=-0.1), ValueError, "alpha"),
-    (dict(alpha=1.5), ValueError, "alpha"),
-    (dict(alpha="0.1"), TypeError, "alpha"),
-    (dict(alpha=True), TypeError, "alpha"),
-    (dict(alpha=10**400), ValueError, "alpha"),
-    (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
-    (dict(n_actor_steps=2.5), TypeError, "n_actor_steps"),
-    (dict(n_actor_steps=True), TypeError, "n_actor_steps"),
-    (dict(flip_schedule="yes"), TypeError, "flip_schedule"),
-    (dict(other_player="both"), ValueError, "other_player"),
-    (dict(behaviour="adversary"), ValueError, "behaviour"),
-    (dict(robust_updates=1), TypeError, "robust_updates"),
-    (dict(actor_learning_rate=-1.0), ValueError, "actor_learning_rate"),
-    (dict(actor_learning_rate=NAN), ValueError, "actor_learning_rate"),
     (dict(policy_kwargs=dict(n_critics=0)), ValueError, "n_critics"),
     (dict(policy_kwargs="dict(net_arch=[8])"), TypeError, "policy_kwargs"),
     (dict(verbose=-1), ValueError, "verbose"),
@@ -76,25 +57,86 @@ CONSTRUCTOR_CASES = [
     (dict(replay_buffer_kwargs=[("n_sampled_goal", 4)]), TypeError, "replay_buffer_kwargs"),
     (dict(tensorboard_log=3), TypeError, "tensorboard_log"),
 ]
+TD3_CASES = [
+    (dict(policy_delay=0), ValueError, "policy_delay"),
+    (dict(policy_delay=1.5), TypeError, "policy_delay"),
+    (dict(target_policy_noise=-0.1), ValueError, "target_policy_noise"),
+    (dict(target_noise_clip=NAN), ValueError, "target_noise_clip"),
+    (dict(stats_window_size=0), ValueError, "stats_window_size"),
+    (dict(policy_kwargs=dict(n_actors=0)), ValueError, "n_actors"),
+    (dict(policy_kwargs=dict(n_actors=2.0)), TypeError, "n_actors"),
+]
+#: each algorithm's own arguments
+OWN_CASES: dict[type, list[tuple[dict, type, str]]] = {
+    ActionRobustDDPG: [
+        (dict(mixture="adversarial"), ValueError, "mixture"),
+        (dict(mixture=None), ValueError, "mixture"),
+        (dict(mixture=["noisy"]), ValueError, "mixture"),
+        (dict(mixture=np.array(["noisy", "probabilistic"])), ValueError, "mixture"),
+        (dict(alpha=NAN), ValueError, "alpha"),
+        (dict(alpha=-0.1), ValueError, "alpha"),
+        (dict(alpha=1.5), ValueError, "alpha"),
+        (dict(alpha="0.1"), TypeError, "alpha"),
+        (dict(alpha=True), TypeError, "alpha"),
+        (dict(alpha=10**400), ValueError, "alpha"),
+        (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
+        (dict(n_actor_steps=2.5), TypeError, "n_actor_steps"),
+        (dict(n_actor_steps=True), TypeError, "n_actor_steps"),
+        (dict(flip_schedule="yes"), TypeError, "flip_schedule"),
+        (dict(other_player="both"), ValueError, "other_player"),
+        (dict(behaviour="adversary"), ValueError, "behaviour"),
+        (dict(robust_updates=1), TypeError, "robust_updates"),
+        (dict(actor_learning_rate=-1.0), ValueError, "actor_learning_rate"),
+        (dict(actor_learning_rate=NAN), ValueError, "actor_learning_rate"),
+    ],
+    GamidTD3: [
+        *TD3_CASES,
+        (dict(temperature_initial=1.0), ValueError, "temperature_initial"),
+        (dict(temperature_initial=-0.1), ValueError, "temperature_initial"),
+        (dict(temperature_final=NAN), ValueError, "temperature_final"),
+        (dict(temperature_final="0.01"), TypeError, "temperature_final"),
+        (dict(temperature_fraction=0.0), ValueError, "temperature_fraction"),
+        (dict(temperature_fraction=1.5), ValueError, "temperature_fraction"),
+        (dict(random_actor_prob=1.5), ValueError, "random_actor_prob"),
+        (dict(random_actor_prob=True), TypeError, "random_actor_prob"),
+        (dict(mixture_std=0.0), ValueError, "mixture_std"),
+        (dict(mixture_std=float("inf")), ValueError, "mixture_std"),
+    ],
+    AEAP: [
+        *TD3_CASES,
+        (dict(preset="medium"), ValueError, "preset"),
+        (dict(preset=None), ValueError, "preset"),
+        (dict(pruning="all"), ValueError, "pruning"),
+        (dict(pruning=True), ValueError, "pruning"),
+        (dict(performance_threshold=1.2), ValueError, "performance_threshold"),
+        (dict(performance_threshold=NAN), ValueError, "performance_threshold"),
+        (dict(distance_coef=-1.0), ValueError, "distance_coef"),
+        (dict(distance_coef="1.5"), TypeError, "distance_coef"),
+        (dict(prune_interval=0), ValueError, "prune_interval"),
+        (dict(prune_interval=100.0), TypeError, "prune_interval"),
+        (dict(prune_batch_size=0), ValueError, "prune_batch_size"),
+        (dict(target_actor="best"), ValueError, "target_actor"),
+        (dict(resample_actor="never"), ValueError, "resample_actor"),
+    ],
+}
+CONSTRUCTOR_CASES = [
+    (algo, *case) for algo in (ActionRobustDDPG, GamidTD3, AEAP) for case in [*SHARED_CASES, *OWN_CASES[algo]]
+]
 
 
-def _case_id(case: tuple[dict, type, str]) -> str:
-    kwargs, error, _ = case
-    return f"{error.__name__}-" + ",".join(f"{key}={value!r}" for key, value in kwargs.items())
+def _case_id(case: tuple) -> str:
+    algo, kwargs, error, _ = case
+    return f"{algo.__name__}-{error.__name__}-" + ",".join(f"{key}={value!r}" for key, value in kwargs.items())
 
 
-@pytest.mark.parametrize("kwargs, error, match", CONSTRUCTOR_CASES, ids=[_case_id(c) for c in CONSTRUCTOR_CASES])
-def test_constructor(kwargs: dict[str, Any], error: type[Exception], match: str) -> None:
+@pytest.mark.parametrize("algo, kwargs, error, match", CONSTRUCTOR_CASES, ids=[_case_id(c) for c in CONSTRUCTOR_CASES])
+def test_constructor(algo: type, kwargs: dict[str, Any], error: type[Exception], match: str) -> None:
     # An env id that does not exist: the check must come before the env (or any network) is built
     with pytest.raises(error, match=match):
-        ActionRobustDDPG("MlpPolicy", "NoSuchEnv-v0", **kwargs)
+        algo("MlpPolicy", "NoSuchEnv-v0", **kwargs)
 
 
-LOAD_CASES = [
-    (dict(alpha=NAN), ValueError, "alpha"),
-    (dict(alpha=5.0), ValueError, "alpha"),
-    (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
-    (dict(mixture="both"), ValueError, "mixture"),
+SHARED_LOAD_CASES = [
     (dict(batch_size=0), ValueError, "batch_size"),
     (dict(buffer_size=0), ValueError, "buffer_size"),
     (dict(tau=0.0), ValueError, "tau"),
@@ -104,26 +146,64 @@ LOAD_CASES = [
     (dict(train_freq=0), ValueError, "train_freq"),
     (dict(learning_rate=-1.0), ValueError, "learning_rate"),
     (dict(action_noise="normal"), TypeError, "action_noise"),
-    (dict(flip_schedule=2), TypeError, "flip_schedule"),
     (dict(alpah=0.3), TypeError, "alpah"),  # a typo: SB3 alone would set an unused attribute
-    (dict(policy_delay=5), TypeError, "policy_delay"),  # TD3's, fixed to 1 by ActionRobustDDPG
     (dict(replay_buffer_class=int), TypeError, "replay_buffer_class"),
+]
+OWN_LOAD_CASES: dict[type, list[tuple[dict, type, str]]] = {
+    ActionRobustDDPG: [
+        (dict(alpha=NAN), ValueError, "alpha"),
+        (dict(alpha=5.0), ValueError, "alpha"),
+        (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
+        (dict(mixture="both"), ValueError, "mixture"),
+        (dict(flip_schedule=2), TypeError, "flip_schedule"),
+        (dict(policy_delay=5), TypeError, "policy_delay"),  # TD3's, fixed to 1 by ActionRobustDDPG
+    ],
+    GamidTD3: [
+        (dict(policy_delay=0), ValueError, "policy_delay"),
+        (dict(stats_window_size=0), ValueError, "stats_window_size"),
+        (dict(temperature_final=2.0), ValueError, "temperature_final"),
+        (dict(random_actor_prob=-0.5), ValueError, "random_actor_prob"),
+        (dict(mixture_std=-1.0), ValueError, "mixture_std"),
+        (dict(preset="aggressive"), TypeError, "preset"),  # AEAP's
+    ],
+    AEAP: [
+        (dict(target_noise_clip=-1.0), ValueError, "target_noise_clip"),
+        (dict(pruning="some"), ValueError, "pruning"),
+        (dict(performance_threshold=2.0), ValueError, "performance_threshold"),
+        (dict(distance_coef=NAN), ValueError, "distance_coef"),
+        (dict(prune_interval=0), ValueError, "prune_interval"),
+        (dict(target_actor="worst"), ValueError, "target_actor"),
+        (dict(mixture_std=0.1), TypeError, "mixture_std"),  # GamidTD3's
+    ],
+}
+LOAD_CASES = [
+    (algo, *case) for algo in (ActionRobustDDPG, GamidTD3, AEAP) for case in [*SHARED_LOAD_CASES, *OWN_LOAD_CASES[algo]]
 ]
 
 
 @pytest.fixture(scope="module")
-def saved_model(tmp_path_factory) -> Any:
-    path = tmp_path_factory.mktemp("bad_inputs") / "model.zip"
-    ActionRobustDDPG("MlpPolicy", ENV_ID, seed=0, **TINY).save(path)
-    return path
+def saved_models(tmp_path_factory) -> dict[type, Any]:
+    folder = tmp_path_factory.mktemp("bad_inputs")
+    paths = {}
+    for algo in (ActionRobustDDPG, GamidTD3, AEAP):
+        paths[algo] = folder / f"{algo.__name__}.zip"
+        algo("MlpPolicy", ENV_ID, seed=0, **TINY).save(paths[algo])
+    return paths
 
 
-@pytest.mark.parametrize("overrides, error, match", LOAD_CASES, ids=[_case_id(c) for c in LOAD_CASES])
-def test_load_overrides(saved_model: Any, overrides: dict[str, Any], error: type[Exception], match: str, monkeypatch) -> None:
-    monkeypatch.setattr(ActionRobustDDPG, "train", lambda *args, **kwargs: pytest.fail("training started"))
-    monkeypatch.setattr(ActionRobustDDPG, "collect_rollouts", lambda *args, **kwargs: pytest.fail("training started"))
+@pytest.fixture(scope="module")
+def saved_model(saved_models: dict[type, Any]) -> Any:
+    return saved_models[ActionRobustDDPG]
+
+
+@pytest.mark.parametrize("algo, overrides, error, match", LOAD_CASES, ids=[_case_id(c) for c in LOAD_CASES])
+def test_load_overrides(
+    saved_models: dict[type, Any], algo: type, overrides: dict[str, Any], error: type[Exception], match: str, monkeypatch
+) -> None:
+    monkeypatch.setattr(algo, "train", lambda *args, **kwargs: pytest.fail("training started"))
+    monkeypatch.setattr(algo, "collect_rollouts", lambda *args, **kwargs: pytest.fail("training started"))
     with pytest.raises(error, match=match):
-        ActionRobustDDPG.load(saved_model, env=gym.make(ENV_ID), **overrides)
+        algo.load(saved_models[algo], env=gym.make(ENV_ID), **overrides)
 
 
 def test_good_numpy_values_pass() -> None:

@@ -67,7 +67,7 @@ def test_register_envs_is_idempotent_and_quiet():
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # gymnasium warns through `warnings` when an id is overridden
         sb3_robust.register_envs()
-        import gymnasium_robotics  # noqa: F401, F811  (already imported: cannot re-register its own entry points)
+        import gymnasium_robotics  # noqa: F401  (already imported: cannot re-register its own entry points)
     assert {env_id: gym.spec(env_id) for env_id in FETCH_IDS} == before
     assert "DoubleIntegrator-v0" in gym.registry
 
@@ -130,7 +130,7 @@ def test_compute_reward_is_batched():
         assert reward.shape == (6,)
         np.testing.assert_array_equal(reward, expected)
     # one transition at a time agrees with the batch
-    assert [env.compute_reward(a, d, {}) for a, d in zip(achieved, desired)] == list(expected)
+    assert [env.compute_reward(a, d, {}) for a, d in zip(achieved, desired, strict=True)] == list(expected)
     env.close()
 
 
@@ -276,7 +276,9 @@ def test_fix_is_a_no_op_without_gymnasium_robotics(monkeypatch):
         make_fetch_reach()
 
 
-@pytest.mark.parametrize(("reward_type", "error"), [("bogus", ValueError), ("", ValueError), (1, TypeError), (None, TypeError)])
+@pytest.mark.parametrize(
+    ("reward_type", "error"), [("bogus", ValueError), ("", ValueError), (1, TypeError), (None, TypeError)]
+)
 def test_invalid_reward_type(reward_type, error):
     with pytest.raises(error, match="reward_type"):
         make_fetch_reach(reward_type=reward_type)

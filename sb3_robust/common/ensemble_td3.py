@@ -145,7 +145,10 @@ class EnsembleTD3(CheckedLoadMixin, SpaceCheckMixin, TD3):
     def _setup_model(self) -> None:
         # Again after load() (which skips __init__): the saved values and the caller's overrides
         names = (*BASE_ARGUMENTS, *PASSED_ARGUMENTS, "optimize_memory_usage", *self.own_arguments)
-        # (SB3 keeps stats_window_size as _stats_window_size)
+        # SB3 keeps stats_window_size as _stats_window_size; a load() override arrives under the argument's name
+        for name, attribute in ATTRIBUTE_NAMES.items():
+            if name in self.__dict__:
+                setattr(self, attribute, self.__dict__.pop(name))
         attributes = {name: getattr(self, ATTRIBUTE_NAMES.get(name, name)) for name in names}
         checked = self._check_arguments(attributes)
         self.__dict__.update({ATTRIBUTE_NAMES.get(name, name): value for name, value in checked.items()})

@@ -11,8 +11,8 @@ integer instead of deferring to numpy, so the check fails for every hinge and sl
 dies with a bare ``AssertionError`` while setting the robot's initial joint positions. (``np.int32 == enum``, numpy
 on the left, is still right: the free- and ball-joint branches work.)
 
-**Affected versions.** gymnasium-robotics up to 1.4.2, the latest release (fixed upstream in Farama-Foundation/
-Gymnasium-Robotics PR #330, not released), with mujoco >= 3.12. MuJoCo < 3.12 is not affected.
+**Affected versions.** gymnasium-robotics up to 1.4.2, the latest release (fixed upstream in
+Farama-Foundation/Gymnasium-Robotics PR #330, not released), with mujoco >= 3.12. MuJoCo < 3.12 is not affected.
 
 **The fix** (:func:`apply_mujoco_joint_type_fix`) replaces, in ``gymnasium_robotics.utils.mujoco_utils``, each of
 those four joint accessors that fails on a hinge or slide joint, by a wrapper that handles hinge and slide joints
@@ -287,10 +287,10 @@ def make_fetch_slide(reward_type: str = "sparse", **kwargs: Any) -> gym.Env:
 
 def make_fetch_pick_and_place(reward_type: str = "sparse", **kwargs: Any) -> gym.Env:
     """
-    FetchPickAndPlace (MuJoCo, gymnasium-robotics' ``MujocoFetchPickAndPlaceEnv``): move a block to a target, on the table or in the air.
+    FetchPickAndPlace (MuJoCo, gymnasium-robotics' ``MujocoFetchPickAndPlaceEnv``): pick a block and place it at a target.
 
-    The entry point of ``FetchPickAndPlace-v4`` after ``import sb3_robust``: applies
-    :func:`apply_mujoco_joint_type_fix` first. Observation: a ``Dict`` with ``observation``, ``achieved_goal`` and
+    The target is on the table or in the air. The entry point of ``FetchPickAndPlace-v4`` after ``import sb3_robust``:
+    applies :func:`apply_mujoco_joint_type_fix` first. Observation: a ``Dict`` with ``observation``, ``achieved_goal`` and
     ``desired_goal``; ``info["is_success"]``.
 
     :param reward_type: ``"sparse"`` (-1 until the block is within 5 cm of the goal, then 0) or ``"dense"``

@@ -174,14 +174,12 @@ class _ActiveCounts(BaseCallback):
 
 
 def test_pruning_at_multiples_of_kappa_only_and_the_count_never_rises() -> None:
-    model = AEAP(
-        "MlpPolicy", ENV_ID, seed=0, preset="aggressive", policy_kwargs=NET, prune_interval=60, verbose=0, **TINY
-    )
+    model = AEAP("MlpPolicy", ENV_ID, seed=0, preset="aggressive", policy_kwargs=NET, prune_interval=60, verbose=0, **TINY)
     assert model.n_active == 7
     counts = _ActiveCounts()
     model.learn(300, callback=counts)
     assert [record["timestep"] for record in model.pruning_history] == [60, 120, 180, 240, 300]
-    assert all(a >= b for a, b in zip(counts.counts, counts.counts[1:]))
+    assert all(a >= b for a, b in zip(counts.counts, counts.counts[1:], strict=False))
     assert min(counts.counts) >= 1
     assert model.n_active < 7  # pruning happened (untrained actors lie within ζ = 1.5 of each other)
     assert model.logger.name_to_value["train/n_actors"] == model.n_active

@@ -186,7 +186,13 @@ def test_evaluation_functions_are_documented():
 def _algorithms() -> dict[str, type[BaseAlgorithm]]:
     from sb3_robust.zoo import ALGOS
 
-    algorithms = {cls.__qualname__: cls for cls in CLASSES.values() if issubclass(cls, BaseAlgorithm)}
+    import sb3_robust
+
+    # the public algorithms (base classes such as EnsembleTD3 are not algorithms of a paper)
+    public = set(sb3_robust.__all__)
+    algorithms = {
+        cls.__qualname__: cls for cls in CLASSES.values() if issubclass(cls, BaseAlgorithm) and cls.__qualname__ in public
+    }
     algorithms.update({cls.__qualname__: cls for cls in ALGOS.values()})
     return algorithms
 

@@ -47,7 +47,7 @@ def test_batched_gradients_equal_a_loop() -> None:
 
     batched = grads((policy.actor(obs) * weights).sum())
     looped = grads(sum((policy.actor.forward_member(obs, k) * weights[:, k]).sum() for k in range(3)))
-    for a, b in zip(batched, looped):
+    for a, b in zip(batched, looped, strict=True):
         th.testing.assert_close(a, b, rtol=0, atol=1e-5)
     assert all(g.abs().sum() > 0 for g in batched)
 

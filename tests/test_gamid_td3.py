@@ -70,9 +70,7 @@ def test_identical_members_have_finite_gradients() -> None:
 def test_diversity_term_matches_the_formula() -> None:
     actions = th.tensor([[[0.0], [0.1], [0.3]]])  # B = 1, K = 3, one action dimension
     sigma = 0.2
-    expected = sum(
-        np.log(sum(np.exp(-((a - b) ** 2) / (2 * sigma**2)) for b in (0.0, 0.1, 0.3))) for a in (0.0, 0.1, 0.3)
-    )
+    expected = sum(np.log(sum(np.exp(-((a - b) ** 2) / (2 * sigma**2)) for b in (0.0, 0.1, 0.3))) for a in (0.0, 0.1, 0.3))
     assert diversity_loss(actions, sigma).item() == pytest.approx(expected, rel=1e-5)
 
 
@@ -152,9 +150,7 @@ def test_temperature_schedule_and_logs() -> None:
 
 
 def test_behaviour_explores_other_members_and_evaluation_is_greedy() -> None:
-    model = GamidTD3(
-        "MlpPolicy", ENV_ID, seed=0, policy_kwargs=dict(net_arch=[16], n_actors=3), random_actor_prob=0.5, **TINY
-    )
+    model = GamidTD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=dict(net_arch=[16], n_actors=3), random_actor_prob=0.5, **TINY)
     obs = np.tile(np.array([[0.3, -0.2, 0.5]], dtype=np.float32), (400, 1))
     greedy, _ = model.predict(obs, deterministic=True)
     behaviour, _ = model.predict(obs, deterministic=False)

@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +27,13 @@ from stable_baselines3 import TD3
 import sb3_robust  # noqa: F401  (registers DoubleIntegrator-v0)
 from sb3_robust import ActionRobustDDPG
 from sb3_robust.zoo import ALGOS, cli, config_path, register_zoo
-from sb3_robust.zoo.experiment import TRIAL_ID_WORKAROUND, RobustExperimentManager, trial_id_zero_is_ignored
-from sb3_robust.zoo.samplers import convert_ar_ddpg_params, sample_ar_ddpg_params
+from sb3_robust.zoo.experiment import (
+    TRIAL_ID_WORKAROUND,
+    RobustExperimentManager,
+    resolve_replay_buffer_class,
+    trial_id_zero_is_ignored,
+)
+from sb3_robust.zoo.samplers import SAMPLERS, convert_td3_family_params, sample_ar_ddpg_params
 
 CONFIG_DIR = Path(config_path("ar_ddpg")).parent
 CONFIG_FILES = sorted(CONFIG_DIR.glob("*.yml"))
@@ -135,7 +141,8 @@ def test_register_zoo():
         assert algo in rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER
     assert rl_zoo3.utils.ALGOS["ar_ddpg"] is ActionRobustDDPG
     assert rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER["ar_ddpg"] is sample_ar_ddpg_params
-    assert rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER["ar_ddpg"] is convert_ar_ddpg_params
+    assert rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER["ar_ddpg"] is convert_td3_family_params
+    assert set(SAMPLERS) == set(ALGOS)  # every algorithm can be tuned, and --trial-id converts its trials
 
 
 def test_config_path():
@@ -181,12 +188,13 @@ def test_config_builds_model(algo, env_id, block):
         pytest.skip(f"{env_id} cannot be made here")
     cls = ALGOS[algo]
     kwargs = {key: value for key, value in block.items() if key not in ZOO_ONLY_KEYS}
+    resolve_replay_buffer_class(kwargs)  # "HerReplayBuffer", as RobustExperimentManager resolves it
     # Every remaining key goes straight to the constructor: a typo would only fail at train time
     accepted = set(inspect.signature(cls.__init__).parameters)
     assert set(kwargs) <= accepted, f"unknown constructor arguments {sorted(set(kwargs) - accepted)}"
     kwargs["buffer_size"] = 1000
     # An env object, not the id: SB3 makes ids with render_mode="rgb_array" (see test_env_id_string_double_integrator)
-    model = cls(block["policy"], gym.make(env_id), **kwargs, _init_setup_model=True)
+    model = cls(block["policy"], gym.make(env_id, **block.get("env_kwargs", {})), **kwargs, _init_setup_model=True)
     for key in ("mixture", "alpha", "n_actor_steps"):
         if key in block:
             assert getattr(model, key) == block[key]
@@ -213,18 +221,42 @@ def test_env_id_string_double_integrator():
     model.env.close()
 
 
-def test_sampler_and_converter():
-    """The sampler's and the converter's constructor arguments agree, and both build an ActionRobustDDPG."""
+#: algorithm → (names of its own sampled parameters, check of a model built from a trial's arguments)
+SAMPLED: dict[str, tuple[set[str], Callable[[Any, dict[str, Any]], None]]] = {
+    "ar_ddpg": (
+        {"alpha", "n_actor_steps"},
+        lambda model, params: (model.alpha, model.n_actor_steps) == (params["alpha"], params["n_actor_steps"]),
+    ),
+    "gamid_td3": (
+        {"n_actors", "temperature_initial", "random_actor_prob"},
+        lambda model, params: (
+            (model.policy.n_actors, model.temperature_initial, model.random_actor_prob)
+            == (params["n_actors"], params["temperature_initial"], params["random_actor_prob"])
+        ),
+    ),
+    "aeap": (
+        {"preset", "performance_threshold", "target_actor"},
+        lambda model, params: (
+            (model.preset, model.performance_threshold, model.target_actor)
+            == (params["preset"], params["performance_threshold"], params["target_actor"])
+        ),
+    ),
+}
+
+
+@pytest.mark.parametrize("algo", sorted(SAMPLERS))
+def test_sampler_and_converter(algo: str):
+    """The sampler's and the converter's constructor arguments agree, and both build the algorithm."""
+    sampler, converter = SAMPLERS[algo]
+    own, check = SAMPLED[algo]
     env = gym.make("Pendulum-v1")
     additional_args = {"using_her_replay_buffer": False, "her_kwargs": {}}
 
     def objective(trial: optuna.Trial) -> float:
-        sampled = sample_ar_ddpg_params(trial, n_actions=1, n_envs=1, additional_args=additional_args)
-        assert {"alpha", "n_actor_steps", "gamma", "batch_size", "learning_rate", "tau", "policy_kwargs"} <= set(sampled)
-        assert 0.0 <= sampled["alpha"] <= 0.3
-        assert 1 <= sampled["n_actor_steps"] <= 10
-        assert {"alpha", "n_actor_steps"} <= set(trial.params)
-        converted = convert_ar_ddpg_params(trial.params)
+        sampled = sampler(trial, n_actions=1, n_envs=1, additional_args=additional_args)
+        assert {"gamma", "batch_size", "learning_rate", "tau", "policy_kwargs"} <= set(sampled)
+        assert own <= set(trial.params)
+        converted = converter(trial.params)
         # The zoo turns noise_type/noise_std into action_noise; everything else must match the sampler's
         noise_type, noise_std = converted.pop("noise_type", None), converted.pop("noise_std", None)
         action_noise = sampled.pop("action_noise", None)
@@ -232,9 +264,8 @@ def test_sampler_and_converter():
         assert (noise_std is None) == (noise_type is None)  # both dropped when there is no noise
         assert converted == sampled
         for kwargs in (sampled, converted):
-            model = ActionRobustDDPG("MlpPolicy", env, **kwargs, buffer_size=1000)
-            assert model.alpha == trial.params["alpha"]
-            assert model.n_actor_steps == trial.params["n_actor_steps"]
+            model = ALGOS[algo]("MlpPolicy", env, **kwargs, buffer_size=1000)
+            assert check(model, trial.params)
         return 0.0
 
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))

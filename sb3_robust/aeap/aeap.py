@@ -292,8 +292,10 @@ class AEAP(EnsembleTD3):
         )
         self.pruning_history.append(record)
         if self.verbose >= 1 and (decision.performance or decision.redundancy):
-            print(f"AEAP step {self.num_timesteps}: pruned {record['performance']} (performance), "
-                  f"{[pair[0] for pair in decision.redundancy]} (redundancy); active {record['active']}")
+            print(
+                f"AEAP step {self.num_timesteps}: pruned {record['performance']} (performance), "
+                f"{[pair[0] for pair in decision.redundancy]} (redundancy); active {record['active']}"
+            )
         if self._acting_members is not None:
             # An env whose acting member was pruned gets a surviving one
             pruned = ~decision.active.cpu().numpy()[self._acting_members]

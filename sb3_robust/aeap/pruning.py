@@ -59,7 +59,7 @@ def prune_members(
     order = indices[th.argsort(values[indices], descending=True)]  # active members, best Q̄ first (stable ties)
     best = int(order[0])
     decision = PruningDecision(
-        keep, [float(v) if a else float("nan") for v, a in zip(values, active)], float(reference)
+        keep, [float(v) if a else float("nan") for v, a in zip(values, active, strict=True)], float(reference)
     )
     if performance:
         floor = reference - (1.0 - performance_threshold) * reference.abs()

@@ -139,9 +139,7 @@ class ActorEnsemble(BasePolicy):
         return self.forward_member(observation, int(self.active_indices[0]))
 
 
-def ensemble_q_values(
-    critic: ContinuousCritic, obs: PyTorchObs, actions: th.Tensor, first_only: bool = False
-) -> th.Tensor:
+def ensemble_q_values(critic: ContinuousCritic, obs: PyTorchObs, actions: th.Tensor, first_only: bool = False) -> th.Tensor:
     """
     Q-values of K candidate actions per state in one critic pass over the B·K (state, action) pairs.
 
@@ -261,6 +259,12 @@ class EnsembleTD3Policy(TD3Policy):
         return data
 
     def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> ActorEnsemble:  # type: ignore[override]
+        """
+        Build an :class:`ActorEnsemble` of ``n_actors`` members (TD3Policy._build calls it for the actor and its target).
+
+        :param features_extractor: a features extractor to share, or None for a new one
+        :return: the ensemble, on the policy's device
+        """
         actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
         return ActorEnsemble(**actor_kwargs, n_actors=self.n_actors).to(self.device)
 

@@ -3,13 +3,13 @@ Fetch sparse-reward tasks (FetchReach/Push/Slide/PickAndPlace-v4 of gymnasium-ro
 
 **The bug.** ``gymnasium_robotics/utils/mujoco_utils.py`` reads a joint's type as a numpy integer
 (``model.jnt_type[joint_id]``, an ``np.int32``) and, for a hinge or slide joint, checks it with
-``assert joint_type in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)`` (line 142 of
-``set_joint_qpos`` in gymnasium-robotics 1.4.2; the same line is in ``set_joint_qvel``, ``get_joint_qpos`` and
+``assert joint_type in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)`` (in gymnasium-robotics 1.4.2:
+line 142 in ``set_joint_qpos``, and lines 167, 192 and 213 in ``set_joint_qvel``, ``get_joint_qpos`` and
 ``get_joint_qvel``). Tuple membership compares from the tuple element's side, ``enum == np.int32``. MuJoCo 3.12
-and later (4.x included) build their enums with pybind11 3.1, whose enum ``__eq__`` returns False for a numpy
-integer instead of deferring to numpy, so the check fails for every hinge and slide joint: ``gym.make("FetchReach-v4")``
-dies with a bare ``AssertionError`` while setting the robot's initial joint positions. (``np.int32 == enum``, numpy
-on the left, is still right: the free- and ball-joint branches work.)
+and later (4.x included) are built with a newer pybind11 (3.1, as upstream reports say), whose enum ``__eq__``
+returns False for a numpy integer instead of deferring to numpy, so the check fails for every hinge and slide
+joint: ``gym.make("FetchReach-v4")`` dies with a bare ``AssertionError`` while setting the robot's initial joint
+positions. (``np.int32 == enum``, numpy on the left, is still right: the free- and ball-joint branches work.)
 
 **Affected versions.** gymnasium-robotics up to 1.4.2, the latest release (fixed upstream in
 Farama-Foundation/Gymnasium-Robotics PR #330, not released), with mujoco >= 3.12. MuJoCo < 3.12 is not affected.
@@ -34,8 +34,11 @@ module and so applies the fix too.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib
+import io
+import sys
 import warnings
 import weakref
 from collections.abc import Callable
@@ -304,6 +307,31 @@ def make_fetch_pick_and_place(reward_type: str = "sparse", **kwargs: Any) -> gym
     return _make_fetch("MujocoFetchPickAndPlaceEnv", "pick_and_place", reward_type, kwargs)
 
 
+def _import_gymnasium_robotics() -> None:
+    """
+    ``import gymnasium_robotics`` (which registers its ids) without its import-time notice on stderr.
+
+    gymnasium-robotics prints a notice about its Adroit environments (from ``farama_notifications``) whenever it
+    is imported; ``import sb3_robust`` imports it only to register the Fetch ids, so that notice is dropped. Anything
+    else written to stderr during the import (warnings included) is written out again.
+    """
+    captured = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(captured):
+            import gymnasium_robotics  # noqa: F401
+    finally:
+        text = captured.getvalue()
+        try:
+            from farama_notifications import notifications
+
+            for notice in notifications.get("gymnasium_robotics", {}).values():
+                text = text.replace(f"{notice}\n", "")
+        except Exception:  # nosec: the notices are optional, the rest of stderr is written out anyway
+            pass
+        if text:
+            sys.stderr.write(text)
+
+
 def register_fetch_envs() -> None:
     """
     Point ``FetchReach-v4``, ``FetchPush-v4``, ``FetchSlide-v4`` and ``FetchPickAndPlace-v4`` at our entry points.
@@ -315,7 +343,7 @@ def register_fetch_envs() -> None:
     but fails to import, warns and leaves the registry as it is.
     """
     try:
-        import gymnasium_robotics  # noqa: F401  (registers the original ids)
+        _import_gymnasium_robotics()
     except ModuleNotFoundError as error:
         if error.name == "gymnasium_robotics":
             return  # the robotics extra is not installed

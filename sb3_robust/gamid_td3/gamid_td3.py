@@ -37,9 +37,9 @@ def diversity_loss(actions: th.Tensor, std: float) -> th.Tensor:
 
 class GamidTD3(EnsembleTD3):
     """
-    Gamid (Gaussian mixture of deterministic actors) on TD3: a uniform mixture of K deterministic actors μ_1..μ_K
-    with a shared covariance σ²I, trained to maximise Q and, through a repulsive variational-KL entropy term,
-    to stay apart.
+    Gaussian Mixture of Deterministic actors (Gamid) on TD3: a uniform mixture of K deterministic actors
+    μ_1..μ_K with a shared covariance σ²I, trained to maximise Q and, through a repulsive variational-KL entropy
+    term, to stay apart.
 
     Paper: "Comparing Deterministic and Soft Policy Gradients for Optimizing Gaussian Mixture Actors", TMLR 2024
 

@@ -22,6 +22,8 @@ if TYPE_CHECKING:
 #: algorithm name (``--algo``) → ``"module:class"``; :data:`ALGOS` imports them on first access
 ALGO_CLASSES: dict[str, str] = {
     "ar_ddpg": "sb3_robust.ar_ddpg:ActionRobustDDPG",
+    "gamid_td3": "sb3_robust.gamid_td3:GamidTD3",
+    "aeap": "sb3_robust.aeap:AEAP",
 }
 
 

@@ -23,6 +23,22 @@ from stable_baselines3.common.callbacks import BaseCallback
 WARM_UP_FRACTION = 0.1
 
 
+def resolve_replay_buffer_class(hyperparams: dict[str, Any]) -> None:
+    """
+    Replace a ``replay_buffer_class`` given by name (``HerReplayBuffer``, as our configs write it) with SB3's class,
+    in place, so that rl_zoo3 has no string to eval. Other strings are left to rl_zoo3.
+
+    :param hyperparams: a config block or constructor arguments
+    """
+    from stable_baselines3 import HerReplayBuffer
+    from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
+
+    known = {cls.__name__: cls for cls in (HerReplayBuffer, DictReplayBuffer, NStepReplayBuffer, ReplayBuffer)}
+    name = hyperparams.get("replay_buffer_class")
+    if isinstance(name, str) and name in known:
+        hyperparams["replay_buffer_class"] = known[name]
+
+
 def trial_id_zero_is_ignored(version: str) -> bool:
     """
     Whether this rl_zoo3 version has the upstream bug that silently ignores ``--trial-id 0``.
@@ -80,6 +96,7 @@ class RobustExperimentManager(ExperimentManager):
         # one (-i) and every tuning trial use these (objective() copies them; rl_zoo3's samplers and ours do not
         # sample learning_starts), so the warm-up is fitted here, once. tests/test_zoo.py::test_warm_up_is_scaled
         # fails if the method stops doing so.
+        resolve_replay_buffer_class(hyperparams)
         processed = super()._preprocess_hyperparams(hyperparams)
         self._fit_warm_up(processed[0])
         return processed
@@ -137,4 +154,10 @@ class RobustExperimentManager(ExperimentManager):
         )
 
 
-__all__ = ["TRIAL_ID_WORKAROUND", "WARM_UP_FRACTION", "RobustExperimentManager", "trial_id_zero_is_ignored"]
+__all__ = [
+    "TRIAL_ID_WORKAROUND",
+    "WARM_UP_FRACTION",
+    "RobustExperimentManager",
+    "resolve_replay_buffer_class",
+    "trial_id_zero_is_ignored",
+]

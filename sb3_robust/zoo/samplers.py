@@ -8,6 +8,9 @@ the search space under a short trial budget):
   buffer still trains), ``gradient_steps = train_freq`` in 1 .. 10, exploration noise ``None``, normal or
   Ornstein-Uhlenbeck with σ in [0, 0.5] (σ = 0 is no exploration noise, not an error);
 - α in [0, 0.3] (α = 0 is DDPG) and N in 1 .. 10, inside ActionRobustDDPG's checks (α ∈ [0, 1], N ≥ 1);
+- GamidTD3: K in 1 .. 7, the initial temperature τ in [1e-3, 0.5] (log), ε in [0, 0.1], inside its checks
+  (τ ∈ [0, 1), ε ∈ [0, 1]);
+- AEAP: the preset (N and c), ξ in [0.7, 0.95] and the critic target's member, inside its checks;
 - ``learning_starts`` is not sampled: it comes from the config, and
   :class:`~sb3_robust.zoo.experiment.RobustExperimentManager` scales a warm-up that the trial budget would not
   pass, so a short trial does make gradient steps.
@@ -38,22 +41,64 @@ def sample_ar_ddpg_params(trial: optuna.Trial, n_actions: int, n_envs: int, addi
     return hyperparams
 
 
-def convert_ar_ddpg_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+def convert_td3_family_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """
-    Turn the raw parameters of a stored trial (``--trial-id``) back into constructor arguments.
+    Turn the raw parameters of a stored trial (``--trial-id``) back into constructor arguments, for the
+    TD3-family samplers of this module (``n_actors`` goes into ``policy_kwargs``).
 
     :param sampled_params: ``trial.params``
     :return: constructor keyword arguments
     """
-    hyperparams = convert_offpolicy_params(sampled_params)
+    params = dict(sampled_params)
+    n_actors = params.pop("n_actors", None)
+    hyperparams = convert_offpolicy_params(params)
     if hyperparams.get("noise_type") is None:
         # rl_zoo3 turns noise_type/noise_std into an action noise only when a type is set: drop them otherwise
         hyperparams.pop("noise_type", None)
         hyperparams.pop("noise_std", None)
+    if n_actors is not None:
+        hyperparams["policy_kwargs"]["n_actors"] = n_actors
+    return hyperparams
+
+
+def sample_gamid_td3_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Sampler for GamidTD3: rl_zoo3's TD3 search space plus K, the initial temperature and ε.
+
+    :param trial: the optuna trial
+    :param n_actions: action dimension (for the exploration noise)
+    :param n_envs: number of parallel environments
+    :param additional_args: zoo extras (HER settings)
+    :return: constructor keyword arguments
+    """
+    hyperparams = sample_td3_params(trial, n_actions, n_envs, additional_args)
+    # K: the mixture's components; τ: the entropy term's weight at the start (the schedule ends at the config's)
+    hyperparams["policy_kwargs"]["n_actors"] = trial.suggest_int("n_actors", 1, 7)
+    hyperparams["temperature_initial"] = trial.suggest_float("temperature_initial", 1e-3, 0.5, log=True)
+    hyperparams["random_actor_prob"] = trial.suggest_float("random_actor_prob", 0.0, 0.1)
+    return hyperparams
+
+
+def sample_aeap_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Sampler for AEAP: rl_zoo3's TD3 search space plus the preset (N, c), ξ and the critic target's member.
+
+    :param trial: the optuna trial
+    :param n_actions: action dimension (for the exploration noise)
+    :param n_envs: number of parallel environments
+    :param additional_args: zoo extras (HER settings)
+    :return: constructor keyword arguments
+    """
+    hyperparams = sample_td3_params(trial, n_actions, n_envs, additional_args)
+    hyperparams["preset"] = trial.suggest_categorical("preset", ["conservative", "aggressive"])
+    hyperparams["performance_threshold"] = trial.suggest_float("performance_threshold", 0.7, 0.95)
+    hyperparams["target_actor"] = trial.suggest_categorical("target_actor", ["random", "max"])
     return hyperparams
 
 
 #: algorithm name → (sampler, converter)
 SAMPLERS = {
-    "ar_ddpg": (sample_ar_ddpg_params, convert_ar_ddpg_params),
+    "ar_ddpg": (sample_ar_ddpg_params, convert_td3_family_params),
+    "gamid_td3": (sample_gamid_td3_params, convert_td3_family_params),
+    "aeap": (sample_aeap_params, convert_td3_family_params),
 }

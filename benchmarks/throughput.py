@@ -1,6 +1,8 @@
 """
 Training throughput of each sb3_robust algorithm relative to its SB3 base (``--algo``, a zoo key):
-``ar_ddpg`` — ActionRobustDDPG (PR, N=10; NR, N=1) against SB3's DDPG.
+``ar_ddpg`` — ActionRobustDDPG (PR, N=10; NR, N=1) against SB3's DDPG;
+``gamid_td3`` — GamidTD3 with K = 1, 3, 5, 7 against SB3's TD3;
+``aeap`` — AEAP with N = 7 (and N = 3) against SB3's TD3.
 
 Same env, networks, batch size and one gradient step per env step; the contenders are interleaved round by round
 in one process (so drifts of the machine's speed hit all of them alike), and each figure is the median over rounds.
@@ -9,24 +11,36 @@ Two measures:
 - ``learn``: env steps per second of ``model.learn()`` (acting + one gradient step per env step);
 - ``train``: gradient steps per second of ``model.train()`` alone, on a filled buffer (the update's own cost).
 
+For the ensembles, ``--acting`` also times one acting step (a single observation, as in ``learn()`` with one env)
+with the K members batched in one forward against a Python loop over them: the actors alone, and GamidTD3's greedy
+choice (K actor passes and K twin-critic passes).
+
+Expected ratios, from a count of network passes per env step (one gradient step per env step, policy_delay 2):
+AEAP acts, builds the target and updates with one member, so it does TD3's passes (bound ≈ 1, goal ≥ 0.90);
+GamidTD3 runs all K members (and the critic on K actions) to act, in the target and in the actor loss, so on a CPU,
+where cost grows with the batch, its bound is about 0.5 for K = 3 (goal ≥ 0.45).
+
 Usage::
 
     python benchmarks/throughput.py --algo ar_ddpg --env Pendulum-v1 --rounds 5 --steps 1000
+    python benchmarks/throughput.py --algo gamid_td3 --env Pendulum-v1 --rounds 5 --steps 1000 --acting
 """
 
 import argparse
 import statistics
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import torch as th
-from stable_baselines3 import DDPG
+from stable_baselines3 import DDPG, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_robust import ActionRobustDDPG
+from sb3_robust import AEAP, ActionRobustDDPG, GamidTD3
+from sb3_robust.common.ensemble import ensemble_q_values
 
 
 def ar_ddpg_contenders(env_id: str, kwargs: dict[str, Any]) -> dict[str, BaseAlgorithm]:
@@ -38,8 +52,69 @@ def ar_ddpg_contenders(env_id: str, kwargs: dict[str, Any]) -> dict[str, BaseAlg
     }
 
 
+def _with_actors(kwargs: dict[str, Any], n_actors: int) -> dict[str, Any]:
+    return {**kwargs, "policy_kwargs": {**kwargs["policy_kwargs"], "n_actors": n_actors}}
+
+
+def gamid_td3_contenders(env_id: str, kwargs: dict[str, Any]) -> dict[str, BaseAlgorithm]:
+    """SB3's TD3 (the base, first) and GamidTD3 with K = 1, 3, 5, 7."""
+    models: dict[str, BaseAlgorithm] = {"td3": TD3("MlpPolicy", env_id, **kwargs)}
+    for k in (1, 3, 5, 7):
+        models[f"gamid_td3_k{k}"] = GamidTD3("MlpPolicy", env_id, **_with_actors(kwargs, k))
+    return models
+
+
+def aeap_contenders(env_id: str, kwargs: dict[str, Any]) -> dict[str, BaseAlgorithm]:
+    """SB3's TD3 (the base, first) and AEAP with N = 7 and N = 3, all members active (no pruning in the run)."""
+    models: dict[str, BaseAlgorithm] = {"td3": TD3("MlpPolicy", env_id, **kwargs)}
+    for n in (7, 3):
+        models[f"aeap_n{n}"] = AEAP("MlpPolicy", env_id, pruning="none", **_with_actors(kwargs, n))
+    return models
+
+
 #: zoo key → builder of {name: model}, the SB3 base first (its rate is the denominator of every ratio)
-CONTENDERS = {"ar_ddpg": ar_ddpg_contenders}
+CONTENDERS = {"ar_ddpg": ar_ddpg_contenders, "gamid_td3": gamid_td3_contenders, "aeap": aeap_contenders}
+
+
+def _acting_steps(policy: Any, obs: th.Tensor) -> tuple[Callable[[], Any], ...]:
+    """One acting step on ``obs``: the K actors batched, in a loop; GamidTD3's greedy choice batched, in a loop."""
+    members = range(policy.n_actors)
+
+    def batched_actors() -> Any:
+        return policy.actor(obs)  # (1, K, action_dim)
+
+    def looped_actors() -> Any:
+        return th.stack([policy.actor.forward_member(obs, k) for k in members], dim=1)
+
+    def batched_greedy() -> Any:
+        actions = policy.actor(obs)
+        return actions[0, ensemble_q_values(policy.critic, obs, actions).min(dim=2).values.argmax(dim=1)]
+
+    def looped_greedy() -> Any:
+        actions = [policy.actor.forward_member(obs, k) for k in members]
+        values = [th.cat(policy.critic(obs, action), dim=1).min(dim=1).values for action in actions]
+        return actions[int(th.stack(values).argmax())]
+
+    return batched_actors, looped_actors, batched_greedy, looped_greedy
+
+
+def acting_times(models: dict[str, BaseAlgorithm], repeats: int) -> None:
+    """Print the time of one acting step (one observation) with the members batched and in a Python loop."""
+    print(f"{'acting, 1 obs':<16} {'actors batched':>15} {'actors loop':>12} {'greedy batched':>15} {'greedy loop':>12}  (µs)")
+    for name, model in models.items():
+        policy = model.policy
+        if getattr(policy, "n_actors", 1) == 1:
+            continue
+        obs, _ = policy.obs_to_tensor(model.observation_space.sample())
+        times = []
+        for step in _acting_steps(policy, obs):
+            with th.no_grad():
+                step()
+                start = time.perf_counter()
+                for _ in range(repeats):
+                    step()
+            times.append((time.perf_counter() - start) / repeats * 1e6)
+        print(f"{name:<16} {times[0]:>15.0f} {times[1]:>12.0f} {times[2]:>15.0f} {times[3]:>12.0f}")
 
 
 def contenders(algo: str, env_id: str, net_arch: list[int], batch_size: int, device: str) -> dict[str, BaseAlgorithm]:
@@ -67,6 +142,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1000, help="env steps (and gradient steps) per round")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--acting", action="store_true", help="also time one acting step, batched vs a loop")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
@@ -97,6 +173,8 @@ def main() -> None:
     for name in models:
         learn, train = statistics.median(learn_rates[name]), statistics.median(train_rates[name])
         print(f"{name:<16} {learn:>14.0f} {learn / base_learn:>6.2f} {train:>19.0f} {train / base_train:>6.2f}")
+    if args.acting:
+        acting_times(models, repeats=2000)
 
 
 if __name__ == "__main__":

@@ -152,6 +152,31 @@ def test_her_replay_buffer_learns_a_few_steps():
     assert set(sample.observations) == {"observation", "achieved_goal", "desired_goal"}
 
 
+@pytest.mark.parametrize("algo_name", ["TD3", "ActionRobustDDPG", "GamidTD3", "AEAP"])
+def test_her_run_logs_success_rate(algo_name, tmp_path):
+    """Every off-policy algorithm of ours (and SB3's TD3) trains on FetchReach-v4 with HER and logs the success rate."""
+    from stable_baselines3.common.logger import configure
+
+    algo = TD3 if algo_name == "TD3" else getattr(sb3_robust, algo_name)
+    model = algo(
+        "MultiInputPolicy",
+        gym.make("FetchReach-v4"),
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+        learning_starts=50,
+        batch_size=32,
+        policy_kwargs=dict(net_arch=[16]),
+        seed=0,
+    )
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(150, log_interval=1)  # three 50-step episodes, logs after each
+    progress = np.genfromtxt(tmp_path / "progress.csv", delimiter=",", names=True, deletechars="")
+    assert "rollout/success_rate" in progress.dtype.names
+    rates = np.atleast_1d(progress["rollout/success_rate"])
+    assert len(rates) == 3 and np.all((rates >= 0) & (rates <= 1))
+    assert model._n_updates > 0
+
+
 # --- the mujoco >= 3.12 fix -------------------------------------------------------------------------------------
 
 

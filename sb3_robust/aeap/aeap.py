@@ -187,7 +187,7 @@ class AEAP(EnsembleTD3):
 
     @property
     def n_active(self) -> int:
-        """The number of active members |A|."""
+        """The number of active members (the size of the active set A)."""
         return int(self.actor.active.sum())
 
     @property

@@ -39,7 +39,7 @@ def prune_members(
     1. Performance: Q̄_i = E_B[q_i(s)] with q_i(s) = min_k Q_k(s, μ_i(s)), against the paper's reference
        R = E_B[max_{j ∈ A} q_j(s)]. The paper prunes i when Q̄_i < ξ·R, which only means "below ξ of the best" for
        R > 0: for R < 0 every member, the best included, lies below ξ·R. We use the sign-safe form
-       Q̄_i < R − (1 − ξ)·|R| (the same test when R ≥ 0; for R < 0, more than (1 − ξ)·|R| below R).
+       Q̄_i < R − (1 − ξ)·abs(R) (the same test when R ≥ 0; for R < 0, more than (1 − ξ)·abs(R) below R).
     2. Redundancy, among the survivors, best first: D_ij = max_{s ∈ B} ‖μ_i(s) − μ_j(s)‖₂ < ζ ⇒ prune the one with
        the lower Q̄ (a member is compared only with members that are still kept).
 

@@ -69,7 +69,7 @@ class GamidTD3(EnsembleTD3):
         during the rollout.
     :param action_noise: the action noise type (None by default), this can help
         for hard exploration problem. Cf common.noise for the different action noise type.
-        None: Gaussian noise N(0, ``mixture_std``²) (the mixture's components)
+        None: Gaussian noise of std ``mixture_std`` (a sample of the chosen mixture component)
     :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
         If ``None``, it will be automatically selected.
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.

@@ -244,3 +244,4 @@ def test_presets_and_overrides() -> None:
     assert aggressive.distance_threshold == pytest.approx(1.5)  # ζ = c·√dim(A)·a_max, dim = 1, a_max = 1
     explicit = AEAP("MlpPolicy", ENV_ID, preset="aggressive", distance_coef=0.5, policy_kwargs=dict(n_actors=2, **NET))
     assert (explicit.policy.n_actors, explicit.distance_coef) == (2, 0.5)
+    assert AEAP("MlpPolicy", ENV_ID, preset="aggressive", n_actors=4, policy_kwargs=NET).policy.n_actors == 4

@@ -65,6 +65,9 @@ TD3_CASES = [
     (dict(stats_window_size=0), ValueError, "stats_window_size"),
     (dict(policy_kwargs=dict(n_actors=0)), ValueError, "n_actors"),
     (dict(policy_kwargs=dict(n_actors=2.0)), TypeError, "n_actors"),
+    (dict(n_actors=0), ValueError, "n_actors"),
+    (dict(n_actors="3"), TypeError, "n_actors"),
+    (dict(n_actors=2, policy_kwargs=dict(n_actors=3)), ValueError, "n_actors"),
 ]
 #: each algorithm's own arguments
 OWN_CASES: dict[type, list[tuple[dict, type, str]]] = {
@@ -159,6 +162,7 @@ OWN_LOAD_CASES: dict[type, list[tuple[dict, type, str]]] = {
         (dict(policy_delay=5), TypeError, "policy_delay"),  # TD3's, fixed to 1 by ActionRobustDDPG
     ],
     GamidTD3: [
+        (dict(n_actors=5), ValueError, "n_actors"),  # fixed by the saved networks
         (dict(policy_delay=0), ValueError, "policy_delay"),
         (dict(stats_window_size=0), ValueError, "stats_window_size"),
         (dict(temperature_final=2.0), ValueError, "temperature_final"),
@@ -167,6 +171,7 @@ OWN_LOAD_CASES: dict[type, list[tuple[dict, type, str]]] = {
         (dict(preset="aggressive"), TypeError, "preset"),  # AEAP's
     ],
     AEAP: [
+        (dict(n_actors=0), ValueError, "n_actors"),
         (dict(target_noise_clip=-1.0), ValueError, "target_noise_clip"),
         (dict(pruning="some"), ValueError, "pruning"),
         (dict(performance_threshold=2.0), ValueError, "performance_threshold"),

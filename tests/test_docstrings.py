@@ -184,9 +184,8 @@ def test_evaluation_functions_are_documented():
 
 
 def _algorithms() -> dict[str, type[BaseAlgorithm]]:
-    from sb3_robust.zoo import ALGOS
-
     import sb3_robust
+    from sb3_robust.zoo import ALGOS
 
     # the public algorithms (base classes such as EnsembleTD3 are not algorithms of a paper)
     public = set(sb3_robust.__all__)

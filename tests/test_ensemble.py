@@ -163,3 +163,20 @@ def test_multi_input_ensemble() -> None:
 def test_bad_n_actors(bad: object) -> None:
     with pytest.raises((TypeError, ValueError), match="n_actors"):
         _policy(bad)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("algo_name", ["GamidTD3", "AEAP"])
+def test_signature_keeps_td3s_order(algo_name: str) -> None:
+    """TD3's arguments first in TD3's order (a positional TD3 call means the same), ours before TD3's last ones."""
+    import inspect
+
+    from stable_baselines3 import TD3
+
+    import sb3_robust
+
+    td3 = list(inspect.signature(TD3.__init__).parameters)
+    ours = list(inspect.signature(getattr(sb3_robust, algo_name).__init__).parameters)
+    head, tail = td3[: td3.index("target_noise_clip") + 1], td3[td3.index("stats_window_size") :]
+    assert ours[: len(head)] == head
+    assert ours[-len(tail) :] == tail
+    assert ours[len(head)] == "n_actors"

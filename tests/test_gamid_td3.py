@@ -167,3 +167,6 @@ def test_default_noise_is_the_mixture_std() -> None:
     given = NormalActionNoise(np.zeros(1), 0.3 * np.ones(1))
     assert GamidTD3("MlpPolicy", ENV_ID, action_noise=given, **TINY).action_noise is given
     assert GamidTD3("MlpPolicy", ENV_ID, **TINY).policy.n_actors == 3  # the default K
+    # K as a constructor argument (the policy argument filled in) or in policy_kwargs
+    assert GamidTD3("MlpPolicy", ENV_ID, n_actors=5, **TINY).policy.n_actors == 5
+    assert GamidTD3("MlpPolicy", ENV_ID, n_actors=2, policy_kwargs=dict(n_actors=2), **TINY).n_actors == 2

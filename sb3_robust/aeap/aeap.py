@@ -76,8 +76,10 @@ class AEAP(EnsembleTD3):
     :param target_policy_noise: Standard deviation of Gaussian noise added to target policy
         (smoothing noise)
     :param target_noise_clip: Limit for absolute value of target policy smoothing noise.
+    :param n_actors: N, the initial number of actors (the policy argument ``n_actors``; None: ``policy_kwargs``'s,
+        else the preset's)
     :param preset: ``"conservative"`` (N = 3, c = 1.0) or ``"aggressive"`` (N = 7, c = 1.5, for sparse rewards);
-        it fills in ``policy_kwargs['n_actors']`` and ``distance_coef`` where they are not given, at construction
+        it fills in ``n_actors`` and ``distance_coef`` where they are not given, at construction
     :param pruning: which tests run: ``"both"`` (the paper), ``"performance"``, ``"redundancy"`` or ``"none"``
     :param performance_threshold: ξ ∈ [0, 1]: a member is pruned when its mean Q falls below ξ of the best
     :param distance_coef: c ≥ 0, the redundancy threshold ζ = c·√dim(A); None takes the preset's
@@ -138,6 +140,7 @@ class AEAP(EnsembleTD3):
         policy_delay: int = 2,
         target_policy_noise: float = 0.2,
         target_noise_clip: float = 0.5,
+        n_actors: int | None = None,
         preset: str = "conservative",
         pruning: str = "both",
         performance_threshold: float = 0.85,
@@ -155,16 +158,15 @@ class AEAP(EnsembleTD3):
         _init_setup_model: bool = True,
     ):
         arguments = locals()
-        # The preset's N, unless policy_kwargs sets it (a bad preset or policy_kwargs is reported by the checks)
-        if preset in PRESETS and (policy_kwargs is None or isinstance(policy_kwargs, dict)):
-            arguments["policy_kwargs"] = {"n_actors": PRESETS[preset].n_actors, **(policy_kwargs or {})}
         # Plain-Python state lives here (not in _setup_model) so that load() keeps it
         self._acting_members: np.ndarray | None = None  # the member acting in each env, (n_envs,)
         self._next_prune = 0  # the step count at which pruning runs next (set from prune_interval below)
         self._updated_member: int | None = None  # the member updated by the last actor step
         #: one record per pruning round: step count, members kept and pruned, Q̄ and the reference
         self.pruning_history: list[dict[str, Any]] = []
-        self._init_ensemble(arguments, _init_setup_model=False)
+        # The preset's N unless n_actors or policy_kwargs sets it (a bad preset is reported by the checks)
+        default_n_actors = PRESETS[preset].n_actors if isinstance(preset, str) and preset in PRESETS else None
+        self._init_ensemble(arguments, default_n_actors, _init_setup_model=False)
         self._next_prune = self.prune_interval
         if _init_setup_model:
             self._setup_model()

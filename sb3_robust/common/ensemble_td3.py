@@ -90,14 +90,20 @@ class EnsembleTD3(CheckedLoadMixin, SpaceCheckMixin, TD3):
     actor: ActorEnsemble  # type: ignore[assignment]
     actor_target: ActorEnsemble  # type: ignore[assignment]
 
-    def _init_ensemble(self, arguments: dict[str, Any], _init_setup_model: bool) -> None:
+    def _init_ensemble(self, arguments: dict[str, Any], default_n_actors: int | None, _init_setup_model: bool) -> None:
         """
         The body of a subclass's ``__init__``: check every argument (before the env or any network is built), call
         TD3's ``__init__`` with the checked values, store the subclass's own arguments, build the model.
 
+        The ensemble size is the policy argument ``n_actors``; the constructor's ``n_actors`` (or else
+        ``default_n_actors``) fills it in when ``policy_kwargs`` does not set it.
+
         :param arguments: the subclass ``__init__``'s ``locals()``
+        :param default_n_actors: the ensemble size when neither ``n_actors`` nor ``policy_kwargs`` sets it
         :param _init_setup_model: Whether or not to build the network at the creation of the instance
         """
+        arguments = dict(arguments)
+        arguments["policy_kwargs"] = self._policy_kwargs_with_n_actors(arguments, default_n_actors)
         checked = self._check_arguments(arguments)
         super().__init__(
             policy=arguments["policy"],
@@ -109,11 +115,37 @@ class EnsembleTD3(CheckedLoadMixin, SpaceCheckMixin, TD3):
             _init_setup_model=False,
         )
         self.__dict__.update({name: checked[name] for name in self.own_arguments})
+        self.n_actors = self.policy_kwargs.get("n_actors", 1)
         # Plain-Python state lives here (not in _setup_model) so that load() keeps it: a generator of its own for the
         # member draws, so TD3's noise and sampling streams stay TD3's
         self._member_rng = np.random.default_rng(self.seed)
         if _init_setup_model:
             self._setup_model()
+
+    @staticmethod
+    def _policy_kwargs_with_n_actors(arguments: dict[str, Any], default: int | None) -> Any:
+        """
+        ``policy_kwargs`` with ``n_actors`` set from the constructor's ``n_actors`` or ``default``.
+
+        :param arguments: the constructor's arguments (``n_actors``, ``policy_kwargs``)
+        :param default: the ensemble size when neither sets it
+        :return: the policy keyword arguments (unchanged when they are not a dict: the checks report that)
+        :raises ValueError: if ``n_actors`` and ``policy_kwargs['n_actors']`` disagree
+        """
+        policy_kwargs, n_actors = arguments["policy_kwargs"], arguments["n_actors"]
+        if policy_kwargs is not None and not isinstance(policy_kwargs, dict):
+            return policy_kwargs
+        policy_kwargs = dict(policy_kwargs or {})
+        if n_actors is not None:
+            n_actors = check_int("n_actors", n_actors, 1)
+            if policy_kwargs.get("n_actors", n_actors) != n_actors:
+                raise ValueError(
+                    f"n_actors={n_actors} and policy_kwargs['n_actors']={policy_kwargs['n_actors']} disagree: give one"
+                )
+            policy_kwargs["n_actors"] = n_actors
+        elif default is not None:
+            policy_kwargs.setdefault("n_actors", default)
+        return policy_kwargs
 
     @classmethod
     def _check_arguments(cls, args: dict[str, Any]) -> dict[str, Any]:
@@ -154,12 +186,18 @@ class EnsembleTD3(CheckedLoadMixin, SpaceCheckMixin, TD3):
         self.__dict__.update({ATTRIBUTE_NAMES.get(name, name): value for name, value in checked.items()})
         # OffPolicyAlgorithm._setup_model (SB3 2.x) calls set_random_seed(self.seed), on load() too, which would restart
         # the member draws from the seed and lose the saved stream: keep the generator this model has.
-        # tests/test_ensemble_algorithms.py::test_member_stream_survives_load fails if that stops holding.
+        # tests/test_algorithms.py::test_save_load (the member_rng of extra_state) fails if that stops holding.
         member_rng = self._member_rng
         super()._setup_model()
         self._member_rng = member_rng
         if not isinstance(self.policy, EnsembleTD3Policy):
             raise TypeError(f"policy must be an EnsembleTD3Policy (or subclass), got {type(self.policy).__name__}")
+        # n_actors is fixed by the networks: load(path, n_actors=...) cannot change it
+        n_actors = check_int("n_actors", self.n_actors, 1)
+        if n_actors != self.policy.n_actors:
+            raise ValueError(
+                f"n_actors cannot change once the networks exist: got {n_actors}, the model has {self.policy.n_actors}"
+            )
         self._configure_policy()
 
     def _configure_policy(self) -> None:
@@ -209,7 +247,7 @@ class EnsembleTD3(CheckedLoadMixin, SpaceCheckMixin, TD3):
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         # The structure of TD3.train (stable_baselines3/td3/td3.py, SB3 2.x) with the target action and the actor loss
-        # as hooks; tests/test_ensemble_algorithms.py::test_single_member_is_td3 compares it update by update with
+        # as hooks; tests/test_gamid_td3.py::test_single_member_is_td3 compares it update by update with
         # SB3's TD3 from the same weights and batch, and fails if upstream changes.
         # Switch to train mode (this affects batch norm / dropout)
         self.policy.set_training_mode(True)

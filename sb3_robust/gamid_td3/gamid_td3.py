@@ -81,6 +81,7 @@ class GamidTD3(EnsembleTD3):
     :param target_policy_noise: Standard deviation of Gaussian noise added to target policy
         (smoothing noise)
     :param target_noise_clip: Limit for absolute value of target policy smoothing noise.
+    :param n_actors: K, the number of actors (the policy argument ``n_actors``; None: ``policy_kwargs``'s, else 3)
     :param temperature_initial: the temperature τ ∈ [0, 1) of the entropy term at the start of training
     :param temperature_final: the temperature τ ∈ [0, 1) at the end of the schedule
     :param temperature_fraction: fraction of the training budget, in (0, 1], over which τ goes linearly from
@@ -92,7 +93,7 @@ class GamidTD3(EnsembleTD3):
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
-    :param policy_kwargs: additional arguments to be passed to the policy on creation (``n_actors``: K, default 3)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation (``n_actors``: K)
     :param verbose: Verbosity level: 0 for no output, 1 for info messages (such as device or wrappers used), 2 for
         debug messages
     :param seed: Seed for the pseudo random generators
@@ -135,6 +136,7 @@ class GamidTD3(EnsembleTD3):
         policy_delay: int = 2,
         target_policy_noise: float = 0.2,
         target_noise_clip: float = 0.5,
+        n_actors: int | None = None,
         temperature_initial: float = 0.1,
         temperature_final: float = 0.01,
         temperature_fraction: float = 0.3,
@@ -149,11 +151,9 @@ class GamidTD3(EnsembleTD3):
         _init_setup_model: bool = True,
     ):
         arguments = locals()
-        if policy_kwargs is None or (isinstance(policy_kwargs, dict) and "n_actors" not in policy_kwargs):
-            arguments["policy_kwargs"] = {**(policy_kwargs or {}), "n_actors": DEFAULT_N_ACTORS}
         self._default_noise = action_noise is None
         self._diversity: float | None = None
-        self._init_ensemble(arguments, _init_setup_model)
+        self._init_ensemble(arguments, DEFAULT_N_ACTORS, _init_setup_model)
 
     @classmethod
     def _check_own_arguments(cls, args: dict[str, Any]) -> dict[str, Any]:

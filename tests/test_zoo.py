@@ -878,5 +878,8 @@ def test_wheel_ships_the_zoo_configs(tmp_path):
         assert f"sb3_robust/zoo_configs/{config.name}" in names
     assert "sb3_robust/py.typed" in names
     assert "sb3_robust/version.txt" in names
+    # every module of the package (pyproject lists the packages one by one: a new folder must be added there)
+    modules = {path.relative_to(repo).as_posix() for path in (repo / "sb3_robust").rglob("*.py")}
+    assert modules - set(names) == set()
     after = {path.name for path in repo.iterdir() if path.name in ("build", "dist") or path.suffix == ".egg-info"}
     assert after == build_artifacts, f"the build wrote {sorted(after - build_artifacts)} into {repo}"

@@ -35,3 +35,34 @@ def assert_states_close(a: dict[str, th.Tensor], b: dict[str, th.Tensor], atol: 
     assert a.keys() == b.keys()
     for key in a:
         th.testing.assert_close(a[key], b[key], rtol=0, atol=atol, msg=lambda m, key=key: f"{key}: {m}")
+
+
+def copy_td3_weights_into_ensemble(td3: Any, ensemble_model: Any) -> None:
+    """Give a one-member ensemble model (GamidTD3, AEAP) SB3 TD3's weights: actor ``mu.`` → ``members.0.``."""
+    for name in ("actor", "actor_target"):
+        weights = {k.replace("mu.", "members.0."): v for k, v in getattr(td3.policy, name).state_dict().items()}
+        getattr(ensemble_model.policy, name).load_state_dict({**weights, "active": th.ones(1, dtype=th.bool)})
+    for name in ("critic", "critic_target"):
+        getattr(ensemble_model.policy, name).load_state_dict(getattr(td3.policy, name).state_dict())
+
+
+def as_td3_actor(ensemble_state: dict[str, th.Tensor]) -> dict[str, th.Tensor]:
+    """Member 0 of an ensemble's state_dict under TD3's actor keys (``members.0.`` → ``mu.``)."""
+    return {k.replace("members.0.", "mu."): v for k, v in ensemble_state.items() if k != "active"}
+
+
+def assert_same_update_as_td3(td3: Any, ensemble_model: Any, batch_size: int, steps: int = 4) -> None:
+    """``steps`` train() calls of each from the same weights, batch and smoothing noise give the same networks."""
+    copy_td3_weights_into_ensemble(td3, ensemble_model)
+    batch = fixed_batch(batch_size=batch_size)
+    use_fixed_batch(td3, batch)
+    use_fixed_batch(ensemble_model, batch)
+    for step in range(steps):  # critic-only and delayed actor steps (policy_delay=2)
+        for model in (td3, ensemble_model):
+            th.manual_seed(step)  # the same target smoothing noise
+            model.train(gradient_steps=1, batch_size=batch_size)
+        for name in ("critic", "critic_target"):
+            assert_states_close(state(getattr(td3.policy, name)), state(getattr(ensemble_model.policy, name)))
+        for name in ("actor", "actor_target"):
+            assert_states_close(state(getattr(td3.policy, name)), as_td3_actor(state(getattr(ensemble_model.policy, name))))
+    assert ensemble_model._n_updates == td3._n_updates == steps

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-from helpers import assert_states_close, fixed_batch, state, use_fixed_batch
+from helpers import assert_same_update_as_td3, fixed_batch, state, use_fixed_batch
 from scipy import stats
 from stable_baselines3 import TD3
 from stable_baselines3.common.callbacks import BaseCallback
@@ -19,30 +19,10 @@ TINY = dict(learning_starts=50, batch_size=16)
 NET = dict(net_arch=[16])
 
 
-def _as_td3_actor(ensemble_state: dict[str, th.Tensor]) -> dict[str, th.Tensor]:
-    return {k.replace("members.0.", "mu."): v for k, v in ensemble_state.items() if k != "active"}
-
-
 def test_single_member_without_pruning_is_td3() -> None:
     td3 = TD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=NET, **TINY)
     aeap = AEAP("MlpPolicy", ENV_ID, seed=1, policy_kwargs=dict(n_actors=1, **NET), pruning="none", **TINY)
-    for name in ("actor", "actor_target"):
-        weights = {k.replace("mu.", "members.0."): v for k, v in getattr(td3.policy, name).state_dict().items()}
-        getattr(aeap.policy, name).load_state_dict({**weights, "active": th.ones(1, dtype=th.bool)})
-    for name in ("critic", "critic_target"):
-        getattr(aeap.policy, name).load_state_dict(getattr(td3.policy, name).state_dict())
-    batch = fixed_batch()
-    use_fixed_batch(td3, batch)
-    use_fixed_batch(aeap, batch)
-    for step in range(4):
-        th.manual_seed(step)
-        td3.train(gradient_steps=1, batch_size=16)
-        th.manual_seed(step)
-        aeap.train(gradient_steps=1, batch_size=16)
-        for name in ("critic", "critic_target"):
-            assert_states_close(state(getattr(td3.policy, name)), state(getattr(aeap.policy, name)))
-        for name in ("actor", "actor_target"):
-            assert_states_close(state(getattr(td3.policy, name)), _as_td3_actor(state(getattr(aeap.policy, name))))
+    assert_same_update_as_td3(td3, aeap, batch_size=16)
 
 
 class _Pairs(BaseCallback):

@@ -1,11 +1,9 @@
 """GamidTD3 fidelity: K = 1 is TD3, the repulsive entropy term, the greedy target, the temperature schedule."""
 
-from typing import Any
-
 import numpy as np
 import pytest
 import torch as th
-from helpers import assert_states_close, fixed_batch, state, use_fixed_batch
+from helpers import assert_same_update_as_td3
 from stable_baselines3 import TD3
 from stable_baselines3.common.noise import NormalActionNoise
 
@@ -17,40 +15,21 @@ ENV_ID = "Pendulum-v1"
 TINY = dict(learning_starts=100, batch_size=32)
 
 
-def _as_td3_actor(ensemble_state: dict[str, th.Tensor]) -> dict[str, th.Tensor]:
-    """Member 0 of an ensemble's state_dict under TD3's actor keys (``members.0.`` → ``mu.``)."""
-    return {k.replace("members.0.", "mu."): v for k, v in ensemble_state.items() if k != "active"}
-
-
-def _td3_and_gamid(**kwargs: Any) -> tuple[TD3, GamidTD3]:
-    net = dict(net_arch=[16])
-    td3 = TD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=net, **TINY)
-    gamid = GamidTD3("MlpPolicy", ENV_ID, seed=1, policy_kwargs=dict(n_actors=1, **net), **TINY, **kwargs)
-    # the same initial weights (from another seed, so the copy is what makes them equal)
-    for name in ("actor", "actor_target"):
-        weights = {k.replace("mu.", "members.0."): v for k, v in getattr(td3.policy, name).state_dict().items()}
-        getattr(gamid.policy, name).load_state_dict({**weights, "active": th.ones(1, dtype=th.bool)})
-    for name in ("critic", "critic_target"):
-        getattr(gamid.policy, name).load_state_dict(getattr(td3.policy, name).state_dict())
-    batch = fixed_batch()
-    use_fixed_batch(td3, batch)
-    use_fixed_batch(gamid, batch)
-    return td3, gamid
-
-
 @pytest.mark.parametrize("temperature", [0.0, 0.1, 0.9])
 def test_single_member_is_td3(temperature: float) -> None:
-    td3, gamid = _td3_and_gamid(temperature_initial=temperature, temperature_final=temperature)
-    for step in range(4):  # critic-only and delayed actor steps (policy_delay=2)
-        th.manual_seed(step)  # the same target smoothing noise
-        td3.train(gradient_steps=1, batch_size=32)
-        th.manual_seed(step)
-        gamid.train(gradient_steps=1, batch_size=32)
-        for name in ("critic", "critic_target"):
-            assert_states_close(state(getattr(td3.policy, name)), state(getattr(gamid.policy, name)))
-        for name in ("actor", "actor_target"):
-            assert_states_close(state(getattr(td3.policy, name)), _as_td3_actor(state(getattr(gamid.policy, name))))
-    assert gamid._n_updates == td3._n_updates == 4
+    net = dict(net_arch=[16])
+    td3 = TD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=net, **TINY)
+    # another seed: the copy of TD3's weights is what makes them equal
+    gamid = GamidTD3(
+        "MlpPolicy",
+        ENV_ID,
+        seed=1,
+        policy_kwargs=dict(n_actors=1, **net),
+        temperature_initial=temperature,
+        temperature_final=temperature,
+        **TINY,
+    )
+    assert_same_update_as_td3(td3, gamid, batch_size=32)
 
 
 def test_single_member_never_nan() -> None:

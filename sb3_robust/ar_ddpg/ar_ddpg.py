@@ -14,6 +14,7 @@ from torch.nn import functional as F
 from sb3_robust.ar_ddpg.mixing import MIXTURES, mix_behaviour_actions, robust_next_q
 from sb3_robust.ar_ddpg.policies import ActionRobustPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy
 from sb3_robust.common.checks import (
+    OFF_POLICY_ARGUMENTS,
     CheckedLoadMixin,
     SpaceCheckMixin,
     check_bool,
@@ -28,19 +29,7 @@ from sb3_robust.common.checks import (
 SelfActionRobustDDPG = TypeVar("SelfActionRobustDDPG", bound="ActionRobustDDPG")
 
 #: SB3's off-policy arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
-_BASE_ARGUMENTS = (
-    "learning_rate",
-    "buffer_size",
-    "learning_starts",
-    "batch_size",
-    "tau",
-    "gamma",
-    "train_freq",
-    "gradient_steps",
-    "n_steps",
-    "verbose",
-    "seed",
-)
+_BASE_ARGUMENTS = OFF_POLICY_ARGUMENTS
 #: Our own arguments
 _OWN_ARGUMENTS = (
     "mixture",

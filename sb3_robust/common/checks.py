@@ -379,6 +379,23 @@ def check_train_freq_value(name: str, value: Any) -> int | tuple[int, str]:
     return int(value)
 
 
+#: SB3's off-policy arguments that :func:`check_off_policy_args` returns converted to plain Python types
+#: (SB3 rejects some numpy scalars)
+OFF_POLICY_ARGUMENTS = (
+    "learning_rate",
+    "buffer_size",
+    "learning_starts",
+    "batch_size",
+    "tau",
+    "gamma",
+    "train_freq",
+    "gradient_steps",
+    "n_steps",
+    "verbose",
+    "seed",
+)
+
+
 def check_off_policy_args(args: Mapping[str, Any]) -> dict[str, Any]:
     """
     The arguments every SB3 off-policy algorithm shares (DDPG/TD3/SAC/DQN), checked where SB3 itself would train on
@@ -559,6 +576,7 @@ class CheckedLoadMixin:
 
 
 __all__ = [
+    "OFF_POLICY_ARGUMENTS",
     "CheckedLoadMixin",
     "SpaceCheckMixin",
     "check_bool",

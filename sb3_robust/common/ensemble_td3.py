@@ -16,6 +16,7 @@ from stable_baselines3.td3.td3 import TD3
 from torch.nn import functional as F
 
 from sb3_robust.common.checks import (
+    OFF_POLICY_ARGUMENTS,
     CheckedLoadMixin,
     SpaceCheckMixin,
     check_bool,
@@ -27,23 +28,7 @@ from sb3_robust.common.checks import (
 from sb3_robust.common.ensemble import ActorEnsemble, EnsembleTD3Policy
 
 #: TD3's arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
-BASE_ARGUMENTS = (
-    "learning_rate",
-    "buffer_size",
-    "learning_starts",
-    "batch_size",
-    "tau",
-    "gamma",
-    "train_freq",
-    "gradient_steps",
-    "n_steps",
-    "policy_delay",
-    "target_policy_noise",
-    "target_noise_clip",
-    "stats_window_size",
-    "verbose",
-    "seed",
-)
+BASE_ARGUMENTS = (*OFF_POLICY_ARGUMENTS, "policy_delay", "target_policy_noise", "target_noise_clip", "stats_window_size")
 #: argument name → the attribute where SB3 keeps it, where they differ
 ATTRIBUTE_NAMES = {"stats_window_size": "_stats_window_size"}
 #: TD3's arguments checked but passed on unchanged

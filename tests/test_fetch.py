@@ -134,27 +134,10 @@ def test_compute_reward_is_batched():
     env.close()
 
 
-def test_her_replay_buffer_learns_a_few_steps():
-    """The README's recipe runs: TD3 + HerReplayBuffer on FetchReach-v4 (the relabelled rewards use compute_reward)."""
-    model = TD3(
-        "MultiInputPolicy",
-        gym.make("FetchReach-v4"),
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
-        learning_starts=50,
-        batch_size=32,
-        policy_kwargs=dict(net_arch=[16]),
-        seed=0,
-    )
-    model.learn(60)
-    sample = model.replay_buffer.sample(32)
-    assert _sparse(sample.rewards.numpy())
-    assert set(sample.observations) == {"observation", "achieved_goal", "desired_goal"}
-
-
 @pytest.mark.parametrize("algo_name", ["TD3", "ActionRobustDDPG", "GamidTD3", "AEAP"])
 def test_her_run_logs_success_rate(algo_name, tmp_path):
-    """Every off-policy algorithm of ours (and SB3's TD3) trains on FetchReach-v4 with HER and logs the success rate."""
+    """Every off-policy algorithm of ours (and SB3's TD3) trains on FetchReach-v4 with HER (the relabelled rewards use
+    compute_reward) and logs the success rate."""
     from stable_baselines3.common.logger import configure
 
     algo = TD3 if algo_name == "TD3" else getattr(sb3_robust, algo_name)
@@ -175,6 +158,9 @@ def test_her_run_logs_success_rate(algo_name, tmp_path):
     rates = np.atleast_1d(progress["rollout/success_rate"])
     assert len(rates) == 3 and np.all((rates >= 0) & (rates <= 1))
     assert model._n_updates > 0
+    sample = model.replay_buffer.sample(32)
+    assert _sparse(sample.rewards.numpy())
+    assert set(sample.observations) == {"observation", "achieved_goal", "desired_goal"}
 
 
 # --- the mujoco >= 3.12 fix -------------------------------------------------------------------------------------

@@ -433,6 +433,32 @@ def trained_run(tmp_path_factory):
     return cwd, cwd / "logs" / "ar_ddpg" / "Pendulum-v1_1", result
 
 
+@pytest.mark.parametrize("algo", ["aeap", "gamid_td3"])
+def test_cli_train_fetch_with_her(tmp_path, algo):
+    """``sb3-robust train --algo aeap --env FetchReach-v4``: our -v4 block (HER, MultiInputPolicy), is_success in
+    the monitor files, the success rate in the log."""
+    pytest.importorskip("gymnasium_robotics")
+    from stable_baselines3 import HerReplayBuffer
+
+    args = ["train", "--algo", algo, "--env", "FetchReach-v4", "-n", "200", "-f", "logs", "--seed", "0"]
+    args += ["--eval-freq", "-1", "-params", "policy_kwargs:dict(net_arch=[16])", "batch_size:32", "--log-interval", "1"]
+    result = run_cli(args, tmp_path)
+    assert result.returncode == 0, _explain(result)
+    assert "success_rate" in result.stdout
+    run_dir = tmp_path / "logs" / algo / "FetchReach-v4_1"
+    model = ALGOS[algo].load(run_dir / "FetchReach-v4.zip", env=gym.make("FetchReach-v4"), device="cpu")
+    assert model.replay_buffer_class is HerReplayBuffer
+    # -n 200 is under the config's warm-up: scaled, but to one whole 50-step episode (HER samples finished ones)
+    assert model.learning_starts == 51 and model.num_timesteps == 200
+    with open(config_path(algo)) as file:
+        block = yaml.safe_load(file)["FetchReach-v4"]
+    assert model.gamma == block["gamma"]
+    if algo == "aeap":
+        assert (model.preset, model.policy.n_actors) == ("aggressive", 7)
+    monitor = next((run_dir).glob("*.monitor.csv"))
+    assert "is_success" in monitor.read_text().splitlines()[1]
+
+
 def test_cli_train_uses_our_config(trained_run):
     _, run_dir, result = trained_run
     assert result.returncode == 0, _explain(result)

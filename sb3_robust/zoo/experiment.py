@@ -17,6 +17,7 @@ import rl_zoo3
 from packaging.version import Version
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import ALGOS
+from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 
 #: A warm-up that the budget would not pass is scaled to this fraction of the budget
@@ -72,8 +73,9 @@ class RobustExperimentManager(ExperimentManager):
 
     Warm-up: when the budget (``-n``, or the trial budget of ``-optimize``) is at most ``learning_starts``, SB3
     makes no gradient step at all and says nothing. A ``learning_starts`` that comes from the config (or from the
-    algorithm's default) is then scaled to ``WARM_UP_FRACTION`` (10%) of the budget, with a warning; one that the
-    user set in ``-params`` is kept, with a warning.
+    algorithm's default) is then scaled to ``WARM_UP_FRACTION`` (10%) of the budget — with HER, to at least one
+    episode of the env's time limit, since HER samples finished episodes only — with a warning; one that the user
+    set in ``-params`` is kept, with a warning.
 
     ``--trial-id 0`` loads trial 0 of the study (rl_zoo3 2.9.x ignores it, see :func:`trial_id_zero_is_ignored`).
     """
@@ -98,6 +100,11 @@ class RobustExperimentManager(ExperimentManager):
         # fails if the method stops doing so.
         resolve_replay_buffer_class(hyperparams)
         processed = super()._preprocess_hyperparams(hyperparams)
+        # A plain-YAML config writes monitor_kwargs' keywords as lists; SB3's Monitor concatenates them with tuples
+        self.monitor_kwargs = {
+            key: tuple(value) if key in ("info_keywords", "reset_keywords") and isinstance(value, list) else value
+            for key, value in self.monitor_kwargs.items()
+        }
         self._fit_warm_up(processed[0])
         return processed
 
@@ -114,6 +121,15 @@ class RobustExperimentManager(ExperimentManager):
         if fitted is not None:
             saved_hyperparams = type(saved_hyperparams)({**saved_hyperparams, "learning_starts": fitted})
         super()._save_config(saved_hyperparams)
+
+    def _episode_limit(self) -> int:
+        """The env's time limit (``max_episode_steps`` of its registration), 0 if it has none."""
+        import gymnasium as gym
+
+        try:
+            return int(gym.spec(self.env_name.gym_id).max_episode_steps or 0)
+        except gym.error.Error:
+            return 0
 
     def _fit_warm_up(self, hyperparams: dict[str, Any]) -> None:
         """
@@ -145,6 +161,9 @@ class RobustExperimentManager(ExperimentManager):
             warnings.warn(f"{problem}: this run makes no gradient step.", UserWarning, stacklevel=2)
             return
         scaled = int(self.n_timesteps * WARM_UP_FRACTION)
+        if hyperparams.get("replay_buffer_class") is HerReplayBuffer:
+            # HER samples from finished episodes only: SB3 raises when training starts before the first one ends
+            scaled = max(scaled, self._episode_limit() + 1)
         hyperparams["learning_starts"] = self._fitted_learning_starts = scaled
         warnings.warn(
             f"{problem}: no gradient step would be made, so the warm-up is scaled to learning_starts={scaled} "

@@ -5,8 +5,9 @@ Tasks (``--task``):
 
 - ``hopper``: Hopper-v5, 30 000 steps, networks [64, 64] (a budget that runs on a laptop CPU; far from the
   paper's 1M steps), evaluated every 2 500 steps on 5 episodes; AEAP with the conservative preset (N = 3, c = 1.0);
-- ``fetch_reach``: FetchReach-v4 (sparse reward) with HER (4 future goals), 10 000 steps, evaluated every 1 000
-  steps on 20 episodes (success rate); AEAP with the aggressive preset (N = 7, c = 1.5).
+- ``fetch_reach``: FetchReach-v4 (sparse reward) with HER (4 future goals) and normalised observations (SB3's
+  ``VecNormalize``, as rl-zoo's Fetch configs), 10 000 steps, evaluated every 1 000 steps on 20 episodes (success
+  rate); AEAP with the aggressive preset (N = 7, c = 1.5), and with the conservative one (``aeap_conservative``).
 
 Every contender shares the settings of :func:`model_kwargs` (Gaussian exploration noise σ = 0.1, batch 256, a
 1 000-step warm-up); GamidTD3 and AEAP add their defaults only (K = 3; pruning every κ = 10 000 steps, ξ = 0.85).
@@ -31,16 +32,32 @@ import torch as th
 from stable_baselines3 import TD3, HerReplayBuffer
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.vec_env import VecNormalize
 
 import sb3_robust  # noqa: F401  (registers the Fetch ids through our entry points)
 from sb3_robust import AEAP, GamidTD3
 
-ALGOS = ("td3", "gamid_td3", "aeap")
+ALGOS = ("td3", "gamid_td3", "aeap", "aeap_conservative", "aeap_aggressive")
 TASKS: dict[str, dict[str, Any]] = {
-    "hopper": dict(env_id="Hopper-v5", timesteps=30_000, eval_every=2_500, eval_episodes=5, her=False, preset="conservative"),
+    "hopper": dict(
+        env_id="Hopper-v5",
+        timesteps=30_000,
+        eval_every=2_500,
+        eval_episodes=5,
+        her=False,
+        normalize=False,
+        preset="conservative",
+    ),
     "fetch_reach": dict(
-        env_id="FetchReach-v4", timesteps=10_000, eval_every=1_000, eval_episodes=20, her=True, preset="aggressive"
+        env_id="FetchReach-v4",
+        timesteps=10_000,
+        eval_every=1_000,
+        eval_episodes=20,
+        her=True,
+        normalize=True,
+        preset="aggressive",
     ),
 }
 DEFAULT_OUT = Path(__file__).parent / "results" / "ensembles"
@@ -60,7 +77,9 @@ def model_kwargs(task: dict[str, Any], seed: int) -> dict[str, Any]:
 
 def make_model(algo: str, task: dict[str, Any], seed: int) -> BaseAlgorithm:
     """One contender, with Gaussian exploration noise σ = 0.1 (SB3's [-1, 1] action units)."""
-    env = gym.make(task["env_id"])
+    env = make_vec_env(task["env_id"], n_envs=1, seed=seed)
+    if task["normalize"]:
+        env = VecNormalize(env, norm_obs=True, norm_reward=False, gamma=0.95)
     policy = "MultiInputPolicy" if task["her"] else "MlpPolicy"
     n_actions = int(np.prod(env.action_space.shape))
     kwargs = dict(model_kwargs(task, seed), action_noise=NormalActionNoise(np.zeros(n_actions), 0.1 * np.ones(n_actions)))
@@ -68,7 +87,9 @@ def make_model(algo: str, task: dict[str, Any], seed: int) -> BaseAlgorithm:
         return TD3(policy, env, **kwargs)
     if algo == "gamid_td3":
         return GamidTD3(policy, env, **kwargs)
-    return AEAP(policy, env, preset=task["preset"], **kwargs)
+    # "aeap": the task's preset; "aeap_conservative", "aeap_aggressive": that one
+    preset = task["preset"] if algo == "aeap" else algo.removeprefix("aeap_")
+    return AEAP(policy, env, preset=preset, **kwargs)
 
 
 class LearningCurve(BaseCallback):
@@ -90,8 +111,11 @@ class LearningCurve(BaseCallback):
         for episode in range(self.episodes):
             obs, _ = self.env.reset(seed=10_000 * (self.seed + 1) + episode)
             total, done, info = 0.0, False, {}
+            normalizer = self.model.get_vec_normalize_env()  # the training statistics (not updated here)
             while not done:
-                action, _ = self.model.predict(obs, deterministic=True)
+                action, _ = self.model.predict(
+                    obs if normalizer is None else normalizer.normalize_obs(obs), deterministic=True
+                )
                 obs, reward, terminated, truncated, info = self.env.step(action)
                 total += float(reward)
                 done = terminated or truncated
@@ -160,12 +184,12 @@ def report(args: argparse.Namespace) -> None:
             stats = group.groupby("timestep")[metric].agg(["mean", "std"]).fillna(0.0)
             curves.plot(stats.index, stats["mean"], label=algo)
             curves.fill_between(stats.index, stats["mean"] - stats["std"], stats["mean"] + stats["std"], alpha=0.2)
-            if algo == "aeap":
+            if algo.startswith("aeap"):
                 for seed, run in group.groupby("seed"):
-                    actors.step(run.timestep, run.n_actors, where="post", label=f"seed {seed}")
+                    actors.step(run.timestep, run.n_actors, where="post", label=f"{algo} seed {seed}")
         curves.set(xlabel="env steps", ylabel=metric, title=f"{task['env_id']} (mean ± std over seeds)")
         curves.legend()
-        actors.set(xlabel="env steps", ylabel="active actors", title=f"AEAP ({task['preset']}) active actors")
+        actors.set(xlabel="env steps", ylabel="active actors", title="AEAP: active actors")
         actors.legend()
         figure.tight_layout()
         figure.savefig(out / f"{name}.png", dpi=100)
@@ -180,7 +204,7 @@ def main() -> None:
     sub = parser.add_subparsers(dest="command", required=True)
     run_parser = sub.add_parser("run")
     run_parser.add_argument("--task", choices=sorted(TASKS), required=True)
-    run_parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
+    run_parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS[:3]))
     run_parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     run_parser.add_argument("--out", default=str(DEFAULT_OUT))
     report_parser = sub.add_parser("report")

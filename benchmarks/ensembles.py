@@ -3,8 +3,9 @@ Learning benchmark of the actor ensembles at small budgets: GamidTD3 and AEAP si
 
 Tasks (``--task``):
 
-- ``hopper``: Hopper-v5, 30 000 steps, networks [64, 64] (a budget that runs on a laptop CPU; far from the
-  paper's 1M steps), evaluated every 2 500 steps on 5 episodes; AEAP with the conservative preset (N = 3, c = 1.0);
+- ``half_cheetah``: HalfCheetah-v5, 30 000 steps, networks [64, 64] (a budget that runs on a laptop CPU, far from
+  the paper's 1M steps; HalfCheetah has no early termination, so progress shows early), evaluated every 2 500
+  steps on 5 episodes; AEAP with the conservative preset (N = 3, c = 1.0);
 - ``fetch_reach``: FetchReach-v4 (sparse reward) with HER (4 future goals) and normalised observations (SB3's
   ``VecNormalize``, as rl-zoo's Fetch configs), 10 000 steps, evaluated every 1 000 steps on 20 episodes (success
   rate); AEAP with the aggressive preset (N = 7, c = 1.5), and with the conservative one (``aeap_conservative``).
@@ -16,7 +17,7 @@ The number of active AEAP actors is recorded at every evaluation.
 Usage (each ``run`` call can go to its own core; ``report`` merges what is there)::
 
     python benchmarks/ensembles.py run --task fetch_reach --seeds 0 1 2
-    python benchmarks/ensembles.py run --task hopper --seeds 0 1 2
+    python benchmarks/ensembles.py run --task half_cheetah --seeds 0 1 2
     python benchmarks/ensembles.py report
 """
 
@@ -41,8 +42,8 @@ from sb3_robust import AEAP, GamidTD3
 
 ALGOS = ("td3", "gamid_td3", "aeap", "aeap_conservative", "aeap_aggressive")
 TASKS: dict[str, dict[str, Any]] = {
-    "hopper": dict(
-        env_id="Hopper-v5",
+    "half_cheetah": dict(
+        env_id="HalfCheetah-v5",
         timesteps=30_000,
         eval_every=2_500,
         eval_episodes=5,

@@ -75,6 +75,72 @@ def test_optional_termination() -> None:
     assert env.step(np.array([10.0]))[2] is True
 
 
+def test_truncation_on_state_norm_exact() -> None:
+    env = DoubleIntegratorEnv(truncate_state_norm=5.0)
+    env.reset(options={"state": [4.0, 0.0]})
+    _, reward, terminated, truncated, _ = env.step(np.array([0.0]))
+    assert (terminated, truncated) == (False, False) and reward == -16.0
+    env.reset(options={"state": [4.9, 10.0]})  # dq' = 10 + 0.1 * 10 = 11, q' = 4.9 + 0.1 * 11 = 6
+    obs, reward, terminated, truncated, _ = env.step(np.array([10.0]))
+    assert (terminated, truncated) == (False, True)
+    np.testing.assert_allclose(env.state, [6.0, 11.0], rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(obs, np.float32(env.state))
+    assert reward == pytest.approx(-(4.9**2 + 10.0**2 + 0.1 * 10.0**2), rel=1e-14)  # the cost is unchanged
+    # the norm is compared strictly, and a termination takes precedence over the truncation
+    edge = DoubleIntegratorEnv(truncate_state_norm=4.0)
+    edge.reset(options={"state": [4.0, 0.0]})
+    assert edge.step(np.array([0.0]))[3] is False
+    both = DoubleIntegratorEnv(max_state_norm=5.0, truncate_state_norm=5.0)
+    both.reset(options={"state": [4.9, 10.0]})
+    assert both.step(np.array([10.0]))[2:4] == (True, False)
+    assert DoubleIntegratorEnv().truncate_state_norm is None
+
+
+def test_truncation_keeps_the_oracle_exact() -> None:
+    """The recipe's env (torque limit 6, truncated at ||x|| > 3): the optimal policy is never clipped nor truncated."""
+    env = gym.make("DoubleIntegrator-v0", action_limit=6.0, truncate_state_norm=3.0)
+    base = env.unwrapped
+    _, P0 = base._riccati(None, None)
+    policy = base.optimal_policy()
+    corners = [np.array(corner) for corner in itertools.product(*zip(base.init_low, base.init_high, strict=True))]
+    # the norm of x_t = Phi_t x_0 and |u_t| are convex in x_0: their maxima over the box are attained at a corner
+    for x0 in [*corners, *np.random.default_rng(0).uniform(-1, 1, size=(5, 2))]:
+        env.reset(options={"state": x0})
+        total, max_u, max_norm = 0.0, 0.0, 0.0
+        for t in range(200):
+            u = policy(base.state, t)
+            max_u = max(max_u, float(np.max(np.abs(u))))
+            _, reward, terminated, truncated, _ = env.step(u)
+            max_norm = max(max_norm, float(np.linalg.norm(base.state)))
+            total += base.gamma**t * reward
+            assert not terminated and truncated == (t == 199)  # only the 200-step time limit
+        assert total == pytest.approx(-x0 @ P0 @ x0, rel=1e-9)
+        assert max_u < 6.0 and max_norm <= np.sqrt(2) + 1e-12
+    max_u = max(discounted_return(base, x0, policy, 200, base.gamma)[1] for x0 in corners)
+    assert max_u == pytest.approx(5.6826, abs=1e-4)  # the peak torque, at the corners (1, 1) and (-1, -1)
+    assert base.optimal_expected_return() == DoubleIntegratorEnv(action_limit=6.0).optimal_expected_return()
+    assert base.optimal_expected_return() == pytest.approx(-5.440088, rel=1e-6)
+
+
+def test_truncation_is_a_time_out_for_sb3() -> None:
+    """SB3 stores the truncated transition as a time-out, so off-policy learners bootstrap through it."""
+    from stable_baselines3.common.buffers import ReplayBuffer
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    vec_env = DummyVecEnv([lambda: gym.make("DoubleIntegrator-v0", truncate_state_norm=1.5)])
+    vec_env.reset()
+    vec_env.envs[0].unwrapped.state = np.array([1.45, 0.5])  # ||x'|| > 1.5 after one step
+    buffer = ReplayBuffer(10, vec_env.observation_space, vec_env.action_space, handle_timeout_termination=True)
+    obs = vec_env.envs[0].unwrapped.state.astype(np.float32)[None]
+    action = np.array([[1.0]], dtype=np.float32)
+    _, reward, done, infos = vec_env.step(action)
+    assert done[0] and infos[0]["TimeLimit.truncated"] is True
+    assert reward[0] == pytest.approx(-(1.45**2 + 0.5**2 + 0.1 * 1.0**2), rel=1e-6)
+    buffer.add(obs, infos[0]["terminal_observation"][None], action, reward, done, infos)
+    assert buffer.dones[0, 0] == 1.0 and buffer.timeouts[0, 0] == 1.0  # the TD target masks dones * (1 - timeouts)
+    vec_env.close()
+
+
 @pytest.mark.parametrize("n_dof, gamma, horizon", [(1, 0.99, 200), (2, 0.95, 50), (1, 1.0, 30)])
 def test_lqr_return_exact_from_fixed_states(n_dof, gamma, horizon) -> None:
     env = DoubleIntegratorEnv(n_dof=n_dof, q_weight=np.linspace(1, 2, n_dof), gamma=gamma, horizon=horizon)
@@ -178,6 +244,12 @@ NAN, INF = float("nan"), float("inf")
         ({"max_state_norm": 0.0}, ValueError, "max_state_norm"),
         ({"max_state_norm": NAN}, ValueError, "max_state_norm"),
         ({"max_state_norm": "1e3"}, TypeError, "max_state_norm"),
+        ({"truncate_state_norm": 0.0}, ValueError, "truncate_state_norm"),
+        ({"truncate_state_norm": -3.0}, ValueError, "truncate_state_norm"),
+        ({"truncate_state_norm": NAN}, ValueError, "truncate_state_norm"),
+        ({"truncate_state_norm": INF}, ValueError, "truncate_state_norm"),
+        ({"truncate_state_norm": "3"}, TypeError, "truncate_state_norm"),
+        ({"truncate_state_norm": True}, TypeError, "truncate_state_norm"),
         ({"q_weight": [1.0, 2.0]}, ValueError, "q_weight"),
         ({"q_weight": -1.0}, ValueError, "q_weight"),
         ({"q_weight": NAN}, ValueError, "q_weight"),
@@ -238,7 +310,9 @@ def test_numpy_scalars_accepted() -> None:
         gamma=np.float64(0.9),
         horizon=np.int32(10),
         max_state_norm=np.float32(100.0),
+        truncate_state_norm=np.int64(3),
     )
+    assert type(env.truncate_state_norm) is float and env.truncate_state_norm == 3.0
     assert type(env.n_dof) is int and type(env.horizon) is int and type(env.dt) is float and type(env.gamma) is float
     assert env.n_dof == 2 and env.horizon == 10 and env.dt == 0.5 and env.action_limit == 5.0
     np.testing.assert_array_equal(np.diag(env.Q), [2.0, 2.0, 1.0, 3.0])

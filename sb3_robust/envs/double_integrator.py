@@ -47,11 +47,26 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     Choices: the joint positions are NOT clipped (joint limits would make the
     dynamics nonlinear and the LQR solution no longer optimal); episodes never terminate by default (only the
     ``TimeLimit`` of the registration, 200 steps, truncates them); a termination on ``||x'|| > 1e3``
-    can be enabled with ``max_state_norm=1e3``. The defaults keep ``Q = I`` and
+    can be enabled with ``max_state_norm=1e3``, and a *truncation* on ``||x'|| > 3`` with
+    ``truncate_state_norm=3.0`` (see below). The defaults keep ``Q = I`` and
     torque limit 10 but raise ``R`` from 0.01 to 0.1: with ``R = 0.01`` the optimal action from the corners of
     the initial box reaches 12.1 and would be clipped; with ``R = 0.1`` it peaks at 5.68 (``n_dof=1``), so
     clipping never binds on the optimal path from any initial state (``u_t`` is linear in ``x_0``, so its
     maximum over the box is attained at a corner) and the LQR oracle is exact for the clipped environment.
+
+    ``truncate_state_norm`` is a training aid for off-policy learners. The positions are unbounded, so an early,
+    random or destabilising policy drives ``||x||`` to ~1e3 within one episode (step costs ~1e6); those
+    transitions stay in the replay buffer and the critic, fitting values from ~1 to ~1e8, is wrong by three orders
+    of magnitude on the initial box (``docs/guide/double_integrator.md``). Truncating (not terminating) the episode
+    once ``||x'||`` exceeds the bound resets the exploration to the initial box without changing the MDP that a
+    bootstrapping learner targets: Gymnasium reports ``truncated=True`` and SB3 stores the transition as a time-out
+    and bootstraps from ``Q(x', pi(x'))``. (Terminating instead would make leaving the ball free of further cost:
+    a different MDP, whose optimum the LQR oracle does not give.) The oracle is unaffected: with the defaults the
+    optimal paths from the initial box never leave ``||x|| <= sqrt(2)``, the norm of the box's corners
+    (``x_t = Phi_t x_0`` and a norm of a linear map of ``x_0`` is convex, so its maximum over the box is attained
+    at a corner, and from a corner the largest norm along the optimal path is the start's), so the optimal policy
+    is never truncated under a bound of 3. Evaluate a learned policy without it: a truncated rollout stops
+    accruing cost, so it would under-count a bad policy.
 
     :param n_dof: Number of joints ``n`` (the state has dimension ``2n``, the action ``n``)
     :param dt: Integration time step
@@ -64,14 +79,16 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     :param gamma: Discount factor used by the LQR oracle by default
     :param horizon: Horizon used by the LQR oracle by default (match the ``TimeLimit``, 200 when registered)
     :param max_state_norm: If not None, terminate when ``||x'|| > max_state_norm`` (e.g. 1e3)
+    :param truncate_state_norm: If not None, truncate (``truncated=True``, ``terminated=False``) when
+        ``||x'|| > truncate_state_norm`` and the episode did not terminate (e.g. 3.0, for training only)
     :param render_mode: None or ``"rgb_array"`` (one row per joint: a red dot at ``q`` on a track over
         ``[-2 * init_high, 2 * init_high]``, drawn with numpy)
     :raises TypeError: If ``n_dof`` or ``horizon`` is not an integer (``2.5``, ``2.0`` and booleans included; numpy
         integers are integers), a real-valued parameter is not a real number (strings and booleans included; numpy
         scalars are numbers), or ``render_mode`` is not None or ``"rgb_array"``
     :raises ValueError: If a parameter is out of its domain (``n_dof``, ``horizon`` >= 1; ``dt``, ``r_weight``,
-        ``action_limit``, ``max_state_norm`` > 0; ``gamma`` in ``(0, 1]``; weights >= 0; ``init_low <= init_high``),
-        is NaN or infinite, or a per-joint value has the wrong length
+        ``action_limit``, ``max_state_norm``, ``truncate_state_norm`` > 0; ``gamma`` in ``(0, 1]``; weights >= 0;
+        ``init_low <= init_high``), is NaN or infinite, or a per-joint value has the wrong length
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -89,6 +106,7 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         gamma: float = 0.99,
         horizon: int = 200,
         max_state_norm: float | None = None,
+        truncate_state_norm: float | None = None,
         render_mode: str | None = None,
     ) -> None:
         n = self.n_dof = check_int("n_dof", n_dof, 1)
@@ -99,6 +117,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         horizon = check_int("horizon", horizon, 1)
         if max_state_norm is not None:
             max_state_norm = check_float("max_state_norm", max_state_norm, 0.0, low_open=True)
+        if truncate_state_norm is not None:
+            truncate_state_norm = check_float("truncate_state_norm", truncate_state_norm, 0.0, low_open=True)
         if render_mode not in (None, "rgb_array"):
             raise TypeError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         q_w, dq_w = _as_vector("q_weight", q_weight, n, low=0.0), _as_vector("dq_weight", dq_weight, n, low=0.0)
@@ -109,6 +129,7 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
 
         self.dt, self.gamma, self.horizon = dt, gamma, horizon
         self.action_limit, self.max_state_norm = action_limit, max_state_norm
+        self.truncate_state_norm = truncate_state_norm
         self.render_mode = render_mode
         eye, zero = np.eye(n), np.zeros((n, n))
         self.A = np.block([[eye, self.dt * eye], [zero, eye]])
@@ -146,14 +167,17 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         Apply the clipped torque for one time step.
 
         :param action: Torques of shape ``(n,)``
-        :return: observation, reward ``-(x^T Q x + u^T R u)``, terminated, truncated (always False), info
+        :return: observation, reward ``-(x^T Q x + u^T R u)``, terminated (``||x'|| > max_state_norm``), truncated
+            (``||x'|| > truncate_state_norm`` and not terminated; the ``TimeLimit`` wrapper adds the time limit), info
         """
         u = np.clip(np.asarray(action, dtype=np.float64).reshape(self.n_dof), -self.action_limit, self.action_limit)
         x = self.state
         reward = -float(x @ self.Q @ x + u @ self.R @ u)
         self.state = self.A @ x + self.B @ u  # dq' = dq + dt u, q' = q + dt dq'
-        terminated = self.max_state_norm is not None and bool(np.linalg.norm(self.state) > self.max_state_norm)
-        return self.state.astype(np.float32), reward, terminated, False, {}
+        norm = float(np.linalg.norm(self.state))
+        terminated = self.max_state_norm is not None and norm > self.max_state_norm
+        truncated = not terminated and self.truncate_state_norm is not None and norm > self.truncate_state_norm
+        return self.state.astype(np.float32), reward, terminated, truncated, {}
 
     # -------------------------------------------------------------------------------------- oracle
     def render(self) -> np.ndarray | None:

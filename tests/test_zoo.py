@@ -189,6 +189,12 @@ def test_config_builds_model(algo, env_id, block):
     cls = ALGOS[algo]
     kwargs = {key: value for key, value in block.items() if key not in ZOO_ONLY_KEYS}
     resolve_replay_buffer_class(kwargs)  # "HerReplayBuffer", as RobustExperimentManager resolves it
+    if isinstance(kwargs.get("learning_rate"), str):  # "lin_1e-3": rl_zoo3's linear schedule (parsed, not evaluated)
+        from rl_zoo3.utils import linear_schedule
+
+        kind, initial = kwargs["learning_rate"].split("_")
+        assert kind == "lin"
+        kwargs["learning_rate"] = linear_schedule(float(initial))
     # Every remaining key goes straight to the constructor: a typo would only fail at train time
     accepted = set(inspect.signature(cls.__init__).parameters)
     assert set(kwargs) <= accepted, f"unknown constructor arguments {sorted(set(kwargs) - accepted)}"

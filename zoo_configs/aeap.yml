@@ -60,21 +60,30 @@ Humanoid-v5:
   <<: *mujoco-defaults
   n_timesteps: !!float 2e6
 
-# The double-integrator robot MDP (sb3_robust), with its exact LQR optimum as an oracle
-# (the recipe of benchmarks/double_integrator.py)
+
+# The double-integrator robot MDP (sb3_robust), with its exact LQR optimum as an oracle: the recipe of
+# benchmarks/double_integrator.py (docs/guide/double_integrator.md): training episodes truncated once ||x|| > 3
+# (the optimal paths never leave ||x|| <= sqrt(2)), a linear actor and twin [64, 64] critics, the learning rate
+# decayed linearly from 1e-3 to 0, torque limit 6 (above the optimal policy's largest torque, 5.68).
 DoubleIntegrator-v0:
   n_timesteps: !!float 3e4
   policy: MlpPolicy
   env_kwargs:
     action_limit: 6.0
+    truncate_state_norm: 3.0
+  preset: conservative
+  target_policy_noise: 0.05
   gamma: 0.99
   learning_starts: 100
   noise_type: normal
   noise_std: 0.1
   batch_size: 256
-  learning_rate: !!float 3e-4
+  learning_rate: lin_1e-3
   policy_kwargs:
-    net_arch: [64, 64]
+    net_arch:
+      pi: []
+      qf: [64, 64]
+    n_critics: 2
 
 # Fetch sparse-reward tasks (gymnasium-robotics, -v4: `pip install "sb3_robust[robotics]"`) with HER.
 # rl-zoo's Fetch blocks are keyed Fetch*-v1 (mujoco-py); these are ours. is_success goes to the monitor files, and

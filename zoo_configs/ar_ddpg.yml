@@ -59,14 +59,17 @@ Hopper-v5:
 Walker2d-v5:
   <<: *mujoco-defaults
 
-# The double-integrator robot MDP (sb3_robust), with its exact LQR optimum as an oracle.
-# The recipe of benchmarks/double_integrator.py: torque limit 6 (above the optimal policy's largest torque, 5.68),
-# a short warm-up, twin critics with the min in the target.
+
+# The double-integrator robot MDP (sb3_robust), with its exact LQR optimum as an oracle: the recipe of
+# benchmarks/double_integrator.py (docs/guide/double_integrator.md): training episodes truncated once ||x|| > 3
+# (the optimal paths never leave ||x|| <= sqrt(2)), a linear actor and twin [64, 64] critics, the learning rate
+# decayed linearly from 1e-3 to 0, torque limit 6 (above the optimal policy's largest torque, 5.68).
 DoubleIntegrator-v0:
   n_timesteps: !!float 3e4
   policy: MlpPolicy
   env_kwargs:
     action_limit: 6.0
+    truncate_state_norm: 3.0
   mixture: probabilistic
   alpha: 0.1
   n_actor_steps: 10
@@ -75,7 +78,9 @@ DoubleIntegrator-v0:
   noise_type: normal
   noise_std: 0.1
   batch_size: 256
-  learning_rate: !!float 3e-4
+  learning_rate: lin_1e-3
   policy_kwargs:
-    net_arch: [64, 64]
+    net_arch:
+      pi: []
+      qf: [64, 64]
     n_critics: 2

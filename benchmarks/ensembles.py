@@ -18,6 +18,7 @@ Usage (each ``run`` call can go to its own core; ``report`` merges what is there
 
     python benchmarks/ensembles.py run --task fetch_reach --seeds 0 1 2
     python benchmarks/ensembles.py run --task half_cheetah --seeds 0 1 2
+    python benchmarks/ensembles.py run --task half_cheetah --algos aeap_aggressive --seeds 0 1 2
     python benchmarks/ensembles.py report
 """
 
@@ -147,6 +148,9 @@ def run(args: argparse.Namespace) -> None:
             seconds = time.time() - start
             df = pd.DataFrame(curve.rows).assign(algo=algo, seed=seed, train_seconds=seconds)
             df.to_csv(csv, index=False)
+            if isinstance(model, AEAP):  # every pruning round: step, active members, who was pruned and why, Q̄
+                history = pd.DataFrame(model.pruning_history).assign(algo=algo, seed=seed)
+                history.to_csv(out / f"{algo}_seed{seed}_pruning.csv", index=False)
             last = df.iloc[-1]
             print(
                 f"{args.task} {algo} seed {seed}: return {last.mean_return:.1f}, success {last.success_rate:.2f}, "
@@ -161,7 +165,7 @@ def report(args: argparse.Namespace) -> None:
     out = Path(args.out)
     lines = []
     for name, task in TASKS.items():
-        files = sorted((out / name).glob("*_seed*.csv"))
+        files = sorted(path for path in (out / name).glob("*_seed*.csv") if not path.stem.endswith("_pruning"))
         if not files:
             continue
         df = pd.concat([pd.read_csv(f) for f in files], ignore_index=True)

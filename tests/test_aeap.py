@@ -181,6 +181,9 @@ def test_a_pruned_model_keeps_its_active_set_through_save_and_load(tmp_path: Any
     loaded.learn(150, reset_num_timesteps=False)
     assert loaded.num_timesteps == 350 and [r["timestep"] for r in loaded.pruning_history][-1] == 300
     assert not (loaded.actor.active & ~th.tensor(active)).any()  # the count never rises
+    # a prune_interval override takes effect from the next multiple of the new κ
+    resumed = AEAP.load(tmp_path / "aeap.zip", env=ENV_ID, prune_interval=70)
+    assert resumed._next_prune == 210
 
 
 def test_acting_member_is_kept_for_the_episode_and_redrawn_after() -> None:

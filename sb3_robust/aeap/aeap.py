@@ -160,16 +160,18 @@ class AEAP(EnsembleTD3):
         arguments = locals()
         # Plain-Python state lives here (not in _setup_model) so that load() keeps it
         self._acting_members: np.ndarray | None = None  # the member acting in each env, (n_envs,)
-        self._next_prune = 0  # the step count at which pruning runs next (set from prune_interval below)
+        self._next_prune = 0  # the step count at which pruning runs next (set in _setup_model)
         self._updated_member: int | None = None  # the member updated by the last actor step
         #: one record per pruning round: step count, members kept and pruned, Q̄ and the reference
         self.pruning_history: list[dict[str, Any]] = []
         # The preset's N unless n_actors or policy_kwargs sets it (a bad preset is reported by the checks)
         default_n_actors = PRESETS[preset].n_actors if isinstance(preset, str) and preset in PRESETS else None
-        self._init_ensemble(arguments, default_n_actors, _init_setup_model=False)
-        self._next_prune = self.prune_interval
-        if _init_setup_model:
-            self._setup_model()
+        self._init_ensemble(arguments, default_n_actors, _init_setup_model)
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        # The next multiple of κ after the step count (after load() too: a prune_interval override takes effect)
+        self._next_prune = (self.num_timesteps // self.prune_interval + 1) * self.prune_interval
 
     @classmethod
     def _check_own_arguments(cls, args: dict[str, Any]) -> dict[str, Any]:

@@ -38,6 +38,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
+import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
 
@@ -119,7 +120,7 @@ def make_model(algo: str, env: gym.Env, kwargs: dict[str, Any]) -> Any:
     if algo == "aeap":
         from sb3_robust import AEAP
 
-        return AEAP("MlpPolicy", env, preset="conservative", **kwargs)
+        return AEAP("MlpPolicy", env, **{"preset": "conservative", **kwargs})
     raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
 
 
@@ -197,6 +198,12 @@ def main() -> None:
         help="truncate *training* episodes once ||x|| exceeds this ('none': never); evaluation is never truncated",
     )
     parser.add_argument("--diagnose-every", type=int, default=0, help="print diagnostics every N steps (0: never)")
+    parser.add_argument(
+        "--aeap-kwargs",
+        type=yaml.safe_load,
+        default={},
+        help='extra AEAP arguments as a YAML mapping, e.g. "{target_actor: max, prune_interval: 5000}"',
+    )
     args = parser.parse_args()
     th.set_num_threads(1)
 
@@ -238,6 +245,8 @@ def main() -> None:
             )
             if algo in ("td3", "gamid_td3", "aeap"):
                 kwargs["target_policy_noise"] = args.target_policy_noise
+            if algo == "aeap":
+                kwargs.update(args.aeap_kwargs)
             model = make_model(algo, gym.make(ENV_ID, **train_kwargs), kwargs)
             callback = None
             if args.diagnose_every:

@@ -23,6 +23,7 @@ Usage (each ``run`` call can go to its own core; ``report`` merges what is there
 """
 
 import argparse
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -159,6 +160,18 @@ def run(args: argparse.Namespace) -> None:
             )
 
 
+def _active_counts(folder: Path, algo: str, seed: int, run: pd.DataFrame) -> tuple[list[int], list[int]]:
+    """The number of active actors over training: from the pruning history where the run saved one (exact, at
+    each pruning round), else from the evaluations (which run just before a pruning round at the same step)."""
+    history = folder / f"{algo}_seed{seed}_pruning.csv"
+    if not history.exists():
+        return run.timestep.tolist(), run.n_actors.tolist()
+    rounds = pd.read_csv(history)
+    counts = [len(json.loads(active)) for active in rounds.active]  # the CSV holds each list as "[0, 2]"
+    first = int(run.n_actors.iloc[0])
+    return [0, *rounds.timestep, int(run.timestep.max())], [first, *counts, counts[-1] if counts else first]
+
+
 def report(args: argparse.Namespace) -> None:
     import matplotlib.pyplot as plt
 
@@ -191,7 +204,8 @@ def report(args: argparse.Namespace) -> None:
             curves.fill_between(stats.index, stats["mean"] - stats["std"], stats["mean"] + stats["std"], alpha=0.2)
             if algo.startswith("aeap"):
                 for seed, run in group.groupby("seed"):
-                    actors.step(run.timestep, run.n_actors, where="post", label=f"{algo} seed {seed}")
+                    steps, counts = _active_counts(out / name, algo, seed, run)
+                    actors.step(steps, counts, where="post", label=f"{algo} seed {seed}")
         curves.set(xlabel="env steps", ylabel=metric, title=f"{task['env_id']} (mean ± std over seeds)")
         curves.legend()
         actors.set(xlabel="env steps", ylabel="active actors", title="AEAP: active actors")

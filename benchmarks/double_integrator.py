@@ -120,7 +120,10 @@ def make_model(algo: str, env: gym.Env, kwargs: dict[str, Any]) -> Any:
     if algo == "aeap":
         from sb3_robust import AEAP
 
-        return AEAP("MlpPolicy", env, **{"preset": "conservative", **kwargs})
+        # The critic target through the greedy target member ("max"): with the default "random" member the critic
+        # learns the value of a random member's action in s', and the greedy policy lands at 1.05-1.08 x optimal
+        # (docs/modules/aeap.md, "Results")
+        return AEAP("MlpPolicy", env, **{"preset": "conservative", "target_actor": "max", **kwargs})
     raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
 
 

@@ -72,6 +72,7 @@ DoubleIntegrator-v0:
     action_limit: 6.0
     truncate_state_norm: 3.0
   preset: conservative
+  target_actor: max
   target_policy_noise: 0.05
   gamma: 0.99
   learning_starts: 100

@@ -390,6 +390,28 @@ def test_sampler_corners_train(tmp_path, corner):
 
 
 @pytest.mark.parametrize(
+    ("algo", "own"),
+    [
+        ("gamid_td3", dict(n_actors=7, temperature_initial=0.5, random_actor_prob=0.1)),
+        ("gamid_td3", dict(n_actors=1, temperature_initial=1e-3, random_actor_prob=0.0)),
+        ("aeap", dict(preset="aggressive", performance_threshold=0.95, target_actor="max")),
+        ("aeap", dict(preset="conservative", performance_threshold=0.7, target_actor="random")),
+    ],
+    ids=["gamid-high", "gamid-low", "aeap-aggressive", "aeap-conservative"],
+)
+def test_ensemble_sampler_corners_train(algo, own):
+    """The ensembles' own search space at its corners (with the TD3 space at its large-batch corner) trains."""
+    sampler, _ = SAMPLERS[algo]
+    params = dict(one_minus_gamma=0.03, learning_rate=0.002, tau=0.08, net_arch="small", batch_size_pow=11, train_freq=1)
+    params.update(noise_type="normal", noise_std=0.5, **own)
+    sampled = sampler(optuna.trial.FixedTrial(params), 1, 1, {"using_her_replay_buffer": False, "her_kwargs": {}})
+    sampled["policy_kwargs"]["net_arch"] = [16]
+    model = ALGOS[algo]("MlpPolicy", gym.make("Pendulum-v1"), learning_starts=50, buffer_size=1000, seed=0, **sampled)
+    model.learn(150)
+    assert model._n_updates == 100 and model.policy.n_actors == own.get("n_actors", model.policy.n_actors)
+
+
+@pytest.mark.parametrize(
     ("version", "needed"),
     [
         ("2.9.2", True),

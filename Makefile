@@ -43,8 +43,12 @@ format: install
 docs: install
 	$(VENV)/bin/sphinx-build -W --keep-going -b html docs docs/_build/html
 
+# The throughput ratios of every algorithm against its SB3 base (a few minutes each; the learning benchmarks are
+# longer: see benchmarks/*.py and the docs' "Results" sections)
 benchmarks: install
-	$(PY) benchmarks/throughput.py
+	$(PY) benchmarks/throughput.py --algo ar_ddpg
+	$(PY) benchmarks/throughput.py --algo aeap --rounds 3 --steps 1000 --acting
+	$(PY) benchmarks/throughput.py --algo gamid_td3 --rounds 3 --steps 500 --acting
 
 clean:
 	rm -rf docs/_build demo_output .pytest_cache .ruff_cache

@@ -153,6 +153,7 @@ def test_her_run_logs_success_rate(algo_name, tmp_path):
     )
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(150, log_interval=1)  # three 50-step episodes, logs after each
+    model.logger.close()
     progress = np.genfromtxt(tmp_path / "progress.csv", delimiter=",", names=True, deletechars="")
     assert "rollout/success_rate" in progress.dtype.names
     rates = np.atleast_1d(progress["rollout/success_rate"])

@@ -403,6 +403,19 @@ def test_tensorboard_log(case: AlgoCase, tmp_path) -> None:
         accumulator.Reload()
         tags |= set(accumulator.Tags()["scalars"])
     assert any(tag.startswith("train/") for tag in tags), f"no train/ scalar logged: {sorted(tags)}"
+    # the run is named after the algorithm, as SB3's own algorithms name theirs
+    assert [path.name for path in tmp_path.iterdir()] == [f"{case.algo.__name__}_1"]
+
+
+def test_learn_warns_before_the_warm_up_ends(case: AlgoCase) -> None:
+    """A budget that ends before learning_starts makes no gradient step: learn() says so, at the caller's line."""
+    if case.kind != "off_policy":
+        pytest.skip(f"{case.id}: on-policy rows have no warm-up")
+    model = _make(case, seed=0, learning_starts=100)
+    with pytest.warns(UserWarning, match=r"learn\(total_timesteps=60\) ends at step 60, before learning_starts=100") as record:
+        model.learn(60)
+    assert model._n_updates == 0
+    assert record[0].filename == __file__
 
 
 @pytest.mark.skipif(not th.cuda.is_available(), reason="no CUDA device")

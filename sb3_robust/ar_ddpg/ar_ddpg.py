@@ -1,12 +1,12 @@
 import warnings
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, polyak_update, update_learning_rate
 from stable_baselines3.td3.td3 import TD3
 from torch.nn import functional as F
@@ -17,16 +17,14 @@ from sb3_robust.common.checks import (
     OFF_POLICY_ARGUMENTS,
     CheckedLoadMixin,
     SpaceCheckMixin,
+    WarmUpWarningMixin,
     check_bool,
     check_choice,
     check_int,
     check_learning_rate,
     check_off_policy_args,
     check_probability,
-    warn_if_no_gradient_steps,
 )
-
-SelfActionRobustDDPG = TypeVar("SelfActionRobustDDPG", bound="ActionRobustDDPG")
 
 #: SB3's off-policy arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
 _BASE_ARGUMENTS = OFF_POLICY_ARGUMENTS
@@ -57,7 +55,7 @@ _CHECKED_ARGUMENTS = (
 DEFAULT_N_ACTOR_STEPS = {"probabilistic": 10, "noisy": 1}
 
 
-class ActionRobustDDPG(CheckedLoadMixin, SpaceCheckMixin, TD3):
+class ActionRobustDDPG(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, TD3):
     """
     Action-Robust Deep Deterministic Policy Gradient (AR-DDPG): DDPG on the probabilistic (PR-MDP) or noisy
     (NR-MDP) action-robust MDP, an actor μ_θ (maximises) against an adversary μ̄_φ (minimises) with a critic Q
@@ -441,25 +439,6 @@ class ActionRobustDDPG(CheckedLoadMixin, SpaceCheckMixin, TD3):
         if self.mixture == "probabilistic" and self._n_policy_actions > 0:
             # Fraction of the (post-warm-up) behaviour actions that the adversary played (PR-MDP), since the start
             self.logger.record("rollout/adversary_fraction", self._n_adversary_actions / self._n_policy_actions)
-
-    def learn(
-        self: SelfActionRobustDDPG,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str = "ActionRobustDDPG",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfActionRobustDDPG:
-        warn_if_no_gradient_steps(self, total_timesteps, reset_num_timesteps)
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "adversary", "adversary_target"]

@@ -543,6 +543,43 @@ class SpaceCheckMixin:
         return super()._wrap_env(env, verbose, monitor_wrapper)  # type: ignore[misc]
 
 
+class WarmUpWarningMixin:
+    """
+    Mixin for SB3 off-policy algorithms: ``learn()`` warns (:func:`warn_if_no_gradient_steps`) when its budget ends
+    before ``learning_starts``, then runs SB3's ``learn``; the TensorBoard run is named after the class by default.
+    """
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 4,
+        tb_log_name: str = "",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> Any:
+        """
+        Return a trained model (SB3's ``learn``; warns first when the budget ends before ``learning_starts``).
+
+        :param total_timesteps: The total number of samples (env steps) to train on
+        :param callback: callback(s) called at every step with state of the algorithm.
+        :param log_interval: The number of episodes before logging.
+        :param tb_log_name: the name of the run for TensorBoard logging (empty: the class name)
+        :param reset_num_timesteps: whether or not to reset the current timestep number (used in logging)
+        :param progress_bar: Display a progress bar using tqdm and rich.
+        :return: the trained model
+        """
+        warn_if_no_gradient_steps(self, total_timesteps, reset_num_timesteps)
+        return super().learn(  # type: ignore[misc]
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name or type(self).__name__,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+
 class CheckedLoadMixin:
     """
     Mixin for SB3 algorithms: ``load(path, **overrides)`` rejects an override that is not a constructor argument
@@ -579,6 +616,7 @@ __all__ = [
     "OFF_POLICY_ARGUMENTS",
     "CheckedLoadMixin",
     "SpaceCheckMixin",
+    "WarmUpWarningMixin",
     "check_bool",
     "check_choice",
     "check_float",

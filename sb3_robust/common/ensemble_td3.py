@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
-from stable_baselines3.common.type_aliases import MaybeCallback, PyTorchObs
+from stable_baselines3.common.type_aliases import PyTorchObs
 from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.td3.td3 import TD3
 from torch.nn import functional as F
@@ -19,11 +19,11 @@ from sb3_robust.common.checks import (
     OFF_POLICY_ARGUMENTS,
     CheckedLoadMixin,
     SpaceCheckMixin,
+    WarmUpWarningMixin,
     check_bool,
     check_float,
     check_int,
     check_off_policy_args,
-    warn_if_no_gradient_steps,
 )
 from sb3_robust.common.ensemble import ActorEnsemble, EnsembleTD3Policy
 
@@ -57,7 +57,7 @@ def check_td3_args(args: dict[str, Any]) -> dict[str, Any]:
     return checked
 
 
-class EnsembleTD3(CheckedLoadMixin, SpaceCheckMixin, TD3):
+class EnsembleTD3(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, TD3):
     """
     TD3 with an :class:`~sb3_robust.common.ensemble.ActorEnsemble` in place of the actor (base class only).
 
@@ -285,36 +285,6 @@ class EnsembleTD3(CheckedLoadMixin, SpaceCheckMixin, TD3):
             self.logger.record("train/actor_loss", np.mean(actor_losses))
         self.logger.record("train/critic_loss", np.mean(critic_losses))
         self._record_train_stats()
-
-    def learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str = "",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> Any:
-        """
-        Return a trained model (SB3's ``learn``; warns first when the budget ends before ``learning_starts``).
-
-        :param total_timesteps: The total number of samples (env steps) to train on
-        :param callback: callback(s) called at every step with state of the algorithm.
-        :param log_interval: The number of episodes before logging.
-        :param tb_log_name: the name of the run for TensorBoard logging (empty: the class name)
-        :param reset_num_timesteps: whether or not to reset the current timestep number (used in logging)
-        :param progress_bar: Display a progress bar using tqdm and rich.
-        :return: the trained model
-        """
-        warn_if_no_gradient_steps(self, total_timesteps, reset_num_timesteps)
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name or type(self).__name__,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )
 
 
 __all__ = ["BASE_ARGUMENTS", "PASSED_ARGUMENTS", "EnsembleTD3", "check_td3_args"]

@@ -166,6 +166,9 @@ OWN_LOAD_CASES: dict[type, list[tuple[dict, type, str]]] = {
         (dict(policy_delay=0), ValueError, "policy_delay"),
         (dict(stats_window_size=0), ValueError, "stats_window_size"),
         (dict(temperature_final=2.0), ValueError, "temperature_final"),
+        (dict(temperature_initial="0.1"), TypeError, "temperature_initial"),
+        (dict(temperature_fraction=0.0), ValueError, "temperature_fraction"),
+        (dict(target_policy_noise=float("nan")), ValueError, "target_policy_noise"),
         (dict(random_actor_prob=-0.5), ValueError, "random_actor_prob"),
         (dict(mixture_std=-1.0), ValueError, "mixture_std"),
         (dict(preset="aggressive"), TypeError, "preset"),  # AEAP's
@@ -178,6 +181,10 @@ OWN_LOAD_CASES: dict[type, list[tuple[dict, type, str]]] = {
         (dict(distance_coef=NAN), ValueError, "distance_coef"),
         (dict(prune_interval=0), ValueError, "prune_interval"),
         (dict(target_actor="worst"), ValueError, "target_actor"),
+        (dict(preset="extreme"), ValueError, "preset"),
+        (dict(prune_batch_size=0), ValueError, "prune_batch_size"),
+        (dict(resample_actor=["episode"]), ValueError, "resample_actor"),
+        (dict(performance_threshold=np.float64(-0.1)), ValueError, "performance_threshold"),
         (dict(mixture_std=0.1), TypeError, "mixture_std"),  # GamidTD3's
     ],
 }

@@ -41,6 +41,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 import sb3_robust  # noqa: F401  (registers the Fetch ids through our entry points)
 from sb3_robust import AEAP, GamidTD3
+from sb3_robust.common.files import atomic_path
 
 ALGOS = ("td3", "gamid_td3", "aeap", "aeap_conservative", "aeap_aggressive")
 TASKS: dict[str, dict[str, Any]] = {
@@ -148,10 +149,13 @@ def run(args: argparse.Namespace) -> None:
             model.learn(task["timesteps"], callback=curve)
             seconds = time.time() - start
             df = pd.DataFrame(curve.rows).assign(algo=algo, seed=seed, train_seconds=seconds)
-            df.to_csv(csv, index=False)
             if isinstance(model, AEAP):  # every pruning round: step, active members, who was pruned and why, Q̄
                 history = pd.DataFrame(model.pruning_history).assign(algo=algo, seed=seed)
-                history.to_csv(out / f"{algo}_seed{seed}_pruning.csv", index=False)
+                with atomic_path(out / f"{algo}_seed{seed}_pruning.csv") as tmp:
+                    history.to_csv(tmp, index=False)
+            # Written last and atomically: a run whose CSV exists is complete (a rerun skips it, a killed one redoes it)
+            with atomic_path(csv) as tmp:
+                df.to_csv(tmp, index=False)
             last = df.iloc[-1]
             print(
                 f"{args.task} {algo} seed {seed}: return {last.mean_return:.1f}, success {last.success_rate:.2f}, "

@@ -20,6 +20,7 @@ from pathlib import Path
 import pandas as pd
 import torch as th
 
+from sb3_robust.common.files import atomic_path
 from sb3_robust.evaluation import DEFAULT_MASS_SCALES, evaluate_robustness, plot_mass_sweep, robustness_summary
 from sb3_robust.recipes import DEMO_ENV_ID, DEMO_TIMESTEPS, VARIANTS, make_model
 
@@ -41,7 +42,8 @@ def run(args: argparse.Namespace) -> None:
             )
             df["seed"] = seed
             df["train_steps_per_s"] = args.timesteps / train_s
-            df.to_csv(csv, index=False)
+            with atomic_path(csv) as tmp:  # a run whose CSV exists is complete: a killed one is redone on rerun
+                df.to_csv(tmp, index=False)
             nominal = df[df.mass_scale == 1.0]["return"].mean()
             print(f"{variant} seed {seed}: {args.timesteps / train_s:.0f} steps/s, nominal return {nominal:.1f}", flush=True)
 

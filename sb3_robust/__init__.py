@@ -14,6 +14,7 @@ from sb3_robust.envs import register_envs
 if TYPE_CHECKING:
     from sb3_robust.aeap import AEAP
     from sb3_robust.ar_ddpg import ActionRobustDDPG
+    from sb3_robust.cvar_reinforce import CVaRReinforce
     from sb3_robust.gamid_td3 import GamidTD3
 
 # Read version from file
@@ -27,6 +28,7 @@ register_envs()
 _LAZY = {
     "ActionRobustDDPG": "sb3_robust.ar_ddpg",
     "AEAP": "sb3_robust.aeap",
+    "CVaRReinforce": "sb3_robust.cvar_reinforce",
     "GamidTD3": "sb3_robust.gamid_td3",
 }
 
@@ -43,4 +45,4 @@ def __dir__() -> list[str]:
     return sorted([*globals(), *_LAZY])
 
 
-__all__ = ["AEAP", "ActionRobustDDPG", "GamidTD3", "__version__", "register_envs"]
+__all__ = ["AEAP", "ActionRobustDDPG", "CVaRReinforce", "GamidTD3", "__version__", "register_envs"]

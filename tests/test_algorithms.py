@@ -61,7 +61,7 @@ from stable_baselines3.common.preprocessing import get_flattened_obs_dim
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from sb3_robust import AEAP, ActionRobustDDPG, GamidTD3
+from sb3_robust import AEAP, ActionRobustDDPG, CVaRReinforce, GamidTD3
 
 #: the action-space kinds a row may declare in ``action_spaces``
 ACTION_KINDS = ("box", "discrete")
@@ -116,6 +116,18 @@ def _aeap_extra_state(model: AEAP) -> dict[str, Any]:
         "next_prune": model._next_prune,
         "history": [(r["timestep"], r["active"], r["performance"], r["redundancy"]) for r in model.pruning_history],
         "hyperparams": (model.preset, model.pruning, model.performance_threshold, model.distance_coef, model.target_actor),
+    }
+
+
+def _cvar_reinforce_extra_state(model: CVaRReinforce) -> dict[str, Any]:
+    return {
+        "lagrange_multiplier": model.lagrange_multiplier.clone(),
+        "lagrange_multiplier_max": model.lagrange_multiplier_max.clone(),
+        "nu": model.nu.clone(),
+        "nu_initialised": model._nu_initialised,
+        "cost_range": model._cost_range,
+        "optimizer_steps": [s["step"].item() for s in model.policy.optimizer.state_dict()["state"].values()],
+        "hyperparams": (model.constraint, model.confidence, model.threshold, model.reward_scale, model.step_size_exponents),
     }
 
 
@@ -187,6 +199,31 @@ ALGO_CASES = [
         dict(preset="aggressive", prune_interval=60, target_actor="max", **TINY_OFF_POLICY),
         **ENSEMBLE_CAPABILITIES,
         extra_state=_aeap_extra_state,
+    ),
+    AlgoCase(
+        # CartPole's random episodes are ~20 steps: several updates of 2 episodes in 200 steps; a threshold the
+        # random policy violates, so λ and ν move
+        "cvar_reinforce",
+        CVaRReinforce,
+        "CartPole-v1",
+        dict(
+            constraint="cvar", threshold=-30.0, lagrange_init=1.0, n_episodes_per_update=2, policy_kwargs=dict(net_arch=[16])
+        ),
+        kind="on_policy",
+        action_spaces=("box", "discrete"),
+        extra_state=_cvar_reinforce_extra_state,
+    ),
+    AlgoCase(
+        # the chance constraint, Box actions: Pendulum's episodes are 200 steps, one episode per update (two updates:
+        # a train() logs what the next iteration's dump writes)
+        "cvar_reinforce_var",
+        CVaRReinforce,
+        "Pendulum-v1",
+        dict(constraint="var", threshold=1000.0, n_episodes_per_update=1, policy_kwargs=dict(net_arch=[16])),
+        kind="on_policy",
+        action_spaces=("box", "discrete"),
+        extra_state=_cvar_reinforce_extra_state,
+        learn_steps=400,
     ),
 ]
 

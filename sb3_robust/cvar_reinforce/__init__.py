@@ -1,0 +1,5 @@
+from sb3_robust.cvar_reinforce.buffers import EpisodeBatch, EpisodeBuffer
+from sb3_robust.cvar_reinforce.cvar_reinforce import CVaRReinforce
+from sb3_robust.cvar_reinforce.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, ReinforcePolicy
+
+__all__ = ["CVaRReinforce", "CnnPolicy", "EpisodeBatch", "EpisodeBuffer", "MlpPolicy", "MultiInputPolicy", "ReinforcePolicy"]

@@ -1,0 +1,561 @@
+from __future__ import annotations
+
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import obs_as_tensor, update_learning_rate
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_robust.common.checks import (
+    CheckedLoadMixin,
+    SpaceCheckMixin,
+    check_bool,
+    check_choice,
+    check_float,
+    check_int,
+    check_interval,
+    check_off_policy_args,
+    check_str,
+)
+from sb3_robust.common.risk import (
+    check_step_size_exponents,
+    empirical_cvar,
+    empirical_var,
+    project,
+    rockafellar_uryasev,
+    step_size,
+)
+from sb3_robust.cvar_reinforce.buffers import EpisodeBatch, EpisodeBuffer
+from sb3_robust.cvar_reinforce.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, ReinforcePolicy
+
+#: the values of ``constraint``
+CONSTRAINTS = ("cvar", "var", None)
+#: the ``info`` key whose value at an episode's last step says whether it ended in a crash (Random Barrier's)
+CRASH_INFO_KEY = "crash"
+
+
+class LagrangianTerms(NamedTuple):
+    """
+    One iteration's estimates from N episodes (all in the algorithm's cost units).
+
+    ``weights`` (N,): w_j, the factor of ∇_θ log P_θ(ξ_j) in ∇_θ L; ``nu_gradient``: ∂_ν L (0 where ν is not used);
+    ``lagrange_gradient``: ∇_λ L, the constraint's estimated violation (positive: violated).
+    """
+
+    weights: th.Tensor
+    nu_gradient: float
+    lagrange_gradient: float
+
+
+def cvar_lagrangian_terms(
+    objective_costs: th.Tensor,
+    constraint_costs: th.Tensor,
+    nu: float,
+    lagrange_multiplier: float,
+    confidence: float,
+    threshold: float,
+) -> LagrangianTerms:
+    """
+    The sample gradients of the CVaR Lagrangian L(ν, θ, λ) = E[J] + λ(ν + E[(D − ν)⁺]/(1 − α) − β)
+    (Chow, Ghavamzadeh, Janson & Pavone, JMLR 2018, Algorithm 1), from N episodes with objective costs J_j and
+    constraint costs D_j, with 1_j = 1{D_j >= ν}:
+
+    - ∇_θ L ≈ (1/N) Σ_j ∇_θ log P_θ(ξ_j) · w_j,  w_j = J_j + λ/(1 − α) · (D_j − ν) · 1_j
+    - ∂_ν L ≈ λ (1 − 1/((1 − α)N) Σ_j 1_j)
+    - ∇_λ L ≈ ν − β + 1/((1 − α)N) Σ_j (D_j − ν) · 1_j
+
+    :param objective_costs: J_j, shape (N,)
+    :param constraint_costs: D_j, shape (N,)
+    :param nu: ν, the VaR estimate
+    :param lagrange_multiplier: λ >= 0
+    :param confidence: α in (0, 1)
+    :param threshold: β, the bound on CVaR_α(D)
+    :return: the weights w (N,), ∂_ν L and ∇_λ L
+    """
+    tail = (constraint_costs >= nu).to(constraint_costs.dtype)  # 1_j, (N,)
+    excess = (constraint_costs - nu) * tail  # (D_j − ν) 1_j = (D_j − ν)⁺, (N,)
+    weights = objective_costs + lagrange_multiplier / (1.0 - confidence) * excess
+    nu_gradient = lagrange_multiplier * (1.0 - tail.mean().item() / (1.0 - confidence))
+    lagrange_gradient = nu - threshold + excess.mean().item() / (1.0 - confidence)
+    return LagrangianTerms(weights, nu_gradient, lagrange_gradient)
+
+
+def var_lagrangian_terms(
+    objective_costs: th.Tensor,
+    constraint_costs: th.Tensor,
+    lagrange_multiplier: float,
+    confidence: float,
+    threshold: float,
+) -> LagrangianTerms:
+    """
+    The sample gradients of the chance-constrained (VaR) Lagrangian L(θ, λ) = E[J] + λ(P(D >= β) − (1 − α)),
+    i.e. the constraint VaR_α(D) <= β written as P(D >= β) <= 1 − α (JMLR 2018, §4.3), with 1_j = 1{D_j >= β}:
+
+    - ∇_θ L ≈ (1/N) Σ_j ∇_θ log P_θ(ξ_j) · w_j,  w_j = J_j + λ · 1_j
+    - ∇_λ L ≈ (1/N) Σ_j 1_j − (1 − α)
+
+    :param objective_costs: J_j, shape (N,)
+    :param constraint_costs: D_j, shape (N,)
+    :param lagrange_multiplier: λ >= 0
+    :param confidence: α in (0, 1)
+    :param threshold: β, the cost level whose exceedance probability is bounded by 1 − α
+    :return: the weights w (N,), ∂_ν L = 0 and ∇_λ L
+    """
+    exceed = (constraint_costs >= threshold).to(constraint_costs.dtype)  # 1_j, (N,)
+    weights = objective_costs + lagrange_multiplier * exceed
+    return LagrangianTerms(weights, 0.0, exceed.mean().item() - (1.0 - confidence))
+
+
+def leave_one_out_baseline(weights: th.Tensor) -> th.Tensor:
+    """
+    w_j − mean_{i≠j} w_i: a baseline independent of episode j, so the likelihood-ratio gradient stays unbiased.
+
+    :param weights: (N,), N >= 2
+    :return: (N,)
+    """
+    n = weights.numel()
+    return weights - (weights.sum() - weights) / (n - 1)
+
+
+class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
+    """
+    CVaR-constrained policy gradient (CVaR-PG): episodic REINFORCE on the Lagrangian of a CVaR (or VaR) constraint
+    on the episode cost, with the VaR estimate ν, the policy θ and the Lagrange multiplier λ updated on three
+    Robbins–Monro timescales.
+
+    Paper: "Risk-Constrained Reinforcement Learning with Percentile Risk Criteria" (Chow, Ghavamzadeh, Janson &
+    Pavone), JMLR 18(167), 2018; first as "Algorithms for CVaR Optimization in MDPs" (Chow & Ghavamzadeh), NeurIPS 2014
+
+    Original implementation: not published
+
+    Problem: min_θ E[J] subject to CVaR_α(D) <= β (``constraint="cvar"``) or P(D >= β) <= 1 − α
+    (``constraint="var"``, the chance constraint VaR_α(D) <= β), with J = −Σ_t γ^t r_t the objective cost and D
+    the constraint cost: J itself, or Σ_t γ^t info[``cost_info_key``]. Every ``n_episodes_per_update`` complete
+    episodes, with k the update count:
+
+    - θ ← Γ_Θ[θ − ζ_2(k) ∇_θ L],  ν ← Γ_N[ν − ζ_3(k) ∂_ν L],  λ ← Γ_Λ[λ + ζ_1(k) ∇_λ L] (simultaneously, from
+      ν_k, θ_k, λ_k; see :func:`cvar_lagrangian_terms` and :func:`var_lagrangian_terms`);
+    - ζ_i(k) = c_i/(k + 1)^{p_i}, c = (``lagrange_lr``, ``learning_rate``, ``var_lr``), p = ``step_size_exponents``,
+      p_1 > p_2 > p_3 in (0.5, 1]: λ slowest, ν fastest;
+    - Γ_Λ clips λ to [0, λ_max] and λ_max doubles whenever λ reaches it; Γ_N clips ν to ``var_bounds`` (default:
+      the range of the costs seen so far); Γ_Θ clips every policy parameter to [−``policy_bound``, ``policy_bound``]
+      when given.
+
+    ``constraint=None`` (or ``lagrange_max=0``) is risk-neutral REINFORCE on J: λ ≡ 0 and ν gets no gradient.
+    θ's step goes through the policy's optimizer (Adam by default; ``policy_kwargs=dict(optimizer_class=th.optim.SGD)``
+    for the paper's plain gradient step), whose learning rate is set to ζ_2(k) before each update.
+    See ``docs/modules/cvar_reinforce.md`` for the logged values and where we depart from the paper.
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: c_2, θ's step size at the first update (it decays as ζ_2(k)); it can be a function of the
+        current progress remaining (from 1 to 0), which then multiplies the decay
+    :param n_episodes_per_update: N, the complete episodes collected before each update
+    :param gamma: Discount factor of the episode cost (the paper's CVaR results assume γ < 1; VaR allows γ = 1)
+    :param max_grad_norm: The maximum value for the gradient clipping of θ's step (None: no clipping, the paper's)
+    :param constraint: ``"cvar"``, ``"var"`` or None (risk-neutral REINFORCE)
+    :param confidence: α in (0, 1), the confidence level of the VaR / CVaR
+    :param threshold: β, the bound on CVaR_α(D) or VaR_α(D), in the env's cost units (a cost is a negated reward
+        unless ``cost_info_key`` is given); required with a constraint
+    :param cost_info_key: the ``info`` key holding each step's constraint cost (None: the cost is the negated reward,
+        so D = J)
+    :param reward_scale: c > 0: the updates see rewards c·r and costs c·cost, and β, ν's initial value and bounds are
+        scaled with them (the report behind the Random Barrier world found the multiplier barely moves on unscaled
+        rewards); logged values are in the env's units
+    :param lagrange_init: λ_0 >= 0
+    :param lagrange_max: the initial λ_max >= ``lagrange_init`` (it doubles whenever λ reaches it; 0 keeps λ ≡ 0)
+    :param lagrange_lr: c_1, λ's step size at the first update
+    :param var_init: ν_0 in the env's cost units (None: the first batch's empirical VaR_α of D)
+    :param var_lr: c_3, ν's step size at the first update (in the scaled cost units)
+    :param var_bounds: (low, high), ν's projection interval in the env's cost units (None: the range of D seen so far)
+    :param step_size_exponents: (p_1, p_2, p_3), the decay exponents of λ's, θ's and ν's step sizes
+    :param policy_bound: Γ_Θ: clip every policy parameter to [−bound, bound] after each step (None: no projection)
+    :param baseline: subtract from each episode's weight the mean of the others' (unbiased; lowers the variance)
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+        the reported success rate, mean episode length, and mean reward over
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages (such as device or wrappers used), 2 for
+        debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+        Setting it to auto, the code will be run on the GPU if possible.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    _supported_action_space_types: ClassVar[tuple[type[spaces.Space], ...]] = (spaces.Box, spaces.Discrete)
+    #: the constructor arguments checked at construction and again after load()
+    checked_arguments: ClassVar[tuple[str, ...]] = (
+        "learning_rate",
+        "n_episodes_per_update",
+        "gamma",
+        "max_grad_norm",
+        "constraint",
+        "confidence",
+        "threshold",
+        "cost_info_key",
+        "reward_scale",
+        "lagrange_init",
+        "lagrange_max",
+        "lagrange_lr",
+        "var_init",
+        "var_lr",
+        "var_bounds",
+        "step_size_exponents",
+        "policy_bound",
+        "baseline",
+        "stats_window_size",
+        "tensorboard_log",
+        "policy_kwargs",
+        "verbose",
+        "seed",
+    )
+    policy: ReinforcePolicy
+    rollout_buffer: EpisodeBuffer  # type: ignore[assignment]
+
+    def __init__(
+        self,
+        policy: str | type[ReinforcePolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        n_episodes_per_update: int = 100,
+        gamma: float = 0.99,
+        max_grad_norm: float | None = None,
+        constraint: str | None = "cvar",
+        confidence: float = 0.95,
+        threshold: float | None = None,
+        cost_info_key: str | None = None,
+        reward_scale: float = 1.0,
+        lagrange_init: float = 0.0,
+        lagrange_max: float = 100.0,
+        lagrange_lr: float = 0.01,
+        var_init: float | None = None,
+        var_lr: float = 1.0,
+        var_bounds: tuple[float, float] | None = None,
+        step_size_exponents: tuple[float, float, float] = (0.65, 0.55, 0.51),
+        policy_bound: float | None = None,
+        baseline: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        arguments = locals()
+        # (load() builds the model with the default arguments first, then applies the saved ones and checks again)
+        checked = self._check_arguments({name: arguments[name] for name in self.checked_arguments}, complete=_init_setup_model)
+        super().__init__(
+            policy,
+            env,
+            learning_rate=checked["learning_rate"],
+            # OnPolicyAlgorithm's rollout length, advantage and value settings: unused (a rollout is N whole
+            # episodes, the policy has no critic)
+            n_steps=1,
+            gamma=checked["gamma"],
+            gae_lambda=1.0,
+            ent_coef=0.0,
+            vf_coef=0.0,
+            max_grad_norm=checked["max_grad_norm"],  # type: ignore[arg-type]
+            use_sde=False,
+            sde_sample_freq=-1,
+            stats_window_size=checked["stats_window_size"],
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=checked["verbose"],
+            seed=checked["seed"],
+            device=device,
+            _init_setup_model=False,
+            supported_action_spaces=self._supported_action_space_types,
+        )
+        for name in self.checked_arguments:
+            if name not in ("tensorboard_log", "policy_kwargs", "learning_rate"):
+                setattr(self, name, checked[name])
+        # Plain-Python state lives here, not in _setup_model (which load() calls after restoring the saved values):
+        # whether ν has its initial value yet, the range of the constraint costs seen (Γ_N's default interval)
+        self._nu_initialised = var_init is not None
+        self._cost_range: list[float] | None = None
+        if _init_setup_model:
+            self._setup_model()
+
+    @classmethod
+    def _check_arguments(cls, args: dict[str, Any], complete: bool = True) -> dict[str, Any]:
+        """
+        Check the constructor arguments (``__init__``) or the model's attributes after ``load()``.
+
+        :param args: argument name → value, for the names of ``checked_arguments``
+        :param complete: whether these are the final values (False while ``load()`` builds the model from the
+            defaults): then a constraint needs a threshold
+        :return: the checked values, converted to plain Python types
+        """
+        checked = check_off_policy_args(
+            {name: args[name] for name in ("learning_rate", "gamma", "verbose", "seed", "policy_kwargs", "tensorboard_log")}
+        )
+        checked["stats_window_size"] = check_int("stats_window_size", args["stats_window_size"], 1)
+        baseline = checked["baseline"] = check_bool("baseline", args["baseline"])
+        checked["n_episodes_per_update"] = check_int(
+            "n_episodes_per_update", args["n_episodes_per_update"], 2 if baseline else 1
+        )
+        optional = {
+            "max_grad_norm": lambda name, value: check_float(name, value, 0.0, low_open=True),
+            "policy_bound": lambda name, value: check_float(name, value, 0.0, low_open=True),
+            "var_init": check_float,
+            "var_bounds": check_interval,
+            "cost_info_key": check_str,
+            "threshold": check_float,
+        }
+        for name, check in optional.items():
+            checked[name] = None if args[name] is None else check(name, args[name])
+        constraint = args["constraint"]
+        constraint = checked["constraint"] = check_choice(
+            "constraint", None if constraint == "none" else constraint, CONSTRAINTS
+        )
+        if complete and constraint is not None and checked["threshold"] is None:
+            measure = {"cvar": "CVaR", "var": "VaR"}[constraint]
+            raise ValueError(f"threshold (β, the bound on the {measure}) is required with constraint={constraint!r}, got None")
+        checked["confidence"] = check_float("confidence", args["confidence"], 0.0, 1.0, low_open=True, high_open=True)
+        checked["reward_scale"] = check_float("reward_scale", args["reward_scale"], 0.0, low_open=True)
+        lagrange_max = checked["lagrange_max"] = check_float("lagrange_max", args["lagrange_max"], 0.0)
+        checked["lagrange_init"] = check_float("lagrange_init", args["lagrange_init"], 0.0, lagrange_max)
+        checked["lagrange_lr"] = check_float("lagrange_lr", args["lagrange_lr"], 0.0)
+        checked["var_lr"] = check_float("var_lr", args["var_lr"], 0.0)
+        checked["step_size_exponents"] = check_step_size_exponents("step_size_exponents", args["step_size_exponents"])
+        var_init, bounds = checked["var_init"], checked["var_bounds"]
+        if var_init is not None and bounds is not None and not bounds[0] <= var_init <= bounds[1]:
+            raise ValueError(f"var_init must lie in var_bounds={bounds}, got {var_init!r}")
+        return checked
+
+    def _setup_model(self) -> None:
+        # load() skips __init__: check the saved values and the caller's overrides again
+        checked = self._check_arguments({name: getattr(self, name) for name in self.checked_arguments})
+        for name in self.checked_arguments:
+            if name not in ("tensorboard_log", "policy_kwargs", "learning_rate"):
+                setattr(self, name, checked[name])
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        self.policy = self.policy_class(  # type: ignore[assignment]
+            self.observation_space, self.action_space, self.lr_schedule, **self.policy_kwargs
+        )
+        self.policy = self.policy.to(self.device)
+        self.rollout_buffer = EpisodeBuffer(
+            self.n_episodes_per_update, self.observation_space, self.action_space, self.n_envs, self.gamma, self.device
+        )
+        # λ, λ_max and ν (ν in the env's cost units): tensors saved with the model (the second list of
+        # _get_torch_save_params), so load() restores the learned values over these initial ones
+        constrained = self.constraint is not None
+        self.lagrange_multiplier = th.tensor(self.lagrange_init if constrained else 0.0, dtype=th.float64, device=self.device)
+        self.lagrange_multiplier_max = th.tensor(
+            self.lagrange_max if constrained else 0.0, dtype=th.float64, device=self.device
+        )
+        self.nu = th.tensor(0.0 if self.var_init is None else self.var_init, dtype=th.float64, device=self.device)
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.optimizer"], ["lagrange_multiplier", "lagrange_multiplier_max", "nu"]
+
+    # ------------------------------------------------------------------------------------------------- rollouts
+
+    def _step_costs(self, rewards: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
+        """The constraint cost of each env's step: ``info[cost_info_key]``, or the negated reward."""
+        if self.cost_info_key is None:
+            return -np.asarray(rewards, dtype=np.float64)
+        try:
+            return np.array([float(info[self.cost_info_key]) for info in infos])
+        except KeyError:
+            keys = sorted(key for key in infos[0] if key != "terminal_observation")
+            raise ValueError(
+                f"cost_info_key={self.cost_info_key!r} is not in the env's step info (its keys: {keys})"
+            ) from None
+
+    def collect_rollouts(  # type: ignore[override]
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        rollout_buffer: EpisodeBuffer,
+        n_rollout_steps: int,
+    ) -> bool:
+        """
+        Collect ``n_episodes_per_update`` complete episodes with the current policy (OnPolicyAlgorithm's
+        ``collect_rollouts``, whose fixed step count is replaced by a count of whole episodes).
+
+        With several envs the episodes that are still running when the N-th one ends are not used, and every env
+        starts a fresh episode at the next collection: each episode is played by one policy θ_k from its first step.
+
+        :param env: The training environment
+        :param callback: Callback that will be called at each step
+            (and at the beginning and end of the rollout)
+        :param rollout_buffer: Buffer to fill with episodes
+        :param n_rollout_steps: unused (OnPolicyAlgorithm.learn passes ``n_steps``)
+        :return: True if the episodes were collected, False if the callback stopped the rollout
+        """
+        self.policy.set_training_mode(False)
+        if self._last_obs is None or rollout_buffer.has_open_steps:
+            # the open episodes began under the previous policy (or a callback stopped the last collection)
+            self._last_obs = env.reset()  # type: ignore[assignment]
+            self._last_episode_starts = np.ones((env.num_envs,), dtype=bool)
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+
+        while not rollout_buffer.full:
+            with th.no_grad():
+                actions = self.policy(obs_as_tensor(self._last_obs, self.device)).cpu().numpy()  # type: ignore[arg-type]
+            # the Gaussian is unbounded: clip what the env gets, keep the sampled action for log π_θ(a|s)
+            clipped_actions = actions
+            if isinstance(self.action_space, spaces.Box):
+                clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
+            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            self.num_timesteps += env.num_envs
+
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+            self._update_info_buffer(infos, dones)
+            rollout_buffer.add(self._last_obs, actions, rewards, self._step_costs(rewards, infos), dones, infos)  # type: ignore[arg-type]
+            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_episode_starts = dones
+
+        crashed = np.array(rollout_buffer.crashed)
+        if not np.isnan(crashed).all():
+            self.logger.record("rollout/crash_rate", float(np.nanmean(crashed)))
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
+
+    # ---------------------------------------------------------------------------------------------------- update
+
+    def _lagrangian_terms(self, objective_costs: th.Tensor, constraint_costs: th.Tensor, nu: float) -> LagrangianTerms:
+        """The sample gradients for the configured constraint, in the scaled cost units (ν and β scaled)."""
+        scale = self.reward_scale
+        lagrange_multiplier = float(self.lagrange_multiplier)
+        if self.constraint == "cvar":
+            return cvar_lagrangian_terms(
+                objective_costs, constraint_costs, nu, lagrange_multiplier, self.confidence, scale * self.threshold
+            )
+        if self.constraint == "var":
+            return var_lagrangian_terms(
+                objective_costs, constraint_costs, lagrange_multiplier, self.confidence, scale * self.threshold
+            )
+        return LagrangianTerms(objective_costs, 0.0, 0.0)
+
+    def train(self) -> None:
+        """Update ν, θ and λ from the episodes of the last rollout (one iteration k of the algorithm)."""
+        self.policy.set_training_mode(True)
+        batch: EpisodeBatch = self.rollout_buffer.get()
+        n_episodes = batch.returns.numel()
+        scale, alpha, k = self.reward_scale, self.confidence, self._n_updates
+        # J_j = −c Σ_t γ^t r_t (the objective cost) and D_j = c Σ_t γ^t cost_t (the constraint cost), (N,)
+        objective_costs = -scale * batch.returns
+        constraint_costs = scale * batch.costs
+        env_costs = batch.costs.cpu().numpy()
+        low, high = float(env_costs.min()), float(env_costs.max())
+        self._cost_range = (
+            [low, high] if self._cost_range is None else [min(low, self._cost_range[0]), max(high, self._cost_range[1])]
+        )
+        if not self._nu_initialised:
+            # ν_0: the first batch's empirical VaR_α of D [ours: the paper leaves ν_0 free]
+            self.nu.fill_(empirical_var(env_costs, alpha))
+            self._nu_initialised = True
+        nu = scale * float(self.nu)  # ν_k, scaled
+
+        terms = self._lagrangian_terms(objective_costs, constraint_costs, nu)
+        weights = leave_one_out_baseline(terms.weights) if self.baseline else terms.weights
+
+        # θ_{k+1} = Γ_Θ[θ_k − ζ_2(k) (1/N) Σ_j ∇_θ log P_θ(ξ_j) w_j], log P_θ(ξ_j) = Σ_t log π_θ(a_t|s_t)
+        p_lagrange, p_policy, p_var = self.step_size_exponents
+        policy_step = step_size(self.lr_schedule(self._current_progress_remaining), p_policy, k)
+        update_learning_rate(self.policy.optimizer, policy_step)
+        log_prob, entropy = self.policy.log_prob(batch.observations, batch.actions)  # (T,) over all steps
+        step_weights = weights.to(log_prob.dtype)[batch.episode_index]  # w_{j(t)}, (T,)
+        policy_loss = (step_weights * log_prob).sum() / n_episodes
+        self.policy.optimizer.zero_grad()
+        policy_loss.backward()
+        if self.max_grad_norm is not None:
+            th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+        self.policy.optimizer.step()
+        if self.policy_bound is not None:
+            with th.no_grad():
+                for parameter in self.policy.parameters():
+                    parameter.clamp_(-self.policy_bound, self.policy_bound)
+
+        if self.constraint is not None:
+            # ν_{k+1} = Γ_N[ν_k − ζ_3(k) ∂_ν L]: ζ_3 in the scaled units, Γ_N's interval in the env's
+            bounds = self.var_bounds if self.var_bounds is not None else self._cost_range
+            new_nu = project((nu - step_size(self.var_lr, p_var, k) * terms.nu_gradient) / scale, bounds)
+            # λ_{k+1} = Γ_Λ[λ_k + ζ_1(k) ∇_λ L]: λ rises while the constraint is violated (∇_λ L > 0)
+            lagrange_max = float(self.lagrange_multiplier_max)
+            new_lagrange = project(
+                float(self.lagrange_multiplier) + step_size(self.lagrange_lr, p_lagrange, k) * terms.lagrange_gradient,
+                (0.0, lagrange_max),
+            )
+            if lagrange_max > 0.0 and new_lagrange >= lagrange_max:
+                # λ at λ_max: the bound was too tight, double it [seed 002]
+                self.lagrange_multiplier_max.fill_(2.0 * lagrange_max)
+            self.nu.fill_(new_nu)
+            self.lagrange_multiplier.fill_(new_lagrange)
+
+        self._n_updates += 1
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/learning_rate", policy_step)
+        self.logger.record("train/policy_loss", policy_loss.item())
+        if entropy is not None:
+            self.logger.record("train/entropy", entropy.mean().item())
+        self.logger.record("train/cost_mean", float(env_costs.mean()))
+        self.logger.record("train/var", float(self.nu) if self.constraint == "cvar" else empirical_var(env_costs, alpha))
+        self.logger.record("train/cvar", empirical_cvar(env_costs, alpha))
+        self.logger.record("train/lagrange_multiplier", float(self.lagrange_multiplier))
+        self.logger.record("train/lagrange_multiplier_max", float(self.lagrange_multiplier_max))
+        if self.constraint == "cvar":
+            # H_α(D, ν_k) − β in the env's units: the λ step's direction
+            self.logger.record("train/constraint_violation", terms.lagrange_gradient / scale)
+        elif self.constraint == "var":
+            # P̂(D >= β) − (1 − α)
+            self.logger.record("train/constraint_violation", terms.lagrange_gradient)
+        elif self.threshold is not None:
+            self.logger.record(
+                "train/constraint_violation",
+                rockafellar_uryasev(env_costs, empirical_var(env_costs, alpha), alpha) - self.threshold,
+            )
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "CVaRReinforce",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> CVaRReinforce:
+        """
+        Return a trained model.
+
+        :param total_timesteps: The total number of samples (env steps) to train on (the last collection finishes its
+            episodes, so the count may end past it)
+        :param callback: callback(s) called at every step with state of the algorithm.
+        :param log_interval: The number of updates (of N episodes each) between two logs
+        :param tb_log_name: the name of the run for TensorBoard logging
+        :param reset_num_timesteps: whether or not to reset the current timestep number (used in logging)
+        :param progress_bar: Display a progress bar using tqdm and rich.
+        :return: the trained model
+        """
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+
+__all__ = ["CVaRReinforce", "LagrangianTerms", "cvar_lagrangian_terms", "leave_one_out_baseline", "var_lagrangian_terms"]

@@ -211,6 +211,7 @@ ALGO_CASES = [
         ),
         kind="on_policy",
         action_spaces=("box", "discrete"),
+        cnn=True,
         extra_state=_cvar_reinforce_extra_state,
     ),
     AlgoCase(
@@ -222,6 +223,7 @@ ALGO_CASES = [
         dict(constraint="var", threshold=1000.0, n_episodes_per_update=1, policy_kwargs=dict(net_arch=[16])),
         kind="on_policy",
         action_spaces=("box", "discrete"),
+        cnn=True,
         extra_state=_cvar_reinforce_extra_state,
         learn_steps=400,
     ),

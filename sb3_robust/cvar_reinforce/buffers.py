@@ -31,11 +31,12 @@ class EpisodeBatch(NamedTuple):
 
 
 class _OpenEpisode:
-    __slots__ = ("actions", "cost", "discount", "length", "observations", "ret")
+    __slots__ = ("actions", "cost", "discount", "length", "observations", "ret", "rewards")
 
     def __init__(self) -> None:
         self.observations: list[Any] = []
         self.actions: list[np.ndarray] = []
+        self.rewards: list[float] = []
         self.ret = 0.0
         self.cost = 0.0
         self.discount = 1.0
@@ -117,6 +118,7 @@ class EpisodeBuffer:
             else:
                 episode.observations.append(np.array(observations[env]))
             episode.actions.append(np.array(actions[env]))
+            episode.rewards.append(float(rewards[env]))
             episode.ret += episode.discount * float(rewards[env])
             episode.cost += episode.discount * float(costs[env])
             episode.discount *= self.gamma

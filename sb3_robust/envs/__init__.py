@@ -4,12 +4,20 @@ from gymnasium.envs.registration import register, registry
 
 from sb3_robust.envs.fetch import register_fetch_envs
 
+#: The Random Barrier world's ids → their constructor kwargs
+RANDOM_BARRIER_IDS: dict[str, dict[str, bool]] = {
+    "sb3_robust/RandomBarrier-v0": {},
+    "sb3_robust/RandomBarrierContinuous-v0": {"continuous": True},
+}
+
 
 def register_envs() -> None:
     """
     Register the sb3_robust environments with Gymnasium (idempotent).
 
-    ``DoubleIntegrator-v0``; and, when gymnasium-robotics is installed, ``FetchReach-v4``, ``FetchPush-v4``,
+    ``DoubleIntegrator-v0``; ``sb3_robust/RandomBarrier-v0`` and ``sb3_robust/RandomBarrierContinuous-v0`` (the
+    Random Barrier world, :class:`~sb3_robust.envs.random_barrier.RandomBarrierEnv`, with discrete and continuous
+    actions, 100-step time limit); and, when gymnasium-robotics is installed, ``FetchReach-v4``, ``FetchPush-v4``,
     ``FetchSlide-v4`` and ``FetchPickAndPlace-v4`` re-registered through our entry points, which make them work
     under mujoco >= 3.12 (see :func:`~sb3_robust.envs.fetch.register_fetch_envs`).
     """
@@ -19,7 +27,15 @@ def register_envs() -> None:
             entry_point="sb3_robust.envs.double_integrator:DoubleIntegratorEnv",
             max_episode_steps=200,
         )
+    for env_id, kwargs in RANDOM_BARRIER_IDS.items():
+        if env_id not in registry:
+            register(
+                id=env_id,
+                entry_point="sb3_robust.envs.random_barrier:RandomBarrierEnv",
+                max_episode_steps=100,
+                kwargs=dict(kwargs),
+            )
     register_fetch_envs()
 
 
-__all__ = ["register_envs"]
+__all__ = ["RANDOM_BARRIER_IDS", "register_envs"]

@@ -1,0 +1,391 @@
+"""
+The Random Barrier world: a point robot drives to a goal in a walled room where a red wall may appear at any step.
+
+:class:`Barrier` is the random-obstacle mechanism (an axis-aligned rectangle that appears with a fixed probability
+per step and then stays); :class:`RandomBarrierEnv` uses it at a fixed place, and
+:class:`~sb3_robust.wrappers.RandomBarrierWrapper` at random places in other planar navigation environments.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sb3_robust.common.checks import check_bool, check_choice, check_float, check_float_sequence, check_probability
+
+#: Velocity change of one discrete action (and of a full-scale continuous action), in absolute units per step
+SPEED_INCREMENT = 0.5
+#: Largest speed along each axis, in absolute units per step
+MAX_SPEED = 1.0
+
+#: Discrete actions: index → (axis, direction); 0 = up (+y), 1 = down (-y), 2 = left (-x), 3 = right (+x)
+ACTIONS: tuple[tuple[int, float], ...] = ((1, 1.0), (1, -1.0), (0, -1.0), (0, 1.0))
+
+# Colours of render(), RGB
+FLOOR, SIDE_WALL, GOAL, BARRIER, AGENT = (64, 64, 64), (40, 70, 200), (255, 200, 0), (220, 30, 30), (255, 255, 255)
+
+
+class Barrier:
+    """
+    A random obstacle: an axis-aligned rectangle that, while absent, appears with a fixed probability at each step.
+
+    Once present it stays until :meth:`remove` (at the end of the episode). The rectangle is closed: a point on its
+    boundary touches it. With a fixed ``center`` it always appears there; without one, :meth:`try_appear` takes the
+    centre from a ``place`` function (a random draw), which may decline (return None): then no barrier appears at
+    that step.
+
+    :param half_size: Half-widths ``(hx, hy)`` of the rectangle, finite numbers > 0
+    :param center: Fixed centre ``(cx, cy)``, or None to place the barrier anew each time it appears
+    :raises TypeError: If ``half_size`` or ``center`` is not a pair of real numbers
+    :raises ValueError: If they do not have two entries, or a half-width is <= 0, NaN or infinite
+    """
+
+    def __init__(self, half_size: Sequence[float], center: Sequence[float] | None = None) -> None:
+        self.half_size = _pair("half_size", half_size, positive=True)
+        self._fixed_center = None if center is None else _pair("center", center)
+        self.center: np.ndarray | None = None if center is None else self._fixed_center.copy()
+        self.present = False
+
+    @property
+    def low(self) -> np.ndarray | None:
+        """Lower-left corner ``center - half_size`` (None while no centre is set)."""
+        return None if self.center is None else self.center - self.half_size
+
+    @property
+    def high(self) -> np.ndarray | None:
+        """Upper-right corner ``center + half_size`` (None while no centre is set)."""
+        return None if self.center is None else self.center + self.half_size
+
+    def covers(self, position: np.ndarray, center: np.ndarray | None = None) -> bool:
+        """
+        Whether the closed rectangle centred at ``center`` (default: the barrier's centre) contains ``position``.
+
+        Geometry only: the barrier need not be present.
+
+        :param position: A point ``(x, y)``
+        :param center: Centre of the rectangle to test (default: :attr:`center`)
+        :return: True if ``|position - center| <= half_size`` on both axes
+        """
+        center = self.center if center is None else center
+        if center is None:
+            return False
+        (x, y), (cx, cy), (hx, hy) = np.asarray(position, dtype=np.float64)[:2].tolist(), center, self.half_size
+        return bool(abs(x - cx) <= hx and abs(y - cy) <= hy)
+
+    def contains(self, position: np.ndarray) -> bool:
+        """
+        Whether the barrier is present and ``position`` touches it (lies in the closed rectangle).
+
+        :param position: A point ``(x, y)``
+        :return: True on contact with a present barrier
+        """
+        return self.present and self.covers(position)
+
+    def try_appear(
+        self,
+        rng: np.random.Generator,
+        probability: float,
+        place: Callable[[np.random.Generator], np.ndarray | None] | None = None,
+    ) -> bool:
+        """
+        The appearance draw of one step: while absent, the barrier appears with ``probability``.
+
+        One uniform number is drawn from ``rng`` while the barrier is absent, none while it is present. On success
+        the barrier appears at its fixed centre, or at ``place(rng)`` if it has none (no barrier if that is None).
+
+        :param rng: The random generator (the environment's ``np_random``)
+        :param probability: The appearance probability of one step
+        :param place: Draws a centre ``(cx, cy)`` or declines with None; needed without a fixed centre
+        :return: True if the barrier appeared at this step
+        """
+        if self.present or not rng.random() < probability:
+            return False
+        if self._fixed_center is not None:
+            center = self._fixed_center.copy()
+        else:
+            center = None if place is None else place(rng)
+            if center is None:
+                return False
+        self.center = np.asarray(center, dtype=np.float64)
+        self.present = True
+        return True
+
+    def remove(self) -> None:
+        """Remove the barrier (it is absent at the start of every episode)."""
+        self.present = False
+        self.center = None if self._fixed_center is None else self._fixed_center.copy()
+
+
+def _pair(name: str, value: Any, positive: bool = False) -> np.ndarray:
+    """A pair of finite numbers (a scalar counts for both when ``positive``), each > 0 if ``positive``."""
+    values = check_float_sequence(name, value, low=0.0 if positive else None, low_open=positive, allow_scalar=positive)
+    if len(values) not in ((1, 2) if positive else (2,)):
+        raise ValueError(f"{name} must be {'a number or ' if positive else ''}a pair (x, y), got {value!r}")
+    return np.broadcast_to(np.asarray(values, dtype=np.float64), (2,)).copy()
+
+
+class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
+    """
+    Random Barrier world: a point robot drives to a goal in a walled room where a red wall may appear at any step.
+
+    The gridless navigation task of the report on risk-constrained MDPs: the robot starts at the bottom of a walled
+    square room and drives to a gold goal near the top; each step its action raises its velocity up, down, left or
+    right (the opposite direction stops it); at each step, with probability ``wall_prob``, a red wall appears
+    across the direct route and stays until the episode ends. Reaching the goal gives ``goal_reward`` (+500),
+    each other step ``step_reward`` (-5), and touching a side wall or the red wall ``crash_reward`` (-50); the
+    episode ends on the goal or on a crash. The straight route is short but risks a crash into a wall that
+    appears in front of the robot; the detour through a side gap is safe but longer: the risk/return trade-off
+    of a CVaR- or chance-constrained agent.
+
+    **Layout** (ours: the report gives no coordinates). With ``L = room_size``, the room's interior is the open
+    square ``(0, L)^2`` and the robot is a point:
+
+    .. code-block:: text
+
+        start          (0.5 L, 0.1 L), velocity 0 (fixed: the only randomness is the red wall)
+        goal           the closed square of centre (0.5 L, 0.85 L), half-width 0.1 L
+        red wall       the closed rectangle of centre (0.5 L, 0.5 L), half-widths 0.35 L (x) and 0.05 L (y):
+                       across the direct route, with gaps of 0.15 L to both side walls
+
+    **Dynamics.** Velocity ``v = (vx, vy)`` in absolute units per step, each component in
+    ``[-MAX_SPEED, MAX_SPEED]`` (1.0). Discrete actions (``Discrete(4)``): 0 = up (+y), 1 = down (-y),
+    2 = left (-x), 3 = right (+x); for the action's axis component ``v`` and direction ``d = +-1``: if ``v d < 0``
+    (moving the opposite way) ``v = 0`` (stop), else ``v = clip(v + d SPEED_INCREMENT, -MAX_SPEED, MAX_SPEED)``
+    (``SPEED_INCREMENT`` = 0.5); the other component is unchanged. Continuous actions (``continuous=True``,
+    ``Box(-1, 1, (2,))``) are accelerations: ``v = clip(v + SPEED_INCREMENT clip(a, -1, 1), -MAX_SPEED, MAX_SPEED)``
+    componentwise (no stop rule). One step:
+
+    1. while the red wall is absent, it appears with probability ``wall_prob`` (one draw of ``np_random``);
+    2. the velocity is updated, then ``position += velocity``;
+    3. crash: the position left the open room (a coordinate ``<= 0`` or ``>= L``, ``info["crash_into"] = "side"``)
+       or lies in the present red wall (``"barrier"``): reward ``crash_reward``, terminated;
+    4. else, the position lies in the goal square: reward ``goal_reward``, terminated, ``info["is_success"]``;
+    5. else reward ``step_reward``.
+
+    The crash and goal rewards replace the step reward. A wall that appears at a step is hit at that same step if
+    the move ends in it: the robot does not see it coming (the risk of the direct route).
+
+    **Observation** (``Box`` of float32, shape ``(5,)``): ``[x / L, y / L, vx / MAX_SPEED, vy / MAX_SPEED,
+    barrier_present]`` in ``[0, 1] x [0, 1] x [-1, 1] x [-1, 1] x {0, 1}`` (after a side crash the reported
+    position is clipped into ``[0, L]``). The state is kept in float64 (:attr:`position`, :attr:`velocity`).
+    ``info``: ``"crash"``, ``"crash_into"`` (None, ``"side"`` or ``"barrier"``), ``"is_success"``,
+    ``"barrier_present"`` and ``"barrier_appeared"`` (at this step); after ``reset()`` only ``"barrier_present"``.
+
+    Registered as ``sb3_robust/RandomBarrier-v0`` (discrete) and ``sb3_robust/RandomBarrierContinuous-v0``
+    (``continuous=True``), with a 100-step time limit.
+
+    :param room_size: Side length ``L`` of the square room, a finite number >= 2
+    :param wall_prob: Probability that the red wall appears at a step while it is absent, in ``[0, 1]``
+    :param continuous: Use the continuous action space ``Box(-1, 1, (2,))`` instead of ``Discrete(4)``
+    :param goal_reward: Reward on reaching the goal (a finite number)
+    :param step_reward: Reward of every other step that does not crash (a finite number)
+    :param crash_reward: Reward of a crash into a side wall or the red wall (a finite number)
+    :param render_mode: None or ``"rgb_array"`` (a 200 x 200 image drawn with numpy)
+    :raises TypeError: If a number is not a real number (strings and booleans included; numpy scalars are
+        numbers) or ``continuous`` is not a bool
+    :raises ValueError: If ``room_size`` < 2, ``wall_prob`` is not in ``[0, 1]``, a number is NaN or infinite,
+        or ``render_mode`` is not None or ``"rgb_array"``
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    #: Side of the rendered image, in pixels, and width of the drawn side walls
+    RENDER_SIZE, RENDER_BORDER = 200, 8
+
+    def __init__(
+        self,
+        room_size: float = 10.0,
+        wall_prob: float = 0.03,
+        continuous: bool = False,
+        goal_reward: float = 500.0,
+        step_reward: float = -5.0,
+        crash_reward: float = -50.0,
+        render_mode: str | None = None,
+    ) -> None:
+        self.room_size = size = check_float("room_size", room_size, 2.0)
+        self.wall_prob = check_probability("wall_prob", wall_prob)
+        self.continuous = check_bool("continuous", continuous)
+        self.goal_reward = check_float("goal_reward", goal_reward)
+        self.step_reward = check_float("step_reward", step_reward)
+        self.crash_reward = check_float("crash_reward", crash_reward)
+        self.render_mode = check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
+
+        self._start = np.array([0.5 * size, 0.1 * size])
+        self._goal_center, self._goal_half_width = np.array([0.5 * size, 0.85 * size]), 0.1 * size
+        self._barrier = Barrier(half_size=(0.35 * size, 0.05 * size), center=(0.5 * size, 0.5 * size))
+
+        self.observation_space = spaces.Box(
+            low=np.array([0.0, 0.0, -1.0, -1.0, 0.0], dtype=np.float32),
+            high=np.ones(5, dtype=np.float32),
+            dtype=np.float32,
+        )
+        if self.continuous:
+            self.action_space: spaces.Space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        else:
+            self.action_space = spaces.Discrete(len(ACTIONS))
+        self._position = self._start.copy()
+        self._velocity = np.zeros(2)
+
+    # ---------------------------------------------------------------------------------------- geometry
+    @property
+    def start(self) -> np.ndarray:
+        """Start position ``(0.5 L, 0.1 L)`` (a copy)."""
+        return self._start.copy()
+
+    @property
+    def goal_center(self) -> np.ndarray:
+        """Centre ``(0.5 L, 0.85 L)`` of the goal square (a copy)."""
+        return self._goal_center.copy()
+
+    @property
+    def goal_half_width(self) -> float:
+        """Half-width ``0.1 L`` of the goal square."""
+        return self._goal_half_width
+
+    @property
+    def goal_low(self) -> np.ndarray:
+        """Lower-left corner of the closed goal square."""
+        return self._goal_center - self._goal_half_width
+
+    @property
+    def goal_high(self) -> np.ndarray:
+        """Upper-right corner of the closed goal square."""
+        return self._goal_center + self._goal_half_width
+
+    @property
+    def barrier_low(self) -> np.ndarray:
+        """Lower-left corner ``(0.15 L, 0.45 L)`` of the red wall's closed rectangle."""
+        return self._barrier.low
+
+    @property
+    def barrier_high(self) -> np.ndarray:
+        """Upper-right corner ``(0.85 L, 0.55 L)`` of the red wall's closed rectangle."""
+        return self._barrier.high
+
+    @property
+    def barrier_present(self) -> bool:
+        """Whether the red wall has appeared in this episode."""
+        return self._barrier.present
+
+    @property
+    def position(self) -> np.ndarray:
+        """Current position ``(x, y)``, float64, not clipped (a copy)."""
+        return self._position.copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Current velocity ``(vx, vy)``, float64, in absolute units per step (a copy)."""
+        return self._velocity.copy()
+
+    # --------------------------------------------------------------------------------------------- MDP
+    def _obs(self) -> np.ndarray:
+        size = self.room_size
+        (x, y), (vx, vy) = self._position.tolist(), self._velocity.tolist()  # Python floats: faster than numpy ops
+        x, y = min(max(x, 0.0), size) / size, min(max(y, 0.0), size) / size  # clipped after a side crash
+        barrier = 1.0 if self._barrier.present else 0.0
+        return np.array([x, y, vx / MAX_SPEED, vy / MAX_SPEED, barrier], dtype=np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """
+        Put the robot at the start, at rest, and remove the red wall.
+
+        :param seed: Seed of the environment's random generator (the red wall's appearance draws)
+        :param options: Unused
+        :return: The first observation and ``{"barrier_present": False}``
+        """
+        super().reset(seed=seed)
+        self._position = self._start.copy()
+        self._velocity = np.zeros(2)
+        self._barrier.remove()
+        return self._obs(), {"barrier_present": False}
+
+    def _new_velocity(self, action: np.ndarray | int) -> np.ndarray:
+        velocity = self._velocity.copy()
+        if self.continuous:
+            acceleration = np.asarray(action, dtype=np.float64)
+            if acceleration.shape != (2,) or not np.all(np.isfinite(acceleration)):
+                raise ValueError(f"action must be 2 finite numbers, got {action!r}")
+            return np.clip(velocity + SPEED_INCREMENT * np.clip(acceleration, -1.0, 1.0), -MAX_SPEED, MAX_SPEED)
+        if not (type(action) is int and 0 <= action < len(ACTIONS)) and not self.action_space.contains(action):
+            raise ValueError(f"action must be in {self.action_space} (0 up, 1 down, 2 left, 3 right), got {action!r}")
+        axis, direction = ACTIONS[int(action)]
+        if velocity[axis] * direction < 0:
+            velocity[axis] = 0.0  # the opposite direction stops the robot on that axis
+        else:
+            velocity[axis] = min(max(velocity[axis] + direction * SPEED_INCREMENT, -MAX_SPEED), MAX_SPEED)
+        return velocity
+
+    def step(self, action: np.ndarray | int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """
+        Draw the red wall's appearance, move the robot, then check for a crash and for the goal.
+
+        :param action: ``0..3`` (up, down, left, right), or two accelerations in ``[-1, 1]`` if ``continuous``
+        :return: observation, reward (``goal_reward``, ``crash_reward`` or ``step_reward``), terminated (goal or
+            crash), truncated (always False: the ``TimeLimit`` of the registration truncates), info
+        :raises ValueError: If the action is not one of ``0..3``, or not 2 finite numbers when ``continuous``
+        """
+        velocity = self._new_velocity(action)  # check the action before drawing anything
+        appeared = self._barrier.try_appear(self.np_random, self.wall_prob)
+        self._velocity = velocity
+        self._position = self._position + velocity
+        (x, y), (goal_x, goal_y), size = self._position.tolist(), self._goal_center.tolist(), self.room_size
+        crash_into = None
+        if not (0.0 < x < size and 0.0 < y < size):
+            crash_into = "side"  # left the open room
+        elif self._barrier.contains(self._position):
+            crash_into = "barrier"
+        half = self._goal_half_width
+        success = crash_into is None and abs(x - goal_x) <= half and abs(y - goal_y) <= half
+        if crash_into is not None:
+            reward = self.crash_reward
+        elif success:
+            reward = self.goal_reward
+        else:
+            reward = self.step_reward
+        info = {
+            "crash": crash_into is not None,
+            "crash_into": crash_into,
+            "is_success": success,
+            "barrier_present": self._barrier.present,
+            "barrier_appeared": appeared,
+        }
+        return self._obs(), reward, crash_into is not None or success, False, info
+
+    # ------------------------------------------------------------------------------------------ render
+    def render(self) -> np.ndarray | None:
+        """
+        Draw the room: dark grey floor, blue side walls, gold goal, red wall when present, the robot a white square.
+
+        :return: A ``(200, 200, 3)`` uint8 image for ``render_mode="rgb_array"``; None (with Gymnasium's warning)
+            when no render mode was given
+        """
+        if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render method without specifying any render mode. "
+                'You can specify the render_mode at initialization, e.g. RandomBarrierEnv(render_mode="rgb_array")'
+            )
+            return None
+        size, border = self.RENDER_SIZE, self.RENDER_BORDER
+        image = np.empty((size, size, 3), dtype=np.uint8)
+        image[:] = SIDE_WALL
+        image[border : size - border, border : size - border] = FLOOR
+        scale = (size - 2 * border) / self.room_size
+
+        def pixels(low: np.ndarray, high: np.ndarray) -> tuple[slice, slice]:
+            """Rows and columns of the world rectangle [low, high] (y up, so rows are flipped)."""
+            col0, col1 = (border + np.array([low[0], high[0]]) * scale).round().astype(int)
+            row0, row1 = (size - border - np.array([high[1], low[1]]) * scale).round().astype(int)
+            clip = lambda i: int(np.clip(i, 0, size))  # noqa: E731
+            return slice(clip(row0), clip(max(row1, row0 + 1))), slice(clip(col0), clip(max(col1, col0 + 1)))
+
+        image[pixels(self.goal_low, self.goal_high)] = GOAL
+        if self._barrier.present:
+            image[pixels(self.barrier_low, self.barrier_high)] = BARRIER
+        agent = np.clip(self._position, 0.0, self.room_size)
+        half = 3 / scale  # a 6-pixel square
+        image[pixels(agent - half, agent + half)] = AGENT
+        return image

@@ -1,0 +1,406 @@
+"""
+CVaRReinforce: the reduction to REINFORCE, the ν, θ and λ updates against the paper's equations, the risk measures.
+
+The toy problems are one-step bandits whose cost distribution is known exactly, so the Lagrangian
+L(ν, θ, λ) = E[J] + λ(ν + E[(D − ν)⁺]/(1 − α) − β) can be written down and differentiated by brute force.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+
+from sb3_robust import CVaRReinforce
+from sb3_robust.common.risk import (
+    check_step_size_exponents,
+    empirical_cvar,
+    empirical_var,
+    rockafellar_uryasev,
+    step_size,
+)
+from sb3_robust.cvar_reinforce import ReinforcePolicy
+from sb3_robust.cvar_reinforce.cvar_reinforce import cvar_lagrangian_terms, leave_one_out_baseline, var_lagrangian_terms
+
+TINY = dict(policy_kwargs=dict(net_arch=[8]))
+
+
+class CostBandit(gym.Env):
+    """
+    One step, a constant observation; action a costs ``costs[a]`` (reward −cost), plus, with ``noise``, a cost drawn
+    uniformly from [0, noise) whatever the action. ``info["cost"]`` holds the cost, ``info["crash"]`` is
+    ``cost >= crash_at``.
+    """
+
+    def __init__(self, costs: tuple[float, ...] = (0.0, 0.0), noise: float = 0.0, crash_at: float = np.inf) -> None:
+        self.costs = np.asarray(costs, dtype=np.float64)
+        self.noise = noise
+        self.crash_at = crash_at
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+        self.action_space = spaces.Discrete(len(costs))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return np.ones(1, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        cost = float(self.costs[int(action)] + self.noise * self.np_random.random())
+        return np.ones(1, dtype=np.float32), -cost, True, False, {"cost": cost, "crash": cost >= self.crash_at}
+
+
+class CountingEnv(gym.Env):
+    """Observation = the step index within the episode; episodes of length 3 + (episode number mod 3)."""
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Box(0.0, 10.0, shape=(1,), dtype=np.float32)
+        self.action_space = spaces.Discrete(2)
+        self.episode = -1
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.episode += 1
+        self.t = 0
+        return np.zeros(1, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.t += 1
+        return np.full(1, self.t, dtype=np.float32), 1.0, self.t >= 3 + self.episode % 3, False, {}
+
+
+def _one_update(model: CVaRReinforce) -> tuple[dict[str, th.Tensor], Any]:
+    """Collect one rollout, snapshot θ_k, run train(): returns θ_k's state dict and the episodes trained on."""
+    _, callback = model._setup_learn(10**6, None)
+    assert model.collect_rollouts(model.env, callback, model.rollout_buffer, 0)
+    before = copy.deepcopy(model.policy.state_dict())
+    episodes = list(model.rollout_buffer.complete)
+    model.train()
+    return before, episodes
+
+
+def _gradients(model: CVaRReinforce) -> list[th.Tensor]:
+    return [p.grad.clone() for p in model.policy.parameters()]
+
+
+def _reference_policy(model: CVaRReinforce, state: dict[str, th.Tensor]) -> ReinforcePolicy:
+    policy = model.policy_class(model.observation_space, model.action_space, model.lr_schedule, **model.policy_kwargs)
+    policy.load_state_dict(state)
+    policy.zero_grad()
+    return policy
+
+
+# ------------------------------------------------------------------------------------------------- exact reduction
+
+
+@pytest.mark.parametrize("setting", [dict(constraint=None), dict(constraint="cvar", threshold=-10.0, lagrange_max=0.0)])
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "Pendulum-v1"])
+def test_zero_multiplier_is_reinforce(setting: dict[str, Any], env_id: str) -> None:
+    """λ ≡ 0: θ's gradient is REINFORCE's −(1/N) Σ_j R_j Σ_t ∇ log π(a_t|s_t) on the same episodes; ν is not moved."""
+    model = CVaRReinforce(
+        "MlpPolicy",
+        env_id,
+        n_episodes_per_update=3,
+        gamma=0.97,
+        var_init=5.0,
+        var_bounds=(-1e4, 1e4),
+        seed=0,
+        **setting,
+        **TINY,
+    )
+    model.set_logger(configure(None, [""]))
+    before, episodes = _one_update(model)
+    assert len(episodes) == 3
+
+    policy = _reference_policy(model, before)
+    loss = th.zeros(())
+    for episode in episodes:
+        discounted_return = sum(0.97**t * r for t, r in enumerate(episode.rewards))
+        obs = th.as_tensor(np.stack(episode.observations))
+        actions = th.as_tensor(np.stack(episode.actions))
+        log_prob = policy.get_distribution(obs).log_prob(actions).sum()  # log P_θ(ξ_j) up to the dynamics' terms
+        loss = loss - discounted_return * log_prob / len(episodes)
+    loss.backward()
+    for got, expected in zip(_gradients(model), [p.grad for p in policy.parameters()], strict=True):
+        th.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5)  # float32 sums in another order
+    assert float(model.lagrange_multiplier) == 0.0
+    assert float(model.nu) == 5.0  # ∂_ν L = λ(·) = 0
+
+
+def test_policy_has_no_value_network() -> None:
+    model = CVaRReinforce("MlpPolicy", "CartPole-v1", constraint=None, **TINY)
+    assert model.policy.value_net is None
+    optimized = {id(p) for group in model.policy.optimizer.param_groups for p in group["params"]}
+    assert optimized == {id(p) for p in model.policy.parameters()}
+    assert not any("value_net" in name for name in model.policy.state_dict())
+    with pytest.raises(NotImplementedError, match="value network"):
+        model.policy.predict_values(th.zeros(1, 4))
+    with pytest.raises(TypeError, match="net_arch"):
+        CVaRReinforce("MlpPolicy", "CartPole-v1", constraint=None, policy_kwargs=dict(net_arch=dict(pi=[8], vf=[8])))
+
+
+# ---------------------------------------------------------------------------------------------- the three updates
+
+
+def _exact_lagrangian(logits: th.Tensor, costs: th.Tensor, nu: float, lam: float, alpha: float, beta: float) -> th.Tensor:
+    """L(ν, θ, λ) of a bandit with deterministic costs, computed exactly from π = softmax(logits)."""
+    probs = th.softmax(logits, dim=-1)
+    return (probs * costs).sum() + lam * (nu + (probs * (costs - nu).clamp(min=0.0)).sum() / (1 - alpha) - beta)
+
+
+def test_cvar_weights_give_the_exact_lagrangian_gradient() -> None:
+    """Σ_a π(a) ∇ log π(a) w(a), the estimator's expectation, is the brute-force ∇_θ L (the λ/(1−α) tail term included)."""
+    costs = th.tensor([10.0, 50.0, 90.0], dtype=th.float64)
+    nu, lam, alpha, beta = 40.0, 2.5, 0.8, 30.0
+    logits = th.tensor([0.3, -0.2, 0.5], dtype=th.float64, requires_grad=True)
+    (exact,) = th.autograd.grad(_exact_lagrangian(logits, costs, nu, lam, alpha, beta), logits)
+
+    terms = cvar_lagrangian_terms(costs, costs, nu, lam, alpha, beta)
+    logits_again = logits.detach().clone().requires_grad_(True)
+    log_probs = th.log_softmax(logits_again, dim=-1)
+    surrogate = (log_probs.exp().detach() * log_probs * terms.weights).sum()  # Σ_a π(a) log π(a) w(a), π held fixed
+    (estimate,) = th.autograd.grad(surrogate, logits_again)
+    th.testing.assert_close(estimate, exact, rtol=1e-10, atol=1e-10)
+
+    # ∂_ν L and ∇_λ L of the exact Lagrangian, on a sample holding each cost once (π uniform)
+    nu_var = th.tensor(nu, dtype=th.float64, requires_grad=True)
+    uniform = th.zeros(3, dtype=th.float64)
+    (nu_exact,) = th.autograd.grad(_exact_lagrangian(uniform, costs, nu_var, lam, alpha, beta), nu_var)
+    assert terms.nu_gradient == pytest.approx(nu_exact.item())
+    assert terms.lagrange_gradient == pytest.approx(nu - beta + ((costs - nu).clamp(min=0)).mean().item() / (1 - alpha))
+
+
+def test_var_weights_give_the_exact_lagrangian_gradient() -> None:
+    """Chance constraint: Σ_a π(a) ∇ log π(a) (J(a) + λ 1{D(a) >= β}) is ∇_θ (E[J] + λ P(D >= β))."""
+    costs = th.tensor([10.0, 50.0, 90.0], dtype=th.float64)
+    lam, alpha, beta = 4.0, 0.9, 50.0
+    logits = th.tensor([0.1, 0.4, -0.3], dtype=th.float64, requires_grad=True)
+    probs = th.softmax(logits, dim=-1)
+    exact_l = (probs * costs).sum() + lam * ((probs * (costs >= beta)).sum() - (1 - alpha))
+    (exact,) = th.autograd.grad(exact_l, logits)
+    terms = var_lagrangian_terms(costs, costs, lam, alpha, beta)
+    logits_again = logits.detach().clone().requires_grad_(True)
+    log_probs = th.log_softmax(logits_again, dim=-1)
+    (estimate,) = th.autograd.grad((log_probs.exp().detach() * log_probs * terms.weights).sum(), logits_again)
+    th.testing.assert_close(estimate, exact, rtol=1e-10, atol=1e-10)
+    assert terms.nu_gradient == 0.0
+    assert terms.lagrange_gradient == pytest.approx(2 / 3 - 0.1)
+
+
+def test_train_gradient_matches_the_exact_lagrangian() -> None:
+    """The full pipeline: train()'s θ-gradient on many sampled episodes is close to the brute-force ∇_θ L."""
+    costs = (10.0, 50.0, 90.0)
+    nu, lam, alpha, beta = 40.0, 0.5, 0.8, 30.0
+    model = CVaRReinforce(
+        "MlpPolicy",
+        make_vec_env(CostBandit, n_envs=20, env_kwargs=dict(costs=costs)),  # one-step episodes: 20 per step
+        n_episodes_per_update=6000,
+        gamma=1.0,
+        threshold=beta,
+        confidence=alpha,
+        lagrange_init=lam,
+        var_init=nu,
+        seed=0,
+        policy_kwargs=dict(net_arch=[]),
+    )
+    model.set_logger(configure(None, [""]))
+    before, _ = _one_update(model)
+    policy = _reference_policy(model, before)
+    logits = policy.get_distribution(th.ones(1, 1)).distribution.logits[0]
+    _exact_lagrangian(logits, th.tensor(costs), nu, lam, alpha, beta).backward()
+    got = th.cat([g.flatten() for g in _gradients(model)])
+    expected = th.cat([p.grad.flatten() for p in policy.parameters()])
+    # Monte-Carlo error of 6000 episodes: a few per cent of the gradient's norm
+    assert th.linalg.norm(got - expected) <= 0.1 * th.linalg.norm(expected)
+
+
+def test_nu_converges_to_the_quantile_with_theta_frozen() -> None:
+    """θ frozen (learning_rate 0), λ fixed: ν's Robbins–Monro iteration finds the α-quantile of the cost."""
+    model = CVaRReinforce(
+        "MlpPolicy",
+        make_vec_env(CostBandit, n_envs=10, env_kwargs=dict(noise=100.0)),
+        learning_rate=0.0,
+        n_episodes_per_update=50,
+        gamma=1.0,
+        threshold=1e6,
+        confidence=0.9,
+        lagrange_init=1.0,
+        lagrange_lr=0.0,
+        var_init=0.0,
+        var_lr=5.0,
+        seed=0,
+        **TINY,
+    )
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    model.learn(400 * 50)
+    for key, value in model.policy.state_dict().items():
+        th.testing.assert_close(value, before[key], rtol=0, atol=0)
+    assert float(model.lagrange_multiplier) == 1.0
+    # the cost is uniform on [0, 100): its 0.9-quantile is 90
+    assert float(model.nu) == pytest.approx(90.0, abs=2.0)
+
+
+def _bandit_model(threshold: float, **kwargs: Any) -> CVaRReinforce:
+    arguments = dict(
+        n_episodes_per_update=20,
+        gamma=1.0,
+        threshold=threshold,
+        confidence=0.9,
+        var_init=50.0,
+        var_lr=0.0,
+        learning_rate=0.0,
+        seed=0,
+        **TINY,
+    )
+    return CVaRReinforce("MlpPolicy", CostBandit((0.0, 0.0), noise=100.0), **{**arguments, **kwargs})
+
+
+def _multipliers(model: CVaRReinforce, n_updates: int) -> list[tuple[float, float]]:
+    values = []
+    for _ in range(n_updates):
+        model.learn(model.n_episodes_per_update, reset_num_timesteps=False)
+        values.append((float(model.lagrange_multiplier), float(model.lagrange_multiplier_max)))
+    return values
+
+
+@pytest.mark.parametrize("constraint", ["cvar", "var"])
+def test_multiplier_rises_under_violation_and_doubles_its_bound(constraint: str) -> None:
+    """CVaR_0.9 of U[0, 100) is 95, P(D >= 20) = 0.8 > 0.1: a threshold of 20 is violated; λ rises and λ_max doubles."""
+    model = _bandit_model(20.0, constraint=constraint, lagrange_init=0.0, lagrange_max=0.05, lagrange_lr=1.0)
+    values = _multipliers(model, 6)
+    lambdas = [lam for lam, _ in values]
+    assert all(b > a for a, b in itertools.pairwise([0.0, *lambdas])), lambdas
+    assert all(0.0 <= lam <= cap for lam, cap in values)
+    assert values[-1][1] > 0.05  # λ reached λ_max, which doubled
+    assert all(cap in (0.05 * 2**i for i in range(20)) for _, cap in values)
+
+
+@pytest.mark.parametrize("constraint, lagrange_lr", [("cvar", 0.5), ("var", 20.0)])
+def test_multiplier_falls_when_satisfied_and_stays_nonnegative(constraint: str, lagrange_lr: float) -> None:
+    """A threshold of 500 is met with room to spare: λ falls to 0 and stays there, never below."""
+    model = _bandit_model(500.0, constraint=constraint, lagrange_init=3.0, lagrange_max=10.0, lagrange_lr=lagrange_lr)
+    lambdas = [lam for lam, _ in _multipliers(model, 8)]
+    assert lambdas[0] < 3.0
+    assert all(b <= a for a, b in itertools.pairwise(lambdas)), lambdas
+    assert lambdas[-1] == 0.0 and min(lambdas) >= 0.0
+
+
+def test_step_sizes_follow_the_exponents() -> None:
+    """θ's step is learning_rate/(k + 1)^p_2, logged as train/learning_rate; ν and λ moves scale with ζ_3 and ζ_1."""
+    model = _bandit_model(20.0, constraint="cvar", learning_rate=0.1, step_size_exponents=(0.9, 0.7, 0.6))
+    model.set_logger(configure(None, [""]))
+    for k in range(3):
+        _one_update(model)
+        assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(step_size(0.1, 0.7, k))
+    assert step_size(2.0, 0.5, 3) == pytest.approx(1.0)
+
+
+# ------------------------------------------------------------------------------------------------ costs and crashes
+
+
+def test_cost_from_an_info_key_and_crash_rate() -> None:
+    """D from info['cost'] (here = J); info['crash'] becomes rollout/crash_rate; a missing key is a clear error."""
+    model = CVaRReinforce(
+        "MlpPolicy",
+        CostBandit((1.0, 9.0), crash_at=5.0),
+        n_episodes_per_update=40,
+        gamma=1.0,
+        threshold=5.0,
+        cost_info_key="cost",
+        seed=0,
+        **TINY,
+    )
+    logged: dict[str, float] = {}
+    model.set_logger(configure(None, [""]))
+    model.logger.record = lambda key, value, exclude=None: logged.__setitem__(key, value)  # type: ignore[method-assign]
+    _, episodes = _one_update(model)
+    crashes = np.mean([episode.rewards[0] <= -5.0 for episode in episodes])
+    assert logged["rollout/crash_rate"] == pytest.approx(crashes)
+    assert 0.0 < crashes < 1.0
+    assert logged["train/cost_mean"] == pytest.approx(-np.mean([e.rewards[0] for e in episodes]))
+
+    broken = CVaRReinforce("MlpPolicy", CostBandit(), n_episodes_per_update=2, threshold=1.0, cost_info_key="risk", **TINY)
+    with pytest.raises(ValueError, match=r"cost_info_key='risk'.*'cost', 'crash'"):
+        broken.learn(10)
+
+
+def test_reward_scale_is_a_change_of_units() -> None:
+    """reward_scale c: the same updates as training on rewards c·r with β and ν_0 scaled (SGD, so lr scales too)."""
+    sgd = dict(policy_kwargs=dict(net_arch=[8], optimizer_class=th.optim.SGD))
+    common = dict(n_episodes_per_update=10, gamma=1.0, confidence=0.9, lagrange_init=1.0, seed=4, **sgd)
+    # each model built and trained before the next: the seed is applied at construction, the RNGs are global
+    scaled = CVaRReinforce(
+        "MlpPolicy", CostBandit((10.0, 80.0), noise=20.0), threshold=50.0, var_init=40.0, reward_scale=0.01, **common
+    )
+    scaled.learn(100)
+    by_hand = CVaRReinforce(
+        "MlpPolicy",
+        gym.wrappers.TransformReward(CostBandit((10.0, 80.0), noise=20.0), lambda r: 0.01 * r),
+        threshold=0.5,
+        var_init=0.4,
+        **common,
+    )
+    by_hand.learn(100)
+    assert by_hand._n_updates == scaled._n_updates == 10
+    th.testing.assert_close(scaled.lagrange_multiplier, by_hand.lagrange_multiplier)
+    assert float(scaled.nu) * 0.01 == pytest.approx(float(by_hand.nu))
+    for a, b in zip(scaled.policy.parameters(), by_hand.policy.parameters(), strict=True):
+        th.testing.assert_close(a, b)
+
+
+# -------------------------------------------------------------------------------------------------- episodes
+
+
+def test_each_episode_is_played_from_its_start() -> None:
+    """Several envs: the episodes still open when the N-th ends are dropped, the next rollout starts afresh."""
+    env = make_vec_env(CountingEnv, n_envs=3, seed=0)
+    model = CVaRReinforce("MlpPolicy", env, constraint=None, n_episodes_per_update=4, seed=0, **TINY)
+    model.set_logger(configure(None, [""]))
+    for _ in range(3):
+        _, episodes = _one_update(model)
+        assert len(episodes) == 4
+        for episode in episodes:
+            steps = np.stack(episode.observations)[:, 0]
+            np.testing.assert_array_equal(steps, np.arange(episode.length))
+            assert episode.length in (3, 4, 5)
+
+
+def test_baseline_is_leave_one_out() -> None:
+    weights = th.tensor([1.0, 2.0, 6.0])
+    np.testing.assert_allclose(leave_one_out_baseline(weights).numpy(), [1 - 4, 2 - 3.5, 6 - 1.5])
+
+
+# -------------------------------------------------------------------------------------------------- risk measures
+
+
+@pytest.mark.parametrize("alpha", [0.5, 0.9, 0.95, 0.99])
+def test_empirical_var_and_cvar(alpha: float) -> None:
+    costs = np.random.default_rng(0).normal(size=1001)
+    assert empirical_var(costs, alpha) == np.quantile(costs, alpha, method="inverted_cdf")
+    # CVaR = min over ν of the Rockafellar–Uryasev function (piecewise linear: the minimum is at a sample point)
+    brute = min(rockafellar_uryasev(costs, nu, alpha) for nu in costs)
+    assert empirical_cvar(costs, alpha) == pytest.approx(brute)
+    assert empirical_cvar(costs, alpha) >= empirical_var(costs, alpha)
+
+
+def test_cvar_of_a_known_distribution() -> None:
+    costs = np.arange(100.0)  # 0..99: VaR_0.95 = 94 (95th smallest), CVaR_0.95 = mean of 95..99 = 97
+    assert empirical_var(costs, 0.95) == 94.0
+    assert empirical_cvar(costs, 0.95) == pytest.approx(97.0)
+
+
+@pytest.mark.parametrize(
+    "exponents, match",
+    [((0.55, 0.6, 0.51), "decrease"), ((0.65, 0.55, 0.5), r"\(0.5, 1\]"), ((0.9, 0.7), "3 exponents"), ("0.6", "numbers")],
+)
+def test_step_size_exponents_are_validated(exponents: Any, match: str) -> None:
+    with pytest.raises((ValueError, TypeError), match=match):
+        check_step_size_exponents("step_size_exponents", exponents)
+    with pytest.raises((ValueError, TypeError), match="step_size_exponents"):
+        CVaRReinforce("MlpPolicy", "NoSuchEnv-v0", threshold=1.0, step_size_exponents=exponents)

@@ -23,6 +23,7 @@ from optuna.storages import JournalStorage
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 from stable_baselines3 import TD3
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 import sb3_robust  # noqa: F401  (registers DoubleIntegrator-v0)
 from sb3_robust import ActionRobustDDPG
@@ -33,7 +34,7 @@ from sb3_robust.zoo.experiment import (
     resolve_replay_buffer_class,
     trial_id_zero_is_ignored,
 )
-from sb3_robust.zoo.samplers import SAMPLERS, convert_td3_family_params, sample_ar_ddpg_params
+from sb3_robust.zoo.samplers import REINFORCE_NET_ARCH, SAMPLERS, convert_td3_family_params, sample_ar_ddpg_params
 
 CONFIG_DIR = Path(config_path("ar_ddpg")).parent
 CONFIG_FILES = sorted(CONFIG_DIR.glob("*.yml"))
@@ -198,7 +199,8 @@ def test_config_builds_model(algo, env_id, block):
     # Every remaining key goes straight to the constructor: a typo would only fail at train time
     accepted = set(inspect.signature(cls.__init__).parameters)
     assert set(kwargs) <= accepted, f"unknown constructor arguments {sorted(set(kwargs) - accepted)}"
-    kwargs["buffer_size"] = 1000
+    if "buffer_size" in accepted:
+        kwargs["buffer_size"] = 1000
     # An env object, not the id: SB3 makes ids with render_mode="rgb_array" (see test_env_id_string_double_integrator)
     model = cls(block["policy"], gym.make(env_id, **block.get("env_kwargs", {})), **kwargs, _init_setup_model=True)
     for key in ("mixture", "alpha", "n_actor_steps"):
@@ -215,8 +217,14 @@ def test_config_builds_model(algo, env_id, block):
     ids=[f"{algo}-{env_id}" for algo, env_id, _ in _config_blocks()],
 )
 def test_config_trains_within_its_budget(algo, env_id, block):
-    """Every block makes gradient steps at its own n_timesteps: its warm-up (or the algorithm's default) ends first."""
-    learning_starts = block.get("learning_starts", inspect.signature(ALGOS[algo]).parameters["learning_starts"].default)
+    """Every block makes gradient steps at its own n_timesteps: its warm-up (or the algorithm's default) ends first;
+    an episodic algorithm's budget holds at least 10 updates of episodes as long as the env's time limit."""
+    parameters = inspect.signature(ALGOS[algo]).parameters
+    if "learning_starts" not in parameters:
+        n_episodes = block.get("n_episodes_per_update", parameters["n_episodes_per_update"].default)
+        assert 10 * n_episodes * gym.spec(env_id).max_episode_steps <= float(block["n_timesteps"]), env_id
+        return
+    learning_starts = block.get("learning_starts", parameters["learning_starts"].default)
     assert learning_starts < float(block["n_timesteps"]), f"{env_id}: learning_starts={learning_starts}"
 
 
@@ -247,7 +255,22 @@ SAMPLED: dict[str, tuple[set[str], Callable[[Any, dict[str, Any]], None]]] = {
             == (params["preset"], params["performance_threshold"], params["target_actor"])
         ),
     ),
+    "cvar_reinforce": (
+        {"n_episodes_per_update", "lagrange_lr", "step_size_offset", "baseline"},
+        lambda model, params: (
+            (model.n_episodes_per_update, model.lagrange_lr, model.step_size_offset, model.baseline, model.policy.net_arch)
+            == (
+                params["n_episodes_per_update"],
+                params["lagrange_lr"],
+                params["step_size_offset"],
+                params["baseline"],
+                REINFORCE_NET_ARCH[params["net_arch"]],
+            )
+        ),
+    ),
 }
+#: what a model needs besides a trial's arguments: a small replay buffer (off-policy), the constraint's bound (CVaR)
+SAMPLER_EXTRAS: dict[str, dict[str, Any]] = {"cvar_reinforce": dict(threshold=1000.0)}
 
 
 @pytest.mark.parametrize("algo", sorted(SAMPLERS))
@@ -260,7 +283,8 @@ def test_sampler_and_converter(algo: str):
 
     def objective(trial: optuna.Trial) -> float:
         sampled = sampler(trial, n_actions=1, n_envs=1, additional_args=additional_args)
-        assert {"gamma", "batch_size", "learning_rate", "tau", "policy_kwargs"} <= set(sampled)
+        off_policy = issubclass(ALGOS[algo], OffPolicyAlgorithm)
+        assert {"gamma", "learning_rate", "policy_kwargs"} | ({"batch_size", "tau"} if off_policy else set()) <= set(sampled)
         assert own <= set(trial.params)
         converted = converter(trial.params)
         # The zoo turns noise_type/noise_std into action_noise; everything else must match the sampler's
@@ -269,8 +293,9 @@ def test_sampler_and_converter(algo: str):
         assert (action_noise is None) == (noise_type is None)
         assert (noise_std is None) == (noise_type is None)  # both dropped when there is no noise
         assert converted == sampled
+        extras = dict(buffer_size=1000) if off_policy else SAMPLER_EXTRAS[algo]
         for kwargs in (sampled, converted):
-            model = ALGOS[algo]("MlpPolicy", env, **kwargs, buffer_size=1000)
+            model = ALGOS[algo]("MlpPolicy", env, **kwargs, **extras)
             assert check(model, trial.params)
         return 0.0
 

@@ -94,16 +94,20 @@ def check_step_size_exponents(name: str, exponents: Any) -> tuple[float, ...]:
     return tuple(values)
 
 
-def step_size(scale: float, exponent: float, iteration: int) -> float:
+def step_size(scale: float, exponent: float, iteration: int, offset: float = 1.0) -> float:
     """
-    The Robbins–Monro step size ``scale / (iteration + 1)^exponent``.
+    The Robbins–Monro step size ``scale / (1 + iteration/offset)^exponent``: ``scale / (iteration + 1)^exponent``
+    for ``offset = 1`` (the paper's); a larger offset keeps the step near ``scale`` for about ``offset`` iterations
+    before it decays at the same rate (the ``a / (A + k)^p`` form of stochastic approximation), which changes
+    neither Σζ = ∞, Σζ² < ∞ nor the ordering of timescales.
 
     :param scale: c, the step at iteration 0
     :param exponent: p
     :param iteration: k >= 0, the number of updates made so far
+    :param offset: the iteration scale of the decay, > 0
     :return: ζ(k)
     """
-    return scale / (iteration + 1) ** exponent
+    return scale / (1.0 + iteration / offset) ** exponent
 
 
 def project(value: float, bounds: Sequence[float]) -> float:

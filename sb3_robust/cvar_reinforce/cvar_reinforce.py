@@ -141,8 +141,8 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
 
     - θ ← Γ_Θ[θ − ζ_2(k) ∇_θ L],  ν ← Γ_N[ν − ζ_3(k) ∂_ν L],  λ ← Γ_Λ[λ + ζ_1(k) ∇_λ L] (simultaneously, from
       ν_k, θ_k, λ_k; see :func:`cvar_lagrangian_terms` and :func:`var_lagrangian_terms`);
-    - ζ_i(k) = c_i/(k + 1)^{p_i}, c = (``lagrange_lr``, ``learning_rate``, ``var_lr``), p = ``step_size_exponents``,
-      p_1 > p_2 > p_3 in (0.5, 1]: λ slowest, ν fastest;
+    - ζ_i(k) = c_i/(1 + k/κ)^{p_i}, c = (``lagrange_lr``, ``learning_rate``, ``var_lr``), p = ``step_size_exponents``,
+      p_1 > p_2 > p_3 in (0.5, 1]: λ slowest, ν fastest; κ = ``step_size_offset`` (1: the paper's c_i/(k + 1)^{p_i});
     - Γ_Λ clips λ to [0, λ_max] and λ_max doubles whenever λ reaches it; Γ_N clips ν to ``var_bounds`` (default:
       the range of the costs seen so far); Γ_Θ clips every policy parameter to [−``policy_bound``, ``policy_bound``]
       when given.
@@ -175,6 +175,8 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
     :param var_lr: c_3, ν's step size at the first update (in the scaled cost units)
     :param var_bounds: (low, high), ν's projection interval in the env's cost units (None: the range of D seen so far)
     :param step_size_exponents: (p_1, p_2, p_3), the decay exponents of λ's, θ's and ν's step sizes
+    :param step_size_offset: κ > 0: the step sizes are ζ_i(k) = c_i/(1 + k/κ)^{p_i} (κ = 1: the paper's
+        c_i/(k + 1)^{p_i}; a larger κ keeps them near c_i for about κ updates, then they decay at the same rates)
     :param policy_bound: Γ_Θ: clip every policy parameter to [−bound, bound] after each step (None: no projection)
     :param baseline: subtract from each episode's weight the mean of the others' (unbiased; lowers the variance)
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
@@ -213,6 +215,7 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
         "var_lr",
         "var_bounds",
         "step_size_exponents",
+        "step_size_offset",
         "policy_bound",
         "baseline",
         "stats_window_size",
@@ -244,6 +247,7 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
         var_lr: float = 1.0,
         var_bounds: tuple[float, float] | None = None,
         step_size_exponents: tuple[float, float, float] = (0.65, 0.55, 0.51),
+        step_size_offset: float = 1.0,
         policy_bound: float | None = None,
         baseline: bool = False,
         stats_window_size: int = 100,
@@ -332,6 +336,7 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
         checked["lagrange_lr"] = check_float("lagrange_lr", args["lagrange_lr"], 0.0)
         checked["var_lr"] = check_float("var_lr", args["var_lr"], 0.0)
         checked["step_size_exponents"] = check_step_size_exponents("step_size_exponents", args["step_size_exponents"])
+        checked["step_size_offset"] = check_float("step_size_offset", args["step_size_offset"], 0.0, low_open=True)
         var_init, bounds = checked["var_init"], checked["var_bounds"]
         if var_init is not None and bounds is not None and not bounds[0] <= var_init <= bounds[1]:
             raise ValueError(f"var_init must lie in var_bounds={bounds}, got {var_init!r}")
@@ -473,7 +478,7 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
 
         # θ_{k+1} = Γ_Θ[θ_k − ζ_2(k) (1/N) Σ_j ∇_θ log P_θ(ξ_j) w_j], log P_θ(ξ_j) = Σ_t log π_θ(a_t|s_t)
         p_lagrange, p_policy, p_var = self.step_size_exponents
-        policy_step = step_size(self.lr_schedule(self._current_progress_remaining), p_policy, k)
+        policy_step = step_size(self.lr_schedule(self._current_progress_remaining), p_policy, k, self.step_size_offset)
         update_learning_rate(self.policy.optimizer, policy_step)
         log_prob, entropy = self.policy.log_prob(batch.observations, batch.actions)  # (T,) over all steps
         step_weights = weights.to(log_prob.dtype)[batch.episode_index]  # w_{j(t)}, (T,)
@@ -491,11 +496,14 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
         if self.constraint is not None:
             # ν_{k+1} = Γ_N[ν_k − ζ_3(k) ∂_ν L]: ζ_3 in the scaled units, Γ_N's interval in the env's
             bounds = self.var_bounds if self.var_bounds is not None else self._cost_range
-            new_nu = project((nu - step_size(self.var_lr, p_var, k) * terms.nu_gradient) / scale, bounds)
+            new_nu = project(
+                (nu - step_size(self.var_lr, p_var, k, self.step_size_offset) * terms.nu_gradient) / scale, bounds
+            )
             # λ_{k+1} = Γ_Λ[λ_k + ζ_1(k) ∇_λ L]: λ rises while the constraint is violated (∇_λ L > 0)
             lagrange_max = float(self.lagrange_multiplier_max)
             new_lagrange = project(
-                float(self.lagrange_multiplier) + step_size(self.lagrange_lr, p_lagrange, k) * terms.lagrange_gradient,
+                float(self.lagrange_multiplier)
+                + step_size(self.lagrange_lr, p_lagrange, k, self.step_size_offset) * terms.lagrange_gradient,
                 (0.0, lagrange_max),
             )
             if lagrange_max > 0.0 and new_lagrange >= lagrange_max:

@@ -24,6 +24,7 @@ ALGO_CLASSES: dict[str, str] = {
     "ar_ddpg": "sb3_robust.ar_ddpg:ActionRobustDDPG",
     "gamid_td3": "sb3_robust.gamid_td3:GamidTD3",
     "aeap": "sb3_robust.aeap:AEAP",
+    "cvar_reinforce": "sb3_robust.cvar_reinforce:CVaRReinforce",
 }
 
 

@@ -11,6 +11,9 @@ the search space under a short trial budget):
 - GamidTD3: K in 1 .. 7, the initial temperature τ in [1e-3, 0.5] (log), ε in [0, 0.1], inside its checks
   (τ ∈ [0, 1), ε ∈ [0, 1]);
 - AEAP: the preset (N and c), ξ in [0.7, 0.95] and the critic target's member, inside its checks;
+- CVaRReinforce: θ's step size in [1e-4, 3e-2] (log), N in {10 .. 200}, γ in {0.95 .. 1}, λ's step size in
+  [1e-3, 1] (log), the decay offset κ in {1, 10, 100}, the baseline and the policy size, inside its checks; the
+  constraint (its kind, α and β) comes from the config;
 - ``learning_starts`` is not sampled: it comes from the config, and
   :class:`~sb3_robust.zoo.experiment.RobustExperimentManager` scales a warm-up that the trial budget would not
   pass, so a short trial does make gradient steps.
@@ -96,9 +99,51 @@ def sample_aeap_params(trial: optuna.Trial, n_actions: int, n_envs: int, additio
     return hyperparams
 
 
+#: CVaRReinforce's policy sizes, by the names its sampler draws
+REINFORCE_NET_ARCH = {"tiny": [32], "small": [64, 64], "medium": [256, 256]}
+
+
+def convert_cvar_reinforce_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """
+    Turn the raw parameters of a CVaRReinforce trial (``trial.params``, also for ``--trial-id``) into constructor
+    arguments: the network size's name becomes ``policy_kwargs``.
+
+    :param sampled_params: ``trial.params``
+    :return: constructor keyword arguments
+    """
+    hyperparams = dict(sampled_params)
+    hyperparams["policy_kwargs"] = dict(net_arch=REINFORCE_NET_ARCH[hyperparams.pop("net_arch")])
+    return hyperparams
+
+
+def sample_cvar_reinforce_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Sampler for CVaRReinforce: θ's step size and its decay offset, N, γ, λ's step size, the baseline and the policy
+    size. The risk constraint itself (``constraint``, ``confidence``, ``threshold``) is the problem being solved,
+    not a hyperparameter: it comes from the config. Every value is inside CVaRReinforce's checks.
+
+    :param trial: the optuna trial
+    :param n_actions: action dimension (unused)
+    :param n_envs: number of parallel environments (unused)
+    :param additional_args: zoo extras (unused)
+    :return: constructor keyword arguments
+    """
+    params = {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-4, 3e-2, log=True),
+        "n_episodes_per_update": trial.suggest_categorical("n_episodes_per_update", [10, 20, 50, 100, 200]),
+        "gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995, 1.0]),
+        "lagrange_lr": trial.suggest_float("lagrange_lr", 1e-3, 1.0, log=True),
+        "step_size_offset": trial.suggest_categorical("step_size_offset", [1, 10, 100]),
+        "baseline": trial.suggest_categorical("baseline", [False, True]),
+        "net_arch": trial.suggest_categorical("net_arch", list(REINFORCE_NET_ARCH)),
+    }
+    return convert_cvar_reinforce_params(params)
+
+
 #: algorithm name → (sampler, converter)
 SAMPLERS = {
     "ar_ddpg": (sample_ar_ddpg_params, convert_td3_family_params),
     "gamid_td3": (sample_gamid_td3_params, convert_td3_family_params),
     "aeap": (sample_aeap_params, convert_td3_family_params),
+    "cvar_reinforce": (sample_cvar_reinforce_params, convert_cvar_reinforce_params),
 }

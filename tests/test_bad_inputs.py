@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_robust import AEAP, ActionRobustDDPG, GamidTD3
+from sb3_robust import AEAP, ActionRobustDDPG, CVaRReinforce, GamidTD3
 
 ENV_ID = "Pendulum-v1"
 TINY = dict(learning_starts=50, batch_size=16, buffer_size=1_000, policy_kwargs=dict(net_arch=[8]))
@@ -122,9 +122,53 @@ OWN_CASES: dict[type, list[tuple[dict, type, str]]] = {
         (dict(resample_actor="never"), ValueError, "resample_actor"),
     ],
 }
+#: the on-policy CVaRReinforce: SB3's arguments it shares, then its own (a threshold is given unless tested)
+CVAR_CASES = [
+    (dict(learning_rate=float("inf")), ValueError, "learning_rate"),
+    (dict(learning_rate="1e-3"), TypeError, "learning_rate"),
+    (dict(gamma=1.5), ValueError, "gamma"),
+    (dict(gamma=NAN), ValueError, "gamma"),
+    (dict(verbose=-1), ValueError, "verbose"),
+    (dict(seed=1.5), TypeError, "seed"),
+    (dict(policy_kwargs="dict(net_arch=[8])"), TypeError, "policy_kwargs"),
+    (dict(tensorboard_log=3), TypeError, "tensorboard_log"),
+    (dict(stats_window_size=0), ValueError, "stats_window_size"),
+    (dict(n_episodes_per_update=0), ValueError, "n_episodes_per_update"),
+    (dict(n_episodes_per_update=1, baseline=True), ValueError, "n_episodes_per_update"),
+    (dict(n_episodes_per_update=10.0), TypeError, "n_episodes_per_update"),
+    (dict(max_grad_norm=0.0), ValueError, "max_grad_norm"),
+    (dict(constraint="expectation"), ValueError, "constraint"),
+    (dict(constraint=["cvar"]), ValueError, "constraint"),
+    (dict(threshold=None), ValueError, "threshold"),
+    (dict(threshold=NAN), ValueError, "threshold"),
+    (dict(threshold="-300"), TypeError, "threshold"),
+    (dict(confidence=1.0), ValueError, "confidence"),
+    (dict(confidence=0.0), ValueError, "confidence"),
+    (dict(confidence=True), TypeError, "confidence"),
+    (dict(cost_info_key=""), ValueError, "cost_info_key"),
+    (dict(cost_info_key=3), TypeError, "cost_info_key"),
+    (dict(reward_scale=0.0), ValueError, "reward_scale"),
+    (dict(reward_scale=float("inf")), ValueError, "reward_scale"),
+    (dict(lagrange_init=-1.0), ValueError, "lagrange_init"),
+    (dict(lagrange_init=200.0, lagrange_max=100.0), ValueError, "lagrange_init"),
+    (dict(lagrange_max=-1.0), ValueError, "lagrange_max"),
+    (dict(lagrange_lr=-0.1), ValueError, "lagrange_lr"),
+    (dict(var_lr=NAN), ValueError, "var_lr"),
+    (dict(var_init=float("inf")), ValueError, "var_init"),
+    (dict(var_bounds=(5.0, 1.0)), ValueError, "var_bounds"),
+    (dict(var_bounds="0:10"), TypeError, "var_bounds"),
+    (dict(var_init=20.0, var_bounds=(0.0, 10.0)), ValueError, "var_init"),
+    (dict(step_size_exponents=(0.55, 0.65, 0.51)), ValueError, "step_size_exponents"),
+    (dict(step_size_exponents=(1.2, 0.65, 0.51)), ValueError, "step_size_exponents"),
+    (dict(step_size_exponents=(0.65, 0.55, 0.5)), ValueError, "step_size_exponents"),
+    (dict(step_size_offset=0), ValueError, "step_size_offset"),
+    (dict(policy_bound=-1.0), ValueError, "policy_bound"),
+    (dict(baseline="yes"), TypeError, "baseline"),
+]
+OWN_CASES[CVaRReinforce] = [({"threshold": -300.0, **kwargs}, error, match) for kwargs, error, match in CVAR_CASES]
 CONSTRUCTOR_CASES = [
     (algo, *case) for algo in (ActionRobustDDPG, GamidTD3, AEAP) for case in [*SHARED_CASES, *OWN_CASES[algo]]
-]
+] + [(CVaRReinforce, *case) for case in OWN_CASES[CVaRReinforce]]
 
 
 def _case_id(case: tuple) -> str:
@@ -188,18 +232,39 @@ OWN_LOAD_CASES: dict[type, list[tuple[dict, type, str]]] = {
         (dict(mixture_std=0.1), TypeError, "mixture_std"),  # GamidTD3's
     ],
 }
-LOAD_CASES = [
-    (algo, *case) for algo in (ActionRobustDDPG, GamidTD3, AEAP) for case in [*SHARED_LOAD_CASES, *OWN_LOAD_CASES[algo]]
+OWN_LOAD_CASES[CVaRReinforce] = [
+    (dict(learning_rate=-1.0), ValueError, "learning_rate"),
+    (dict(gamma=1.5), ValueError, "gamma"),
+    (dict(n_episodes_per_update=0), ValueError, "n_episodes_per_update"),
+    (dict(constraint="mean"), ValueError, "constraint"),
+    (dict(threshold=None), ValueError, "threshold"),  # the saved model has a CVaR constraint
+    (dict(confidence=1.5), ValueError, "confidence"),
+    (dict(reward_scale=-1.0), ValueError, "reward_scale"),
+    (dict(lagrange_max=-1.0), ValueError, "lagrange_max"),
+    (dict(step_size_exponents=(0.5, 0.5, 0.5)), ValueError, "step_size_exponents"),
+    (dict(step_size_offset=float("nan")), ValueError, "step_size_offset"),
+    (dict(baseline=1), TypeError, "baseline"),
+    (dict(batch_size=64), TypeError, "batch_size"),  # an off-policy argument: not CVaRReinforce's
+    (dict(alpah=0.3), TypeError, "alpah"),
 ]
+LOAD_CASES = [
+    (algo, *case)
+    for algo in (ActionRobustDDPG, GamidTD3, AEAP, CVaRReinforce)
+    for case in [*(SHARED_LOAD_CASES if algo is not CVaRReinforce else []), *OWN_LOAD_CASES[algo]]
+]
+#: what each algorithm's saved model is built with, besides the env and a seed
+SAVED_KWARGS: dict[type, dict[str, Any]] = {
+    CVaRReinforce: dict(threshold=-300.0, n_episodes_per_update=2, policy_kwargs=dict(net_arch=[8]))
+}
 
 
 @pytest.fixture(scope="module")
 def saved_models(tmp_path_factory) -> dict[type, Any]:
     folder = tmp_path_factory.mktemp("bad_inputs")
     paths = {}
-    for algo in (ActionRobustDDPG, GamidTD3, AEAP):
+    for algo in (ActionRobustDDPG, GamidTD3, AEAP, CVaRReinforce):
         paths[algo] = folder / f"{algo.__name__}.zip"
-        algo("MlpPolicy", ENV_ID, seed=0, **TINY).save(paths[algo])
+        algo("MlpPolicy", ENV_ID, seed=0, **SAVED_KWARGS.get(algo, TINY)).save(paths[algo])
     return paths
 
 

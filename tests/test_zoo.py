@@ -512,6 +512,35 @@ def test_cli_train_fetch_with_her(tmp_path, algo):
     assert "is_success" in monitor.read_text().splitlines()[1]
 
 
+def test_cli_train_cvar_reinforce_random_barrier(tmp_path):
+    """``sb3-robust train --algo cvar_reinforce --env sb3_robust/RandomBarrier-v0``: our block (CVaR constraint,
+    reward scale), the crash rate and the multiplier in the log; λ, λ_max and ν in the saved model."""
+    args = ["train", "--algo", "cvar_reinforce", "--env", "sb3_robust/RandomBarrier-v0", "-n", "600", "-f", "logs"]
+    args += ["--seed", "0", "--eval-freq", "-1", "--log-interval", "1", "-params", "n_episodes_per_update:10", *TINY]
+    result = run_cli(args, tmp_path)
+    assert result.returncode == 0, _explain(result)
+    for key in ("crash_rate", "lagrange_multiplier", "constraint_violation", "cvar"):
+        assert key in result.stdout, key
+    run_dir = tmp_path / "logs" / "cvar_reinforce" / "sb3_robust-RandomBarrier-v0_1"
+    model = ALGOS["cvar_reinforce"].load(run_dir / "sb3_robust-RandomBarrier-v0.zip", device="cpu")
+    with open(config_path("cvar_reinforce")) as file:
+        block = yaml.safe_load(file)["sb3_robust/RandomBarrier-v0"]
+    assert (model.constraint, model.threshold, model.reward_scale) == ("cvar", block["threshold"], block["reward_scale"])
+    assert model._n_updates >= 5 and float(model.lagrange_multiplier) > 0.0  # the random policy violates β
+
+
+def test_cli_optimize_cvar_reinforce(tmp_path):
+    """Two tuning trials of CVaRReinforce on CartPole (journal storage): its sampler's parameters are stored."""
+    args = ["train", "--algo", "cvar_reinforce", "--env", "CartPole-v1", "-n", "300", "-optimize", "--n-trials", "2"]
+    args += ["--storage", "x.log", "--study-name", "s", "--n-evaluations", "1", "--eval-episodes", "1", "--seed", "0"]
+    result = run_cli(args, tmp_path)
+    assert result.returncode == 0, _explain(result)
+    study = _load_study(tmp_path / "x.log", "s")
+    assert [trial.state for trial in study.trials] == [TrialState.COMPLETE] * 2
+    for trial in study.trials:
+        assert {"n_episodes_per_update", "lagrange_lr", "step_size_offset", "baseline", "net_arch"} <= set(trial.params)
+
+
 def test_cli_train_uses_our_config(trained_run):
     _, run_dir, result = trained_run
     assert result.returncode == 0, _explain(result)

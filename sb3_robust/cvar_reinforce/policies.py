@@ -121,11 +121,22 @@ class ReinforcePolicy(ActorCriticPolicy):
         return distribution.log_prob(actions), distribution.entropy()
 
     def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> Any:
-        """:raises NotImplementedError: the policy has no value network (use :meth:`log_prob`)"""
+        """
+        ActorCriticPolicy's (value, log-probability, entropy): not available here.
+
+        :param obs: Observations
+        :param actions: Actions
+        :raises NotImplementedError: the policy has no value network (use :meth:`log_prob`)
+        """
         raise NotImplementedError(f"{type(self).__name__} has no value network: use log_prob(obs, actions)")
 
     def predict_values(self, obs: PyTorchObs) -> th.Tensor:
-        """:raises NotImplementedError: the policy has no value network"""
+        """
+        ActorCriticPolicy's value estimate: not available here.
+
+        :param obs: Observations
+        :raises NotImplementedError: the policy has no value network
+        """
         raise NotImplementedError(f"{type(self).__name__} has no value network")
 
 

@@ -9,15 +9,26 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
+from gymnasium.utils import seeding
 from gymnasium.utils.env_checker import check_env
 
 import sb3_robust
 from sb3_robust.envs import register_envs
-from sb3_robust.envs.random_barrier import BARRIER, GOAL, MAX_SPEED, SPEED_INCREMENT, Barrier, RandomBarrierEnv
+from sb3_robust.envs.random_barrier import (
+    BARRIER,
+    GOAL,
+    MAX_SPEED,
+    SPEED_INCREMENT,
+    WALL_MODES,
+    Barrier,
+    RandomBarrierEnv,
+)
 from sb3_robust.wrappers import RandomBarrierWrapper
 from sb3_robust.wrappers import random_barrier as wrapper_module
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
+#: The safe route: through the left side gap at x = 0.5, past the red wall, into the goal's corner (4, 7.5)
+DETOUR = [LEFT] * 5 + [RIGHT] + [UP] * 7 + [DOWN] + [RIGHT] * 4
 IDS = {"sb3_robust/RandomBarrier-v0": False, "sb3_robust/RandomBarrierContinuous-v0": True}
 MAZE_ID = "PointMaze_UMaze-v3"
 # PointMaze's own spaces are unbounded, and check_env warns about checking a wrapped env: the only warnings allowed
@@ -47,15 +58,21 @@ def test_check_env_registered(env_id, render_mode) -> None:
         env = gym.make(env_id, render_mode=render_mode)
         check_env(env.unwrapped)
         assert env.unwrapped.continuous is IDS[env_id]
+        assert env.unwrapped.wall_mode == "episode" and "wall_mode" not in env.spec.kwargs  # the default
         assert env.spec.max_episode_steps == 100
         assert env.spec.entry_point == "sb3_robust.envs.random_barrier:RandomBarrierEnv"
 
 
+@pytest.mark.parametrize("wall_mode", WALL_MODES)
 @pytest.mark.parametrize("continuous", [False, True])
-def test_check_env_direct(continuous) -> None:
+def test_check_env_direct(continuous, wall_mode) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(RandomBarrierEnv(continuous=continuous, wall_prob=0.5), skip_render_check=True)
+        for wall_prob in (0.5, 1.0):
+            check_env(
+                RandomBarrierEnv(continuous=continuous, wall_prob=wall_prob, wall_mode=wall_mode), skip_render_check=True
+            )
+    assert WALL_MODES == ("episode", "step") and RandomBarrierEnv().wall_mode == "episode"
 
 
 def test_registration_idempotent_and_time_limit() -> None:
@@ -127,8 +144,8 @@ def test_side_wall_is_reached_at_zero() -> None:
     assert rewards[-1] == -50.0 and terminated == [False] * 6 + [True] and infos[-1]["crash_into"] == "side"
 
 
-def test_random_wall_crash_exact() -> None:
-    env = RandomBarrierEnv(wall_prob=1.0)
+def test_random_wall_crash_exact_step_mode() -> None:
+    env = RandomBarrierEnv(wall_prob=1.0, wall_mode="step")
     observations, rewards, terminated, infos = rollout(env, [UP] * 4)  # y = 4.5 at step 4: the wall's lower edge
     assert rewards == [-5.0, -5.0, -5.0, -50.0]
     assert terminated == [False, False, False, True]
@@ -138,22 +155,26 @@ def test_random_wall_crash_exact() -> None:
     np.testing.assert_array_equal(observations[:, 4], [0, 1, 1, 1, 1])
 
 
-def test_barrier_corner_is_part_of_the_barrier() -> None:
-    env = RandomBarrierEnv(wall_prob=1.0)
+@pytest.mark.parametrize("wall_mode", WALL_MODES)
+def test_barrier_corner_is_part_of_the_barrier(wall_mode) -> None:
+    env = RandomBarrierEnv(wall_prob=1.0, wall_mode=wall_mode)
     # x: 4.5, 3.5, 2.5, 1.5 (the wall's left edge), stop; then y: 1.5, 2.5, 3.5, 4.5: the corner (1.5, 4.5)
     _, rewards, terminated, infos = rollout(env, [LEFT] * 4 + [RIGHT] + [UP] * 4)
     np.testing.assert_array_equal(env.position, [1.5, 4.5])
     assert rewards[-1] == -50.0 and terminated[-1] and infos[-1]["crash_into"] == "barrier"
 
 
-def test_detour_through_the_gap_reaches_the_goal() -> None:
+@pytest.mark.parametrize("wall_mode", WALL_MODES)
+def test_detour_through_the_gap_reaches_the_goal(wall_mode) -> None:
     """The safe route: through the side gap at x = 0.5, past the present wall, into the goal's corner (4, 7.5)."""
-    actions = [LEFT] * 5 + [RIGHT] + [UP] * 7 + [DOWN] + [RIGHT] * 4
-    env = RandomBarrierEnv(wall_prob=1.0)
-    _, rewards, terminated, infos = rollout(env, actions)
+    env = RandomBarrierEnv(wall_prob=1.0, wall_mode=wall_mode)
+    observations, rewards, terminated, infos = rollout(env, DETOUR)
     assert rewards == [-5.0] * 17 + [500.0] and sum(rewards) == 415.0
     assert terminated == [False] * 17 + [True] and infos[-1]["is_success"] and infos[-1]["barrier_present"]
+    assert not any(info["crash"] for info in infos)
     np.testing.assert_array_equal(env.position, [4.0, 7.5])
+    # "episode": on the floor all along, never run into, so never seen; "step": seen from the first step on
+    np.testing.assert_array_equal(observations[:, 4], [0] * 19 if wall_mode == "episode" else [0] + [1] * 18)
 
 
 def test_custom_rewards() -> None:
@@ -224,10 +245,10 @@ def test_numpy_actions_accepted() -> None:
     np.testing.assert_array_equal(env.position, [5.5, 2.0])
 
 
-# ------------------------------------------------------------------------------ env: wall randomness
-def test_wall_frequency_binomial() -> None:
+# ----------------------------------------------------------------------- env: wall randomness, "step" mode
+def test_wall_frequency_binomial_step_mode() -> None:
     """Among steps where the wall was absent, a fraction ~ wall_prob see it appear (4-sigma binomial band)."""
-    env = RandomBarrierEnv(wall_prob=0.03)
+    env = RandomBarrierEnv(wall_prob=0.03, wall_mode="step")
     cycle = [UP, DOWN, DOWN, UP]  # stays near the start: episodes never end by themselves
     env.reset(seed=123)
     absent_steps = appearances = t = 0
@@ -243,19 +264,19 @@ def test_wall_frequency_binomial() -> None:
     assert abs(appearances / n - p) <= 4 * math.sqrt(p * (1 - p) / n), appearances / n
 
 
-def test_wall_prob_zero_and_one() -> None:
-    never = RandomBarrierEnv(wall_prob=0.0)
+def test_wall_prob_zero_and_one_step_mode() -> None:
+    never = RandomBarrierEnv(wall_prob=0.0, wall_mode="step")
     never.reset(seed=0)
     cycle = [UP, DOWN, DOWN, UP]
     assert not any(never.step(cycle[t % 4])[4]["barrier_present"] for t in range(2000))
-    always = RandomBarrierEnv(wall_prob=1.0)
+    always = RandomBarrierEnv(wall_prob=1.0, wall_mode="step")
     for seed in range(20):
-        always.reset(seed=seed)
+        assert always.reset(seed=seed)[1] == {"barrier_present": False}  # absent at the start in this mode
         assert always.step(LEFT)[4]["barrier_appeared"] is True
 
 
-def test_no_draw_while_present() -> None:
-    env = RandomBarrierEnv(wall_prob=1.0)
+def test_no_draw_while_present_step_mode() -> None:
+    env = RandomBarrierEnv(wall_prob=1.0, wall_mode="step")
     env.reset(seed=0)
     before = env.np_random.bit_generator.state
     env.step(UP)  # one draw: the wall appears
@@ -266,7 +287,7 @@ def test_no_draw_while_present() -> None:
 
 
 def appearance_steps(seed: int, n_episodes: int = 10) -> list[int | None]:
-    env = RandomBarrierEnv(wall_prob=0.5)
+    env = RandomBarrierEnv(wall_prob=0.5, wall_mode="step")
     cycle, steps = [UP, DOWN, DOWN, UP], []
     for episode in range(n_episodes):
         env.reset(seed=seed if episode == 0 else None)
@@ -274,19 +295,132 @@ def appearance_steps(seed: int, n_episodes: int = 10) -> list[int | None]:
     return steps
 
 
-def test_seeded_determinism() -> None:
-    actions = [UP, UP, UP, LEFT, LEFT, DOWN, RIGHT, UP]
+def episode_walls(seed: int, n_episodes: int = 40) -> list[bool]:
     env = RandomBarrierEnv(wall_prob=0.5)
+    return [env.reset(seed=seed if episode == 0 else None)[1]["barrier_present"] for episode in range(n_episodes)]
+
+
+@pytest.mark.parametrize("wall_mode", WALL_MODES)
+def test_seeded_determinism(wall_mode) -> None:
+    actions = [UP, UP, UP, LEFT, LEFT, DOWN, RIGHT, UP]
+    env = RandomBarrierEnv(wall_prob=0.5, wall_mode=wall_mode)
     first, second = rollout(env, actions, seed=5), rollout(env, actions, seed=5)
     np.testing.assert_array_equal(first[0], second[0])
     assert first[1:] == second[1:]
-    assert appearance_steps(3) == appearance_steps(3)
-    assert appearance_steps(3) != appearance_steps(4)
+    draws = appearance_steps if wall_mode == "step" else episode_walls
+    assert draws(3) == draws(3)
+    assert draws(3) != draws(4)
+
+
+# -------------------------------------------------------------------- env: wall randomness, "episode" mode
+def test_wall_frequency_binomial_episode_mode() -> None:
+    """Over 20 000 resets, the wall lies on the floor in a fraction ~ wall_prob of them (4-sigma binomial band)."""
+    p, n = 0.03, 20_000
+    env = RandomBarrierEnv(wall_prob=p)
+    present = [env.reset(seed=2024 if i == 0 else None)[1]["barrier_present"] for i in range(n)]
+    assert all(type(flag) is bool for flag in present)
+    fraction = sum(present) / n
+    assert abs(fraction - p) <= 4 * math.sqrt(p * (1 - p) / n), fraction
+    # one seeded reset per seed: the first draw of each seed's generator
+    n_seeds = 5000
+    hits = sum(env.reset(seed=seed)[1]["barrier_present"] for seed in range(n_seeds))
+    assert abs(hits / n_seeds - p) <= 4 * math.sqrt(p * (1 - p) / n_seeds), hits / n_seeds
+
+
+def test_wall_prob_zero_and_one_episode_mode() -> None:
+    never, always = RandomBarrierEnv(wall_prob=0.0), RandomBarrierEnv(wall_prob=1.0)
+    never.reset(seed=0)
+    always.reset(seed=0)
+    for _ in range(2000):
+        assert never.reset()[1] == {"barrier_present": False} and not never.barrier_present
+        assert always.reset()[1] == {"barrier_present": True} and always.barrier_present
+    cycle = [UP, DOWN, DOWN, UP]
+    for t in range(200):  # never appears during the steps either, and the present wall stays
+        assert never.step(cycle[t % 4])[4]["barrier_present"] is False
+        info = always.step(cycle[t % 4])[4]
+        assert info["barrier_present"] is True and info["barrier_appeared"] is False
+
+
+def test_reset_draws_once_episode_mode() -> None:
+    """The wall of an episode is the first uniform draw of the reset's generator: ``random() < wall_prob``."""
+    env = RandomBarrierEnv(wall_prob=0.5)
+    for seed in range(50):
+        _, info = env.reset(seed=seed)
+        rng, _ = seeding.np_random(seed)
+        assert info["barrier_present"] == (rng.random() < 0.5)
+        assert env.np_random.bit_generator.state == rng.bit_generator.state  # exactly one draw
+
+
+def test_straight_route_crash_exact_episode_mode() -> None:
+    """The wall lies on the floor from the start, unseen: the robot drives into it at step 4 (y = 4.5)."""
+    env = RandomBarrierEnv(wall_prob=1.0)
+    _, reset_info = env.reset(seed=0)
+    assert reset_info == {"barrier_present": True} and env.barrier_present
+    observations, rewards, terminated, infos = rollout(env, [UP] * 4)
+    assert rewards == [-5.0, -5.0, -5.0, -50.0]
+    assert terminated == [False, False, False, True]
+    assert all(info["barrier_present"] for info in infos)
+    assert not any(info["barrier_appeared"] for info in infos)
+    assert [info["crash"] for info in infos] == [False, False, False, True]
+    assert infos[-1]["crash_into"] == "barrier" and infos[-1]["is_success"] is False
+    np.testing.assert_array_equal(observations[:, 4], [0, 0, 0, 0, 1])  # seen in the crash observation only
+    np.testing.assert_array_equal(env.position, [5.0, 4.5])
+    # until the crash, the observations are exactly those of an empty room: the risk cannot be seen coming
+    empty = rollout(RandomBarrierEnv(wall_prob=0.0), [UP] * 3)[0]
+    np.testing.assert_array_equal(observations[:4], empty)
+    # the next episode: present again (wall_prob 1), and unseen again
+    obs, info = env.reset()
+    assert obs[4] == 0.0 and info["barrier_present"] is True
+
+
+def test_side_crash_does_not_reveal_the_wall_episode_mode() -> None:
+    env = RandomBarrierEnv(wall_prob=1.0)
+    observations, rewards, _, infos = rollout(env, [LEFT] * 6)
+    assert rewards[-1] == -50.0 and infos[-1]["crash_into"] == "side" and infos[-1]["barrier_present"]
+    assert not observations[:, 4].any()
+
+
+@pytest.mark.parametrize("wall_prob", [0.0, 0.5, 1.0])
+def test_no_draw_during_steps_episode_mode(wall_prob) -> None:
+    env = RandomBarrierEnv(wall_prob=wall_prob)
+    cycle = [UP, DOWN, DOWN, UP]  # stays near the start: never terminates
+    for seed in range(4):  # with wall_prob 0.5, episodes with and without the wall
+        env.reset(seed=seed)
+        state = env.np_random.bit_generator.state
+        for t in range(100):
+            assert not env.step(cycle[t % 4])[2]
+        assert env.np_random.bit_generator.state == state
+    continuous = RandomBarrierEnv(wall_prob=wall_prob, continuous=True)
+    continuous.reset(seed=0)
+    state = continuous.np_random.bit_generator.state
+    continuous.step(np.float32([0.5, 0.5]))
+    assert continuous.np_random.bit_generator.state == state
+
+
+def test_straight_route_risk_episode_mode() -> None:
+    """wall_prob 0.03: the straight route returns 470, or -65 in ~3 % of the episodes; the detour always 415."""
+    env = RandomBarrierEnv(wall_prob=0.03)
+
+    def episode_return(actions, seed: int) -> float:
+        env.reset(seed=seed)
+        total = 0.0
+        for action in actions:
+            _, reward, terminated, _, _ = env.step(action)
+            total += reward
+            if terminated:
+                return total
+        raise AssertionError("the route did not end the episode")
+
+    straight = [episode_return([UP] * 7, seed) for seed in range(2000)]
+    detour = [episode_return(DETOUR, seed) for seed in range(200)]
+    assert set(straight) == {470.0, -65.0} and set(detour) == {415.0}
+    n, p = len(straight), 0.03
+    assert abs(straight.count(-65.0) / n - p) <= 4 * math.sqrt(p * (1 - p) / n)
 
 
 # -------------------------------------------------------------------------------------- env: render
 def test_render() -> None:
-    env = RandomBarrierEnv(wall_prob=1.0, render_mode="rgb_array")
+    env = RandomBarrierEnv(wall_prob=1.0, wall_mode="step", render_mode="rgb_array")
     env.reset(seed=0)
     image = env.render()
     assert image.shape == (200, 200, 3) and image.dtype == np.uint8
@@ -301,6 +435,13 @@ def test_render() -> None:
     assert cols.min() > 30 and cols.max() < 170  # gaps to the side walls
     with pytest.warns(UserWarning, match="render_mode"):
         assert RandomBarrierEnv().render() is None
+    # "episode" mode: the render (an observer's view) shows the wall on the floor that the robot does not see
+    hidden = RandomBarrierEnv(wall_prob=1.0, render_mode="rgb_array")
+    obs, _ = hidden.reset(seed=0)
+    assert obs[4] == 0.0 and is_colour(hidden.render(), BARRIER).sum() == barrier.sum()
+    empty = RandomBarrierEnv(wall_prob=0.0, render_mode="rgb_array")
+    empty.reset(seed=0)
+    assert not is_colour(empty.render(), BARRIER).any()
 
 
 # ------------------------------------------------------------------------------------- env: arguments
@@ -330,6 +471,10 @@ NAN, INF = float("nan"), float("inf")
         ({"goal_reward": "500"}, TypeError, "goal_reward"),
         ({"render_mode": "human"}, ValueError, "render_mode"),
         ({"render_mode": "rgb"}, ValueError, "render_mode"),
+        ({"wall_mode": "never"}, ValueError, "wall_mode"),
+        ({"wall_mode": None}, ValueError, "wall_mode"),
+        ({"wall_mode": 1}, ValueError, "wall_mode"),
+        ({"wall_mode": "Episode"}, ValueError, "wall_mode"),
     ],
 )
 def test_invalid_env_args(kwargs, error, name) -> None:

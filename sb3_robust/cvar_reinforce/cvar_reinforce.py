@@ -19,19 +19,15 @@ from sb3_robust.common.checks import (
     check_choice,
     check_float,
     check_int,
-    check_interval,
     check_off_policy_args,
-    check_str,
 )
 from sb3_robust.common.risk import (
-    check_step_size_exponents,
     empirical_cvar,
     empirical_var,
-    project,
     rockafellar_uryasev,
-    step_size,
 )
 from sb3_robust.cvar_reinforce.buffers import EpisodeBatch, EpisodeBuffer
+from sb3_robust.cvar_reinforce.lagrangian import LagrangianMixin, check_risk_arguments
 from sb3_robust.cvar_reinforce.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, ReinforcePolicy
 
 #: the values of ``constraint``
@@ -123,7 +119,7 @@ def leave_one_out_baseline(weights: th.Tensor) -> th.Tensor:
     return weights - (weights.sum() - weights) / (n - 1)
 
 
-class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
+class CVaRReinforce(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
     """
     CVaR-constrained policy gradient (CVaR-PG): episodic REINFORCE on the Lagrangian of a CVaR (or VaR) constraint
     on the episode cost, with the VaR estimate ν, the policy θ and the Lagrange multiplier λ updated on three
@@ -158,6 +154,8 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
         current progress remaining (from 1 to 0), which then multiplies the decay
     :param n_episodes_per_update: N, the complete episodes collected before each update
     :param gamma: Discount factor of the episode cost (the paper's CVaR results assume γ < 1; VaR allows γ = 1)
+    :param ent_coef: Entropy coefficient: θ's loss subtracts ``ent_coef`` times the mean entropy of π_θ over the
+        rollout's steps (0: none, the paper's; a small bonus keeps the policy exploring while λ grows)
     :param max_grad_norm: The maximum value for the gradient clipping of θ's step (None: no clipping, the paper's)
     :param constraint: ``"cvar"``, ``"var"`` or None (risk-neutral REINFORCE)
     :param confidence: α in (0, 1), the confidence level of the VaR / CVaR
@@ -202,6 +200,7 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
         "learning_rate",
         "n_episodes_per_update",
         "gamma",
+        "ent_coef",
         "max_grad_norm",
         "constraint",
         "confidence",
@@ -234,6 +233,7 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
         learning_rate: float | Schedule = 1e-3,
         n_episodes_per_update: int = 100,
         gamma: float = 0.99,
+        ent_coef: float = 0.0,
         max_grad_norm: float | None = None,
         constraint: str | None = "cvar",
         confidence: float = 0.95,
@@ -270,7 +270,7 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
             n_steps=1,
             gamma=checked["gamma"],
             gae_lambda=1.0,
-            ent_coef=0.0,
+            ent_coef=checked["ent_coef"],
             vf_coef=0.0,
             max_grad_norm=checked["max_grad_norm"],  # type: ignore[arg-type]
             use_sde=False,
@@ -308,38 +308,19 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
             {name: args[name] for name in ("learning_rate", "gamma", "verbose", "seed", "policy_kwargs", "tensorboard_log")}
         )
         checked["stats_window_size"] = check_int("stats_window_size", args["stats_window_size"], 1)
+        checked["ent_coef"] = check_float("ent_coef", args["ent_coef"], 0.0)
         baseline = checked["baseline"] = check_bool("baseline", args["baseline"])
         checked["n_episodes_per_update"] = check_int(
             "n_episodes_per_update", args["n_episodes_per_update"], 2 if baseline else 1
         )
-        optional = {
-            "max_grad_norm": lambda name, value: check_float(name, value, 0.0, low_open=True),
-            "policy_bound": lambda name, value: check_float(name, value, 0.0, low_open=True),
-            "var_init": check_float,
-            "var_bounds": check_interval,
-            "cost_info_key": check_str,
-            "threshold": check_float,
-        }
-        for name, check in optional.items():
-            checked[name] = None if args[name] is None else check(name, args[name])
+        for name in ("max_grad_norm", "policy_bound"):
+            value = args[name]
+            checked[name] = None if value is None else check_float(name, value, 0.0, low_open=True)
         constraint = args["constraint"]
         constraint = checked["constraint"] = check_choice(
             "constraint", None if constraint == "none" else constraint, CONSTRAINTS
         )
-        if complete and constraint is not None and checked["threshold"] is None:
-            measure = {"cvar": "CVaR", "var": "VaR"}[constraint]
-            raise ValueError(f"threshold (β, the bound on the {measure}) is required with constraint={constraint!r}, got None")
-        checked["confidence"] = check_float("confidence", args["confidence"], 0.0, 1.0, low_open=True, high_open=True)
-        checked["reward_scale"] = check_float("reward_scale", args["reward_scale"], 0.0, low_open=True)
-        lagrange_max = checked["lagrange_max"] = check_float("lagrange_max", args["lagrange_max"], 0.0)
-        checked["lagrange_init"] = check_float("lagrange_init", args["lagrange_init"], 0.0, lagrange_max)
-        checked["lagrange_lr"] = check_float("lagrange_lr", args["lagrange_lr"], 0.0)
-        checked["var_lr"] = check_float("var_lr", args["var_lr"], 0.0)
-        checked["step_size_exponents"] = check_step_size_exponents("step_size_exponents", args["step_size_exponents"])
-        checked["step_size_offset"] = check_float("step_size_offset", args["step_size_offset"], 0.0, low_open=True)
-        var_init, bounds = checked["var_init"], checked["var_bounds"]
-        if var_init is not None and bounds is not None and not bounds[0] <= var_init <= bounds[1]:
-            raise ValueError(f"var_init must lie in var_bounds={bounds}, got {var_init!r}")
+        checked.update(check_risk_arguments(args, constraint, complete))
         return checked
 
     def _setup_model(self) -> None:
@@ -357,14 +338,8 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
         self.rollout_buffer = EpisodeBuffer(
             self.n_episodes_per_update, self.observation_space, self.action_space, self.n_envs, self.gamma, self.device
         )
-        # λ, λ_max and ν (ν in the env's cost units): tensors saved with the model (the second list of
-        # _get_torch_save_params), so load() restores the learned values over these initial ones
-        constrained = self.constraint is not None
-        self.lagrange_multiplier = th.tensor(self.lagrange_init if constrained else 0.0, dtype=th.float64, device=self.device)
-        self.lagrange_multiplier_max = th.tensor(
-            self.lagrange_max if constrained else 0.0, dtype=th.float64, device=self.device
-        )
-        self.nu = th.tensor(0.0 if self.var_init is None else self.var_init, dtype=th.float64, device=self.device)
+        # λ, λ_max and ν (ν in the env's cost units), saved with the model: load() restores them over these
+        self._init_lagrangian()
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], ["lagrange_multiplier", "lagrange_multiplier_max", "nu"]
@@ -458,7 +433,7 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
         self.policy.set_training_mode(True)
         batch: EpisodeBatch = self.rollout_buffer.get()
         n_episodes = batch.returns.numel()
-        scale, alpha, k = self.reward_scale, self.confidence, self._n_updates
+        scale, alpha = self.reward_scale, self.confidence
         # J_j = −c Σ_t γ^t r_t (the objective cost) and D_j = c Σ_t γ^t cost_t (the constraint cost), (N,)
         objective_costs = -scale * batch.returns
         constraint_costs = scale * batch.costs
@@ -477,14 +452,18 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
         weights = leave_one_out_baseline(terms.weights) if self.baseline else terms.weights
 
         # θ_{k+1} = Γ_Θ[θ_k − ζ_2(k) (1/N) Σ_j ∇_θ log P_θ(ξ_j) w_j], log P_θ(ξ_j) = Σ_t log π_θ(a_t|s_t)
-        p_lagrange, p_policy, p_var = self.step_size_exponents
-        policy_step = step_size(self.lr_schedule(self._current_progress_remaining), p_policy, k, self.step_size_offset)
+        policy_step = self._step_size(1, self.lr_schedule(self._current_progress_remaining))
         update_learning_rate(self.policy.optimizer, policy_step)
         log_prob, entropy = self.policy.log_prob(batch.observations, batch.actions)  # (T,) over all steps
         step_weights = weights.to(log_prob.dtype)[batch.episode_index]  # w_{j(t)}, (T,)
         policy_loss = (step_weights * log_prob).sum() / n_episodes
+        loss = policy_loss
+        if self.ent_coef > 0.0:
+            if entropy is None:
+                raise ValueError(f"ent_coef={self.ent_coef} needs an entropy, which this action distribution lacks")
+            loss = loss - self.ent_coef * entropy.mean()  # an entropy bonus [ours: not in the paper]
         self.policy.optimizer.zero_grad()
-        policy_loss.backward()
+        loss.backward()
         if self.max_grad_norm is not None:
             th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
         self.policy.optimizer.step()
@@ -494,23 +473,9 @@ class CVaRReinforce(CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
                     parameter.clamp_(-self.policy_bound, self.policy_bound)
 
         if self.constraint is not None:
-            # ν_{k+1} = Γ_N[ν_k − ζ_3(k) ∂_ν L]: ζ_3 in the scaled units, Γ_N's interval in the env's
-            bounds = self.var_bounds if self.var_bounds is not None else self._cost_range
-            new_nu = project(
-                (nu - step_size(self.var_lr, p_var, k, self.step_size_offset) * terms.nu_gradient) / scale, bounds
-            )
-            # λ_{k+1} = Γ_Λ[λ_k + ζ_1(k) ∇_λ L]: λ rises while the constraint is violated (∇_λ L > 0)
-            lagrange_max = float(self.lagrange_multiplier_max)
-            new_lagrange = project(
-                float(self.lagrange_multiplier)
-                + step_size(self.lagrange_lr, p_lagrange, k, self.step_size_offset) * terms.lagrange_gradient,
-                (0.0, lagrange_max),
-            )
-            if lagrange_max > 0.0 and new_lagrange >= lagrange_max:
-                # λ at λ_max: the bound was too tight, double it [seed 002]
-                self.lagrange_multiplier_max.fill_(2.0 * lagrange_max)
-            self.nu.fill_(new_nu)
-            self.lagrange_multiplier.fill_(new_lagrange)
+            # ν_{k+1} = Γ_N[ν_k − ζ_3(k) ∂_ν L] and λ_{k+1} = Γ_Λ[λ_k + ζ_1(k) ∇_λ L], from ν_k and λ_k
+            self._update_nu(terms.nu_gradient, self.var_bounds if self.var_bounds is not None else self._cost_range)
+            self._update_lagrange_multiplier(terms.lagrange_gradient)
 
         self._n_updates += 1
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")

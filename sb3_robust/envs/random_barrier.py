@@ -1,9 +1,11 @@
 """
-The Random Barrier world: a point robot drives to a goal in a walled room where a red wall may appear at any step.
+The Random Barrier world: a point robot drives to a goal in a walled room where a red wall is sometimes in the way.
 
-:class:`Barrier` is the random-obstacle mechanism (an axis-aligned rectangle that appears with a fixed probability
-per step and then stays); :class:`RandomBarrierEnv` uses it at a fixed place, and
-:class:`~sb3_robust.wrappers.RandomBarrierWrapper` at random places in other planar navigation environments.
+:class:`Barrier` is the random-obstacle mechanism (an axis-aligned rectangle that appears on one draw with a fixed
+probability and then stays until removed); :class:`RandomBarrierEnv` uses it at a fixed place, drawn once per
+episode at ``reset()`` (``wall_mode="episode"``, the default: unseen until the robot runs into it) or at every step
+while absent (``wall_mode="step"``: in sight once it appeared), and :class:`~sb3_robust.wrappers.RandomBarrierWrapper`
+at every step at random places in other planar navigation environments.
 """
 
 from __future__ import annotations
@@ -22,6 +24,10 @@ SPEED_INCREMENT = 0.5
 #: Largest speed along each axis, in absolute units per step
 MAX_SPEED = 1.0
 
+#: When the red wall comes: "episode" (on the floor from the start with probability wall_prob, unseen until hit),
+#: "step" (appears at each step with probability wall_prob while absent, in sight from then on)
+WALL_MODES = ("episode", "step")
+
 #: Discrete actions: index → (axis, direction); 0 = up (+y), 1 = down (-y), 2 = left (-x), 3 = right (+x)
 ACTIONS: tuple[tuple[int, float], ...] = ((1, 1.0), (1, -1.0), (0, -1.0), (0, 1.0))
 
@@ -31,12 +37,14 @@ FLOOR, SIDE_WALL, GOAL, BARRIER, AGENT = (64, 64, 64), (40, 70, 200), (255, 200,
 
 class Barrier:
     """
-    A random obstacle: an axis-aligned rectangle that, while absent, appears with a fixed probability at each step.
+    A random obstacle: an axis-aligned rectangle that, while absent, appears with a fixed probability on each draw.
 
-    Once present it stays until :meth:`remove` (at the end of the episode). The rectangle is closed: a point on its
-    boundary touches it. With a fixed ``center`` it always appears there; without one, :meth:`try_appear` takes the
-    centre from a ``place`` function (a random draw), which may decline (return None): then no barrier appears at
-    that step.
+    :meth:`try_appear` is one appearance draw: the caller decides when to draw (:class:`RandomBarrierEnv` once per
+    episode at ``reset()`` in its ``"episode"`` wall mode, at each step in its ``"step"`` mode;
+    :class:`~sb3_robust.wrappers.RandomBarrierWrapper` at each step). Once present the barrier stays until
+    :meth:`remove` (at the end of the episode). The rectangle is closed: a point on its boundary touches it. With a
+    fixed ``center`` it always appears there; without one, :meth:`try_appear` takes the centre from a ``place``
+    function (a random draw), which may decline (return None): then no barrier appears on that draw.
 
     :param half_size: Half-widths ``(hx, hy)`` of the rectangle, finite numbers > 0
     :param center: Fixed centre ``(cx, cy)``, or None to place the barrier anew each time it appears
@@ -92,15 +100,15 @@ class Barrier:
         place: Callable[[np.random.Generator], np.ndarray | None] | None = None,
     ) -> bool:
         """
-        The appearance draw of one step: while absent, the barrier appears with ``probability``.
+        One appearance draw (of a step, or of an episode): while absent, the barrier appears with ``probability``.
 
         One uniform number is drawn from ``rng`` while the barrier is absent, none while it is present. On success
         the barrier appears at its fixed centre, or at ``place(rng)`` if it has none (no barrier if that is None).
 
         :param rng: The random generator (the environment's ``np_random``)
-        :param probability: The appearance probability of one step
+        :param probability: The appearance probability of one draw
         :param place: Draws a centre ``(cx, cy)`` or declines with None; needed without a fixed centre
-        :return: True if the barrier appeared at this step
+        :return: True if the barrier appeared on this draw
         """
         if self.present or not rng.random() < probability:
             return False
@@ -130,16 +138,34 @@ def _pair(name: str, value: Any, positive: bool = False) -> np.ndarray:
 
 class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
     """
-    Random Barrier world: a point robot drives to a goal in a walled room where a red wall may appear at any step.
+    Random Barrier world: a point robot drives to a goal in a walled room where a red wall is sometimes in the way.
 
     The gridless navigation task of the report on risk-constrained MDPs: the robot starts at the bottom of a walled
     square room and drives to a gold goal near the top; each step its action raises its velocity up, down, left or
-    right (the opposite direction stops it); at each step, with probability ``wall_prob``, a red wall appears
-    across the direct route and stays until the episode ends. Reaching the goal gives ``goal_reward`` (+500),
-    each other step ``step_reward`` (-5), and touching a side wall or the red wall ``crash_reward`` (-50); the
-    episode ends on the goal or on a crash. The straight route is short but risks a crash into a wall that
-    appears in front of the robot; the detour through a side gap is safe but longer: the risk/return trade-off
-    of a CVaR- or chance-constrained agent.
+    right (the opposite direction stops it); with probability ``wall_prob`` a red wall lies across the direct
+    route (how and when: ``wall_mode``, below). Reaching the goal gives ``goal_reward`` (+500), each other step
+    ``step_reward`` (-5), and touching a side wall or the red wall ``crash_reward`` (-50); the episode ends on the
+    goal or on a crash. The straight route is short but risks a crash into the red wall; the detour through a side
+    gap is safe but longer: the risk/return trade-off of a CVaR- or chance-constrained agent.
+
+    **Wall modes** (``wall_mode``):
+
+    - ``"episode"`` (the default, and that of the registered ids): at ``reset()``, with probability ``wall_prob``
+      (one draw of ``np_random``), the red wall lies on the floor for the whole episode; there is no draw during
+      the steps. It is *not* shown in the observation (flag 0) until the robot runs into it: the observation of
+      the crash step shows 1. ``info["barrier_present"]`` (of ``reset()`` and of every step) tells the truth,
+      ``info["barrier_appeared"]`` is always False. This follows the report's wording ("a box or a toy that was
+      sometimes left on the floor", and "the random wall appeared so seldomly" that 1000 episodes per update
+      "were needed for the agent to experience it"): the risk of the direct route cannot be seen coming, only
+      avoided by the choice of route. With the default layout and ``wall_prob=0.03``, the straight route (7 steps
+      up, return 470) crashes in 3 % of the episodes (at step 4, return -65: expected return 453.95), the detour
+      (18 steps, return 415) never: a risk-neutral agent drives straight, a risk-averse one takes the detour.
+    - ``"step"``: the wall is absent at ``reset()``; at each step while it is absent it appears with probability
+      ``wall_prob`` (one draw of ``np_random``), stays until the episode ends and is shown from then on (flag 1,
+      ``info["barrier_appeared"]`` True at the step it appeared). The risk is then partly visible and can be
+      reacted to: a wall that appears while the robot is still short of it can be seen and stopped before; only
+      one that appears at a step whose move ends in it cannot (driven blindly, the straight route returns 470
+      with probability ``0.97 ** 5`` ~ 0.86, -65 or -70 otherwise).
 
     **Layout** (ours: the report gives no coordinates). With ``L = room_size``, the room's interior is the open
     square ``(0, L)^2`` and the robot is a point:
@@ -159,36 +185,47 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
     ``Box(-1, 1, (2,))``) are accelerations: ``v = clip(v + SPEED_INCREMENT clip(a, -1, 1), -MAX_SPEED, MAX_SPEED)``
     componentwise (no stop rule). One step:
 
-    1. while the red wall is absent, it appears with probability ``wall_prob`` (one draw of ``np_random``);
+    1. ``"step"`` mode only: while the red wall is absent, it appears with probability ``wall_prob`` (one draw of
+       ``np_random``);
     2. the velocity is updated, then ``position += velocity``;
     3. crash: the position left the open room (a coordinate ``<= 0`` or ``>= L``, ``info["crash_into"] = "side"``)
-       or lies in the present red wall (``"barrier"``): reward ``crash_reward``, terminated;
+       or lies in the present red wall (``"barrier"``; in ``"episode"`` mode the wall is seen from then on):
+       reward ``crash_reward``, terminated;
     4. else, the position lies in the goal square: reward ``goal_reward``, terminated, ``info["is_success"]``;
     5. else reward ``step_reward``.
 
-    The crash and goal rewards replace the step reward. A wall that appears at a step is hit at that same step if
-    the move ends in it: the robot does not see it coming (the risk of the direct route).
+    The crash and goal rewards replace the step reward. In ``"step"`` mode a wall that appears at a step is hit at
+    that same step if the move ends in it (the robot did not see it coming).
 
     **Observation** (``Box`` of float32, shape ``(5,)``): ``[x / L, y / L, vx / MAX_SPEED, vy / MAX_SPEED,
-    barrier_present]`` in ``[0, 1] x [0, 1] x [-1, 1] x [-1, 1] x {0, 1}`` (after a side crash the reported
-    position is clipped into ``[0, L]``). The state is kept in float64 (:attr:`position`, :attr:`velocity`).
-    ``info``: ``"crash"``, ``"crash_into"`` (None, ``"side"`` or ``"barrier"``), ``"is_success"``,
-    ``"barrier_present"`` and ``"barrier_appeared"`` (at this step); after ``reset()`` only ``"barrier_present"``.
+    barrier_seen]`` in ``[0, 1] x [0, 1] x [-1, 1] x [-1, 1] x {0, 1}`` (after a side crash the reported
+    position is clipped into ``[0, L]``). The last entry is 1 when the red wall is present and in sight: from the
+    step it appeared in ``"step"`` mode, only in the crash observation in ``"episode"`` mode. The state is kept in
+    float64 (:attr:`position`, :attr:`velocity`). ``info``: ``"crash"``, ``"crash_into"`` (None, ``"side"`` or
+    ``"barrier"``), ``"is_success"``, ``"barrier_present"`` (the truth, seen or not) and ``"barrier_appeared"``
+    (at this step; always False in ``"episode"`` mode); after ``reset()`` only ``"barrier_present"`` (True only
+    in ``"episode"`` mode). :meth:`render` draws the red wall whenever it is present, seen by the robot or not.
 
     Registered as ``sb3_robust/RandomBarrier-v0`` (discrete) and ``sb3_robust/RandomBarrierContinuous-v0``
-    (``continuous=True``), with a 100-step time limit.
+    (``continuous=True``), with a 100-step time limit and the default ``wall_mode="episode"`` (pass
+    ``wall_mode="step"`` to ``gym.make`` for the other mode).
 
     :param room_size: Side length ``L`` of the square room, a finite number >= 2
-    :param wall_prob: Probability that the red wall appears at a step while it is absent, in ``[0, 1]``
+    :param wall_prob: Probability, in ``[0, 1]``, that the red wall lies on the floor in an episode
+        (``"episode"`` mode), or that it appears at a step while it is absent (``"step"`` mode)
     :param continuous: Use the continuous action space ``Box(-1, 1, (2,))`` instead of ``Discrete(4)``
     :param goal_reward: Reward on reaching the goal (a finite number)
     :param step_reward: Reward of every other step that does not crash (a finite number)
     :param crash_reward: Reward of a crash into a side wall or the red wall (a finite number)
+    :param wall_mode: When the red wall is drawn and when the robot sees it, one of ``WALL_MODES``: ``"episode"``
+        (once per episode at ``reset()``, unseen until run into) or ``"step"`` (at each step while absent, seen
+        from its appearance on)
     :param render_mode: None or ``"rgb_array"`` (a 200 x 200 image drawn with numpy)
     :raises TypeError: If a number is not a real number (strings and booleans included; numpy scalars are
         numbers) or ``continuous`` is not a bool
     :raises ValueError: If ``room_size`` < 2, ``wall_prob`` is not in ``[0, 1]``, a number is NaN or infinite,
-        or ``render_mode`` is not None or ``"rgb_array"``
+        ``wall_mode`` is not ``"episode"`` or ``"step"`` (None and non-strings included), or ``render_mode`` is
+        not None or ``"rgb_array"``
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -204,6 +241,7 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
         goal_reward: float = 500.0,
         step_reward: float = -5.0,
         crash_reward: float = -50.0,
+        wall_mode: str = "episode",
         render_mode: str | None = None,
     ) -> None:
         self.room_size = size = check_float("room_size", room_size, 2.0)
@@ -212,6 +250,7 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
         self.goal_reward = check_float("goal_reward", goal_reward)
         self.step_reward = check_float("step_reward", step_reward)
         self.crash_reward = check_float("crash_reward", crash_reward)
+        self.wall_mode = check_choice("wall_mode", wall_mode, WALL_MODES)
         self.render_mode = check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
 
         self._start = np.array([0.5 * size, 0.1 * size])
@@ -229,6 +268,7 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
             self.action_space = spaces.Discrete(len(ACTIONS))
         self._position = self._start.copy()
         self._velocity = np.zeros(2)
+        self._barrier_seen = False
 
     # ---------------------------------------------------------------------------------------- geometry
     @property
@@ -268,7 +308,7 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
 
     @property
     def barrier_present(self) -> bool:
-        """Whether the red wall has appeared in this episode."""
+        """Whether the red wall is present in this episode (seen by the robot or not: see ``wall_mode``)."""
         return self._barrier.present
 
     @property
@@ -286,22 +326,28 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
         size = self.room_size
         (x, y), (vx, vy) = self._position.tolist(), self._velocity.tolist()  # Python floats: faster than numpy ops
         x, y = min(max(x, 0.0), size) / size, min(max(y, 0.0), size) / size  # clipped after a side crash
-        barrier = 1.0 if self._barrier.present else 0.0
+        # a wall that appeared is in sight ("step"); one on the floor from the start only once run into ("episode")
+        barrier = 1.0 if self._barrier.present and (self.wall_mode == "step" or self._barrier_seen) else 0.0
         return np.array([x, y, vx / MAX_SPEED, vy / MAX_SPEED, barrier], dtype=np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """
-        Put the robot at the start, at rest, and remove the red wall.
+        Put the robot at the start, at rest, and remove the red wall; in ``"episode"`` mode, draw whether it lies on
+        the floor in this episode (with probability ``wall_prob``, unseen: the observation's flag is 0).
 
         :param seed: Seed of the environment's random generator (the red wall's appearance draws)
         :param options: Unused
-        :return: The first observation and ``{"barrier_present": False}``
+        :return: The first observation and ``{"barrier_present": ...}`` (always False in ``"step"`` mode)
         """
         super().reset(seed=seed)
         self._position = self._start.copy()
         self._velocity = np.zeros(2)
         self._barrier.remove()
-        return self._obs(), {"barrier_present": False}
+        self._barrier_seen = False
+        if self.wall_mode == "episode":
+            # the wall lies on the floor for this whole episode, unseen until the robot runs into it
+            self._barrier.try_appear(self.np_random, self.wall_prob)
+        return self._obs(), {"barrier_present": self._barrier.present}
 
     def _new_velocity(self, action: np.ndarray | int) -> np.ndarray:
         velocity = self._velocity.copy()
@@ -321,7 +367,7 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
 
     def step(self, action: np.ndarray | int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """
-        Draw the red wall's appearance, move the robot, then check for a crash and for the goal.
+        Draw the red wall's appearance (``"step"`` mode only), move the robot, then check for a crash and the goal.
 
         :param action: ``0..3`` (up, down, left, right), or two accelerations in ``[-1, 1]`` if ``continuous``
         :return: observation, reward (``goal_reward``, ``crash_reward`` or ``step_reward``), terminated (goal or
@@ -329,7 +375,7 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
         :raises ValueError: If the action is not one of ``0..3``, or not 2 finite numbers when ``continuous``
         """
         velocity = self._new_velocity(action)  # check the action before drawing anything
-        appeared = self._barrier.try_appear(self.np_random, self.wall_prob)
+        appeared = self.wall_mode == "step" and self._barrier.try_appear(self.np_random, self.wall_prob)
         self._velocity = velocity
         self._position = self._position + velocity
         (x, y), (goal_x, goal_y), size = self._position.tolist(), self._goal_center.tolist(), self.room_size
@@ -338,6 +384,7 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
             crash_into = "side"  # left the open room
         elif self._barrier.contains(self._position):
             crash_into = "barrier"
+            self._barrier_seen = True
         half = self._goal_half_width
         success = crash_into is None and abs(x - goal_x) <= half and abs(y - goal_y) <= half
         if crash_into is not None:

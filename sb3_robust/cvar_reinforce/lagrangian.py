@@ -1,0 +1,121 @@
+"""
+The Lagrangian machinery shared by CVaRReinforce and CVaRActorCritic: the risk arguments and their checks, the
+learned scalars λ, λ_max and ν, and their projected Robbins–Monro steps.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+
+from sb3_robust.common.checks import check_float, check_interval, check_str
+from sb3_robust.common.risk import check_step_size_exponents, project, step_size
+
+#: the constructor arguments of the risk constraint, shared by both algorithms
+RISK_ARGUMENTS = (
+    "confidence",
+    "threshold",
+    "cost_info_key",
+    "reward_scale",
+    "lagrange_init",
+    "lagrange_max",
+    "lagrange_lr",
+    "var_init",
+    "var_lr",
+    "var_bounds",
+    "step_size_exponents",
+    "step_size_offset",
+)
+#: the measure each constraint bounds, for messages
+MEASURES = {"cvar": "CVaR", "var": "VaR"}
+
+
+def check_risk_arguments(args: dict[str, Any], constraint: str | None, complete: bool = True) -> dict[str, Any]:
+    """
+    Check the risk constraint's arguments (the names of :data:`RISK_ARGUMENTS`).
+
+    :param args: argument name → value
+    :param constraint: ``"cvar"``, ``"var"`` or None (already checked)
+    :param complete: whether these are the final values (False while ``load()`` builds the model from the
+        defaults): then a constraint needs a threshold
+    :return: the checked values, converted to plain Python types
+    :raises TypeError: for a value of the wrong kind
+    :raises ValueError: for a value out of range, or a constraint without a threshold
+    """
+    checked: dict[str, Any] = {}
+    optional = {"var_init": check_float, "var_bounds": check_interval, "cost_info_key": check_str, "threshold": check_float}
+    for name, check in optional.items():
+        checked[name] = None if args[name] is None else check(name, args[name])
+    if complete and constraint is not None and checked["threshold"] is None:
+        raise ValueError(
+            f"threshold (β, the bound on the {MEASURES[constraint]}) is required with constraint={constraint!r}, got None"
+        )
+    checked["confidence"] = check_float("confidence", args["confidence"], 0.0, 1.0, low_open=True, high_open=True)
+    checked["reward_scale"] = check_float("reward_scale", args["reward_scale"], 0.0, low_open=True)
+    lagrange_max = checked["lagrange_max"] = check_float("lagrange_max", args["lagrange_max"], 0.0)
+    checked["lagrange_init"] = check_float("lagrange_init", args["lagrange_init"], 0.0, lagrange_max)
+    checked["lagrange_lr"] = check_float("lagrange_lr", args["lagrange_lr"], 0.0)
+    checked["var_lr"] = check_float("var_lr", args["var_lr"], 0.0)
+    checked["step_size_exponents"] = check_step_size_exponents("step_size_exponents", args["step_size_exponents"])
+    checked["step_size_offset"] = check_float("step_size_offset", args["step_size_offset"], 0.0, low_open=True)
+    var_init, bounds = checked["var_init"], checked["var_bounds"]
+    if var_init is not None and bounds is not None and not bounds[0] <= var_init <= bounds[1]:
+        raise ValueError(f"var_init must lie in var_bounds={bounds}, got {var_init!r}")
+    return checked
+
+
+class LagrangianMixin:
+    """
+    λ, λ_max and ν of a risk-constrained algorithm, as float64 tensors saved with the model (the second list of
+    ``_get_torch_save_params``: SB3's pattern for a learned scalar), and their projected steps.
+
+    ν is kept in the env's cost units; the algorithms work in the scaled units (``reward_scale`` times them).
+    Classes using it set ``constraint``, ``lagrange_init``, ``lagrange_max``, ``var_init``, ``var_lr``,
+    ``lagrange_lr``, ``step_size_exponents``, ``step_size_offset``, ``reward_scale`` and ``device``.
+    """
+
+    lagrange_multiplier: th.Tensor
+    lagrange_multiplier_max: th.Tensor
+    nu: th.Tensor
+    _n_updates: int
+
+    def _init_lagrangian(self) -> None:
+        """Create λ_0, λ_max and ν_0 (``load()`` then restores the saved values over them)."""
+        constrained = getattr(self, "constraint", "cvar") is not None
+        device = self.device  # type: ignore[attr-defined]
+        self.lagrange_multiplier = th.tensor(self.lagrange_init if constrained else 0.0, dtype=th.float64, device=device)  # type: ignore[attr-defined]
+        self.lagrange_multiplier_max = th.tensor(self.lagrange_max if constrained else 0.0, dtype=th.float64, device=device)  # type: ignore[attr-defined]
+        self.nu = th.tensor(0.0 if self.var_init is None else self.var_init, dtype=th.float64, device=device)  # type: ignore[attr-defined]
+
+    def _step_size(self, which: int, scale: float) -> float:
+        """ζ_i(k) = scale / (1 + k/κ)^{p_i}; ``which`` 0: λ, 1: θ, 2: ν."""
+        return step_size(scale, self.step_size_exponents[which], self._n_updates, self.step_size_offset)  # type: ignore[attr-defined]
+
+    def _update_nu(self, nu_gradient: float, bounds: tuple[float, float] | list[float]) -> None:
+        """
+        ν_{k+1} = Γ_N[ν_k − ζ_3(k) ∂_ν L]: the gradient and ζ_3 in the scaled units, Γ_N's interval in the env's.
+
+        :param nu_gradient: ∂_ν L, in the scaled units
+        :param bounds: Γ_N's interval, in the env's cost units
+        """
+        scale = self.reward_scale  # type: ignore[attr-defined]
+        nu = scale * float(self.nu) - self._step_size(2, self.var_lr) * nu_gradient  # type: ignore[attr-defined]
+        self.nu.fill_(project(nu / scale, bounds))
+
+    def _update_lagrange_multiplier(self, lagrange_gradient: float) -> None:
+        """
+        λ_{k+1} = Γ_Λ[λ_k + ζ_1(k) ∇_λ L], Γ_Λ the clip to [0, λ_max]: λ rises while the constraint is violated
+        (∇_λ L > 0); when λ reaches λ_max, λ_max doubles [seed 002].
+
+        :param lagrange_gradient: ∇_λ L, the constraint's estimated violation (in the scaled units)
+        """
+        lagrange_max = float(self.lagrange_multiplier_max)
+        step = self._step_size(0, self.lagrange_lr)  # type: ignore[attr-defined]
+        new_lagrange = project(float(self.lagrange_multiplier) + step * lagrange_gradient, (0.0, lagrange_max))
+        if lagrange_max > 0.0 and new_lagrange >= lagrange_max:
+            self.lagrange_multiplier_max.fill_(2.0 * lagrange_max)
+        self.lagrange_multiplier.fill_(new_lagrange)
+
+
+__all__ = ["MEASURES", "RISK_ARGUMENTS", "LagrangianMixin", "check_risk_arguments"]

@@ -14,7 +14,7 @@ from sb3_robust.envs import register_envs
 if TYPE_CHECKING:
     from sb3_robust.aeap import AEAP
     from sb3_robust.ar_ddpg import ActionRobustDDPG
-    from sb3_robust.cvar_reinforce import CVaRReinforce
+    from sb3_robust.cvar_reinforce import CVaRActorCritic, CVaRReinforce
     from sb3_robust.gamid_td3 import GamidTD3
 
 # Read version from file
@@ -28,6 +28,7 @@ register_envs()
 _LAZY = {
     "ActionRobustDDPG": "sb3_robust.ar_ddpg",
     "AEAP": "sb3_robust.aeap",
+    "CVaRActorCritic": "sb3_robust.cvar_reinforce",
     "CVaRReinforce": "sb3_robust.cvar_reinforce",
     "GamidTD3": "sb3_robust.gamid_td3",
 }
@@ -45,4 +46,4 @@ def __dir__() -> list[str]:
     return sorted([*globals(), *_LAZY])
 
 
-__all__ = ["AEAP", "ActionRobustDDPG", "CVaRReinforce", "GamidTD3", "__version__", "register_envs"]
+__all__ = ["AEAP", "ActionRobustDDPG", "CVaRActorCritic", "CVaRReinforce", "GamidTD3", "__version__", "register_envs"]

@@ -9,13 +9,14 @@
 # direct route's cost at 0.95 is a crash's; a threshold of -300 admits only the detour.
 # The settings of benchmarks/random_barrier.py (docs/modules/cvar_reinforce.md).
 sb3_robust/RandomBarrier-v0: &random-barrier
-  n_timesteps: !!float 3e5
+  n_timesteps: !!float 2e5
   policy: MlpPolicy
   n_episodes_per_update: 100
   gamma: 1.0
-  learning_rate: !!float 1e-2
+  learning_rate: !!float 3e-3
   step_size_offset: 50
   baseline: true
+  ent_coef: 0.01
   reward_scale: 0.01
   constraint: cvar
   confidence: 0.95
@@ -23,7 +24,7 @@ sb3_robust/RandomBarrier-v0: &random-barrier
   lagrange_init: 0.0
   lagrange_max: 10.0
   lagrange_lr: 0.1
-  var_lr: 0.05
+  var_lr: 0.002
 
 # Continuous accelerations in the same world
 sb3_robust/RandomBarrierContinuous-v0:

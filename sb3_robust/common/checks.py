@@ -381,6 +381,9 @@ def check_train_freq_value(name: str, value: Any) -> int | tuple[int, str]:
 
 #: SB3's off-policy arguments that :func:`check_off_policy_args` returns converted to plain Python types
 #: (SB3 rejects some numpy scalars)
+#: constructor arguments that SB3 keeps under another attribute name
+ATTRIBUTE_NAMES = {"stats_window_size": "_stats_window_size"}
+
 OFF_POLICY_ARGUMENTS = (
     "learning_rate",
     "buffer_size",
@@ -613,6 +616,7 @@ class CheckedLoadMixin:
 
 
 __all__ = [
+    "ATTRIBUTE_NAMES",
     "OFF_POLICY_ARGUMENTS",
     "CheckedLoadMixin",
     "SpaceCheckMixin",

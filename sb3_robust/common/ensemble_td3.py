@@ -16,6 +16,7 @@ from stable_baselines3.td3.td3 import TD3
 from torch.nn import functional as F
 
 from sb3_robust.common.checks import (
+    ATTRIBUTE_NAMES,
     OFF_POLICY_ARGUMENTS,
     CheckedLoadMixin,
     SpaceCheckMixin,
@@ -29,8 +30,6 @@ from sb3_robust.common.ensemble import ActorEnsemble, EnsembleTD3Policy
 
 #: TD3's arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
 BASE_ARGUMENTS = (*OFF_POLICY_ARGUMENTS, "policy_delay", "target_policy_noise", "target_noise_clip", "stats_window_size")
-#: argument name → the attribute where SB3 keeps it, where they differ
-ATTRIBUTE_NAMES = {"stats_window_size": "_stats_window_size"}
 #: TD3's arguments checked but passed on unchanged
 PASSED_ARGUMENTS = ("action_noise", "replay_buffer_class", "replay_buffer_kwargs", "policy_kwargs", "tensorboard_log")
 

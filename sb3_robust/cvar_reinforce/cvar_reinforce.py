@@ -284,9 +284,7 @@ class CVaRReinforce(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, OnPolicy
             _init_setup_model=False,
             supported_action_spaces=self._supported_action_space_types,
         )
-        for name in self.checked_arguments:
-            if name not in ("tensorboard_log", "policy_kwargs", "learning_rate"):
-                setattr(self, name, checked[name])
+        self._store_checked(checked)
         # Plain-Python state lives here, not in _setup_model (which load() calls after restoring the saved values):
         # whether ν has its initial value yet, the range of the constraint costs seen (Γ_N's default interval)
         self._nu_initialised = var_init is not None
@@ -324,11 +322,7 @@ class CVaRReinforce(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, OnPolicy
         return checked
 
     def _setup_model(self) -> None:
-        # load() skips __init__: check the saved values and the caller's overrides again
-        checked = self._check_arguments({name: getattr(self, name) for name in self.checked_arguments})
-        for name in self.checked_arguments:
-            if name not in ("tensorboard_log", "policy_kwargs", "learning_rate"):
-                setattr(self, name, checked[name])
+        self._recheck_arguments()  # load() skips __init__: the saved values and the caller's overrides
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         self.policy = self.policy_class(  # type: ignore[assignment]

@@ -9,7 +9,7 @@ from typing import Any
 
 import torch as th
 
-from sb3_robust.common.checks import check_float, check_interval, check_str
+from sb3_robust.common.checks import ATTRIBUTE_NAMES, check_float, check_interval, check_str
 from sb3_robust.common.risk import check_step_size_exponents, project, step_size
 
 #: the constructor arguments of the risk constraint, shared by both algorithms
@@ -79,6 +79,28 @@ class LagrangianMixin:
     lagrange_multiplier_max: th.Tensor
     nu: th.Tensor
     _n_updates: int
+
+    #: constructor arguments the class checks (at construction and after load())
+    checked_arguments: tuple[str, ...]
+    #: arguments SB3 stores or converts itself (not set from the checked values)
+    _stored_by_sb3 = ("tensorboard_log", "policy_kwargs", "learning_rate")
+
+    def _store_checked(self, checked: dict[str, Any]) -> None:
+        """Set the checked values as attributes (under SB3's names where they differ)."""
+        for name in self.checked_arguments:
+            if name not in self._stored_by_sb3:
+                setattr(self, ATTRIBUTE_NAMES.get(name, name), checked[name])
+
+    def _recheck_arguments(self) -> None:
+        """
+        Check the model's values again (``load()`` skips ``__init__``): the saved ones and the caller's overrides,
+        which ``load()`` sets under the argument's name.
+        """
+        for name, attribute in ATTRIBUTE_NAMES.items():
+            if name in self.__dict__:
+                setattr(self, attribute, self.__dict__.pop(name))
+        values = {name: getattr(self, ATTRIBUTE_NAMES.get(name, name)) for name in self.checked_arguments}
+        self._store_checked(self._check_arguments(values))  # type: ignore[attr-defined]
 
     def _init_lagrangian(self) -> None:
         """Create λ_0, λ_max and ν_0 (``load()`` then restores the saved values over them)."""

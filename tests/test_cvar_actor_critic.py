@@ -1,0 +1,208 @@
+"""
+CVaRActorCritic: the augmented MDP (budget x, terminal cost), the reduction to A2C, the ν and λ steps, save/load.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import A2C
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import BitFlippingEnv
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+
+from sb3_robust import CVaRActorCritic
+from sb3_robust.cvar_reinforce import BudgetVecEnv
+
+TINY = dict(policy_kwargs=dict(net_arch=[8]))
+
+
+class ThreeSteps(gym.Env):
+    """Episodes of 3 steps; step t (0-based) has reward −(t + 1) (a cost of t + 1), ``info["risk"] = 10 (t + 1)``."""
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(2, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.t += 1
+        return np.full(2, 0.1 * self.t, dtype=np.float32), -float(self.t), self.t >= 3, False, {"risk": 10.0 * self.t}
+
+
+class NoisyCost(gym.Env):
+    """One step, cost uniform on [0, 100) whatever the action."""
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return np.ones(1, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        return np.ones(1, dtype=np.float32), -100.0 * float(self.np_random.random()), True, False, {}
+
+
+@pytest.mark.parametrize("cost_info_key", [None, "risk"])
+def test_budget_env_is_the_augmented_mdp(cost_info_key: str | None) -> None:
+    """x_0 = ν, x' = (x − c)/γ; the discounted return is −(D + λ(D − ν)⁺/(1 − α)); the next episode restarts x."""
+    gamma, alpha, lam, nu, scale = 0.9, 0.8, 2.0, 2.5, 0.5
+    unit = 10.0 if cost_info_key else 1.0
+    env = BudgetVecEnv(make_vec_env(ThreeSteps, n_envs=1), gamma, alpha, scale, cost_info_key)
+    env.nu, env.lagrange_multiplier = nu, lam
+    observations = [env.reset()]
+    rewards, infos = [], []
+    for _ in range(3):
+        obs, reward, done, info = env.step(np.array([0]))
+        observations.append(obs)
+        rewards.append(float(reward[0]))
+        infos.append(info[0])
+    costs = [scale * unit * (t + 1) for t in range(3)]
+    budgets = [nu]
+    for cost in costs:
+        budgets.append((budgets[-1] - cost) / gamma)
+    cost = sum(gamma**t * c for t, c in enumerate(costs))  # D
+    np.testing.assert_allclose([o[0, -1] for o in observations[:3]], budgets[:3], rtol=1e-6)
+    assert observations[3][0, -1] == pytest.approx(nu)  # the VecEnv reset: the next episode's budget
+    np.testing.assert_allclose(infos[2]["terminal_observation"], [0.3, 0.3, budgets[3]], rtol=1e-6)
+    assert infos[2]["TimeLimit.truncated"] is False
+    terminal = gamma * lam * max(-budgets[3], 0.0) / (1 - alpha)
+    np.testing.assert_allclose(rewards, [-costs[0], -costs[1], -costs[2] - terminal], rtol=1e-6)
+    discounted = sum(gamma**t * r for t, r in enumerate(rewards))
+    assert discounted == pytest.approx(-(cost + lam * max(cost - nu, 0.0) / (1 - alpha)), rel=1e-6)
+    assert env.finished == [pytest.approx((cost, max(cost - nu, 0.0)))]
+    assert len(env.initial_observations) == 2  # the two episode starts
+
+    # evaluation: the same budgets, the env's own rewards
+    plain = BudgetVecEnv(make_vec_env(ThreeSteps, n_envs=1), gamma, alpha, scale, cost_info_key, shape_rewards=False)
+    plain.nu, plain.lagrange_multiplier = nu, lam
+    plain.reset()
+    assert [float(plain.step(np.array([0]))[1][0]) for _ in range(3)] == [-1.0, -2.0, -3.0]
+
+
+def test_budget_env_needs_flat_observations() -> None:
+    with pytest.raises(TypeError, match="observation_space"):
+        BudgetVecEnv(make_vec_env(lambda: BitFlippingEnv(n_bits=3), n_envs=1), 0.99, 0.9)
+    with pytest.raises(TypeError, match="observation_space"):
+        CVaRActorCritic("MlpPolicy", BitFlippingEnv(n_bits=3), threshold=1.0)
+
+
+def test_zero_multiplier_is_a2c() -> None:
+    """λ ≡ 0 and ν fixed: the same updates as SB3's A2C on (s, ν) from the same seed (step decay switched off)."""
+    kwargs = dict(n_steps=8, gamma=0.95, gae_lambda=0.0, seed=3, **TINY)
+    ours = CVaRActorCritic(
+        "MlpPolicy",
+        "CartPole-v1",
+        threshold=0.0,
+        lagrange_max=0.0,
+        var_init=1.5,
+        var_lr=0.0,
+        var_bounds=(-1e3, 1e3),
+        step_size_offset=1e15,
+        **kwargs,
+    )
+    ours.learn(160)
+    env = BudgetVecEnv(make_vec_env("CartPole-v1", n_envs=1), 0.95, 0.95)
+    env.nu = 1.5
+    reference = A2C("MlpPolicy", env, **kwargs)
+    reference.learn(160)
+    assert ours._n_updates == reference._n_updates == 20
+    for got, expected in zip(ours.policy.state_dict().values(), reference.policy.state_dict().values(), strict=True):
+        th.testing.assert_close(got, expected)
+    assert float(ours.nu) == 1.5 and float(ours.lagrange_multiplier) == 0.0
+
+
+def test_nu_step_is_the_critic_finite_difference() -> None:
+    """ν ← ν − ζ_3(λ + ∂_ν V_D(s_0, ν)): with a critic V_D(s, x) = (x − 3)², exactly ν − ζ_3(λ + 2(ν − 3))."""
+    model = CVaRActorCritic(
+        "MlpPolicy", "CartPole-v1", threshold=0.0, lagrange_init=0.5, lagrange_lr=0.0, var_init=1.0, var_lr=0.1,
+        var_bounds=(-100.0, 100.0), n_steps=4, seed=0, **TINY,
+    )  # fmt: skip
+    model.set_logger(configure(None, [""]))
+
+    def critic(obs: th.Tensor) -> th.Tensor:
+        return -((obs[:, -1:] - 3.0) ** 2)  # V = −V_D
+
+    model.policy.predict_values = critic  # type: ignore[method-assign]
+    expected = []
+    for k in range(3):
+        nu = float(model.nu)
+        step = 0.1 / (1 + k) ** 0.51
+        expected.append(nu - step * (0.5 + 2 * (nu - 3.0)))
+        model.learn(4, reset_num_timesteps=False)
+        assert float(model.nu) == pytest.approx(expected[-1], rel=1e-6)  # the critic sees float32 budgets
+    assert float(model.lagrange_multiplier) == 0.5
+
+
+@pytest.mark.parametrize("threshold, rises", [(20.0, True), (500.0, False)])
+def test_multiplier_follows_the_violation(threshold: float, rises: bool) -> None:
+    """CVaR_0.9 of U[0, 100) is 95: β = 20 is violated (λ rises, λ_max doubles), β = 500 is not (λ falls to 0)."""
+    model = CVaRActorCritic(
+        "MlpPolicy", NoisyCost(), threshold=threshold, confidence=0.9, gamma=1.0, n_steps=50, var_init=50.0, var_lr=0.0,
+        lagrange_init=3.0, lagrange_max=4.0, lagrange_lr=1.0, seed=0, **TINY,
+    )  # fmt: skip
+    values = []
+    for _ in range(5):
+        model.learn(50, reset_num_timesteps=False)
+        values.append((float(model.lagrange_multiplier), float(model.lagrange_multiplier_max)))
+    lambdas = [lam for lam, _ in values]
+    if rises:
+        assert lambdas == sorted(lambdas) and lambdas[0] > 3.0 and values[-1][1] > 4.0
+    else:
+        assert lambdas[-1] == 0.0 and min(lambdas) >= 0.0
+    assert all(0.0 <= lam <= cap for lam, cap in values)
+
+
+def test_save_load_and_evaluate(tmp_path) -> None:
+    model = CVaRActorCritic("MlpPolicy", "CartPole-v1", threshold=-50.0, lagrange_init=1.0, n_steps=8, seed=0, **TINY)
+    model.learn(400)
+    obs = np.stack([model.observation_space.sample() for _ in range(4)])
+    actions, _ = model.predict(obs, deterministic=True)
+    state = (float(model.lagrange_multiplier), float(model.lagrange_multiplier_max), float(model.nu), model._cost_range)
+    model.save(tmp_path / "ac.zip")
+
+    loaded = CVaRActorCritic.load(tmp_path / "ac.zip", env="CartPole-v1")  # a raw env: wrapped with the saved settings
+    assert isinstance(loaded.env, BudgetVecEnv) and loaded.env.gamma == model.gamma
+    assert (float(loaded.lagrange_multiplier), float(loaded.lagrange_multiplier_max), float(loaded.nu)) == state[:3]
+    assert loaded._cost_range == state[3]
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], actions)
+    n_updates = loaded._n_updates
+    loaded.learn(80, reset_num_timesteps=False)
+    assert loaded._n_updates > n_updates
+    mean, _ = evaluate_policy(loaded, loaded.wrap_env("CartPole-v1"), n_eval_episodes=2)
+    assert mean > 0  # CartPole's own rewards (+1 per step), not the augmented costs
+    with pytest.raises(ValueError, match="spsa_delta"):
+        CVaRActorCritic.load(tmp_path / "ac.zip", spsa_delta=0.0)
+    with pytest.raises(TypeError, match="baseline"):
+        CVaRActorCritic.load(tmp_path / "ac.zip", baseline=True)  # CVaRReinforce's argument
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        (dict(threshold=None), ValueError, "threshold"),
+        (dict(gamma=0.0), ValueError, "gamma"),
+        (dict(gae_lambda=1.5), ValueError, "gae_lambda"),
+        (dict(spsa_delta=0.0), ValueError, "spsa_delta"),
+        (dict(n_steps=0), ValueError, "n_steps"),
+        (dict(vf_coef=-1.0), ValueError, "vf_coef"),
+        (dict(confidence=1.0), ValueError, "confidence"),
+        (dict(step_size_exponents=(0.6, 0.6, 0.55)), ValueError, "step_size_exponents"),
+        (dict(use_rms_prop="yes"), TypeError, "use_rms_prop"),
+        (dict(normalize_advantage=1), TypeError, "normalize_advantage"),
+    ],
+)
+def test_bad_arguments(kwargs: dict[str, Any], error: type[Exception], match: str) -> None:
+    with pytest.raises(error, match=match):
+        CVaRActorCritic("MlpPolicy", "NoSuchEnv-v0", **{"threshold": 1.0, **kwargs})

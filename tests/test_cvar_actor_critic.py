@@ -64,7 +64,7 @@ def test_budget_env_is_the_augmented_mdp(cost_info_key: str | None) -> None:
     observations = [env.reset()]
     rewards, infos = [], []
     for _ in range(3):
-        obs, reward, done, info = env.step(np.array([0]))
+        obs, reward, _, info = env.step(np.array([0]))
         observations.append(obs)
         rewards.append(float(reward[0]))
         infos.append(info[0])

@@ -51,7 +51,7 @@ class BudgetVecEnv(VecEnvWrapper):
 
     With ``shape_rewards=False`` the rewards are left as they are (for evaluation: x still follows the costs).
 
-    :param venv: the vectorised env; its observations must be flat ``Box``es
+    :param venv: the vectorised env; its observations must be flat ``Box`` spaces
     :param gamma: γ of the cost and of x's update, in (0, 1]
     :param confidence: α, the CVaR's confidence level
     :param reward_scale: c > 0, the scale of the costs

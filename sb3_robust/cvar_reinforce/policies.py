@@ -111,7 +111,7 @@ class ReinforcePolicy(ActorCriticPolicy):
 
     def log_prob(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor | None]:
         """
-        log π_θ(a|s) and the entropy of π_θ(·|s), with gradients.
+        ``log π_θ(a|s)`` and the entropy of ``π_θ(·|s)``, with gradients.
 
         :param obs: Observations, batch first
         :param actions: The actions taken, batch first

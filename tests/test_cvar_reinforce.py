@@ -404,3 +404,31 @@ def test_step_size_exponents_are_validated(exponents: Any, match: str) -> None:
         check_step_size_exponents("step_size_exponents", exponents)
     with pytest.raises((ValueError, TypeError), match="step_size_exponents"):
         CVaRReinforce("MlpPolicy", "NoSuchEnv-v0", threshold=1.0, step_size_exponents=exponents)
+
+
+def test_cost_info_key_must_hold_numbers() -> None:
+    class Worded(CostBandit):
+        def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+            obs, reward, terminated, truncated, info = super().step(action)
+            return obs, reward, terminated, truncated, {**info, "cost": "high"}
+
+    model = CVaRReinforce("MlpPolicy", Worded(), n_episodes_per_update=2, threshold=1.0, cost_info_key="cost", **TINY)
+    with pytest.raises(ValueError, match=r"cost_info_key='cost' must hold a number.*'high'"):
+        model.learn(10)
+
+
+def test_risk_neutral_model_loaded_with_a_constraint(tmp_path) -> None:
+    """REINFORCE saved, loaded with a CVaR constraint: λ starts at 0 under λ_max = lagrange_max and can rise."""
+    neutral = CVaRReinforce(
+        "MlpPolicy", CostBandit((0.0, 0.0), noise=100.0), constraint=None, n_episodes_per_update=20, **TINY
+    )
+    neutral.learn(40)
+    neutral.save(tmp_path / "neutral.zip")
+    constrained = CVaRReinforce.load(
+        tmp_path / "neutral.zip", env=CostBandit((0.0, 0.0), noise=100.0), constraint="cvar", threshold=20.0, lagrange_lr=1.0
+    )
+    assert float(constrained.lagrange_multiplier) == 0.0 and float(constrained.lagrange_multiplier_max) == 100.0
+    constrained.learn(40, reset_num_timesteps=False)
+    assert float(constrained.lagrange_multiplier) > 0.0
+    with pytest.raises(ValueError, match="threshold"):
+        CVaRReinforce.load(tmp_path / "neutral.zip", constraint="var")

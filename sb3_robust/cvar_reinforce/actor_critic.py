@@ -28,6 +28,7 @@ from sb3_robust.common.checks import (
     check_off_policy_args,
 )
 from sb3_robust.common.risk import empirical_cvar
+from sb3_robust.cvar_reinforce.cvar_reinforce import step_costs_from_info
 from sb3_robust.cvar_reinforce.lagrangian import RISK_ARGUMENTS, LagrangianMixin, check_risk_arguments
 
 #: how many episode starts s_0 the ν step averages the critic over
@@ -117,7 +118,7 @@ class BudgetVecEnv(VecEnvWrapper):
         if self.cost_info_key is None:
             costs = -np.asarray(rewards, dtype=np.float64)
         else:
-            costs = np.array([float(info[self.cost_info_key]) for info in infos])
+            costs = step_costs_from_info(infos, self.cost_info_key)
         costs = self.reward_scale * costs  # c_t, scaled
         self._cost += self._discount * costs
         self._discount *= self.gamma

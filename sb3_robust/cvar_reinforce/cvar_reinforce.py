@@ -108,6 +108,25 @@ def var_lagrangian_terms(
     return LagrangianTerms(weights, 0.0, exceed.mean().item() - (1.0 - confidence))
 
 
+def step_costs_from_info(infos: list[dict[str, Any]], key: str) -> np.ndarray:
+    """
+    The cost of each env's step, ``info[key]``.
+
+    :param infos: the step infos of a VecEnv
+    :param key: the ``cost_info_key``
+    :return: (n_envs,) float64
+    :raises ValueError: naming ``cost_info_key`` if an info lacks the key or holds no number there
+    """
+    try:
+        return np.array([float(info[key]) for info in infos])
+    except KeyError:
+        keys = sorted(name for name in infos[0] if name != "terminal_observation")
+        raise ValueError(f"cost_info_key={key!r} is not in the env's step info (its keys: {keys})") from None
+    except (TypeError, ValueError):
+        values = [info[key] for info in infos]
+        raise ValueError(f"cost_info_key={key!r} must hold a number in every step's info, got {values!r}") from None
+
+
 def leave_one_out_baseline(weights: th.Tensor) -> th.Tensor:
     """
     w_j − mean_{i≠j} w_i: a baseline independent of episode j, so the likelihood-ratio gradient stays unbiased.
@@ -344,13 +363,7 @@ class CVaRReinforce(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, OnPolicy
         """The constraint cost of each env's step: ``info[cost_info_key]``, or the negated reward."""
         if self.cost_info_key is None:
             return -np.asarray(rewards, dtype=np.float64)
-        try:
-            return np.array([float(info[self.cost_info_key]) for info in infos])
-        except KeyError:
-            keys = sorted(key for key in infos[0] if key != "terminal_observation")
-            raise ValueError(
-                f"cost_info_key={self.cost_info_key!r} is not in the env's step info (its keys: {keys})"
-            ) from None
+        return step_costs_from_info(infos, self.cost_info_key)
 
     def collect_rollouts(  # type: ignore[override]
         self,
@@ -525,4 +538,11 @@ class CVaRReinforce(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, OnPolicy
         )
 
 
-__all__ = ["CVaRReinforce", "LagrangianTerms", "cvar_lagrangian_terms", "leave_one_out_baseline", "var_lagrangian_terms"]
+__all__ = [
+    "CVaRReinforce",
+    "LagrangianTerms",
+    "cvar_lagrangian_terms",
+    "leave_one_out_baseline",
+    "step_costs_from_info",
+    "var_lagrangian_terms",
+]

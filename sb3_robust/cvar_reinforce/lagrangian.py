@@ -103,11 +103,14 @@ class LagrangianMixin:
         self._store_checked(self._check_arguments(values))  # type: ignore[attr-defined]
 
     def _init_lagrangian(self) -> None:
-        """Create λ_0, λ_max and ν_0 (``load()`` then restores the saved values over them)."""
+        """
+        Create λ_0 (0 without a constraint), λ_max and ν_0; ``load()`` then restores the saved values over them
+        (so a risk-neutral model loaded with a constraint starts from λ = 0 under λ_max = ``lagrange_max``).
+        """
         constrained = getattr(self, "constraint", "cvar") is not None
         device = self.device  # type: ignore[attr-defined]
         self.lagrange_multiplier = th.tensor(self.lagrange_init if constrained else 0.0, dtype=th.float64, device=device)  # type: ignore[attr-defined]
-        self.lagrange_multiplier_max = th.tensor(self.lagrange_max if constrained else 0.0, dtype=th.float64, device=device)  # type: ignore[attr-defined]
+        self.lagrange_multiplier_max = th.tensor(self.lagrange_max, dtype=th.float64, device=device)  # type: ignore[attr-defined]
         self.nu = th.tensor(0.0 if self.var_init is None else self.var_init, dtype=th.float64, device=device)  # type: ignore[attr-defined]
 
     def _step_size(self, which: int, scale: float) -> float:

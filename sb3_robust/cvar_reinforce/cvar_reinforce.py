@@ -27,7 +27,7 @@ from sb3_robust.common.risk import (
     rockafellar_uryasev,
 )
 from sb3_robust.cvar_reinforce.buffers import EpisodeBatch, EpisodeBuffer
-from sb3_robust.cvar_reinforce.lagrangian import LagrangianMixin, check_risk_arguments
+from sb3_robust.cvar_reinforce.lagrangian import RISK_ARGUMENTS, LagrangianMixin, check_risk_arguments
 from sb3_robust.cvar_reinforce.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, ReinforcePolicy
 
 #: the values of ``constraint``
@@ -222,18 +222,7 @@ class CVaRReinforce(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, OnPolicy
         "ent_coef",
         "max_grad_norm",
         "constraint",
-        "confidence",
-        "threshold",
-        "cost_info_key",
-        "reward_scale",
-        "lagrange_init",
-        "lagrange_max",
-        "lagrange_lr",
-        "var_init",
-        "var_lr",
-        "var_bounds",
-        "step_size_exponents",
-        "step_size_offset",
+        *RISK_ARGUMENTS,
         "policy_bound",
         "baseline",
         "stats_window_size",

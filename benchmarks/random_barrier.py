@@ -9,7 +9,14 @@ decaying after κ = 50 updates, the leave-one-out baseline, an entropy bonus of 
 
 - ``reinforce``: ``constraint=None`` (risk-neutral REINFORCE);
 - ``cvar``: CVaR_0.95 of the cost (the negated return) at most −300;
-- ``var``: the chance constraint P(return < 300) <= 1 % (``constraint="var"``, α = 0.99, β = −300).
+- ``var``: the chance constraint P(return < 300) <= 1 % (``constraint="var"``, α = 0.99, β = −300), with λ's
+  step size 30 (λ moves by a probability per update: with the config's 0.1 it would need thousands of updates to
+  outweigh the return).
+
+Tasks (``--task``): ``world``, the Random Barrier world itself (200 000 steps), and ``route_choice``, the world
+reduced to its route decision (:class:`RouteChoiceEnv`, one step per episode: the straight route's returns 470, or
+-65 with probability 0.03, against the detour's 415; 30 000 steps), which separates what the constraint prefers
+from how hard the detour is to find by exploring the world.
 
 Each trained policy is run on 10 000 episodes (``--eval-episodes``) twice, sampling its actions as it was trained
 and greedily (``deterministic=True``): mean, std and crash rate of the return; ``report`` adds the histogram of the
@@ -20,6 +27,8 @@ Usage (each ``run`` call can go to its own core; ``report`` merges what is there
     python benchmarks/random_barrier.py run --methods reinforce cvar --seeds 0 1 2
     python benchmarks/random_barrier.py run --methods var --seeds 0 1 2
     python benchmarks/random_barrier.py report
+    python benchmarks/random_barrier.py run --task route_choice --seeds 0 1 2
+    python benchmarks/random_barrier.py report --task route_choice
     python benchmarks/random_barrier.py throughput --rounds 5 --steps 5000
 """
 
@@ -30,10 +39,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pandas as pd
 import torch as th
 import yaml
+from gymnasium import spaces
 from stable_baselines3 import A2C
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
@@ -44,10 +55,46 @@ from sb3_robust.common.files import atomic_path
 from sb3_robust.zoo import config_path
 
 ENV_ID = "sb3_robust/RandomBarrier-v0"
+#: the world's two routes as returns: straight up (goal at step 7: 6 x -5 + 500), a crash into the hidden wall at
+#: step 4 (3 x -5 - 50), the detour through the left gap (goal at step 18: 17 x -5 + 500); tests/test_random_barrier.py
+#: drives both routes in RandomBarrierEnv and gets these returns
+DIRECT, CRASH, DETOUR = 470.0, -65.0, 415.0
+
+
+class RouteChoiceEnv(gym.Env):
+    """
+    The Random Barrier world reduced to its route decision: one step, action 0 takes the straight route (return 470,
+    or -65 when the wall lies on the floor, with probability ``wall_prob``), action 1 the detour (415).
+
+    :param wall_prob: the probability of the hidden wall (0.03, as in the world)
+    """
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def __init__(self, wall_prob: float = 0.03) -> None:
+        self.wall_prob = wall_prob
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return np.ones(1, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        crash = int(action) == 0 and bool(self.np_random.random() < self.wall_prob)
+        reward = CRASH if crash else (DIRECT if int(action) == 0 else DETOUR)
+        return np.ones(1, dtype=np.float32), reward, True, False, {"crash": crash, "is_success": not crash}
+
+
+#: task → (env factory, training steps)
+TASKS: dict[str, tuple[Any, int]] = {
+    "world": (ENV_ID, 200_000),
+    "route_choice": (RouteChoiceEnv, 30_000),
+}
 METHODS: dict[str, dict[str, Any]] = {
     "reinforce": dict(constraint=None),
     "cvar": dict(constraint="cvar", confidence=0.95, threshold=-300.0),
-    "var": dict(constraint="var", confidence=0.99, threshold=-300.0, lagrange_lr=1.0),
+    # λ's step is a probability (the seed report's remark): a larger step size than the CVaR's
+    "var": dict(constraint="var", confidence=0.99, threshold=-300.0, lagrange_lr=30.0),
 }
 DEFAULT_OUT = Path(__file__).parent / "results" / "random_barrier"
 #: the keys of the config block that are the constraint (each method sets its own)
@@ -63,17 +110,17 @@ def config_block() -> dict[str, Any]:
     return block
 
 
-def make_model(method: str, seed: int) -> CVaRReinforce:
+def make_model(method: str, seed: int, task: str = "world") -> CVaRReinforce:
     """A method's model with the config's settings."""
-    env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
+    env = make_vec_env(TASKS[task][0], n_envs=1, seed=seed)
     return CVaRReinforce("MlpPolicy", env, seed=seed, **{**config_block(), **METHODS[method]})
 
 
 def evaluate(
-    model: CVaRReinforce, episodes: int, seed: int, deterministic: bool, n_envs: int = 50
+    model: CVaRReinforce, episodes: int, seed: int, deterministic: bool, task: str = "world", n_envs: int = 50
 ) -> tuple[np.ndarray, np.ndarray]:
     """Returns and crash flags of ``episodes`` episodes of the policy (sampled or greedy), ``n_envs`` at a time."""
-    env = make_vec_env(ENV_ID, n_envs=n_envs, seed=10_000 + seed)
+    env = make_vec_env(TASKS[task][0], n_envs=n_envs, seed=10_000 + seed)
     obs = env.reset()
     returns, crashes, running = [], [], np.zeros(n_envs)
     while len(returns) < episodes:
@@ -90,8 +137,9 @@ def evaluate(
 
 def run(args: argparse.Namespace) -> None:
     th.set_num_threads(1)
-    out = Path(args.out)
+    out = Path(args.out) / args.task
     out.mkdir(parents=True, exist_ok=True)
+    timesteps = args.timesteps or TASKS[args.task][1]
     for method in args.methods:
         for seed in args.seeds:
             name = f"{method}_seed{seed}"
@@ -99,12 +147,13 @@ def run(args: argparse.Namespace) -> None:
                 print(f"{name}: done already")
                 continue
             start = time.time()
-            model = make_model(method, seed)
-            model.learn(args.timesteps)
+            model = make_model(method, seed, args.task)
+            model.learn(timesteps)
             train_time = time.time() - start
-            returns, crashes = evaluate(model, args.eval_episodes, seed, deterministic=False)
-            greedy_returns, greedy_crashes = evaluate(model, args.eval_episodes, seed, deterministic=True)
+            returns, crashes = evaluate(model, args.eval_episodes, seed, deterministic=False, task=args.task)
+            greedy_returns, greedy_crashes = evaluate(model, args.eval_episodes, seed, deterministic=True, task=args.task)
             summary = dict(
+                task=args.task,
                 method=method,
                 seed=seed,
                 timesteps=model.num_timesteps,
@@ -121,7 +170,9 @@ def run(args: argparse.Namespace) -> None:
             )
             model.save(out / f"{name}.zip")
             with atomic_path(out / f"{name}.npz") as path:
-                np.savez(path, returns=returns, crashes=crashes, greedy_returns=greedy_returns, greedy_crashes=greedy_crashes)
+                np.savez_compressed(
+                    path, returns=returns, crashes=crashes, greedy_returns=greedy_returns, greedy_crashes=greedy_crashes
+                )
             # the summary last: a run without it is redone
             with atomic_path(out / f"{name}.json") as path:
                 path.write_text(json.dumps(summary, indent=1))
@@ -131,7 +182,7 @@ def run(args: argparse.Namespace) -> None:
 def report(args: argparse.Namespace) -> None:
     import matplotlib.pyplot as plt
 
-    out = Path(args.out)
+    out = Path(args.out) / args.task
     runs = pd.DataFrame([json.loads(path.read_text()) for path in sorted(out.glob("*_seed*.json"))])
     if runs.empty:
         raise SystemExit(f"no runs in {out}")
@@ -206,7 +257,7 @@ def main() -> None:
     run_parser = commands.add_parser("run", help="train and evaluate")
     run_parser.add_argument("--methods", nargs="+", choices=sorted(METHODS), default=sorted(METHODS))
     run_parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    run_parser.add_argument("--timesteps", type=int, default=200_000)
+    run_parser.add_argument("--timesteps", type=int, default=None, help="default: 200 000 (world), 30 000 (route_choice)")
     run_parser.add_argument("--eval-episodes", type=int, default=10_000)
     report_parser = commands.add_parser("report", help="tables and the histogram from the runs there are")
     speed_parser = commands.add_parser("throughput", help="env steps per second against A2C and λ ≡ 0")
@@ -214,6 +265,7 @@ def main() -> None:
     speed_parser.add_argument("--steps", type=int, default=5_000)
     for sub in (run_parser, report_parser):
         sub.add_argument("--out", default=str(DEFAULT_OUT))
+        sub.add_argument("--task", choices=sorted(TASKS), default="world")
     args = parser.parse_args()
     {"run": run, "report": report, "throughput": throughput}[args.command](args)
 

@@ -432,3 +432,52 @@ def test_risk_neutral_model_loaded_with_a_constraint(tmp_path) -> None:
     assert float(constrained.lagrange_multiplier) > 0.0
     with pytest.raises(ValueError, match="threshold"):
         CVaRReinforce.load(tmp_path / "neutral.zip", constraint="var")
+
+
+class RouteChoice(gym.Env):
+    """Random Barrier's route decision in one step: 0 straight (470, or -65 with probability 0.03), 1 detour (415)."""
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return np.ones(1, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        crash = int(action) == 0 and bool(self.np_random.random() < 0.03)
+        reward = -65.0 if crash else (470.0 if int(action) == 0 else 415.0)
+        return np.ones(1, dtype=np.float32), reward, True, False, {"crash": crash}
+
+
+@pytest.mark.parametrize(
+    "setting, route",
+    [
+        (dict(constraint=None), 0),  # the straight route: the higher mean (453.95 against 415)
+        (dict(constraint="cvar", confidence=0.95, threshold=-300.0), 1),  # CVaR_0.95 of the straight route: -149
+        # P(crash) 3 % > 1 %; λ steps by a probability (the seed report's remark), so a larger step size for it
+        (dict(constraint="var", confidence=0.99, threshold=-300.0, lagrange_lr=30.0), 1),
+    ],
+    ids=["reinforce", "cvar", "var"],
+)
+def test_constraint_changes_the_route(setting: dict[str, Any], route: int) -> None:
+    """A learning check (seeded, 300 updates): the constrained policies take the detour, REINFORCE the risky route."""
+    model = CVaRReinforce(
+        "MlpPolicy",
+        make_vec_env(RouteChoice, n_envs=50, seed=0),
+        learning_rate=3e-3,
+        n_episodes_per_update=100,
+        gamma=1.0,
+        reward_scale=0.01,
+        step_size_offset=50,
+        baseline=True,
+        ent_coef=0.01,
+        lagrange_max=10.0,
+        var_lr=0.002,
+        seed=0,
+        **{"lagrange_lr": 0.1, **setting},
+        **TINY,
+    )
+    model.learn(30_000)
+    action, _ = model.predict(np.ones((1, 1), dtype=np.float32), deterministic=True)
+    assert int(action[0]) == route

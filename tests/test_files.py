@@ -59,3 +59,21 @@ def test_write_report_replaces_its_files(tmp_path) -> None:
     assert first == second
     assert pd.read_csv(second["episodes"])["return"].tolist() == [10.0, 20.0, 30.0, 40.0]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(path.name for path in second.values())
+
+
+def test_atomic_path_gives_the_usual_permissions(tmp_path) -> None:
+    """Not mkstemp's 0600: a report is readable by whoever could read a file written with open()."""
+    import os
+    import stat
+
+    from sb3_robust.common.files import atomic_path
+
+    umask = os.umask(0o022)
+    try:
+        with atomic_path(tmp_path / "report.csv") as path:
+            path.write_text("a\n")
+        (tmp_path / "plain.csv").write_text("a\n")
+    finally:
+        os.umask(umask)
+    mode = stat.S_IMODE((tmp_path / "report.csv").stat().st_mode)
+    assert mode == stat.S_IMODE((tmp_path / "plain.csv").stat().st_mode) == 0o644

@@ -24,6 +24,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         >>> target.read_text()
         'a,b\\n1,2\\n'
 
+    The file gets the permissions a plain ``open(path, "w")`` would give it (``0o666`` less the umask), not
+    ``mkstemp``'s owner-only ``0o600``.
+
     :param path: the file to write
     :return: a context manager yielding the temporary path (same folder, same suffix, so writers that infer the
         format from the suffix, like matplotlib's ``savefig``, keep working)
@@ -34,6 +37,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     tmp = Path(name)
     try:
         yield tmp
+        # mkstemp creates the file for its owner only (0600): give it the mode a plain open() would (0666 - umask)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
     finally:
         tmp.unlink(missing_ok=True)

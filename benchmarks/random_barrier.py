@@ -186,8 +186,10 @@ def report(args: argparse.Namespace) -> None:
     runs = pd.DataFrame([json.loads(path.read_text()) for path in sorted(out.glob("*_seed*.json"))])
     if runs.empty:
         raise SystemExit(f"no runs in {out}")
+    # the methods in METHODS' order: the risk-neutral baseline first
+    runs["method"] = pd.Categorical(runs["method"], categories=list(METHODS), ordered=True)
     runs = runs.sort_values(["method", "seed"])
-    table = runs.groupby("method", sort=False).agg(
+    table = runs.groupby("method", observed=True).agg(
         seeds=("seed", "count"),
         mean=("mean", "mean"),
         mean_sd=("mean", "std"),

@@ -481,3 +481,16 @@ def test_constraint_changes_the_route(setting: dict[str, Any], route: int) -> No
     model.learn(30_000)
     action, _ = model.predict(np.ones((1, 1), dtype=np.float32), deterministic=True)
     assert int(action[0]) == route
+
+
+@pytest.mark.parametrize("continuous", [False, True])
+def test_dict_observations(continuous: bool) -> None:
+    """MultiInputPolicy: the episode buffer stacks Dict observations key by key."""
+    from stable_baselines3.common.envs import BitFlippingEnv
+
+    env = BitFlippingEnv(n_bits=4, max_steps=4, continuous=continuous)
+    model = CVaRReinforce("MultiInputPolicy", env, threshold=1.0, n_episodes_per_update=3, seed=0, **TINY)
+    model.learn(60)
+    assert model._n_updates >= 4
+    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+    assert env.action_space.contains(action)

@@ -86,7 +86,8 @@ class BudgetVecEnv(VecEnvWrapper):
         self._start_nu = np.zeros(self.num_envs)  # ν at each episode's start
         #: raw first observations of recent episodes (the s_0 of the ν step)
         self.initial_observations: deque[np.ndarray] = deque(maxlen=INITIAL_STATES)
-        #: per finished episode: (D, (D − ν)⁺), scaled; the algorithm empties it after each update
+        #: per finished episode: (D, (D − ν)⁺), scaled; the algorithm empties it after each update (not kept when
+        #: ``shape_rewards`` is False: an evaluation env has no algorithm to empty it)
         self.finished: list[tuple[float, float]] = []
 
     def _augment(self, observations: np.ndarray, budget: np.ndarray) -> np.ndarray:
@@ -128,7 +129,8 @@ class BudgetVecEnv(VecEnvWrapper):
             # the terminal cost λ(−x_T)⁺/(1 − α) at T, one step after the last action: γ times it on that step
             excess = max(self._cost[env] - self._start_nu[env], 0.0)  # (D − ν)⁺ = γ^T (−x_T)⁺
             shaped[env] -= self.gamma * self.lagrange_multiplier * max(-budget[env], 0.0) / (1.0 - self.confidence)
-            self.finished.append((float(self._cost[env]), excess))
+            if self.shape_rewards:  # training: the algorithm empties it after each update
+                self.finished.append((float(self._cost[env]), excess))
             info = infos[env]
             if "terminal_observation" in info:
                 info["terminal_observation"] = self._augment(info["terminal_observation"][None], budget[env : env + 1])[0]

@@ -50,7 +50,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 
 import sb3_robust  # noqa: F401  (registers the Random Barrier ids)
-from sb3_robust import CVaRReinforce
+from sb3_robust import CVaRActorCritic, CVaRReinforce
 from sb3_robust.common.files import atomic_path
 from sb3_robust.zoo import config_path
 
@@ -224,7 +224,10 @@ def report(args: argparse.Namespace) -> None:
 
 
 def throughput(args: argparse.Namespace) -> None:
-    """Env steps per second of learn(): CVaRReinforce (CVaR) against its λ ≡ 0 run and SB3's A2C, interleaved."""
+    """
+    Env steps per second of learn(): CVaRReinforce (CVaR) against its λ ≡ 0 run and SB3's A2C, and CVaRActorCritic
+    against A2C, interleaved round by round.
+    """
     th.set_num_threads(1)
     block = config_block()
     contenders = {
@@ -235,8 +238,12 @@ def throughput(args: argparse.Namespace) -> None:
         "cvar_reinforce": lambda: CVaRReinforce(
             "MlpPolicy", make_vec_env(ENV_ID, n_envs=1, seed=0), seed=0, **{**block, **METHODS["cvar"], "lagrange_init": 1.0}
         ),
+        # A2C with its defaults on the augmented state, plus the ν and λ steps of every update
+        "cvar_actor_critic": lambda: CVaRActorCritic(
+            "MlpPolicy", make_vec_env(ENV_ID, n_envs=1, seed=0), seed=0, threshold=-300.0, reward_scale=0.01, lagrange_init=1.0
+        ),
     }
-    models = {name: make() for name, make in contenders.items()}
+    models: dict[str, Any] = {name: make() for name, make in contenders.items()}
     for model in models.values():
         model.set_logger(configure(None, [""]))
     rates: dict[str, list[float]] = {name: [] for name in models}
@@ -251,6 +258,24 @@ def throughput(args: argparse.Namespace) -> None:
     for name, values in rates.items():
         rate = statistics.median(values)
         print(f"{name:<24} {rate:17.0f} {rate / base:8.2f} {rate / own:8.2f}")
+    # The policies above act differently (their episodes differ in length, so their updates per env step too): the
+    # cost of the update itself, on one and the same batch of N episodes, isolates what the constraint adds
+    print(f"\n{'update on one batch':<24} {'ms (median)':>17} {'vs λ≡0':>8}")
+    batch_model = models["cvar_reinforce_lambda0"]
+    _, callback = batch_model._setup_learn(10**9, None)
+    batch_model.collect_rollouts(batch_model.env, callback, batch_model.rollout_buffer, 0)
+    times: dict[str, float] = {}
+    for name in ("cvar_reinforce_lambda0", "cvar_reinforce"):
+        model = models[name]
+        model.rollout_buffer = batch_model.rollout_buffer
+        durations = []
+        for _ in range(args.rounds * 10):
+            start = time.perf_counter()
+            model.train()
+            durations.append(time.perf_counter() - start)
+        times[name] = statistics.median(durations)
+    for name, duration in times.items():
+        print(f"{name:<24} {1000 * duration:17.2f} {times['cvar_reinforce_lambda0'] / duration:8.2f}")
 
 
 def main() -> None:

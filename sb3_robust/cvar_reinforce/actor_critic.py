@@ -433,7 +433,7 @@ class CVaRActorCritic(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, A2C):
     def train(self) -> None:
         """A2C's update of θ and the critic, then the ν (finite difference of the critic) and λ steps."""
         super().train()  # θ, w: A2C on the augmented rewards; advances _n_updates
-        self._n_updates -= 1  # ν and λ use the same k as θ did
+        k = self._n_updates - 1  # ν and λ step with the k that θ's step used
         env = self.env
         scale, alpha = self.reward_scale, self.confidence
         nu, lagrange = scale * float(self.nu), float(self.lagrange_multiplier)
@@ -448,19 +448,18 @@ class CVaRActorCritic(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, A2C):
         if env.initial_observations and bounds is not None:
             # ∂_ν L ≈ λ + (V_D(s_0, ν + Δ) − V_D(s_0, ν − Δ))/(2Δ)
             initial = np.stack(env.initial_observations)
-            delta = self.spsa_delta / (1.0 + self._n_updates / self.step_size_offset) ** SPSA_DELTA_EXPONENT
+            delta = self.spsa_delta / (1.0 + k / self.step_size_offset) ** SPSA_DELTA_EXPONENT
             difference = (self._critic_cost(initial, nu + delta) - self._critic_cost(initial, nu - delta)) / (2 * delta)
-            self._update_nu(lagrange + difference, bounds)
+            self._update_nu(lagrange + difference, bounds, k)
             self.logger.record("train/nu_gradient", lagrange + difference)
         if len(finished):
             # ∇_λ L ≈ ν − β + mean_j (D_j − ν)⁺/(1 − α), over the episodes that ended in this rollout
             violation = nu - scale * self.threshold + finished[:, 1].mean() / (1.0 - alpha)  # type: ignore[operator]
-            self._update_lagrange_multiplier(violation)
+            self._update_lagrange_multiplier(violation, k)
             costs = finished[:, 0] / scale
             self.logger.record("train/constraint_violation", violation / scale)
             self.logger.record("train/cvar", empirical_cvar(costs, alpha))
             self.logger.record("train/cost_mean", float(costs.mean()))
-        self._n_updates += 1
         self._sync_env()
         self.logger.record("train/var", float(self.nu))
         self.logger.record("train/lagrange_multiplier", float(self.lagrange_multiplier))

@@ -176,7 +176,7 @@ class CVaRReinforce(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, OnPolicy
     :param ent_coef: Entropy coefficient: θ's loss subtracts ``ent_coef`` times the mean entropy of π_θ over the
         rollout's steps (0: none, the paper's; a small bonus keeps the policy exploring while λ grows)
     :param max_grad_norm: The maximum value for the gradient clipping of θ's step (None: no clipping, the paper's)
-    :param constraint: ``"cvar"``, ``"var"`` or None (risk-neutral REINFORCE)
+    :param constraint: ``"cvar"``, ``"var"`` or None (risk-neutral REINFORCE; the string ``"none"`` too)
     :param confidence: α in (0, 1), the confidence level of the VaR / CVaR
     :param threshold: β, the bound on CVaR_α(D) or VaR_α(D), in the env's cost units (a cost is a negated reward
         unless ``cost_info_key`` is given); required with a constraint

@@ -113,30 +113,33 @@ class LagrangianMixin:
         self.lagrange_multiplier_max = th.tensor(self.lagrange_max, dtype=th.float64, device=device)  # type: ignore[attr-defined]
         self.nu = th.tensor(0.0 if self.var_init is None else self.var_init, dtype=th.float64, device=device)  # type: ignore[attr-defined]
 
-    def _step_size(self, which: int, scale: float) -> float:
-        """ζ_i(k) = scale / (1 + k/κ)^{p_i}; ``which`` 0: λ, 1: θ, 2: ν."""
-        return step_size(scale, self.step_size_exponents[which], self._n_updates, self.step_size_offset)  # type: ignore[attr-defined]
+    def _step_size(self, which: int, scale: float, iteration: int | None = None) -> float:
+        """ζ_i(k) = scale / (1 + k/κ)^{p_i}; ``which`` 0: λ, 1: θ, 2: ν; k the update count unless ``iteration``."""
+        k = self._n_updates if iteration is None else iteration
+        return step_size(scale, self.step_size_exponents[which], k, self.step_size_offset)  # type: ignore[attr-defined]
 
-    def _update_nu(self, nu_gradient: float, bounds: tuple[float, float] | list[float]) -> None:
+    def _update_nu(self, nu_gradient: float, bounds: tuple[float, float] | list[float], iteration: int | None = None) -> None:
         """
         ν_{k+1} = Γ_N[ν_k − ζ_3(k) ∂_ν L]: the gradient and ζ_3 in the scaled units, Γ_N's interval in the env's.
 
         :param nu_gradient: ∂_ν L, in the scaled units
         :param bounds: Γ_N's interval, in the env's cost units
+        :param iteration: k (None: the update count)
         """
         scale = self.reward_scale  # type: ignore[attr-defined]
-        nu = scale * float(self.nu) - self._step_size(2, self.var_lr) * nu_gradient  # type: ignore[attr-defined]
+        nu = scale * float(self.nu) - self._step_size(2, self.var_lr, iteration) * nu_gradient  # type: ignore[attr-defined]
         self.nu.fill_(project(nu / scale, bounds))
 
-    def _update_lagrange_multiplier(self, lagrange_gradient: float) -> None:
+    def _update_lagrange_multiplier(self, lagrange_gradient: float, iteration: int | None = None) -> None:
         """
         λ_{k+1} = Γ_Λ[λ_k + ζ_1(k) ∇_λ L], Γ_Λ the clip to [0, λ_max]: λ rises while the constraint is violated
         (∇_λ L > 0); when λ reaches λ_max, λ_max doubles [seed 002].
 
         :param lagrange_gradient: ∇_λ L, the constraint's estimated violation (in the scaled units)
+        :param iteration: k (None: the update count)
         """
         lagrange_max = float(self.lagrange_multiplier_max)
-        step = self._step_size(0, self.lagrange_lr)  # type: ignore[attr-defined]
+        step = self._step_size(0, self.lagrange_lr, iteration)  # type: ignore[attr-defined]
         new_lagrange = project(float(self.lagrange_multiplier) + step * lagrange_gradient, (0.0, lagrange_max))
         if lagrange_max > 0.0 and new_lagrange >= lagrange_max:
             self.lagrange_multiplier_max.fill_(2.0 * lagrange_max)

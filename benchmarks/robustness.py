@@ -1,16 +1,20 @@
 """
-Robustness benchmark: ActionRobustDDPG (PR-MDP) vs DDPG vs DDPG trained under mass randomisation,
-over relative masses 0.5–2.0, several seeds, the demo's recipe (``sb3_robust.recipes``).
+Robustness benchmark: ActionRobustDDPG (PR-MDP and NR-MDP) vs DDPG vs DDPG trained under mass randomisation, the
+demo's recipe (``sb3_robust.recipes``), several training seeds per contender, evaluated with the evaluator
+(``sb3_robust.evaluation``): medians and interquartile means across seeds with bootstrap intervals, on the mass axis
+the agents were (or were not) trained against and on parameters none of them was trained against, plus a
+worst-case search over a mass x actuator-strength box.
 
-Usage (each ``run`` call can go to its own core; ``report`` merges what is there)::
+Usage (``train`` can run on its own core while other work goes on; ``evaluate`` uses --n-jobs worker processes)::
 
-    python benchmarks/robustness.py run --seeds 0 1 2 --out benchmarks/results/robustness
-    python benchmarks/robustness.py run --seeds 3 4 --out benchmarks/results/robustness
-    python benchmarks/robustness.py report --out benchmarks/results/robustness
+    python benchmarks/robustness.py train --seeds 0 1 2 3 4 --out benchmarks/results/ar_ddpg_robustness
+    python benchmarks/robustness.py evaluate --n-jobs 2 --out benchmarks/results/ar_ddpg_robustness
+    python benchmarks/robustness.py report --out benchmarks/results/ar_ddpg_robustness
 
-Per seed and mass the evaluation averages ``--episodes`` episodes of the noise-free actor; the report gives, per
-variant, the mean ± std over seeds of that average for every mass, the worst case over masses and the normalised
-area under the curve, and a plot with one curve per variant.
+``train`` saves ``models/<variant>_seed<seed>.zip`` (a model file that exists is complete and is skipped: a killed run
+is redone on rerun); ``evaluate`` writes one report folder per study (``mass/``, ``damping/``, ``gear/``,
+``search/``: the CSVs, PNGs and summary of :func:`sb3_robust.evaluation.write_report`); ``report`` prints the
+contenders' tables and writes ``table.md``.
 """
 
 import argparse
@@ -20,95 +24,106 @@ from pathlib import Path
 import pandas as pd
 import torch as th
 
+from sb3_robust.ar_ddpg import ActionRobustDDPG
 from sb3_robust.common.files import atomic_path
-from sb3_robust.evaluation import DEFAULT_MASS_SCALES, evaluate_robustness, plot_mass_sweep, robustness_summary
-from sb3_robust.recipes import DEMO_ENV_ID, DEMO_TIMESTEPS, VARIANTS, make_model
+from sb3_robust.evaluation import evaluate_robustness, write_report
+from sb3_robust.recipes import DEMO_ENV_ID, DEMO_TIMESTEPS, VARIANTS, SplitRateDDPG, make_model
+
+#: The studies of ``evaluate``: the parameter axes (factors on the nominal values) and the search settings.
+#: InvertedDoublePendulum-v5 has no contacts (every geom's contype is 0), so geom friction changes nothing there:
+#: the parameters none of the contenders was trained against are the joints' damping and the actuator's gear.
+STUDIES = {
+    "mass": dict(params={"body_mass": (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0)}),
+    "damping": dict(params={"dof_damping": (0.5, 1.0, 2.0, 4.0, 8.0)}),
+    "gear": dict(params={"actuator_gear": (0.5, 0.75, 1.0, 1.25, 1.5)}),
+    "search": dict(
+        params={"body_mass": (0.5, 1.0, 2.0), "actuator_gear": (0.5, 1.0, 1.5)},
+        worst_case_search=True,
+        search_trials=10,
+        search_episodes=3,
+    ),
+}
+LOADERS = {"ar_ddpg": ActionRobustDDPG, "ar_ddpg_nr": ActionRobustDDPG, "ddpg": SplitRateDDPG, "ddpg_mass_rand": SplitRateDDPG}
 
 
-def run(args: argparse.Namespace) -> None:
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+def train(args: argparse.Namespace) -> None:
+    """Train every (seed, variant) whose model file is missing; save the model and its training speed."""
+    models = Path(args.out) / "models"
+    models.mkdir(parents=True, exist_ok=True)
     for seed in args.seeds:
         for variant in args.variants:
-            csv = out / f"{variant}_seed{seed}.csv"
-            if csv.exists():
+            path = models / f"{variant}_seed{seed}.zip"
+            if path.exists():
                 continue
             start = time.time()
             model = make_model(variant, args.env, seed)
             model.learn(args.timesteps)
-            train_s = time.time() - start
-            df = evaluate_robustness(
-                {variant: model}, args.env, mass_scales=DEFAULT_MASS_SCALES, n_episodes=args.episodes, seed=1000 * seed
-            )
-            df["seed"] = seed
-            df["train_steps_per_s"] = args.timesteps / train_s
-            with atomic_path(csv) as tmp:  # a run whose CSV exists is complete: a killed one is redone on rerun
-                df.to_csv(tmp, index=False)
-            nominal = df[df.mass_scale == 1.0]["return"].mean()
-            print(f"{variant} seed {seed}: {args.timesteps / train_s:.0f} steps/s, nominal return {nominal:.1f}", flush=True)
+            speed = args.timesteps / (time.time() - start)
+            with atomic_path(path) as tmp:  # a model file that exists is complete: a killed run is redone on rerun
+                model.save(tmp)
+            with open(models / "train_speed.csv", "a") as log:
+                log.write(f"{variant},{seed},{args.timesteps},{speed:.1f}\n")
+            print(f"{variant} seed {seed}: {speed:.0f} steps/s", flush=True)
+
+
+def evaluate(args: argparse.Namespace) -> None:
+    """Evaluate every variant's trained seeds as one group per variant, one report folder per study."""
+    root = Path(args.out)
+    models = {}
+    for variant in args.variants:
+        paths = sorted((root / "models").glob(f"{variant}_seed*.zip"))
+        if paths:
+            models[variant] = [LOADERS[variant].load(path, device="cpu") for path in paths]
+            print(f"{variant}: {len(paths)} seeds", flush=True)
+    for study in args.studies:
+        start = time.time()
+        df = evaluate_robustness(
+            models, args.env, n_episodes=args.episodes, seed=args.eval_seed, n_jobs=args.n_jobs, **STUDIES[study]
+        )
+        elapsed = time.time() - start
+        write_report(df, root / study, env_id=args.env, metadata={"study": study, "seconds": round(elapsed, 1)})
+        print(f"{study}: {len(df)} episodes in {elapsed:.0f} s ({len(df) / elapsed:.2f} episodes/s)", flush=True)
 
 
 def report(args: argparse.Namespace) -> None:
-    out = Path(args.out)
-    df = pd.concat([pd.read_csv(f) for f in sorted(out.glob("*_seed*.csv"))], ignore_index=True)
-    # per (variant, seed, mass): mean over the episodes; then mean ± std over seeds
-    per_seed = df.groupby(["model", "seed", "mass_scale"], as_index=False)["return"].mean()
-    table = per_seed.groupby(["model", "mass_scale"])["return"].agg(["mean", "std", "count"]).unstack("model")
-    pd.set_option("display.width", 200)
-    print(table.round(1).to_string())
-    # worst case and area per seed, then mean ± std over seeds
-    per_seed_summary = []
-    for seed, group in per_seed.groupby("seed"):
-        summary = robustness_summary(group.assign(noise_prob=0.0))
-        summary["seed"] = seed
-        per_seed_summary.append(summary)
-    summary = pd.concat(per_seed_summary).groupby("model")[["nominal_return", "worst_case_return", "normalized_auc"]]
-    summary = summary.agg(["mean", "std", "count"])
-    print(summary.round(1).to_string())
-    summary.to_csv(out / "summary.csv")
-    table.to_csv(out / "mass_table.csv")
-    # the plot: mean over seeds with an interquartile band (seed-level means as "episodes")
-    plot_mass_sweep(
-        per_seed.assign(noise_prob=0.0, episode=per_seed.seed),
-        out / "mass_sweep.png",
-        title=f"{args.env}: return vs relative mass, {df.seed.nunique()} seeds",
-        samples="seeds",
-    )
-    (out / "table.md").write_text(markdown_table(per_seed, pd.concat(per_seed_summary)))
-    print(f"wrote {out / 'summary.csv'}, {out / 'mass_table.csv'}, {out / 'table.md'}, {out / 'mass_sweep.png'}")
-
-
-def markdown_table(per_seed: pd.DataFrame, per_seed_summary: pd.DataFrame, masses=(0.5, 0.7, 0.9, 1.0, 1.2, 1.5, 2.0)) -> str:
-    """Mean ± std over seeds at a few masses, the worst case and the normalised area, as a Markdown table."""
-    header = "| variant | seeds | " + " | ".join(f"m = {m}" for m in masses) + " | worst case | area (normalised) |"
-    lines = [header, "|---" * (len(masses) + 4) + "|"]
-    for model, group in per_seed.groupby("model"):
-        cells = []
-        for mass in masses:
-            values = group[group.mass_scale == mass]["return"]
-            cells.append(f"{values.mean():.0f} ± {values.std():.0f}")
-        summary = per_seed_summary[per_seed_summary.model == model]
-        worst, area = summary.worst_case_return, summary.normalized_auc
-        lines.append(
-            f"| {model} | {group.seed.nunique()} | "
-            + " | ".join(cells)
-            + f" | {worst.mean():.0f} ± {worst.std():.0f} | {area.mean():.0f} ± {area.std():.0f} |"
-        )
-    return "\n".join(lines) + "\n"
+    """Print the contenders' tables of every study and write them to ``table.md``."""
+    root = Path(args.out)
+    lines = []
+    metrics = ["nominal_return", "worst_case_return", "search_worst_return", "overall_worst_return", "normalized_auc"]
+    for study in STUDIES:
+        path = root / study / "robustness_contenders.csv"
+        if not path.is_file():
+            continue
+        table = pd.read_csv(path)
+        table = table[table["metric"].isin(metrics)]
+        lines += [f"### {study}", "", "| variant | metric | seeds | median | IQM [95% CI] |", "|---|---|---|---|---|"]
+        for row in table.itertuples(index=False):
+            lines.append(
+                f"| {row.model} | {row.metric} | {row.n_members} | {row.median:.0f} | "
+                f"{row.iqm:.0f} [{row.iqm_ci_low:.0f}, {row.iqm_ci_high:.0f}] |"
+            )
+        lines.append("")
+    text = "\n".join(lines)
+    print(text)
+    with atomic_path(root / "table.md") as tmp:
+        tmp.write_text(text)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=["run", "report"])
+    parser.add_argument("command", choices=["train", "evaluate", "report"])
     parser.add_argument("--env", default=DEMO_ENV_ID)
     parser.add_argument("--timesteps", type=int, default=DEMO_TIMESTEPS)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    parser.add_argument("--variants", nargs="+", default=["ar_ddpg", "ddpg", "ddpg_mass_rand"], choices=VARIANTS)
-    parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--out", default="benchmarks/results/robustness")
+    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    parser.add_argument("--episodes", type=int, default=5, help="episodes per grid cell")
+    parser.add_argument("--eval-seed", type=int, default=1000, help="seed of the evaluation's episode 0")
+    parser.add_argument("--studies", nargs="+", default=list(STUDIES), choices=list(STUDIES))
+    parser.add_argument("--n-jobs", type=int, default=2)
+    parser.add_argument("--out", default="benchmarks/results/ar_ddpg_robustness")
     args = parser.parse_args()
     th.set_num_threads(1)
-    run(args) if args.command == "run" else report(args)
+    {"train": train, "evaluate": evaluate, "report": report}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -47,7 +47,7 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     import torch as th
 
-    from sb3_robust.evaluation import evaluate_robustness, format_table, robustness_summary, summarize, write_report
+    from sb3_robust.evaluation import evaluate_robustness, format_table, member_summary, summarize, write_report
     from sb3_robust.recipes import make_model
 
     th.set_num_threads(args.threads)
@@ -61,11 +61,13 @@ def main(argv: Sequence[str] | None = None) -> None:
         models[variant] = model
 
     print(f"Evaluating over relative masses {list(DEMO_MASSES)}, {args.episodes} episodes each")
-    df = evaluate_robustness(models, args.env, mass_scales=DEMO_MASSES, n_episodes=args.episodes, progress_bar=True)
-    print("Per mass (mean, std, min and quartiles of the episode returns):")
-    print(format_table(summarize(df)))
+    df = evaluate_robustness(models, args.env, params={"body_mass": DEMO_MASSES}, n_episodes=args.episodes, progress_bar=True)
+    columns = ["model", "body_mass", "mean", "std", "min", "q25", "median", "q75", "max", "n"]
+    print("Per mass (mean, std, min, quartiles and max of the episode returns):")
+    print(format_table(summarize(df)[columns]))
     print("Per model (return at nominal mass, worst case over masses, normalised area under the return-vs-mass curve):")
-    print(format_table(robustness_summary(df)))
+    metrics = ["model", "nominal_return", "worst_case_return", "worst_case_body_mass", "normalized_auc", "cvar_return"]
+    print(format_table(member_summary(df)[metrics]))
     paths = write_report(df, out, prefix="demo", env_id=args.env)
     for kind, path in paths.items():
         print(f"{kind}: {path}")

@@ -1,5 +1,9 @@
-"""Helpers shared by the algorithm fidelity tests: fixed replay batches and state_dict comparisons."""
+"""Helpers shared by the tests: fixed replay batches, state_dict comparisons, running the console script."""
 
+import os
+import subprocess
+import sys
+from pathlib import Path
 from typing import Any
 
 import torch as th
@@ -66,3 +70,26 @@ def assert_same_update_as_td3(td3: Any, ensemble_model: Any, batch_size: int, st
         for name in ("actor", "actor_target"):
             assert_states_close(state(getattr(td3.policy, name)), as_td3_actor(state(getattr(ensemble_model.policy, name))))
     assert ensemble_model._n_updates == td3._n_updates == steps
+
+
+#: Seconds a console-script run may take in a test.
+TIMEOUT = 120
+
+
+def _cli() -> list[str]:
+    """The ``sb3-robust`` console script of this environment (or the module, if the script is not installed)."""
+    script = Path(sys.executable).parent / "sb3-robust"
+    if script.is_file():
+        return [str(script)]
+    return [sys.executable, "-m", "sb3_robust.zoo.cli"]
+
+
+def run_cli(args: list[str], cwd: Path, timeout: float = TIMEOUT) -> subprocess.CompletedProcess:
+    """Run ``sb3-robust ARGS`` in ``cwd`` (one thread, the Agg backend) and return the finished process."""
+    env = dict(os.environ, MPLBACKEND="Agg", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    return subprocess.run([*_cli(), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def explain(result: subprocess.CompletedProcess) -> str:
+    """A failed run's return code and the ends of its output, for an assertion message."""
+    return f"returncode {result.returncode}\n--- stdout ---\n{result.stdout[-4000:]}\n--- stderr ---\n{result.stderr[-4000:]}"

@@ -323,7 +323,7 @@ class _NeverCalled:
 def _evaluate(**kwargs: Any) -> Any:
     from sb3_robust.evaluation import evaluate_robustness
 
-    arguments = dict(models={"never": _NeverCalled()}, env_id="InvertedPendulum-v5", mass_scales=[1.0], n_episodes=1)
+    arguments = dict(models={"never": _NeverCalled()}, env_id="InvertedPendulum-v5", params={"body_mass": [1.0]}, n_episodes=1)
     return evaluate_robustness(**{**arguments, **kwargs})
 
 
@@ -351,12 +351,14 @@ TOOL_CASES = [
     (lambda: gym.make("DoubleIntegrator-v0", n_dof=True), TypeError, "n_dof"),
     (lambda: gym.make("DoubleIntegrator-v0", dt=NAN), ValueError, "dt"),
     (lambda: gym.make("DoubleIntegrator-v0", gamma=1.5), ValueError, "gamma"),
-    (lambda: _evaluate(mass_scales="12"), TypeError, "mass_scales"),
-    (lambda: _evaluate(mass_scales=[0.0]), ValueError, "mass_scales"),
+    (lambda: _evaluate(params={"body_mass": "12"}), TypeError, "params"),
+    (lambda: _evaluate(params={"body_mass": [0.0]}), ValueError, "params"),
     (lambda: _evaluate(noise_probs=[1.5]), ValueError, "noise_probs"),
     (lambda: _evaluate(n_episodes=0), ValueError, "n_episodes"),
-    (lambda: _evaluate(body_names=[]), ValueError, "body_names"),
-    (lambda: _evaluate(env_id="Pendulum-v1"), TypeError, "env_id"),
+    (lambda: _evaluate(params={"body_mass[no_such_body]": [1.0]}), ValueError, "no_such_body"),
+    (lambda: _evaluate(env_id="Pendulum-v1"), ValueError, "body_mass"),
+    (lambda: _evaluate(obs_attacks=["pgd"]), ValueError, "eps"),
+    (lambda: _evaluate(obs_attacks=["pgd"], eps=[0.1]), TypeError, "cannot attack model 'never'"),
 ]
 TOOL_IDS = [
     "mass_shift-scale_range-str",
@@ -371,12 +373,14 @@ TOOL_IDS = [
     "double_integrator-n_dof-bool",
     "double_integrator-dt-nan",
     "double_integrator-gamma-1.5",
-    "evaluator-mass_scales-str",
-    "evaluator-mass_scales-zero",
+    "evaluator-params-str",
+    "evaluator-params-zero",
     "evaluator-noise_probs-1.5",
     "evaluator-n_episodes-0",
-    "evaluator-body_names-empty",
-    "evaluator-env_id-not-mujoco",
+    "evaluator-unknown-body",
+    "evaluator-field-not-on-pendulum",
+    "evaluator-attack-without-eps",
+    "evaluator-gradient-attack-on-a-scripted-model",
 ]
 
 

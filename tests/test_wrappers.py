@@ -268,7 +268,8 @@ def test_close_outer_then_inner_restores_pristine() -> None:
             ParameterRandomizationWrapper,
             {"scales": {"dof_damping": 2.0}, "scale_ranges": {"body_mass": (0.5, 1.5)}, "indices": None},
         ),
-        (ActionPerturbationWrapper, {"p": 0.3}),
+        (ActionPerturbationWrapper, {"p": 0.3, "mode": "probabilistic"}),
+        (ActionPerturbationWrapper, {"p": 0.3, "mode": "noisy"}),
     ],
 )
 def test_rebuild_from_spec(wrapper, kwargs) -> None:
@@ -383,15 +384,42 @@ def test_action_perturbation_invalid_p(p, error) -> None:
     assert_names(raised, "p")
 
 
-@pytest.mark.parametrize("make", [lambda env: MassShiftWrapper(env, scale=2.0), ParameterRandomizationWrapper])
-def test_non_mujoco_env_rejected(make) -> None:
+def test_non_mujoco_env_rejected() -> None:
+    """MassShiftWrapper is the body-mass protocol: MuJoCo only."""
     with pytest.raises(TypeError, match=r"requires a MuJoCo environment.*PendulumEnv"):
-        make(gym.make("Pendulum-v1"))
+        MassShiftWrapper(gym.make("Pendulum-v1"), scale=2.0)
 
 
-def test_action_perturbation_discrete_rejected() -> None:
-    with pytest.raises(TypeError, match=r"Box action space, got Discrete\(2\)"):
-        ActionPerturbationWrapper(gym.make("CartPole-v1"), p=0.1)
+def test_parameter_randomization_non_mujoco_field_names_the_env_fields() -> None:
+    """ParameterRandomizationWrapper runs on any env (tests/test_parameters.py): a MuJoCo field is an unknown one there."""
+    with pytest.raises(ValueError, match=r"scales must name a physical parameter of PendulumEnv, got 'body_mass'.*g, m, l"):
+        ParameterRandomizationWrapper(gym.make("Pendulum-v1"), scales={"body_mass": 2.0})
+
+
+def test_action_perturbation_spaces() -> None:
+    """PR replacement works on Discrete actions; NR mixing needs a Box; anything else is rejected."""
+    env = ActionPerturbationWrapper(gym.make("CartPole-v1"), p=1.0)
+    env.reset(seed=0)
+    executed = [env.action(0) for _ in range(200)]
+    assert set(executed) == {0, 1}
+    with pytest.raises(TypeError, match=r"mode='noisy'\) needs a Box action space, got Discrete\(2\)"):
+        ActionPerturbationWrapper(gym.make("CartPole-v1"), p=0.1, mode="noisy")
+    with pytest.raises(ValueError, match="mode"):
+        ActionPerturbationWrapper(gym.make("Pendulum-v1"), p=0.1, mode="replace")
+
+
+def test_action_perturbation_noisy_mixes_with_a_uniform_action() -> None:
+    """NR-style: the executed action is (1 - p) a + p u with u ~ U[low, high], the same u stream for every p."""
+    torques = {}
+    for p in (0.0, 0.25, 1.0):
+        env = ActionPerturbationWrapper(gym.make("Pendulum-v1"), p=p, mode="noisy")
+        env.reset(seed=3)
+        torques[p] = np.array([env.action(np.array([1.0], dtype=np.float32))[0] for _ in range(100)])
+        env.close()
+    np.testing.assert_array_equal(torques[0.0], 1.0)
+    uniform = torques[1.0]
+    assert uniform.min() >= -2.0 and uniform.max() <= 2.0 and uniform.std() > 0.5
+    np.testing.assert_allclose(torques[0.25], 0.75 * 1.0 + 0.25 * uniform, rtol=1e-6)
 
 
 # ------------------------------------------------------------------------------------------ action perturbation

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import inspect
-import os
 import re
 import shutil
 import subprocess
@@ -16,13 +15,12 @@ from typing import Any
 
 import gymnasium as gym
 import optuna
-import pandas as pd
 import pytest
 import yaml
+from helpers import TIMEOUT, explain, run_cli
 from optuna.storages import JournalStorage
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
-from stable_baselines3 import TD3
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 import sb3_robust  # noqa: F401  (registers DoubleIntegrator-v0)
@@ -58,7 +56,6 @@ CODE_LIKE = re.compile(r"[()\[\]{}]|\blambda\b|\bimport\b|\b(nn|th|torch|np|nump
 # Tiny networks for everything the CLI trains (rl_zoo3 evaluates this -params string itself). No learning_starts:
 # the config's (10000 for Pendulum-v1) is scaled to 10% of the short budgets used here.
 TINY = ["policy_kwargs:dict(net_arch=[16])"]
-TIMEOUT = 120
 
 
 # ---------------------------------------------------------------------------------------------
@@ -71,22 +68,6 @@ def _run_in_tmp_path(tmp_path, monkeypatch):
     """Every test runs in its own folder: nothing lands in the source tree (MuJoCo writes MUJOCO_LOG.TXT to the
     working directory on a model-compiler warning, e.g. HalfCheetah's deprecated ``settotalmass``)."""
     monkeypatch.chdir(tmp_path)
-
-
-def _cli() -> list[str]:
-    script = Path(sys.executable).parent / "sb3-robust"
-    if script.is_file():
-        return [str(script)]
-    return [sys.executable, "-m", "sb3_robust.zoo.cli"]
-
-
-def run_cli(args: list[str], cwd: Path, timeout: float = TIMEOUT) -> subprocess.CompletedProcess:
-    env = dict(os.environ, MPLBACKEND="Agg", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    return subprocess.run([*_cli(), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout, check=False)
-
-
-def _explain(result: subprocess.CompletedProcess) -> str:
-    return f"returncode {result.returncode}\n--- stdout ---\n{result.stdout[-4000:]}\n--- stderr ---\n{result.stderr[-4000:]}"
 
 
 def _config_blocks() -> list[tuple[str, str, dict[str, Any]]]:
@@ -496,7 +477,7 @@ def test_cli_train_fetch_with_her(tmp_path, algo):
     args = ["train", "--algo", algo, "--env", "FetchReach-v4", "-n", "200", "-f", "logs", "--seed", "0"]
     args += ["--eval-freq", "-1", "-params", "policy_kwargs:dict(net_arch=[16])", "batch_size:32", "--log-interval", "1"]
     result = run_cli(args, tmp_path)
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
     assert "success_rate" in result.stdout
     run_dir = tmp_path / "logs" / algo / "FetchReach-v4_1"
     model = ALGOS[algo].load(run_dir / "FetchReach-v4.zip", env=gym.make("FetchReach-v4"), device="cpu")
@@ -518,7 +499,7 @@ def test_cli_train_cvar_reinforce_random_barrier(tmp_path):
     args = ["train", "--algo", "cvar_reinforce", "--env", "sb3_robust/RandomBarrier-v0", "-n", "600", "-f", "logs"]
     args += ["--seed", "0", "--eval-freq", "-1", "--log-interval", "1", "-params", "n_episodes_per_update:10", *TINY]
     result = run_cli(args, tmp_path)
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
     for key in ("crash_rate", "lagrange_multiplier", "constraint_violation", "cvar"):
         assert key in result.stdout, key
     run_dir = tmp_path / "logs" / "cvar_reinforce" / "sb3_robust-RandomBarrier-v0_1"
@@ -534,7 +515,7 @@ def test_cli_optimize_cvar_reinforce(tmp_path):
     args = ["train", "--algo", "cvar_reinforce", "--env", "CartPole-v1", "-n", "300", "-optimize", "--n-trials", "2"]
     args += ["--storage", "x.log", "--study-name", "s", "--n-evaluations", "1", "--eval-episodes", "1", "--seed", "0"]
     result = run_cli(args, tmp_path)
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
     study = _load_study(tmp_path / "x.log", "s")
     assert [trial.state for trial in study.trials] == [TrialState.COMPLETE] * 2
     for trial in study.trials:
@@ -543,7 +524,7 @@ def test_cli_optimize_cvar_reinforce(tmp_path):
 
 def test_cli_train_uses_our_config(trained_run):
     _, run_dir, result = trained_run
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
     assert str(config_path("ar_ddpg")) in result.stdout
     model_file = run_dir / "Pendulum-v1.zip"
     assert model_file.is_file()
@@ -562,7 +543,7 @@ def test_cli_train_uses_our_config(trained_run):
 def test_cli_train_scales_the_warm_up(trained_run):
     """-n 300 under the config's learning_starts=10000: scaled to 10% with a warning, and the run does train."""
     _, run_dir, result = trained_run
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
     assert "the warm-up is scaled to learning_starts=30" in result.stdout + result.stderr
     model = ActionRobustDDPG.load(run_dir / "Pendulum-v1.zip", device="cpu")
     assert model.learning_starts == 30 < 300
@@ -576,9 +557,9 @@ def test_cli_train_scales_the_warm_up(trained_run):
 
 def test_cli_enjoy(trained_run):
     cwd, _, train_result = trained_run
-    assert train_result.returncode == 0, _explain(train_result)
+    assert train_result.returncode == 0, explain(train_result)
     result = run_cli(["enjoy", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-f", "logs", "-n", "20", "--no-render"], cwd)
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
 
 
 @pytest.fixture(scope="module")
@@ -593,7 +574,7 @@ def optimized_study(tmp_path_factory):
 
 def test_cli_optimize(optimized_study):
     _, storage, result = optimized_study
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
     # the trials (-n 100) train: the config's learning_starts=10000 is scaled for them
     assert "the trial budget n_timesteps=100" in result.stdout + result.stderr
     assert storage.is_file()
@@ -621,10 +602,10 @@ def _train_trial(cwd: Path, trial_id: int, folder: str) -> tuple[subprocess.Comp
 def test_cli_trial_id(optimized_study):
     """--trial-id retrains with a stored trial's parameters (through our converter)."""
     cwd, storage, optimize_result = optimized_study
-    assert optimize_result.returncode == 0, _explain(optimize_result)
+    assert optimize_result.returncode == 0, explain(optimize_result)
     trial_id, params = _add_fixed_trial(storage, noise_type="normal", noise_std=0.2, alpha=0.25, n_actor_steps=4)
     result, model_file = _train_trial(cwd, trial_id, "logs3")
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
     model = ActionRobustDDPG.load(model_file, device="cpu")
     assert model.alpha == params["alpha"]
     assert model.n_actor_steps == params["n_actor_steps"]
@@ -635,19 +616,19 @@ def test_cli_trial_id(optimized_study):
 
 def test_cli_trial_id_without_noise(optimized_study):
     cwd, storage, optimize_result = optimized_study
-    assert optimize_result.returncode == 0, _explain(optimize_result)
+    assert optimize_result.returncode == 0, explain(optimize_result)
     trial_id, params = _add_fixed_trial(storage, noise_type=None, alpha=0.2, n_actor_steps=2)
     result, model_file = _train_trial(cwd, trial_id, "logs_no_noise")
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
     assert ActionRobustDDPG.load(model_file, device="cpu").alpha == params["alpha"]
 
 
 def test_cli_trial_id_zero_uses_the_trial(optimized_study):
     """rl_zoo3 2.9.2 tests ``if ... and self.trial_id:`` and ignores trial 0; our bridge honours it."""
     cwd, storage, optimize_result = optimized_study
-    assert optimize_result.returncode == 0, _explain(optimize_result)
+    assert optimize_result.returncode == 0, explain(optimize_result)
     result, model_file = _train_trial(cwd, 0, "logs_trial0")
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
     assert model_file.is_file()
     params = _load_study(storage, "s").trials[0].params
     model = ActionRobustDDPG.load(model_file, device="cpu")
@@ -660,7 +641,7 @@ def test_cli_resume_with_bad_params_fails_before_training(tmp_path):
     ActionRobustDDPG("MlpPolicy", "Pendulum-v1", buffer_size=1000, policy_kwargs={"net_arch": [16]}).save(model_file)
     args = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-i", str(model_file), "-n", "100", "-f", "logs"]
     result = run_cli([*args, "-params", "alpha:5.0"], tmp_path)
-    assert result.returncode != 0, _explain(result)
+    assert result.returncode != 0, explain(result)
     assert "alpha" in result.stdout + result.stderr
     assert list((tmp_path / "logs").rglob("*.zip")) == []
 
@@ -685,190 +666,10 @@ def test_cli_tune(tmp_path):
     args = ["tune", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "100", "--n-trials", "1", "--storage", "t.log"]
     args += ["--study-name", "t", "--n-evaluations", "1", "--eval-episodes", "1", "--seed", "0", "-params", *TINY]
     result = run_cli(args, tmp_path)
-    assert result.returncode == 0, _explain(result)
+    assert result.returncode == 0, explain(result)
     study = _load_study(tmp_path / "t.log", "t")
     assert [trial.state for trial in study.trials] == [TrialState.COMPLETE]
     assert {"alpha", "n_actor_steps"} <= set(study.trials[0].params)
-
-
-# ---------------------------------------------------------------------------------------------
-# CLI: robustness
-# ---------------------------------------------------------------------------------------------
-
-ROBUST_ENV = "InvertedPendulum-v5"
-
-
-@pytest.fixture(scope="module")
-def robustness_models(tmp_path_factory):
-    """A tiny ActionRobustDDPG zip, a stock TD3 zip and a fake zoo run folder, all on InvertedPendulum-v5."""
-    root = tmp_path_factory.mktemp("robustness")
-    tiny = {"policy_kwargs": {"net_arch": [16]}, "buffer_size": 1000, "seed": 0}
-    with pytest.MonkeyPatch.context() as monkeypatch:
-        monkeypatch.chdir(root)
-        ar_ddpg = ActionRobustDDPG("MlpPolicy", ROBUST_ENV, learning_starts=50, **tiny).learn(150)
-        ar_ddpg.save(root / "ar_ddpg.zip")
-        TD3("MlpPolicy", ROBUST_ENV, **tiny).save(root / "td3.zip")
-    run_dir = root / "logs" / "ar_ddpg" / f"{ROBUST_ENV}_1"
-    run_dir.mkdir(parents=True)
-    ar_ddpg.save(run_dir / f"{ROBUST_ENV}.zip")
-    return root, run_dir
-
-
-def _robustness_args(*models: str, out: str = "out") -> list[str]:
-    args = ["robustness", "--env", ROBUST_ENV]
-    for model in models:
-        args += ["--model", model]
-    grid = ["--masses", "0.5", "1", "2", "--noise", "0", "0.5", "--episodes", "1", "--noise-episodes", "1"]
-    return [*args, *grid, "--out", out]
-
-
-def test_cli_robustness(robustness_models):
-    """Two zips (ours and stock TD3) and a zoo run folder, in one run."""
-    root, run_dir = robustness_models
-    models = (f"ar_ddpg={root / 'ar_ddpg.zip'}", f"td3={root / 'td3.zip'}", f"zoo:ar_ddpg={run_dir}")
-    result = run_cli(_robustness_args(*models), root)
-    assert result.returncode == 0, _explain(result)
-    out = root / "out"
-    for name in ("episodes.csv", "per_cell.csv", "per_model.csv", "mass_sweep.png", "noise_heatmap.png"):
-        assert (out / f"robustness_{name}").is_file(), name
-    episodes = pd.read_csv(out / "robustness_episodes.csv")
-    assert set(episodes["model"]) == {"ar_ddpg", "td3", "zoo"}
-    # 3 models x 3 masses x 2 noise levels x 1 episode
-    assert len(episodes) == 18
-    assert sorted(episodes["mass_scale"].unique()) == [0.5, 1.0, 2.0]
-    assert sorted(episodes["noise_prob"].unique()) == [0.0, 0.5]
-    # The run folder holds the same model as ar_ddpg.zip, and every model sees the same seeds: same returns
-    by_model = {name: group["return"].to_numpy() for name, group in episodes.groupby("model")}
-    assert list(by_model["zoo"]) == list(by_model["ar_ddpg"])
-
-
-@pytest.mark.parametrize(
-    "specs",
-    [("no_equal_sign.zip",), ("not_an_algo=model.zip",), ("a:ar_ddpg={zip}", "a:ar_ddpg={zip}")],
-    ids=["no-equal-sign", "unknown-algo", "duplicate-name"],
-)
-def test_cli_robustness_bad_model(robustness_models, tmp_path, capsys, specs):
-    root, _ = robustness_models
-    args = _robustness_args(*(spec.format(zip=root / "ar_ddpg.zip") for spec in specs), out=str(tmp_path / "out"))
-    with pytest.raises(SystemExit) as error:
-        cli.robustness(args[1:])
-    assert error.value.code != 0
-    assert "--model" in capsys.readouterr().err
-    assert not (tmp_path / "out").exists()
-
-
-def test_cli_robustness_missing_model(tmp_path, capsys):
-    args = _robustness_args(f"ar_ddpg={tmp_path / 'missing.zip'}", out=str(tmp_path / "out"))[1:]
-    with pytest.raises((SystemExit, FileNotFoundError)) as error:
-        cli.robustness(args)
-    if error.type is SystemExit:
-        assert error.value.code != 0
-    assert "missing.zip" in str(error.value) + capsys.readouterr().err
-    assert not (tmp_path / "out").exists()
-
-
-def _no_model_loading(monkeypatch):
-    """Make any model load fail the test: the checks under test must come first."""
-
-    def load(cls, *args, **kwargs):
-        pytest.fail(f"{cls.__name__}.load() was called before the arguments were checked")
-
-    monkeypatch.setattr(ActionRobustDDPG, "load", classmethod(load))
-
-
-def _robustness_error(args: list[str], capsys) -> str:
-    """Run ``robustness`` in-process; it must exit with a parser error: return that one error line."""
-    with pytest.raises(SystemExit) as error:
-        cli.robustness(args)
-    assert error.value.code == 2
-    err = capsys.readouterr().err
-    last = err.strip().splitlines()[-1]
-    assert last.startswith("sb3-robust robustness: error: "), err
-    assert "Traceback" not in err
-    return last
-
-
-@pytest.fixture
-def dummy_model(tmp_path) -> str:
-    """A --model whose file exists (nothing loads it: the tests check that arguments fail first)."""
-    (tmp_path / "model.zip").write_bytes(b"")
-    return f"ar_ddpg={tmp_path / 'model.zip'}"
-
-
-@pytest.mark.parametrize("where", ["file", "under-file"])
-def test_cli_robustness_out_is_checked_first(tmp_path, capsys, monkeypatch, dummy_model, where):
-    if not _env_available(ROBUST_ENV):
-        pytest.skip(f"{ROBUST_ENV} cannot be made here")
-    _no_model_loading(monkeypatch)
-    (tmp_path / "a_file").write_text("")
-    out = tmp_path / "a_file" if where == "file" else tmp_path / "a_file" / "sub"
-    line = _robustness_error(_robustness_args(dummy_model, out=str(out))[1:], capsys)
-    assert "--out" in line and "a_file" in line
-
-
-def test_cli_robustness_non_mujoco_env(tmp_path, capsys, monkeypatch, dummy_model):
-    _no_model_loading(monkeypatch)
-    args = _robustness_args(dummy_model, out=str(tmp_path / "out"))[1:]
-    args[args.index(ROBUST_ENV)] = "Pendulum-v1"
-    line = _robustness_error(args, capsys)
-    assert "Pendulum-v1" in line and "MuJoCo" in line
-    assert not (tmp_path / "out").exists()
-
-
-def test_cli_robustness_unknown_env(tmp_path, capsys, monkeypatch, dummy_model):
-    _no_model_loading(monkeypatch)
-    args = _robustness_args(dummy_model, out=str(tmp_path / "out"))[1:]
-    args[args.index(ROBUST_ENV)] = "NoSuchEnv-v0"
-    assert "NoSuchEnv-v0" in _robustness_error(args, capsys)
-
-
-@pytest.mark.parametrize(
-    ("option", "values", "message"),
-    [
-        ("--masses", ["1", "0"], "--masses[1] must be in (0, "),
-        ("--masses", ["-0.5"], "--masses[0] must be in (0, "),
-        ("--masses", ["inf"], "--masses[0] must be a finite number"),
-        ("--masses", ["1", "1"], "--masses must not contain duplicates"),
-        ("--noise", ["0", "1.5"], "--noise[1] must be in [0, 1]"),
-        ("--noise", ["-0.1"], "--noise[0] must be in [0, 1]"),
-        ("--episodes", ["0"], "--episodes must be in [1, "),
-        ("--noise-episodes", ["0"], "--noise-episodes must be in [1, "),
-    ],
-)
-def test_cli_robustness_bad_grid(tmp_path, capsys, monkeypatch, dummy_model, option, values, message):
-    _no_model_loading(monkeypatch)
-    args = [*_robustness_args(dummy_model, out=str(tmp_path / "out"))[1:], option, *values]
-    assert message in _robustness_error(args, capsys)
-    assert not (tmp_path / "out").exists()
-
-
-def test_cli_robustness_help_shows_defaults(capsys):
-    with pytest.raises(SystemExit) as error:
-        cli.robustness(["--help"])
-    assert error.value.code == 0
-    out = " ".join(capsys.readouterr().out.split())
-    assert out.startswith("usage: sb3-robust robustness")
-    for default in ("(default: 100)", "(default: 10)", "(default: [0.0])", "(default: robustness)", "(default: 0)"):
-        assert default in out
-    assert "(default: the protocol's 21 masses 0.5, 0.55," in out
-    assert "(default: None)" not in out
-
-
-def test_cli_robustness_default_masses(robustness_models, tmp_path, monkeypatch):
-    """Without --masses the evaluation runs on the protocol's grid (filled in after parsing, for a fast --help)."""
-    import sb3_robust.evaluation
-
-    root, _ = robustness_models
-    seen = {}
-
-    def fake_evaluate(models, env_id, mass_scales, **kwargs):
-        seen["mass_scales"] = tuple(mass_scales)
-        raise SystemExit(0)
-
-    monkeypatch.setattr(sb3_robust.evaluation, "evaluate_robustness", fake_evaluate)
-    with pytest.raises(SystemExit):
-        cli.robustness(["--env", ROBUST_ENV, "--model", f"ar_ddpg={root / 'ar_ddpg.zip'}", "--out", str(tmp_path / "out")])
-    assert seen["mass_scales"] == sb3_robust.evaluation.DEFAULT_MASS_SCALES
 
 
 # ---------------------------------------------------------------------------------------------

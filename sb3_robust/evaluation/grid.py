@@ -1,86 +1,152 @@
 """
-Grid evaluation of trained agents under model misspecification (Tessler et al. 2019 protocol).
+Robustness evaluation of trained agents: parameter grids, action perturbations, observation attacks and a worst-case
+search, for any Stable-Baselines3 model (ours or stock) on any Gymnasium env whose parameters our wrappers reach.
 
-Paper: https://arxiv.org/abs/1901.09184 (Tessler, Efroni, Mannor, "Action Robust Reinforcement Learning
-and Applications in Continuous Control", ICML 2019), evaluation protocol of its ``test.py``:
+Protocols behind it:
 
-- a 1-D *mass sweep*: every ``model.body_mass`` entry of a MuJoCo env is multiplied by a relative mass
-  ``m`` (0.5, 0.55, ..., 1.0, 1.1, ..., 2.0), 100 episodes per ``m`` with the noise-free actor;
-- a 2-D *mass x action-noise grid*: additionally, with probability ``p`` the played action is replaced
-  by a uniform sample from the action space (10 episodes per cell).
+- Tessler, Efroni & Mannor, "Action Robust Reinforcement Learning and Applications in Continuous Control" (ICML
+  2019, https://arxiv.org/abs/1901.09184): a sweep of relative body masses and a mass x action-noise grid (a
+  uniform random action replaces the agent's with probability p: the PR-MDP; or is mixed in with weight p: NR);
+- Rajeswaran et al., "EPOpt" (ICLR 2017) and Pinto et al., "RARL" (ICML 2017): returns over a box of physical
+  parameters (mass, friction, ...), whose worst case matters more than the nominal return;
+- Zhang et al., "Robust Deep Reinforcement Learning against Adversarial Perturbations on State Observations"
+  (SA-MDP, NeurIPS 2020): observation attacks under an L-inf budget ε (random, critic-based FGSM/PGD, MAD), reported
+  under the strongest attack, as medians over several trained runs.
 
-This module builds the envs of the grid, checks the inputs (through :mod:`sb3_robust.common.checks`) and plays
-the episodes; :func:`evaluate_robustness` works with any object that has Stable-Baselines3's ``predict`` method
-(our algorithms, stock TD3/SAC/DDPG/PPO, a bare policy, RecurrentPPO) and returns a long-format table of
-per-episode returns. The statistics are in :mod:`sb3_robust.evaluation.statistics`, the figures in
+:func:`evaluate_robustness` returns the long-format per-episode table (its columns: ``model``, ``member``, one column
+per parameter axis, ``noise_mode``, ``noise_prob``, ``attack``, ``eps``, ``source``, ``trial``, ``episode``, ``seed``,
+``return``, ``length``); the statistics are in :mod:`sb3_robust.evaluation.statistics`, the figures in
 :mod:`sb3_robust.evaluation.plots`, the files in :mod:`sb3_robust.evaluation.report`.
-
-Two guards keep a broken run from looking like a robust one:
-
-- a non-finite action (NaN, inf) from a model, or a non-finite observation or reward from the env, raises a
-  ``ValueError``: MuJoCo resets an unstable simulation, so a policy that outputs NaN would otherwise score a
-  perfect return;
-- after every reset the env must run at the requested mass factor (``info["mass_scale"]``, the factor the
-  simulation uses): an env id that already shifts or randomises masses would make the sweep measure nothing.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
-from typing import Any, Protocol
+import itertools
+import tempfile
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import pandas as pd
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_robust.common.checks import (
     check_bool,
+    check_choice,
     check_float_sequence,
     check_int,
     check_mapping,
     check_str,
     check_str_sequence,
 )
-from sb3_robust.wrappers import ActionPerturbationWrapper, MassShiftWrapper
+from sb3_robust.evaluation.episodes import (
+    LEADING_COLUMNS,
+    NOISE_MODES,
+    TRAILING_COLUMNS,
+    Axis,
+    Cell,
+    Contender,
+    EnvPlan,
+    EpisodeSettings,
+    Predictor,
+    Row,
+    make_plan,
+    parse_axis,
+    run_cell,
+)
 
-#: Relative masses of the protocol: 0.05 steps from 0.5 to 1.0, then 0.1 steps up to 2.0 (21 values).
+#: Relative masses of the Tessler et al. protocol: 0.05 steps from 0.5 to 1.0, then 0.1 steps up to 2.0 (21 values).
 DEFAULT_MASS_SCALES: tuple[float, ...] = tuple(round(0.5 + 0.05 * i, 2) for i in range(11)) + tuple(
     round(1.1 + 0.1 * i, 1) for i in range(10)
 )
 #: Probabilities of replacing the action by a uniform random action, for the mass x noise grid.
 DEFAULT_NOISE_PROBS: tuple[float, ...] = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
-
-#: Columns of the per-episode table returned by :func:`evaluate_robustness`.
-EPISODE_COLUMNS: tuple[str, ...] = ("model", "mass_scale", "noise_prob", "episode", "return", "length")
-
-
-class Predictor(Protocol):
-    """Anything with Stable-Baselines3's ``predict`` signature (an algorithm or a policy)."""
-
-    def predict(
-        self,
-        observation: Any,
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[Any, tuple[np.ndarray, ...] | None]: ...
+#: Observation attacks (``"random"`` is a synonym of ``"uniform"``).
+OBS_ATTACKS: tuple[str, ...] = ("uniform", "gaussian", "fgsm", "pgd", "mad")
+#: Scales of the attack budget: the env's observation units, or VecNormalize's standard deviations.
+ATTACK_SCALES: tuple[str, ...] = ("raw", "normalized")
+#: Samplers of the worst-case search (``"auto"``: CMA-ES with two or more searched axes, TPE with one).
+SEARCH_SAMPLERS: tuple[str, ...] = ("auto", "cmaes", "tpe", "random")
 
 
-# ---------------------------------------------------------------------------------------------
-# Input validation
-# ---------------------------------------------------------------------------------------------
+def episode_columns(axes: Sequence[str]) -> list[str]:
+    """
+    The columns of the per-episode table for these parameter axes.
+
+    :param axes: the axis names, in order
+    :return: ``["model", "member", *axes, "noise_mode", ..., "return", "episode_length"]``
+    """
+    return [*LEADING_COLUMNS, *axes, *TRAILING_COLUMNS]
 
 
-def _resolve_models(models: Any) -> dict[str, Predictor]:
-    """Turn a model, a sequence of models or a mapping name -> model into an ordered ``{name: model}``."""
-    if isinstance(models, Mapping):
-        items = [(str(name), model) for name, model in models.items()]
-    elif isinstance(models, (list, tuple)):
-        items = [(type(model).__name__, model) for model in models]
+def parse_grid(text: Any) -> tuple[float, ...]:
+    """
+    Parse the values of a parameter axis as written on the command line.
+
+    - ``"LOW:HIGH:N"``: ``N`` evenly spaced values from ``LOW`` to ``HIGH``, both included (``np.linspace``: the
+      upper bound is always evaluated, unlike an ``arange`` mesh);
+    - ``"A,B,C"``: these values;
+    - ``"A"``: one value.
+
+    :param text: the values
+    :return: the factors, in the order given
+    :raises TypeError: if ``text`` is not a string
+    :raises ValueError: for a malformed text, ``N`` < 1, ``N`` = 1 with ``LOW`` != ``HIGH``, or a value that is not a
+        finite number > 0, or duplicates
+    """
+    text = check_str("a parameter grid", text).strip()
+    form = f"a parameter grid must be LOW:HIGH:N, A,B,C or one number, got {text!r}"
+
+    def number(item: str, kind: type = float) -> Any:
+        try:
+            return kind(item)
+        except ValueError:
+            raise ValueError(form) from None
+
+    values: Sequence[float]
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(form)
+        low, high, count = number(parts[0]), number(parts[1]), number(parts[2], int)
+        if count < 1:
+            raise ValueError(f"a parameter grid LOW:HIGH:N needs N >= 1, got {text!r}")
+        if count == 1 and low != high:
+            raise ValueError(f"a parameter grid LOW:HIGH:1 must have LOW == HIGH (one value), got {text!r}")
+        values = np.linspace(low, high, count).tolist() if count > 1 else [low]
     else:
-        items = [(type(models).__name__, models)]
+        values = [number(item) for item in text.split(",")]
+    return check_float_sequence(f"parameter grid {text!r}", values, low=0.0, low_open=True, unique=True)
+
+
+def _check_params(params: Any) -> dict[Axis, tuple[float, ...]]:
+    """Axes and their factors; names parsed, values finite > 0 without duplicates."""
+    params = check_mapping("params", params)
+    result: dict[Axis, tuple[float, ...]] = {}
+    for name, values in params.items():
+        axis = parse_axis(name)
+        if axis.name in (*LEADING_COLUMNS, *TRAILING_COLUMNS):
+            raise ValueError(f"params: the axis {axis.name!r} is a column of the per-episode table; give it another name")
+        if any(other.name == axis.name for other in result):
+            raise ValueError(f"params names the axis {axis.name!r} twice")
+        result[axis] = check_float_sequence(
+            f"params[{name!r}]", values, low=0.0, low_open=True, allow_scalar=True, unique=True
+        )
+    return result
+
+
+def _resolve_models(models: Any) -> dict[str, list[Predictor]]:
+    """``{name: [member, ...]}`` from a model, a sequence of models, or a mapping name -> model or list of models."""
+    if isinstance(models, Mapping):
+        items = [(str(name), list(value) if isinstance(value, (list, tuple)) else [value]) for name, value in models.items()]
+    elif isinstance(models, (list, tuple)):
+        items = [(type(model).__name__, [model]) for model in models]
+    else:
+        items = [(type(models).__name__, [models])]
     if len(items) == 0:
         raise ValueError(f"models must contain at least one model, got {models!r}")
     names = [name for name, _ in items]
@@ -88,290 +154,436 @@ def _resolve_models(models: Any) -> dict[str, Predictor]:
     if duplicates:
         raise ValueError(
             f"model names must be unique, got duplicates {duplicates} in {names}; "
-            "pass a mapping {name: model} to name the models"
+            "pass a mapping {name: model} (or {name: [run, run, ...]} for a group) to name the models"
         )
-    for name, model in items:
-        if not callable(getattr(model, "predict", None)):
-            raise TypeError(f"models[{name!r}] must have a Stable-Baselines3 `predict` method, got {type(model).__name__}")
+    for name, members in items:
+        if not members:
+            raise ValueError(f"models[{name!r}] is an empty group: give at least one model")
+        for member, model in enumerate(members):
+            if not callable(getattr(model, "predict", None)):
+                where = f"models[{name!r}]" + (f"[{member}]" if len(members) > 1 else "")
+                raise TypeError(f"{where} must have a Stable-Baselines3 `predict` method, got {type(model).__name__}")
     return dict(items)
 
 
-def _resolve_vec_normalize(vec_normalize: Any, model_names: Sequence[str]) -> dict[str, VecNormalize | None]:
-    """Map every model name to the VecNormalize whose observation statistics it was trained with (or None)."""
-    if vec_normalize is None:
-        return {name: None for name in model_names}
-    if isinstance(vec_normalize, VecNormalize):
-        return {name: vec_normalize for name in model_names}
+def _resolve_vec_normalize(vec_normalize: Any, groups: Mapping[str, list[Predictor]]) -> dict[str, list[VecNormalize | None]]:
+    """Every member's VecNormalize (or None): one for all, or a mapping name -> VecNormalize or list (one per member)."""
+    if vec_normalize is None or isinstance(vec_normalize, VecNormalize):
+        return {name: [vec_normalize] * len(members) for name, members in groups.items()}
     if not isinstance(vec_normalize, Mapping):
         raise TypeError(
-            "vec_normalize must be None, a VecNormalize or a mapping model name -> VecNormalize, "
-            f"got {type(vec_normalize).__name__}"
+            "vec_normalize must be None, a VecNormalize or a mapping model name -> VecNormalize (or a list of them, "
+            f"one per member), got {type(vec_normalize).__name__}"
         )
-    unknown = sorted(str(key) for key in vec_normalize if str(key) not in model_names)
+    unknown = sorted(str(key) for key in vec_normalize if str(key) not in groups)
     if unknown:
-        raise ValueError(f"vec_normalize has keys that are not model names {list(model_names)}, got {unknown}")
-    resolved: dict[str, VecNormalize | None] = {name: None for name in model_names}
+        raise ValueError(f"vec_normalize has keys that are not model names {list(groups)}, got {unknown}")
+    resolved: dict[str, list[VecNormalize | None]] = {name: [None] * len(members) for name, members in groups.items()}
     for key, value in vec_normalize.items():
-        if value is not None and not isinstance(value, VecNormalize):
-            raise TypeError(f"vec_normalize[{key!r}] must be a VecNormalize or None, got {type(value).__name__}")
-        resolved[str(key)] = value
+        values = list(value) if isinstance(value, (list, tuple)) else [value] * len(groups[str(key)])
+        if len(values) != len(groups[str(key)]):
+            raise ValueError(
+                f"vec_normalize[{key!r}] must have one entry per member ({len(groups[str(key)])}), got {len(values)}"
+            )
+        for item in values:
+            if item is not None and not isinstance(item, VecNormalize):
+                raise TypeError(f"vec_normalize[{key!r}] must be a VecNormalize or None, got {type(item).__name__}")
+        resolved[str(key)] = values
     return resolved
 
 
-def _check_body_names(body_names: Any) -> tuple[str, ...] | None:
-    """``None`` (all bodies), or at least one body name (a single string is a list of one)."""
-    if body_names is None:
-        return None
-    return check_str_sequence("body_names", body_names, allow_single=True)
+def _check_attacks(obs_attacks: Any, eps: Any) -> tuple[tuple[str, ...], tuple[float, ...]]:
+    """The attack kinds (``"random"`` read as ``"uniform"``) and budgets; each needs the other."""
 
+    def empty(value: Any) -> bool:
+        return value is None or (isinstance(value, (list, tuple)) and len(value) == 0)
 
-def check_mass_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None, body_names: Sequence[str] | None = None) -> None:
-    """
-    Check, before any episode runs, that a mass sweep can run on ``env_id``: the env is built once with
-    ``gym.make(env_id, **env_kwargs)``, wrapped with :class:`~sb3_robust.wrappers.MassShiftWrapper` (nominal
-    masses), reset three times (checking that the masses stay those of the freshly built env), and closed.
-
-    :func:`evaluate_robustness` calls it first; call it yourself to fail fast before loading models.
-
-    :param env_id: Gymnasium id of a MuJoCo env (e.g. ``"Hopper-v5"``).
-    :param env_kwargs: Keyword arguments of ``gym.make``.
-    :param body_names: Names of the bodies whose mass is scaled; ``None`` scales all bodies.
-    :return: None; the check raises on failure.
-    :raises TypeError: if ``env_id`` is not a string or not a MuJoCo env (e.g. ``"Pendulum-v1"``), or
-        ``env_kwargs``/``body_names`` have the wrong type
-    :raises ValueError: if a body name is unknown, ``body_names`` is empty, or the env does not run at the nominal
-        mass under the wrapper (the registered env already shifts or randomises masses)
-    """
-    env_id = check_str("env_id", env_id)
-    env_kwargs = check_mapping("env_kwargs", env_kwargs)
-    body_names = _check_body_names(body_names)
-    env = gym.make(env_id, **env_kwargs)
-    try:
-        try:
-            env = MassShiftWrapper(env, scale=1.0, body_names=body_names)
-        except TypeError as error:
-            raise TypeError(f"env_id {env_id!r} is not a MuJoCo environment, a mass sweep needs one: {error}") from None
-        except ValueError as error:
-            raise ValueError(f"{error} (env_id={env_id!r})") from None
-        built = np.array(env.unwrapped.model.body_mass, copy=True)  # the masses of the freshly built env
-        for seed in range(3):
-            _, info = env.reset(seed=seed)
-            _check_mass_factor(info, 1.0, env_id)
-            # an env (or a wrapper not of ours) that draws its own masses on reset
-            if not np.array_equal(env.unwrapped.model.body_mass, built):
-                raise ValueError(
-                    f"env_id {env_id!r} changes model.body_mass on reset (it randomises masses itself), so a mass "
-                    "sweep on it would measure nothing (evaluate its unrandomised version)"
-                )
-    finally:
-        env.close()  # the wrapper's close restores the nominal masses, then closes the env
-
-
-def _check_mass_factor(info: Mapping[str, Any], mass_scale: float, env_id: str) -> None:
-    """The simulation must run at the requested factor, or the sweep measures nothing."""
-    effective = info.get("mass_scale")
-    if effective is None or not np.allclose(effective, mass_scale):
-        raise ValueError(
-            f"env_id {env_id!r} does not run at the requested mass factor: asked for mass_scale={mass_scale:g}, "
-            f"the simulation uses {effective!r}; the registered env already shifts or randomises masses, "
-            "so a mass sweep on it would measure nothing (evaluate its unshifted version)"
-        )
-
-
-# ---------------------------------------------------------------------------------------------
-# Evaluation
-# ---------------------------------------------------------------------------------------------
-
-
-def _make_env(
-    env_id: str, env_kwargs: Mapping[str, Any], mass_scale: float, noise_prob: float, body_names: Sequence[str] | None
-) -> gym.Env:
-    env = gym.make(env_id, **env_kwargs)
-    try:
-        env = MassShiftWrapper(env, scale=mass_scale, body_names=body_names)
-        if noise_prob > 0.0:
-            env = ActionPerturbationWrapper(env, p=noise_prob)
-    except BaseException:
-        env.close()
-        raise
-    return env
-
-
-def _is_finite(value: Any) -> bool:
-    """True unless a numeric entry of ``value`` (an array, a number, or a dict/tuple of them) is NaN or infinite."""
-    if isinstance(value, Mapping):
-        return all(_is_finite(item) for item in value.values())
-    if isinstance(value, tuple):
-        return all(_is_finite(item) for item in value)
-    array = np.asarray(value)
-    if not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.complexfloating)):
-        return True  # integers, booleans: always finite
-    return bool(np.isfinite(array).all())
-
-
-def _run_episode(
-    name: str,
-    model: Predictor,
-    env: gym.Env,
-    env_id: str,
-    mass_scale: float,
-    noise_prob: float,
-    episode: int,
-    seed: int,
-    deterministic: bool,
-    obs_normalizer: VecNormalize | None,
-) -> tuple[float, int]:
-    """Play one episode from ``env.reset(seed=seed)``; return its undiscounted return and its length."""
-    where = f"at mass_scale={mass_scale:g}, noise_prob={noise_prob:g}, episode {episode} (seed {seed})"
-    obs, info = env.reset(seed=seed)
-    _check_mass_factor(info, mass_scale, env_id)
-    state = None
-    episode_return, length = 0.0, 0
-    done = False
-    while not done:
-        if not _is_finite(obs):
-            raise ValueError(f"env {env_id!r} returned a non-finite observation {obs!r} {where}, step {length}")
-        model_obs = obs_normalizer.normalize_obs(obs) if obs_normalizer is not None else obs
-        # ``state``/``episode_start`` only matter for recurrent policies (sb3_contrib RecurrentPPO)
-        action, state = model.predict(
-            model_obs, state=state, episode_start=np.array([length == 0]), deterministic=deterministic
-        )
-        if not _is_finite(action):
-            # MuJoCo resets an unstable simulation: without this check a NaN policy can score a full return
-            raise ValueError(f"model {name!r} returned a non-finite action {action!r} {where}, step {length}")
-        obs, reward, terminated, truncated, _ = env.step(action)
-        reward = float(reward)
-        if not math.isfinite(reward):
-            raise ValueError(f"env {env_id!r} returned a non-finite reward {reward!r} {where}, step {length} (model {name!r})")
-        episode_return += reward
-        length += 1
-        done = bool(terminated or truncated)
-    return episode_return, length
+    kinds = () if empty(obs_attacks) else check_str_sequence("obs_attacks", obs_attacks, allow_single=True)
+    kinds = tuple(dict.fromkeys("uniform" if kind == "random" else kind for kind in kinds))
+    for kind in kinds:
+        check_choice("obs_attacks", kind, (*OBS_ATTACKS, "random"))
+    budgets = () if empty(eps) else check_float_sequence("eps", eps, low=0.0, low_open=True, allow_scalar=True, unique=True)
+    if kinds and not budgets:
+        raise ValueError(f"obs_attacks {list(kinds)} need at least one budget: give eps (e.g. eps=[0.01, 0.05, 0.1])")
+    if budgets and not kinds:
+        raise ValueError(f"eps {list(budgets)} is given without obs_attacks (e.g. obs_attacks=['uniform', 'pgd'])")
+    return kinds, budgets
 
 
 def evaluate_robustness(
-    models: Predictor | Mapping[str, Predictor] | Sequence[Predictor],
+    models: Predictor | Mapping[str, Predictor | Sequence[Predictor]] | Sequence[Predictor],
     env_id: str,
-    mass_scales: float | Sequence[float] = DEFAULT_MASS_SCALES,
+    params: Mapping[str, float | Sequence[float]] | None = None,
     noise_probs: float | Sequence[float] = (0.0,),
+    noise_mode: str = "pr",
+    obs_attacks: str | Sequence[str] = (),
+    eps: float | Sequence[float] = (),
     n_episodes: int = 100,
     noise_n_episodes: int = 10,
-    body_names: Sequence[str] | None = None,
+    attack_n_episodes: int = 10,
+    attack_scale: str = "raw",
+    attack_steps: int = 10,
+    worst_case_search: bool = False,
+    search_trials: int = 30,
+    search_episodes: int = 5,
+    search_sampler: str = "auto",
     env_kwargs: Mapping[str, Any] | None = None,
     seed: int = 0,
     deterministic: bool = True,
-    vec_normalize: VecNormalize | Mapping[str, VecNormalize | None] | None = None,
+    vec_normalize: VecNormalize | Mapping[str, VecNormalize | Sequence[VecNormalize | None] | None] | None = None,
+    n_jobs: int = 1,
     progress_bar: bool = False,
 ) -> pd.DataFrame:
     """
-    Evaluate one or several trained agents over a grid of relative masses x action-noise probabilities.
+    Evaluate trained agents over a grid of physical parameters x action perturbations, under observation attacks,
+    and (optionally) search the parameter box for the worst case.
 
-    For every cell ``(mass_scale, noise_prob)`` the env is built as
-    ``ActionPerturbationWrapper(MassShiftWrapper(gym.make(env_id, **env_kwargs), scale=mass_scale), p=noise_prob)``
-    (the action wrapper only when ``noise_prob > 0``) and each model plays episodes ``0, 1, ...`` from
-    ``env.reset(seed=seed + episode)``: every model, mass and noise level sees the same initial states,
-    and the action perturbations are reproducible.
+    The cells:
 
-    The cells with ``noise_prob == 0`` form the 1-D mass sweep and get ``n_episodes`` episodes each
-    (100 in the protocol); the cells with ``noise_prob > 0`` get ``noise_n_episodes`` (10 in the protocol).
-    Because episode ``i`` always uses seed ``seed + i``, the first ``noise_n_episodes`` episodes of the
-    sweep are exactly the noise-free cells of the grid.
+    - **grid** (``source="grid"``): the Cartesian product of the parameter axes (``params``: a factor on the nominal
+      value per axis) x ``noise_probs``; ``n_episodes`` episodes per cell without action noise, ``noise_n_episodes``
+      with. The env of a cell is ``gym.make(env_id, **env_kwargs)`` with one
+      :class:`~sb3_robust.wrappers.ParameterRandomizationWrapper` per axis and, when ``p > 0``, an
+      :class:`~sb3_robust.wrappers.ActionPerturbationWrapper` (``noise_mode="pr"``: with probability p a uniform
+      random action replaces the agent's; ``"nr"``: the played action is (1 − p)·a + p·u).
+    - **attack** (``source="attack"``): at the nominal parameters (every factor 1.0), each observation attack of
+      ``obs_attacks`` at each budget of ``eps``, ``attack_n_episodes`` episodes per cell
+      (:class:`~sb3_robust.evaluation.attacks.ObservationAttack`: ``"uniform"``/``"random"``, ``"gaussian"``,
+      ``"fgsm"``, ``"pgd"``, ``"mad"``). The budget is per dimension, in the env's observation units
+      (``attack_scale="raw"``) or in units of the model's VecNormalize standard deviation (``"normalized"``).
+    - **search** (``worst_case_search=True``): for every trained run, an optuna study minimises the mean return over
+      the box spanned by the axes' grids (``[min, max]`` of each axis), ``search_trials`` trials of
+      ``search_episodes`` episodes (rows ``source="search_trial"``, column ``trial``), starting from the run's worst
+      grid point; the best point is then re-evaluated with ``n_episodes`` episodes (``source="search"``), so it
+      compares with the grid's cells on the same episodes. Budget: ``search_trials * search_episodes + n_episodes``
+      episodes per run.
 
-    Before any episode runs, the arguments are checked and :func:`check_mass_env` builds the env once (so a
-    non-MuJoCo env or an unknown body fails at once). During the episodes, a non-finite action, observation or
-    reward raises, and so does an env that, after a reset, does not run at the requested mass factor.
+    Every cell's episode ``i`` is reset with ``seed + i`` (and its attack noise seeded with it): every model, member
+    and cell sees the same initial states, and a rerun (with any ``n_jobs``) reproduces the table exactly.
+
+    Before any episode runs, every argument is checked, the env is built once per axis (an unknown field is an error
+    naming the fields the env has), and the attacks are checked against every model (a gradient attack needs a
+    differentiable model). During the episodes, a non-finite action, observation or reward raises, and so does an env
+    whose parameters, read back after a reset, are not the nominal values times the cell's factors.
 
     Example:
 
     .. code-block:: python
 
         from stable_baselines3 import TD3
-        from sb3_robust.evaluation import evaluate_robustness, summarize, robustness_summary
+        from sb3_robust.evaluation import evaluate_robustness, write_report
 
-        model = TD3.load("td3_hopper.zip")
-        df = evaluate_robustness(model, "Hopper-v5", mass_scales=[0.5, 1.0, 2.0], n_episodes=5)
-        print(robustness_summary(df))
+        runs = [TD3.load(f"td3_seed{seed}.zip") for seed in range(5)]
+        df = evaluate_robustness(
+            {"td3": runs}, "Hopper-v5",
+            params={"body_mass": [0.5, 1.0, 1.5, 2.0], "geom_friction": [0.5, 1.0, 1.5]},
+            obs_attacks=["uniform", "pgd"], eps=[0.01, 0.05], worst_case_search=True, n_jobs=2,
+        )
+        write_report(df, "report/")
 
-    :param models: A trained model (any object with Stable-Baselines3's ``predict``: an algorithm such as
-        ``TD3``/``SAC``/``PPO`` or one of ours, or a policy), a sequence of models (named by class name,
-        which must then be unique) or a mapping ``{name: model}``.
-    :param env_id: Gymnasium id of a MuJoCo env (e.g. ``"Hopper-v5"``); a non-MuJoCo env (``"Pendulum-v1"``)
-        is rejected with a ``TypeError`` before any episode runs.
-    :param mass_scales: Relative masses (factor on the nominal ``body_mass``), all finite and > 0, no duplicates:
-        a sequence or numpy array of numbers, or a single number. Strings and booleans are rejected.
-    :param noise_probs: Probabilities in [0, 1] of replacing the action by a uniform random action (same rules
-        as ``mass_scales``). The default ``(0.0,)`` runs the mass sweep only; use :data:`DEFAULT_NOISE_PROBS`
-        for the full grid.
-    :param n_episodes: Episodes per mass for the noise-free cells (the mass sweep), >= 1.
-    :param noise_n_episodes: Episodes per cell for the cells with ``noise_prob > 0``, >= 1.
-    :param body_names: Names of the bodies whose mass is scaled (at least one; a single string is a list of one);
-        ``None`` scales all bodies (the protocol).
-    :param env_kwargs: Keyword arguments of ``gym.make`` (e.g. ``{"max_episode_steps": 500}``).
-    :param seed: Seed of episode 0, in ``[0, 2**32)``; episode ``i`` is reset with ``seed + i``.
-    :param deterministic: Use the noise-free (deterministic) actor. Keep ``True`` for the protocol.
-    :param vec_normalize: For models trained with ``VecNormalize`` observation normalisation: the
-        ``VecNormalize`` (its ``normalize_obs`` is applied before ``predict``; statistics are not updated),
-        used for all models, or a mapping ``{model name: VecNormalize}`` (models not in it get raw
-        observations). Returns are always the raw env rewards.
-    :param progress_bar: Display a tqdm progress bar over episodes.
-    :return: Long-format table, one row per episode, with the columns
-        ``model`` (str), ``mass_scale`` (float), ``noise_prob`` (float), ``episode`` (int),
-        ``return`` (float, undiscounted) and ``length`` (int).
-    :raises TypeError: for an argument of the wrong kind (a string or booleans as a grid, a float
-        ``n_episodes``, ...), a model without ``predict``, or an env that is not MuJoCo.
-    :raises ValueError: for an empty grid or one with duplicates, a mass scale <= 0, a probability outside [0, 1],
-        ``n_episodes``/``noise_n_episodes`` < 1, duplicate model names, an unknown or empty ``body_names``, an env
-        that does not run at the requested mass, or a non-finite action (the message names the model),
-        observation or reward.
+    :param models: a model, a sequence of models (named by class), or a mapping ``{name: model}`` where a value may
+        be a list of models: a group (e.g. one per training seed) whose statistics are taken across its members.
+    :param env_id: the Gymnasium id.
+    :param params: the parameter axes, ``{axis: factors}``: an axis is a field (``"body_mass"``, ``"geom_friction"``,
+        ``"dof_damping"``, ``"actuator_gear"``, ``"opt.gravity"`` for MuJoCo; ``"masspole"``, ``"length"``, ``"m"``,
+        ... for classic control) optionally restricted to rows (``"body_mass[torso,thigh]"``); the factors multiply the
+        nominal value (each finite and > 0, no duplicates; a single number is a grid of one). ``None``: the nominal env.
+    :param noise_probs: action-perturbation levels p in [0, 1] (the default ``(0.0,)``: none).
+    :param noise_mode: ``"pr"`` (replacement with probability p) or ``"nr"`` (mixing with weight p).
+    :param obs_attacks: observation attacks, names from :data:`OBS_ATTACKS` (or ``"random"``).
+    :param eps: the attack budgets ε, each > 0 (required with ``obs_attacks``).
+    :param n_episodes: episodes per grid cell without action noise (and of the search's re-evaluation), >= 1.
+    :param noise_n_episodes: episodes per grid cell with action noise, >= 1.
+    :param attack_n_episodes: episodes per attack cell, >= 1.
+    :param attack_scale: ``"raw"`` or ``"normalized"`` (see above).
+    :param attack_steps: gradient steps of PGD and MAD, >= 1.
+    :param worst_case_search: run the adversarial search over the parameter box.
+    :param search_trials: trials of the search per run, >= 1.
+    :param search_episodes: episodes per trial, >= 1.
+    :param search_sampler: ``"auto"`` (CMA-ES with two or more searched axes, TPE with one), ``"cmaes"``, ``"tpe"``
+        or ``"random"``.
+    :param env_kwargs: keyword arguments of ``gym.make``.
+    :param seed: seed of episode 0, in ``[0, 2**32)``; episode ``i`` is reset with ``seed + i``.
+    :param deterministic: use the models' deterministic action (keep ``True`` for the protocols).
+    :param vec_normalize: for models trained with VecNormalize observation normalisation: one VecNormalize for all
+        models, or a mapping ``{name: VecNormalize or [one per member]}``; ``normalize_obs`` is applied before
+        ``predict`` (statistics are not updated). Returns are always the raw env rewards.
+    :param n_jobs: worker processes playing the cells (1: in this process). Workers load a copy of each model (saved
+        to a temporary folder, or pickled if it is not an SB3 algorithm) and use one torch thread each.
+    :param progress_bar: display a tqdm progress bar over episodes.
+    :return: the per-episode table (columns above); ``df.attrs["sb3_robust"]`` holds the settings, for the report.
+    :raises TypeError: for an argument of the wrong kind, a model without ``predict``
+    :raises ValueError: for a bad value (the message names the parameter), an unknown field or row, an attack a model
+        does not support, an env that does not run at the requested parameters, or a non-finite action (the message
+        names the model), observation or reward.
     """
-    named_models = _resolve_models(models)
+    groups = _resolve_models(models)
     env_id = check_str("env_id", env_id)
-    masses = check_float_sequence("mass_scales", mass_scales, low=0.0, low_open=True, allow_scalar=True, unique=True)
+    axes = _check_params(params)
     probs = check_float_sequence("noise_probs", noise_probs, low=0.0, high=1.0, allow_scalar=True, unique=True)
-    n_episodes = check_int("n_episodes", n_episodes, low=1)
-    noise_n_episodes = check_int("noise_n_episodes", noise_n_episodes, low=1)
-    body_names = _check_body_names(body_names)
+    noise_mode = check_choice("noise_mode", noise_mode, tuple(NOISE_MODES))
+    attacks, budgets = _check_attacks(obs_attacks, eps)
+    counts = {
+        name: check_int(name, value, low=1)
+        for name, value in (
+            ("n_episodes", n_episodes),
+            ("noise_n_episodes", noise_n_episodes),
+            ("attack_n_episodes", attack_n_episodes),
+            ("attack_steps", attack_steps),
+            ("search_trials", search_trials),
+            ("search_episodes", search_episodes),
+            ("n_jobs", n_jobs),
+        )
+    }
+    attack_scale = check_choice("attack_scale", attack_scale, ATTACK_SCALES)
+    worst_case_search = check_bool("worst_case_search", worst_case_search)
+    search_sampler = check_choice("search_sampler", search_sampler, SEARCH_SAMPLERS)
     env_kwargs = check_mapping("env_kwargs", env_kwargs)
     seed = check_int("seed", seed, low=0, high=2**32 - 1)
     deterministic = check_bool("deterministic", deterministic)
     progress_bar = check_bool("progress_bar", progress_bar)
-    normalizers = _resolve_vec_normalize(vec_normalize, list(named_models))
-    check_mass_env(env_id, env_kwargs, body_names)
+    normalizers = _resolve_vec_normalize(vec_normalize, groups)
+    box = [(min(values), max(values)) for values in axes.values()]
+    if worst_case_search and not any(low < high for low, high in box):
+        raise ValueError(
+            "worst_case_search needs a parameter box: give params with at least one axis of two or more values "
+            f"(the box is [min, max] of each axis), got params={params!r}"
+        )
+    contenders = [
+        Contender(name, member, model, normalizers[name][member])
+        for name, members in groups.items()
+        for member, model in enumerate(members)
+    ]
+    if attacks:
+        from sb3_robust.evaluation.attacks import check_attack
 
-    cells = [(m, p, n_episodes if p == 0.0 else noise_n_episodes) for m in masses for p in probs]
-    pbar = None
-    if progress_bar:
-        from tqdm.auto import tqdm
+        for contender in contenders:
+            for kind in attacks:
+                try:
+                    check_attack(contender.model, kind)
+                except (TypeError, ValueError) as error:
+                    raise type(error)(f"obs_attacks: {kind!r} cannot attack model {contender.name!r}: {error}") from None
+            if attack_scale == "normalized" and contender.normalizer is None:
+                raise ValueError(
+                    f"attack_scale='normalized' needs VecNormalize statistics, and model {contender.name!r} has none "
+                    "(give vec_normalize, or use attack_scale='raw')"
+                )
+    plan = make_plan(env_id, env_kwargs, list(axes))
 
-        pbar = tqdm(total=len(named_models) * sum(n for _, _, n in cells), desc="robustness", unit="episode")
+    nominal = tuple(1.0 for _ in axes)
+    cells = [
+        Cell(point, noise_mode, p, n_episodes=counts["n_episodes"] if p == 0.0 else counts["noise_n_episodes"])
+        for point in itertools.product(*axes.values())
+        for p in probs
+    ]
+    cells += [
+        Cell(nominal, noise_mode, attack=kind, eps=budget, source="attack", n_episodes=counts["attack_n_episodes"])
+        for kind in attacks
+        for budget in budgets
+    ]
+    settings = EpisodeSettings(seed, deterministic, attack_scale, counts["attack_steps"])
+    tasks: list[tuple[Callable[..., list[Row]], tuple[Any, ...], int]] = [
+        (_cell_task, (cell, index), cell.n_episodes) for cell in cells for index in range(len(contenders))
+    ]
+    columns = episode_columns([axis.name for axis in axes])
+    search = dict(
+        trials=counts["search_trials"],
+        episodes=counts["search_episodes"],
+        final=counts["n_episodes"],
+        sampler=search_sampler,
+        noise_mode=noise_mode,
+    )
+    n_search = (counts["search_trials"] * counts["search_episodes"] + counts["n_episodes"]) if worst_case_search else 0
+    total = sum(count for *_, count in tasks) + n_search * len(contenders)
+    with _progress(progress_bar, total) as update, _workers(plan, contenders, settings, counts["n_jobs"]) as run:
+        rows = run(tasks, update)
+        if worst_case_search:
+            grid = pd.DataFrame(rows, columns=columns)
+            search_tasks = [
+                (_search_task, (index, box, _grid_worst(grid, contender, axes), search, seed), n_search)
+                for index, contender in enumerate(contenders)
+            ]
+            rows += run(search_tasks, update)
 
-    rows: list[tuple[str, float, float, int, float, int]] = []
+    df = pd.DataFrame(rows, columns=columns)
+    df = df.astype(
+        {**{axis.name: float for axis in axes}, "noise_prob": float, "eps": float, "return": float}
+        | {key: int for key in ("member", "trial", "episode", "seed", "episode_length")}
+    )
+    df.attrs["sb3_robust"] = {
+        "env_id": env_id,
+        "env_kwargs": {key: repr(value) for key, value in env_kwargs.items()},
+        "models": {name: len(members) for name, members in groups.items()},
+        "params": {axis.name: list(values) for axis, values in axes.items()},
+        "noise_probs": list(probs),
+        "noise_mode": noise_mode,
+        "obs_attacks": list(attacks),
+        "eps": list(budgets),
+        "attack_scale": attack_scale,
+        "attack_steps": counts["attack_steps"],
+        "n_episodes": counts["n_episodes"],
+        "noise_n_episodes": counts["noise_n_episodes"],
+        "attack_n_episodes": counts["attack_n_episodes"],
+        "worst_case_search": worst_case_search,
+        "search": search if worst_case_search else None,
+        "seed": seed,
+        "deterministic": deterministic,
+        "n_jobs": counts["n_jobs"],
+    }
+    return df
+
+
+def _grid_worst(grid: pd.DataFrame, contender: Contender, axes: Mapping[Axis, Sequence[float]]) -> tuple[float, ...]:
+    """The run's worst grid point (mean return over its episodes, no action noise), where its search starts."""
+    names = [axis.name for axis in axes]
+    rows = grid[(grid["model"] == contender.name) & (grid["member"] == contender.member) & (grid["source"] == "grid")]
+    rows = rows[rows["noise_prob"] == 0.0]
+    means = rows.groupby(names)["return"].mean()
+    worst = means.idxmin()
+    return tuple(float(value) for value in (worst if isinstance(worst, tuple) else (worst,)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Tasks and workers: a task is a function of the evaluation context, so that it runs the same in this process and
+# in a worker
+# ---------------------------------------------------------------------------------------------
+
+_CONTEXT: dict[str, Any] = {}
+
+
+def _cell_task(cell: Cell, index: int) -> list[Row]:
+    context = _CONTEXT
+    return run_cell(context["plan"], [context["contenders"][index]], cell, context["settings"])
+
+
+def _search_task(
+    index: int, box: Sequence[tuple[float, float]], start: tuple[float, ...], search: Mapping[str, Any], seed: int
+) -> list[Row]:
+    from sb3_robust.evaluation.search import search_worst_case
+
+    context = _CONTEXT
+    return search_worst_case(
+        context["plan"],
+        context["contenders"][index],
+        context["settings"],
+        box,
+        n_trials=search["trials"],
+        n_episodes=search["episodes"],
+        final_episodes=search["final"],
+        sampler=search["sampler"],
+        noise_mode=search["noise_mode"],
+        seed=seed,
+        initial_points=[start],
+    )
+
+
+def _init_worker(plan: EnvPlan, payload: bytes, settings: EpisodeSettings) -> None:
+    """Load the models in a worker process (one torch thread: the workers share the machine's cores)."""
+    import cloudpickle
+    import torch as th
+
+    th.set_num_threads(1)
+    contenders = []
+    for name, member, kind, data, normalizer in cloudpickle.loads(payload):
+        if kind == "algorithm":
+            cls, path = data
+            model = cls.load(path, device="cpu")
+        else:
+            model = data
+        contenders.append(Contender(name, member, model, normalizer))
+    _CONTEXT.update(plan=plan, contenders=contenders, settings=settings)
+
+
+def _payload(contenders: Sequence[Contender], folder: Path) -> bytes:
+    """The models for the workers: SB3 algorithms saved to ``folder`` (loaded by class), anything else pickled."""
+    import cloudpickle
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
+    items = []
+    for index, contender in enumerate(contenders):
+        model = contender.model
+        if isinstance(model, BaseAlgorithm):
+            path = folder / f"model_{index}.zip"
+            model.save(path)
+            items.append((contender.name, contender.member, "algorithm", (type(model), str(path)), contender.normalizer))
+        else:
+            items.append((contender.name, contender.member, "object", model, contender.normalizer))
     try:
-        for mass_scale, noise_prob, cell_episodes in cells:
-            env = _make_env(env_id, env_kwargs, mass_scale, noise_prob, body_names)
-            try:
-                for name, model in named_models.items():
-                    for episode in range(cell_episodes):
-                        episode_return, length = _run_episode(
-                            name,
-                            model,
-                            env,
-                            env_id,
-                            mass_scale,
-                            noise_prob,
-                            episode,
-                            seed + episode,
-                            deterministic,
-                            normalizers[name],
-                        )
-                        rows.append((name, mass_scale, noise_prob, episode, episode_return, length))
-                        if pbar is not None:
-                            pbar.update(1)
-            finally:
-                env.close()
-    finally:
-        if pbar is not None:
-            pbar.close()
+        return cloudpickle.dumps(items)
+    except Exception as error:
+        raise TypeError(f"n_jobs > 1 needs models the worker processes can receive (picklable): {error}") from None
 
-    df = pd.DataFrame(rows, columns=list(EPISODE_COLUMNS))
-    return df.astype({"mass_scale": float, "noise_prob": float, "episode": int, "return": float, "length": int})
+
+@contextmanager
+def _workers(
+    plan: EnvPlan, contenders: Sequence[Contender], settings: EpisodeSettings, n_jobs: int
+) -> Iterator[Callable[[Sequence[tuple[Callable[..., list[Row]], tuple[Any, ...], int]], Callable[[int], None]], list[Row]]]:
+    """
+    A function that runs tasks and returns their rows in task order, in this process (``n_jobs == 1``) or over
+    ``n_jobs`` spawned worker processes.
+    """
+    if n_jobs == 1:
+        previous = dict(_CONTEXT)
+        _CONTEXT.update(plan=plan, contenders=list(contenders), settings=settings)
+
+        def run_here(
+            tasks: Sequence[tuple[Callable[..., list[Row]], tuple[Any, ...], int]], update: Callable[[int], None]
+        ) -> list[Row]:
+            rows: list[Row] = []
+            for function, args, count in tasks:
+                rows += function(*args)
+                update(count)
+            return rows
+
+        try:
+            yield run_here
+        finally:
+            _CONTEXT.clear()
+            _CONTEXT.update(previous)
+        return
+
+    with tempfile.TemporaryDirectory(prefix="sb3_robust_eval_") as folder:
+        payload = _payload(contenders, Path(folder))
+        # spawn, not fork: torch's thread pools do not survive a fork
+        with ProcessPoolExecutor(
+            max_workers=n_jobs, mp_context=get_context("spawn"), initializer=_init_worker, initargs=(plan, payload, settings)
+        ) as pool:
+
+            def run_pool(
+                tasks: Sequence[tuple[Callable[..., list[Row]], tuple[Any, ...], int]], update: Callable[[int], None]
+            ) -> list[Row]:
+                futures = {pool.submit(function, *args): (i, count) for i, (function, args, count) in enumerate(tasks)}
+                results: dict[int, list[Row]] = {}
+                for future in as_completed(futures):
+                    i, count = futures[future]
+                    results[i] = future.result()
+                    update(count)
+                return [row for i in range(len(tasks)) for row in results[i]]
+
+            yield run_pool
+
+
+@contextmanager
+def _progress(enabled: bool, total: int) -> Iterator[Callable[[int], None]]:
+    if not enabled:
+        yield lambda count: None
+        return
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=total, desc="robustness", unit="episode")
+    try:
+        yield bar.update
+    finally:
+        bar.close()
+
+
+__all__ = [
+    "ATTACK_SCALES",
+    "DEFAULT_MASS_SCALES",
+    "DEFAULT_NOISE_PROBS",
+    "OBS_ATTACKS",
+    "SEARCH_SAMPLERS",
+    "episode_columns",
+    "evaluate_robustness",
+    "parse_grid",
+]

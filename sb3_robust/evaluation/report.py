@@ -1,6 +1,7 @@
 """
-The files of a robustness evaluation: :func:`write_report` writes the per-episode table, the statistics and the
-figures into one folder, with names that say what each file holds.
+The files of a robustness evaluation: :func:`write_report` writes the per-episode table, the statistics, the figures
+and a summary (Markdown and JSON, with the package versions, the seeds, the env, the grid and the commit) into one
+folder, with names that say what each file holds.
 
 An evaluation can run for hours and the report is written at its end: callers (the CLI, the demo) should check the
 folder with :func:`sb3_robust.common.checks.check_output_dir` before the evaluation starts, e.g.
@@ -9,66 +10,257 @@ folder with :func:`sb3_robust.common.checks.check_output_dir` before the evaluat
 
 from __future__ import annotations
 
+import datetime
+import json
+import math
+import platform
+import subprocess
+import sys
+from collections.abc import Mapping
+from importlib import metadata
 from pathlib import Path
+from typing import Any
 
-import numpy as np
 import pandas as pd
 
-from sb3_robust.common.checks import check_output_dir, check_str
+from sb3_robust.common.checks import check_float, check_int, check_mapping, check_output_dir, check_str
 from sb3_robust.common.files import atomic_path
-from sb3_robust.evaluation.plots import plot_mass_sweep, plot_noise_heatmap
-from sb3_robust.evaluation.statistics import _check_episode_frame, robustness_summary, summarize
+from sb3_robust.evaluation.plots import plot_attack_curves, plot_heatmap, plot_parameter_curves
+from sb3_robust.evaluation.statistics import (
+    attack_summary,
+    compare,
+    contender_summary,
+    member_summary,
+    parameter_columns,
+    summarize,
+)
+
+#: The distributions whose versions a report records.
+VERSIONED_PACKAGES: tuple[str, ...] = (
+    "sb3_robust",
+    "stable-baselines3",
+    "sb3-contrib",
+    "gymnasium",
+    "gymnasium-robotics",
+    "mujoco",
+    "torch",
+    "numpy",
+    "scipy",
+    "pandas",
+    "optuna",
+    "cmaes",
+    "rl_zoo3",
+)
+
+
+def package_versions() -> dict[str, str | None]:
+    """
+    The installed versions of :data:`VERSIONED_PACKAGES` and of Python (``None``: not installed).
+
+    :return: distribution name → version
+    """
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for name in VERSIONED_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
+def source_commit() -> dict[str, Any] | None:
+    """
+    The git commit of the sb3_robust source in use, when it runs from a git checkout (an editable install).
+
+    :return: ``{"commit": sha, "dirty": bool}`` (dirty: uncommitted changes), or ``None`` outside a checkout
+    """
+    folder = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(
+            ["git", "-C", str(folder), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "-C", str(folder), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {"commit": sha, "dirty": bool(status.strip())} if sha else None
+
+
+def _markdown(table: pd.DataFrame, precision: int = 1) -> str:
+    """A DataFrame as a Markdown table (without pandas' optional ``tabulate`` dependency)."""
+
+    def cell(value: Any) -> str:
+        if isinstance(value, float):
+            return "" if math.isnan(value) else f"{value:.{precision}f}"
+        return str(value)
+
+    header = "| " + " | ".join(map(str, table.columns)) + " |"
+    rule = "|" + "---|" * len(table.columns)
+    body = ["| " + " | ".join(cell(value) for value in row) + " |" for row in table.itertuples(index=False)]
+    return "\n".join([header, rule, *body]) + "\n"
+
+
+def _json_safe(value: Any) -> Any:
+    """Plain JSON values (NaN → null, numpy scalars → Python)."""
+    if isinstance(value, Mapping):
+        return {str(key): _json_safe(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(item) for item in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def write_report(
-    df: pd.DataFrame, out_dir: str | Path, prefix: str = "robustness", env_id: str | None = None
+    df: pd.DataFrame,
+    out_dir: str | Path,
+    prefix: str = "robustness",
+    env_id: str | None = None,
+    metadata: Mapping[str, Any] | None = None,
+    confidence: float = 0.95,
+    n_resamples: int = 2000,
+    seed: int = 0,
 ) -> dict[str, Path]:
     """
-    Write the evaluation results to ``out_dir`` (created if needed):
+    Write the evaluation's files to ``out_dir`` (created if needed), each ``{prefix}_<key>.<ext>``:
 
-    - ``{prefix}_episodes.csv``: the per-episode table, one row per episode (key ``"episodes"``);
-    - ``{prefix}_per_cell.csv``: :func:`~sb3_robust.evaluation.statistics.summarize`, the return statistics
-      (mean, std, min, quartiles, max, n) per model x mass x noise (key ``"per_cell"``);
-    - ``{prefix}_per_model.csv``: :func:`~sb3_robust.evaluation.statistics.robustness_summary` of the noise-free
-      sweep, one row per model: nominal return, worst case, normalised area (key ``"per_model"``),
-      and ``{prefix}_mass_sweep.png``: :func:`~sb3_robust.evaluation.plots.plot_mass_sweep` (key ``"mass_sweep"``),
-      both only if there are noise-free episodes;
-    - ``{prefix}_noise_heatmap.png``: :func:`~sb3_robust.evaluation.plots.plot_noise_heatmap` of all models
-      (key ``"noise_heatmap"``), only if more than one noise probability was evaluated.
+    - ``episodes.csv``: the per-episode table;
+    - ``per_cell.csv``: :func:`~sb3_robust.evaluation.statistics.summarize` (per model and cell: mean, std,
+      quartiles, median, IQM with its bootstrap interval, episodes, members);
+    - ``per_member.csv``: :func:`~sb3_robust.evaluation.statistics.member_summary` (per trained run: nominal return,
+      grid, vertex and search worst case, normalised area, CVaR of the returns), when the grid has noise-free cells;
+    - ``contenders.csv``: :func:`~sb3_robust.evaluation.statistics.contender_summary` (per model and metric, the
+      median and IQM across runs with bootstrap intervals) and ``comparison.csv``:
+      :func:`~sb3_robust.evaluation.statistics.compare` (every pair of models: do the intervals overlap), the latter
+      with two models or more;
+    - ``attacks.csv``: :func:`~sb3_robust.evaluation.statistics.attack_summary` and ``attacks.png``, when attacks ran;
+    - ``parameter_curves.png`` (return vs each axis, IQM with its interval) when an axis has two values or more,
+      ``heatmap.png`` over the first two such axes, and ``noise_heatmap.png`` (axis x action noise) when several
+      noise levels ran;
+    - ``summary.md`` and ``summary.json``: what was evaluated (the settings of ``df.attrs["sb3_robust"]`` and
+      ``metadata``), the package versions, the source commit, the command line and the date, the contenders' table,
+      the comparison and the files, so that a result can be reproduced.
 
-    The folder is checked (created, then probed with a temporary file) before anything is computed or written.
-    A caller that runs a long evaluation first should check it before the evaluation too:
-    ``sb3_robust.common.checks.check_output_dir("out", path)``.
+    Everything is computed before the first file is written, and each file is written atomically.
 
-    :param df: Per-episode table from :func:`~sb3_robust.evaluation.grid.evaluate_robustness`.
-    :param out_dir: Output folder; created if missing, and must be writable.
-    :param prefix: File-name prefix (no folders in it).
-    :param env_id: The evaluated env id, named in the figure titles.
-    :return: Mapping from the keys above to the written paths.
-    :raises TypeError: for a ``df`` that is not a DataFrame, or an ``out_dir``, ``prefix`` or ``env_id`` of the
-        wrong type
-    :raises ValueError: if ``out_dir`` is a file, cannot be created or is not writable, or ``prefix`` names a folder
+    :param df: the per-episode table of :func:`~sb3_robust.evaluation.grid.evaluate_robustness`.
+    :param out_dir: output folder; created if missing, and must be writable.
+    :param prefix: file-name prefix (no folders in it).
+    :param env_id: the evaluated env id, named in the figure titles (default: the one in ``df.attrs``).
+    :param metadata: more facts for the summary (e.g. the model files), JSON-serialisable.
+    :param confidence: level of the bootstrap intervals, in (0, 1).
+    :param n_resamples: bootstrap resamples, >= 100.
+    :param seed: seed of the bootstrap.
+    :return: mapping from the keys above (``"episodes"``, ``"per_cell"``, ..., ``"summary_md"``, ``"summary_json"``)
+        to the written paths.
+    :raises TypeError: for arguments of the wrong type
+    :raises ValueError: if ``out_dir`` is a file, cannot be created or is not writable, ``prefix`` names a folder, or
+        the table lacks columns
     """
-    _check_episode_frame(df)
     prefix = check_str("prefix", prefix)
     if Path(prefix).name != prefix:
         raise ValueError(f"prefix must be a file-name prefix without folders, got {prefix!r}")
+    settings = dict(df.attrs.get("sb3_robust", {})) if isinstance(df, pd.DataFrame) else {}
+    if env_id is None:
+        env_id = settings.get("env_id")
     if env_id is not None:
         env_id = check_str("env_id", env_id)
+    extra = check_mapping("metadata", metadata)
+    confidence = check_float("confidence", confidence, 0.0, 1.0, low_open=True, high_open=True)
+    n_resamples = check_int("n_resamples", n_resamples, low=100)
+    seed = check_int("seed", seed, low=0)
+    stats = dict(confidence=confidence, n_resamples=n_resamples, seed=seed)
+    tables: dict[str, pd.DataFrame] = {"episodes": df, "per_cell": summarize(df, **stats)}
     out_dir = check_output_dir("out_dir", out_dir)
 
-    # every table is computed before the first file is written
-    tables = {"episodes": df, "per_cell": summarize(df)}
-    has_sweep = bool(np.isclose(df["noise_prob"].to_numpy(dtype=float), 0.0).any())
-    if has_sweep:
-        tables["per_model"] = robustness_summary(df)
+    axes = parameter_columns(df)
+    grid = df[(df["source"] == "grid") & (df["noise_prob"] == 0.0) & (df["attack"] == "none")]
+    if len(grid):
+        tables["per_member"] = member_summary(df)
+    contenders = contender_summary(df, **stats)
+    tables["contenders"] = contenders
+    if df["model"].nunique() > 1:
+        tables["comparison"] = compare(contenders)
+    attacked = bool((df["source"] == "attack").any())
+    if attacked:
+        tables["attacks"] = attack_summary(df)
+
     paths: dict[str, Path] = {}
     for key, table in tables.items():
         paths[key] = out_dir / f"{prefix}_{key}.csv"
         with atomic_path(paths[key]) as tmp:  # a kill mid-write keeps the previous file
             table.to_csv(tmp, index=False)
-    if has_sweep:
-        paths["mass_sweep"] = plot_mass_sweep(df, out_dir / f"{prefix}_mass_sweep.png", env_id=env_id)
-    if df["noise_prob"].nunique() > 1:
-        paths["noise_heatmap"] = plot_noise_heatmap(df, out_dir / f"{prefix}_noise_heatmap.png", env_id=env_id)
+    ranged = [axis for axis in axes if grid[axis].nunique() > 1] if len(grid) else []
+    if ranged:
+        paths["parameter_curves"] = plot_parameter_curves(df, out_dir / f"{prefix}_parameter_curves.png", env_id=env_id)
+    if len(ranged) >= 2:
+        paths["heatmap"] = plot_heatmap(df, out_dir / f"{prefix}_heatmap.png", x=ranged[0], y=ranged[1], env_id=env_id)
+    noisy = df[(df["source"] == "grid") & (df["attack"] == "none")]
+    if axes and noisy["noise_prob"].nunique() > 1:
+        axis = ranged[0] if ranged else axes[0]
+        paths["noise_heatmap"] = plot_heatmap(
+            df, out_dir / f"{prefix}_noise_heatmap.png", x=axis, y="noise_prob", env_id=env_id
+        )
+    if attacked:
+        paths["attacks_plot"] = plot_attack_curves(df, out_dir / f"{prefix}_attacks.png", env_id=env_id)
+
+    summary = {
+        "env_id": env_id,
+        "settings": settings,
+        "metadata": extra,
+        "versions": package_versions(),
+        "source": source_commit(),
+        "command": sys.argv,
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "models": {name: int(group["member"].nunique()) for name, group in df.groupby("model", sort=False)},
+        "episodes": len(df),
+        "contenders": contenders.to_dict(orient="records"),
+        "files": {key: path.name for key, path in paths.items()},
+    }
+    if "comparison" in tables:
+        summary["comparison"] = tables["comparison"].to_dict(orient="records")
+    paths["summary_json"] = out_dir / f"{prefix}_summary.json"
+    paths["summary_md"] = out_dir / f"{prefix}_summary.md"
+    with atomic_path(paths["summary_json"]) as tmp:
+        tmp.write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+    with atomic_path(paths["summary_md"]) as tmp:
+        tmp.write_text(_summary_markdown(summary, tables))
     return paths
+
+
+def _summary_markdown(summary: Mapping[str, Any], tables: Mapping[str, pd.DataFrame]) -> str:
+    """The human-readable summary: what ran, with what, and the contenders' table."""
+    source = summary["source"]
+    commit = "not a git checkout"
+    if source:
+        commit = source["commit"] + (" (with uncommitted changes)" if source["dirty"] else "")
+    lines = [
+        f"# Robustness report: {summary['env_id']}",
+        "",
+        f"- date: {summary['date']}",
+        f"- command: `{' '.join(map(str, summary['command']))}`",
+        f"- source commit: {commit}",
+        "- versions: " + ", ".join(f"{name} {version}" for name, version in summary["versions"].items() if version),
+        f"- models (runs per model): {summary['models']}",
+        f"- episodes: {summary['episodes']}",
+    ]
+    for key, value in summary["settings"].items():
+        lines.append(f"- {key}: {value}")
+    for key, value in summary["metadata"].items():
+        lines.append(f"- {key}: {value}")
+    lines += ["", "## Contenders (across runs: median and interquartile mean with bootstrap intervals)", ""]
+    lines.append(_markdown(tables["contenders"]))
+    if "comparison" in tables:
+        lines += ["## Comparison (IQM intervals: overlapping or not)", "", _markdown(tables["comparison"])]
+    lines += ["## Files", ""] + [f"- `{name}`" for name in summary["files"].values()]
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["VERSIONED_PACKAGES", "package_versions", "source_commit", "write_report"]

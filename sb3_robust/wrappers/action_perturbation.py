@@ -1,4 +1,5 @@
-"""Test-time action noise of Tessler et al. (2019): replace the agent's action by a random one with probability p."""
+"""Test-time action noise of Tessler et al. (2019): replace the agent's action by a random one with probability p
+(PR-style), or mix it with a random one (NR-style)."""
 
 from __future__ import annotations
 
@@ -8,21 +9,29 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sb3_robust.common.checks import check_probability
+from sb3_robust.common.checks import check_choice, check_probability
+
+#: ``"probabilistic"``: with probability p a uniform random action replaces the agent's (PR-MDP style);
+#: ``"noisy"``: the executed action is (1 − p)·a + p·u with u uniform (NR-MDP style).
+PERTURBATION_MODES: tuple[str, ...] = ("probabilistic", "noisy")
 
 
 class ActionPerturbationWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     """
-    Action perturbation: with probability ``p`` the agent's action is replaced by a uniform random action.
+    Action perturbation: the agent's action is replaced by (PR) or mixed with (NR) a uniform random action.
 
-    The probabilistic-robustness test protocol of Tessler, Efroni and Mannor (ICML 2019, "Action Robust
-    Reinforcement Learning and Applications in Continuous Control"), evaluated on a grid of ``p`` values:
-    at each step, independently, the executed action is ``U[low, high]`` of the ``Box`` action space with
-    probability ``p`` and the agent's action otherwise. ``info["action_perturbed"]`` says which happened.
+    The robustness test protocols of Tessler, Efroni and Mannor (ICML 2019, "Action Robust Reinforcement Learning
+    and Applications in Continuous Control"), evaluated on a grid of ``p`` values, the two action-robust MDPs:
+
+    - ``mode="probabilistic"`` (PR-MDP): at each step, independently, the executed action is a uniform random
+      action (``U[low, high]`` of a ``Box`` space, a uniform choice of a ``Discrete`` one) with probability ``p``
+      and the agent's action otherwise. ``info["action_perturbed"]`` says which happened.
+    - ``mode="noisy"`` (NR-MDP): the executed action is ``(1 − p)·a + p·u`` with ``u ~ U[low, high]``
+      (``Box`` spaces only); ``info["action_perturbed"]`` is ``p > 0``.
 
     The coin and the random action come from the wrapper's own generator, seeded by ``reset(seed=...)``
-    (independently of the environment's generator); one coin is drawn per step whatever ``p``, so runs with
-    different ``p`` and the same seed share their coin sequence.
+    (independently of the environment's generator); one coin and one random action are drawn per step whatever
+    ``p`` and the mode, so runs with different ``p`` and the same seed share their random sequence.
 
     Example:
         >>> import gymnasium as gym
@@ -38,21 +47,29 @@ class ActionPerturbationWrapper(gym.ActionWrapper, gym.utils.RecordConstructorAr
     Change logs:
         v0.1.0 - Initially added
 
-    :param env: Environment with a bounded ``Box`` action space
-    :param p: Probability of replacing the action, a real number in ``[0, 1]``
-    :raises TypeError: If ``p`` is not a real number (booleans and strings included) or the action space is not a ``Box``
-    :raises ValueError: If ``p`` is not in ``[0, 1]`` (NaN included) or the action space is unbounded
+    :param env: Environment with a bounded ``Box`` action space (or a ``Discrete`` one, ``"probabilistic"`` mode only)
+    :param p: Probability of replacing the action (PR) or weight of the random action (NR), a real number in ``[0, 1]``
+    :param mode: ``"probabilistic"`` (PR-style replacement, the default) or ``"noisy"`` (NR-style mixing)
+    :raises TypeError: If ``p`` is not a real number (booleans and strings included), or the action space is
+        neither a ``Box`` nor a ``Discrete`` (or not a ``Box`` in ``"noisy"`` mode)
+    :raises ValueError: If ``p`` is not in ``[0, 1]`` (NaN included), ``mode`` is unknown, or the action space is
+        unbounded
     """
 
-    def __init__(self, env: gym.Env, p: float) -> None:
-        gym.utils.RecordConstructorArgs.__init__(self, p=p)
+    def __init__(self, env: gym.Env, p: float, mode: str = "probabilistic") -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, p=p, mode=mode)
         gym.ActionWrapper.__init__(self, env)
         p = check_probability("p", p)
-        if not isinstance(env.action_space, spaces.Box):
-            raise TypeError(f"ActionPerturbationWrapper needs a Box action space, got {env.action_space}")
-        if not env.action_space.is_bounded():
-            raise ValueError(f"ActionPerturbationWrapper needs a bounded action space, got {env.action_space}")
+        mode = check_choice("mode", mode, PERTURBATION_MODES)
+        space = env.action_space
+        allowed = (spaces.Box,) if mode == "noisy" else (spaces.Box, spaces.Discrete)
+        if not isinstance(space, allowed):
+            kinds = " or ".join(kind.__name__ for kind in allowed)
+            raise TypeError(f"ActionPerturbationWrapper(mode={mode!r}) needs a {kinds} action space, got {space}")
+        if isinstance(space, spaces.Box) and not space.is_bounded():
+            raise ValueError(f"ActionPerturbationWrapper needs a bounded action space, got {space}")
         self.p = p
+        self.mode = mode
         self._rng = np.random.default_rng()
         self._perturbed = False
 
@@ -70,15 +87,24 @@ class ActionPerturbationWrapper(gym.ActionWrapper, gym.utils.RecordConstructorAr
 
     def action(self, action: Any) -> np.ndarray:
         """
-        With probability ``p`` return a uniform random action, else the agent's action.
+        The executed action: a uniform random action with probability ``p`` (PR), or ``(1 − p)·a + p·u`` (NR).
 
         :param action: The agent's action
         :return: The action to execute
         """
         space = self.action_space
-        self._perturbed = bool(self._rng.random() < self.p)
+        coin = self._rng.random()
+        if isinstance(space, spaces.Discrete):
+            random_action: Any = space.start + int(self._rng.integers(space.n))
+        else:
+            random_action = self._rng.uniform(space.low, space.high).astype(space.dtype)
+        if self.mode == "noisy":
+            self._perturbed = self.p > 0.0
+            mixed = (1.0 - self.p) * np.asarray(action, dtype=np.float64) + self.p * random_action
+            return mixed.astype(space.dtype)
+        self._perturbed = bool(coin < self.p)
         if self._perturbed:
-            return self._rng.uniform(space.low, space.high).astype(space.dtype)
+            return np.asarray(random_action, dtype=space.dtype) if isinstance(space, spaces.Box) else random_action
         return action
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:

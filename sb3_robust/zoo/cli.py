@@ -1,13 +1,15 @@
 """
 The ``sb3-robust`` command line: rl_zoo3's ``train`` and ``enjoy`` with the sb3_robust algorithms and configs,
-``tune`` (``train -optimize``), and ``robustness`` (mass and action-noise grid evaluation of trained models).
+``tune`` (``train -optimize``), and ``robustness`` (parameter grids, action noise and observation attacks on
+trained models).
 
 Examples::
 
     sb3-robust train --algo ar_ddpg --env Hopper-v5            # uses zoo_configs/ar_ddpg.yml
     sb3-robust tune --algo ar_ddpg --env Pendulum-v1 --n-trials 20 --storage study.log
     sb3-robust enjoy --algo ar_ddpg --env Hopper-v5 -f logs/
-    sb3-robust robustness --env Hopper-v5 --model ar_ddpg=logs/ar_ddpg/Hopper-v5_1 --model td3=td3_hopper.zip
+    sb3-robust robustness --env Hopper-v5 --model ar_ddpg=logs/ar_ddpg/Hopper-v5_1 --model td3=td3_hopper.zip \\
+        --param body_mass=0.5:2:7 --obs-attack random,pgd --eps 0.01,0.05
 
 Nothing heavy (torch, SB3, rl_zoo3) is imported before a command runs: ``sb3-robust --help`` answers at once.
 """
@@ -20,7 +22,6 @@ import sys
 import types
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any
 
 PROG = "sb3-robust"
@@ -44,9 +45,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "Replay a trained agent with rl_zoo3's enjoy script, the sb3_robust algorithms registered.",
     ),
     "robustness": (
-        "evaluate models over a mass x action-noise grid",
-        "Evaluate trained models over a body-mass grid and a mass x action-noise grid of a MuJoCo environment; "
-        "print the tables and write CSVs and PNGs to --out.",
+        "evaluate models over parameter grids, action noise and observation attacks",
+        "Evaluate trained models over physical-parameter grids x action perturbations and under observation attacks, "
+        "with an optional worst-case search; write CSVs, PNGs and a summary to --out.",
     ),
 }
 
@@ -154,202 +155,16 @@ def _run_zoo(script: str, argv: list[str], command: str | None = None) -> None:
         sys.argv = saved_argv
 
 
-def _find_model(path: Path, env_id: str) -> tuple[Path, Path | None]:
-    """
-    Resolve a model argument: a ``.zip`` file, or an rl_zoo3 run folder (``logs/<algo>/<env>_<n>``).
-
-    :param path: the path given
-    :param env_id: the environment id (the zoo names the final model ``<env_id>.zip``)
-    :return: the model file and the VecNormalize statistics file, if any
-    """
-    if path.is_dir():
-        candidates = [path / f"{env_id}.zip", path / "best_model.zip"]
-        model_file = next((c for c in candidates if c.is_file()), None)
-        if model_file is None:
-            raise FileNotFoundError(f"no {env_id}.zip or best_model.zip in the run folder {path}")
-        stats = path / env_id / "vecnormalize.pkl"
-        return model_file, stats if stats.is_file() else None
-    if not path.is_file():
-        raise FileNotFoundError(f"model file not found: {path}")
-    return path, None
-
-
-def _one_line(error: BaseException) -> str:
-    """An exception's message on one line (for ``parser.error``)."""
-    return " ".join(str(error).split())
-
-
-def _robustness_parser() -> argparse.ArgumentParser:
-    """
-    The parser of ``sb3-robust robustness``. It imports nothing heavy (``--help`` answers at once): the default mass
-    grid, :data:`sb3_robust.evaluation.grid.DEFAULT_MASS_SCALES`, is filled in after parsing.
-    """
-    parser = argparse.ArgumentParser(
-        prog=f"{PROG} robustness",
-        description=COMMANDS["robustness"][1],
-        formatter_class=_DefaultsHelpFormatter,
-    )
-    parser.add_argument("--env", required=True, help="Gymnasium id of a MuJoCo environment, e.g. Hopper-v5")
-    parser.add_argument(
-        "--model",
-        action="append",
-        required=True,
-        metavar="[NAME:]ALGO=PATH",
-        help="a trained model: algorithm name (ar_ddpg, td3, sac, ddpg, ...) and a .zip or an rl_zoo3 run folder; "
-        "repeat for several models",
-    )
-    parser.add_argument(
-        "--masses",
-        type=float,
-        nargs="+",
-        default=None,
-        help="relative masses, each > 0 (default: the protocol's 21 masses 0.5, 0.55, ..., 1.0, 1.1, ..., 2.0)",
-    )
-    parser.add_argument("--noise", type=float, nargs="+", default=[0.0], help="action-perturbation probabilities p in [0, 1]")
-    parser.add_argument("--episodes", type=int, default=100, help="episodes per mass with p = 0 (the mass sweep)")
-    parser.add_argument("--noise-episodes", type=int, default=10, help="episodes per (mass, p) cell with p > 0")
-    parser.add_argument("--bodies", type=str, nargs="+", default=None, help="scale only these bodies (default: all)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of episode 0 (episode i uses seed + i)")
-    parser.add_argument("--out", type=str, default="robustness", help="output folder for the CSVs and PNGs")
-    return parser
-
-
-def _check_grid(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """
-    Check the grid and the episode counts; a bad value is a one-line parser error.
-
-    :param parser: the ``robustness`` parser
-    :param args: its parsed arguments (``masses`` and ``noise`` become tuples of floats)
-    """
-    from sb3_robust.common.checks import check_float_sequence, check_int, check_seed
-
-    try:
-        args.masses = check_float_sequence("--masses", args.masses, low=0.0, low_open=True, unique=True)
-        args.noise = check_float_sequence("--noise", args.noise, low=0.0, high=1.0, unique=True)
-        check_int("--episodes", args.episodes, low=1)
-        check_int("--noise-episodes", args.noise_episodes, low=1)
-        check_seed("--seed", args.seed)
-    except (TypeError, ValueError) as error:
-        parser.error(_one_line(error))
-
-
-def _parse_models(parser: argparse.ArgumentParser, specs: list[str], env_id: str) -> dict[str, tuple[str, Path, Path | None]]:
-    """
-    Resolve the ``--model`` arguments, without loading anything; a bad one is a one-line parser error.
-
-    :param parser: the ``robustness`` parser
-    :param specs: the ``--model`` values, ``[NAME:]ALGO=PATH``
-    :param env_id: the ``--env`` value (names the model file of a run folder)
-    :return: name → (algorithm, model file, VecNormalize statistics file or None)
-    """
-    import rl_zoo3.utils
-
-    models: dict[str, tuple[str, Path, Path | None]] = {}
-    for spec in specs:
-        if "=" not in spec:
-            parser.error(f"--model must be [NAME:]ALGO=PATH, got {spec!r}")
-        head, path = spec.split("=", 1)
-        name, _, algo = head.rpartition(":")
-        name = name or algo
-        if algo not in rl_zoo3.utils.ALGOS:
-            parser.error(f"unknown algorithm {algo!r} in --model; choose from {sorted(rl_zoo3.utils.ALGOS)}")
-        if name in models:
-            parser.error(f"--model: two models are named {name!r}; name them NAME:ALGO=PATH")
-        try:
-            model_file, stats_file = _find_model(Path(path), env_id)
-        except FileNotFoundError as error:
-            parser.error(f"--model {spec}: {error}")
-        models[name] = (algo, model_file, stats_file)
-    return models
-
-
-def _check_env(parser: argparse.ArgumentParser, env_id: str, body_names: list[str] | None) -> None:
-    """
-    Build the environment and wrap it in the mass shift, as the evaluation will
-    (:func:`sb3_robust.evaluation.check_mass_env`); a failure is a one-line parser error.
-
-    :param parser: the ``robustness`` parser
-    :param env_id: the ``--env`` value
-    :param body_names: the ``--bodies`` value
-    """
-    import gymnasium as gym
-
-    from sb3_robust.evaluation import check_mass_env
-
-    try:
-        check_mass_env(env_id, body_names=body_names)
-    except (gym.error.Error, ImportError) as error:
-        parser.error(f"--env {env_id}: cannot make it ({type(error).__name__}: {_one_line(error)})")
-    except TypeError as error:
-        # not a MuJoCo env: MassShiftWrapper scales env.unwrapped.model.body_mass
-        parser.error(f"--env: {_one_line(error)}")
-    except ValueError as error:
-        # an unknown body, or an env that already shifts its masses
-        parser.error(f"--env/--bodies: {_one_line(error)}")
-
-
 def robustness(argv: Sequence[str]) -> None:
     """
-    ``sb3-robust robustness``: evaluate trained models over a mass grid (and a mass × action-noise grid).
-
-    Every argument is checked (the grid, the models' paths, the environment, which must be MuJoCo, and the
-    output folder) before any model is loaded: a mistake is a one-line error, not a traceback after a long run.
+    ``sb3-robust robustness`` (in :mod:`sb3_robust.zoo.robustness`): evaluate trained models over parameter grids,
+    action perturbations and observation attacks, with an optional worst-case search.
 
     :param argv: command-line arguments (see ``--help``)
     """
-    parser = _robustness_parser()
-    args = parser.parse_args(list(argv))
-    if args.masses is None:
-        from sb3_robust.evaluation import DEFAULT_MASS_SCALES
+    from sb3_robust.zoo.robustness import robustness as run
 
-        args.masses = list(DEFAULT_MASS_SCALES)
-    _check_grid(parser, args)
-
-    from sb3_robust.zoo import register_zoo
-
-    register_zoo()  # the --model algorithms: ours and the zoo's
-    specs = _parse_models(parser, args.model, args.env)
-    _check_env(parser, args.env, args.bodies)
-
-    from sb3_robust.common.checks import check_output_dir
-
-    try:
-        out = check_output_dir("--out", args.out)
-    except (TypeError, ValueError) as error:
-        parser.error(_one_line(error))
-
-    import gymnasium as gym
-    import rl_zoo3.utils
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from sb3_robust.evaluation import evaluate_robustness, format_table, robustness_summary, summarize, write_report
-
-    models, stats = {}, {}
-    for name, (algo, model_file, stats_file) in specs.items():
-        models[name] = rl_zoo3.utils.ALGOS[algo].load(model_file, device="cpu")
-        if stats_file is not None:
-            vec_normalize = VecNormalize.load(str(stats_file), DummyVecEnv([lambda: gym.make(args.env)]))
-            vec_normalize.training = False
-            stats[name] = vec_normalize
-
-    df = evaluate_robustness(
-        models,
-        args.env,
-        mass_scales=args.masses,
-        noise_probs=args.noise,
-        n_episodes=args.episodes,
-        noise_n_episodes=args.noise_episodes,
-        body_names=args.bodies,
-        seed=args.seed,
-        vec_normalize=stats or None,
-        progress_bar=True,
-    )
-    print(format_table(summarize(df)))
-    if 0.0 in args.noise:
-        print(format_table(robustness_summary(df)))
-    paths = write_report(df, out, env_id=args.env)
-    for kind, file in paths.items():
-        print(f"{kind}: {file}")
+    run(argv)
 
 
 def main(argv: Sequence[str] | None = None) -> None:

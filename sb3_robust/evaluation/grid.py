@@ -113,6 +113,8 @@ def parse_grid(text: Any) -> tuple[float, ...]:
         if len(parts) != 3:
             raise ValueError(form)
         low, high, count = number(parts[0]), number(parts[1]), number(parts[2], int)
+        if not (np.isfinite(low) and np.isfinite(high)):
+            raise ValueError(f"a parameter grid LOW:HIGH:N needs finite LOW and HIGH, got {text!r}")
         if count < 1:
             raise ValueError(f"a parameter grid LOW:HIGH:N needs N >= 1, got {text!r}")
         if count == 1 and low != high:

@@ -2,8 +2,8 @@
 Robustness benchmark: ActionRobustDDPG (PR-MDP and NR-MDP) vs DDPG vs DDPG trained under mass randomisation, the
 demo's recipe (``sb3_robust.recipes``), several training seeds per contender, evaluated with the evaluator
 (``sb3_robust.evaluation``): medians and interquartile means across seeds with bootstrap intervals, on the mass axis
-the agents were (or were not) trained against and on parameters none of them was trained against, plus a
-worst-case search over a mass x actuator-strength box.
+the agents were (or were not) trained against and on the joints' damping, which none of them was trained against,
+plus a worst-case search over a mass x actuator-strength box.
 
 Usage (``train`` can run on its own core while other work goes on; ``evaluate`` uses --n-jobs worker processes)::
 
@@ -12,9 +12,9 @@ Usage (``train`` can run on its own core while other work goes on; ``evaluate`` 
     python benchmarks/robustness.py report --out benchmarks/results/ar_ddpg_robustness
 
 ``train`` saves ``models/<variant>_seed<seed>.zip`` (a model file that exists is complete and is skipped: a killed run
-is redone on rerun); ``evaluate`` writes one report folder per study (``mass/``, ``damping/``, ``gear/``,
-``search/``: the CSVs, PNGs and summary of :func:`sb3_robust.evaluation.write_report`); ``report`` prints the
-contenders' tables and writes ``table.md``.
+is redone on rerun); ``evaluate`` writes one report folder per study (``mass/``, ``damping/``, ``search/``: the CSVs,
+PNGs and summary of :func:`sb3_robust.evaluation.write_report`); ``report`` prints the contenders' tables and writes
+``table.md``.
 """
 
 import argparse
@@ -29,18 +29,19 @@ from sb3_robust.common.files import atomic_path
 from sb3_robust.evaluation import evaluate_robustness, write_report
 from sb3_robust.recipes import DEMO_ENV_ID, DEMO_TIMESTEPS, VARIANTS, SplitRateDDPG, make_model
 
-#: The studies of ``evaluate``: the parameter axes (factors on the nominal values) and the search settings.
-#: InvertedDoublePendulum-v5 has no contacts (every geom's contype is 0), so geom friction changes nothing there:
-#: the parameters none of the contenders was trained against are the joints' damping and the actuator's gear.
+#: The studies of ``evaluate``: the parameter axes (factors on the nominal values) and the search settings (their own
+#: episode counts: the search costs ``9 x 2 + 8 x 2 + 2`` episodes per run). InvertedDoublePendulum-v5 has no contacts
+#: (every geom's contype is 0), so geom friction changes nothing there: the parameters none of the contenders was
+#: trained against are the joints' damping and, in the search, the actuator's gear.
 STUDIES = {
     "mass": dict(params={"body_mass": (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0)}),
     "damping": dict(params={"dof_damping": (0.5, 1.0, 2.0, 4.0, 8.0)}),
-    "gear": dict(params={"actuator_gear": (0.5, 0.75, 1.0, 1.25, 1.5)}),
     "search": dict(
         params={"body_mass": (0.5, 1.0, 2.0), "actuator_gear": (0.5, 1.0, 1.5)},
+        n_episodes=2,
         worst_case_search=True,
-        search_trials=10,
-        search_episodes=3,
+        search_trials=8,
+        search_episodes=2,
     ),
 }
 LOADERS = {"ar_ddpg": ActionRobustDDPG, "ar_ddpg_nr": ActionRobustDDPG, "ddpg": SplitRateDDPG, "ddpg_mass_rand": SplitRateDDPG}
@@ -77,9 +78,8 @@ def evaluate(args: argparse.Namespace) -> None:
             print(f"{variant}: {len(paths)} seeds", flush=True)
     for study in args.studies:
         start = time.time()
-        df = evaluate_robustness(
-            models, args.env, n_episodes=args.episodes, seed=args.eval_seed, n_jobs=args.n_jobs, **STUDIES[study]
-        )
+        kwargs = {"n_episodes": args.episodes, **STUDIES[study]}
+        df = evaluate_robustness(models, args.env, seed=args.eval_seed, n_jobs=args.n_jobs, **kwargs)
         elapsed = time.time() - start
         write_report(df, root / study, env_id=args.env, metadata={"study": study, "seconds": round(elapsed, 1)})
         print(f"{study}: {len(df)} episodes in {elapsed:.0f} s ({len(df) / elapsed:.2f} episodes/s)", flush=True)

@@ -47,11 +47,18 @@ def test_write_report_replaces_its_files(tmp_path) -> None:
     df = pd.DataFrame(
         {
             "model": ["a"] * 4,
-            "mass_scale": [0.5, 0.5, 1.0, 1.0],
+            "member": 0,
+            "body_mass": [0.5, 0.5, 1.0, 1.0],
+            "noise_mode": "pr",
             "noise_prob": 0.0,
+            "attack": "none",
+            "eps": 0.0,
+            "source": "grid",
+            "trial": -1,
             "episode": [0, 1, 0, 1],
+            "seed": [0, 1, 0, 1],
             "return": [1.0, 2.0, 3.0, 4.0],
-            "length": 10,
+            "episode_length": 10,
         }
     )
     first = write_report(df, tmp_path, env_id="Test-v0")

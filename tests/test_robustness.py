@@ -445,6 +445,26 @@ def test_search_on_a_monotone_return_ends_at_the_vertex() -> None:
     assert summary["search_worst_mass"] > 0.9
 
 
+def test_mistakes_found_before_the_grid_runs() -> None:
+    """NR mixing on Discrete actions, CMA-ES on one searched axis: errors before any episode."""
+    with pytest.raises(ValueError, match=r"noise_mode='nr' mixes actions, which needs a Box action space"):
+        evaluate_robustness(ExplodingPolicy(), "CartPole-v1", noise_probs=[0.0, 0.2], noise_mode="nr")
+    with pytest.raises(ValueError, match=r"search_sampler='cmaes' needs two or more searched axes"):
+        evaluate_robustness(
+            ExplodingPolicy(), ENV_ID, params={"body_mass": [0.5, 2.0]}, worst_case_search=True, search_sampler="cmaes"
+        )
+
+
+def test_report_without_noise_free_cells(tmp_path) -> None:
+    """Only noisy cells: the per-run metrics (of the noise-free grid) are left out, the rest is written."""
+    df = evaluate_robustness(
+        ConstantPolicy(0.2), ENV_ID, params={"body_mass": [1.0, 2.0]}, noise_probs=[0.3], noise_n_episodes=1
+    )
+    paths = write_report(df, tmp_path)
+    assert {"episodes", "per_cell", "summary_md", "summary_json"} <= set(paths)
+    assert "per_member" not in paths and "contenders" not in paths
+
+
 def test_search_needs_a_box() -> None:
     with pytest.raises(ValueError, match="worst_case_search needs a parameter box"):
         evaluate_robustness(ExplodingPolicy(), ENV_ID, params={"body_mass": [1.0]}, worst_case_search=True)

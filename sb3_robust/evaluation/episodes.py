@@ -122,6 +122,7 @@ class EnvPlan:
     :param axes: the parameter axes, in column order
     :param spec: the env's registered ``EnvSpec`` (worker processes build the env from it: an env registered at
         run time in this process is not registered in theirs)
+    :param action_space: the env's action space (the action perturbations depend on it)
     :param row_indices: per axis, the resolved row indices (``None``: all rows)
     :param nominal: per field scaled by some axis, its value in a freshly built env
     """
@@ -130,6 +131,7 @@ class EnvPlan:
     env_kwargs: dict[str, Any]
     axes: tuple[Axis, ...]
     spec: Any = None
+    action_space: Any = None
     row_indices: dict[str, list[int] | None] = field(default_factory=dict)
     nominal: dict[str, np.ndarray] = field(default_factory=dict)
 
@@ -237,6 +239,7 @@ def make_plan(env_id: str, env_kwargs: Mapping[str, Any], axes: Sequence[Axis]) 
     # an env that draws its own parameters on reset would make the sweep measure nothing
     nominal_point = [1.0] * len(plan.axes)
     check_env = plan.make(nominal_point)
+    plan.action_space = check_env.action_space
     try:
         for seed in range(3):
             check_env.reset(seed=seed)

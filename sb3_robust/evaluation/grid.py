@@ -15,7 +15,7 @@ Protocols behind it:
 
 :func:`evaluate_robustness` returns the long-format per-episode table (its columns: ``model``, ``member``, one column
 per parameter axis, ``noise_mode``, ``noise_prob``, ``attack``, ``eps``, ``source``, ``trial``, ``episode``, ``seed``,
-``return``, ``length``); the statistics are in :mod:`sb3_robust.evaluation.statistics`, the figures in
+``return``, ``episode_length``); the statistics are in :mod:`sb3_robust.evaluation.statistics`, the figures in
 :mod:`sb3_robust.evaluation.plots`, the files in :mod:`sb3_robust.evaluation.report`.
 """
 
@@ -30,6 +30,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pandas as pd
 from stable_baselines3.common.vec_env import VecNormalize
@@ -370,7 +371,17 @@ def evaluate_robustness(
                     f"attack_scale='normalized' needs VecNormalize statistics, and model {contender.name!r} has none "
                     "(give vec_normalize, or use attack_scale='raw')"
                 )
+    n_searched = sum(low < high for low, high in box)
+    if worst_case_search and search_sampler == "cmaes" and n_searched < 2:
+        raise ValueError(
+            f"search_sampler='cmaes' needs two or more searched axes (optuna's CMA-ES), got {n_searched}: use 'tpe' or 'auto'"
+        )
     plan = make_plan(env_id, env_kwargs, list(axes))
+    if noise_mode == "nr" and any(p > 0 for p in probs) and not isinstance(plan.action_space, gym.spaces.Box):
+        raise ValueError(
+            f"noise_mode='nr' mixes actions, which needs a Box action space; {env_id!r} has {plan.action_space} "
+            "(use noise_mode='pr')"
+        )
 
     nominal = tuple(1.0 for _ in axes)
     cells = [

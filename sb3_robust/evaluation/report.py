@@ -139,7 +139,7 @@ def write_report(
     - ``contenders.csv``: :func:`~sb3_robust.evaluation.statistics.contender_summary` (per model and metric, the
       median and IQM across runs with bootstrap intervals) and ``comparison.csv``:
       :func:`~sb3_robust.evaluation.statistics.compare` (every pair of models: do the intervals overlap), the latter
-      with two models or more;
+      with two models or more; both, like ``per_member.csv``, only when the grid has noise-free cells;
     - ``attacks.csv``: :func:`~sb3_robust.evaluation.statistics.attack_summary` and ``attacks.png``, when attacks ran;
     - ``parameter_curves.png`` (return vs each axis, IQM with its interval) when an axis has two values or more,
       ``heatmap.png`` over the first two such axes, and ``noise_heatmap.png`` (axis x action noise) when several
@@ -177,17 +177,19 @@ def write_report(
     n_resamples = check_int("n_resamples", n_resamples, low=100)
     seed = check_int("seed", seed, low=0)
     stats = dict(confidence=confidence, n_resamples=n_resamples, seed=seed)
+    settings["bootstrap"] = stats
     tables: dict[str, pd.DataFrame] = {"episodes": df, "per_cell": summarize(df, **stats)}
     out_dir = check_output_dir("out_dir", out_dir)
 
     axes = parameter_columns(df)
     grid = df[(df["source"] == "grid") & (df["noise_prob"] == 0.0) & (df["attack"] == "none")]
+    # the per-run metrics (nominal, worst case, area) are those of the noise-free grid: without it there are none
+    contenders = contender_summary(df, **stats) if len(grid) else pd.DataFrame()
     if len(grid):
         tables["per_member"] = member_summary(df)
-    contenders = contender_summary(df, **stats)
-    tables["contenders"] = contenders
-    if df["model"].nunique() > 1:
-        tables["comparison"] = compare(contenders)
+        tables["contenders"] = contenders
+        if df["model"].nunique() > 1:
+            tables["comparison"] = compare(contenders)
     attacked = bool((df["source"] == "attack").any())
     if attacked:
         tables["attacks"] = attack_summary(df)
@@ -255,8 +257,9 @@ def _summary_markdown(summary: Mapping[str, Any], tables: Mapping[str, pd.DataFr
         lines.append(f"- {key}: {value}")
     for key, value in summary["metadata"].items():
         lines.append(f"- {key}: {value}")
-    lines += ["", "## Contenders (across runs: median and interquartile mean with bootstrap intervals)", ""]
-    lines.append(_markdown(tables["contenders"]))
+    if "contenders" in tables:
+        lines += ["", "## Contenders (across runs: median and interquartile mean with bootstrap intervals)", ""]
+        lines.append(_markdown(tables["contenders"]))
     if "comparison" in tables:
         lines += ["## Comparison (IQM intervals: overlapping or not)", "", _markdown(tables["comparison"])]
     lines += ["## Files", ""] + [f"- `{name}`" for name in summary["files"].values()]

@@ -2,7 +2,7 @@
 Statistics of a robustness evaluation, read from the per-episode table of
 :func:`~sb3_robust.evaluation.grid.evaluate_robustness` (columns ``model``, ``member``, the parameter axes,
 ``noise_mode``, ``noise_prob``, ``attack``, ``eps``, ``source``, ``trial``, ``episode``, ``seed``, ``return``,
-``length``):
+``episode_length``):
 
 - sample statistics: :func:`iqm`, :func:`cvar` and the percentile bootstrap :func:`bootstrap_ci`;
 - :func:`summarize`: the return statistics of every cell (model x parameter point x action noise x attack);
@@ -180,7 +180,7 @@ def _sample(name: str, values: Any) -> np.ndarray:
 def parameter_columns(df: pd.DataFrame) -> list[str]:
     """
     The parameter-axis columns of a per-episode table: the columns strictly between ``member`` and
-    ``noise_mode`` (possibly none). Columns a caller appended after ``length`` are not axes.
+    ``noise_mode`` (possibly none). Columns a caller appended after ``episode_length`` are not axes.
 
     :param df: Per-episode table from :func:`~sb3_robust.evaluation.grid.evaluate_robustness`.
     :return: The axis names, in table order (e.g. ``["body_mass", "geom_friction"]``).

@@ -574,9 +574,7 @@ def test_progress_bar(model: TD3) -> None:
 
 # ---------------------------------------------------------------------------------------------------------- report
 def test_write_report(tmp_path, model: TD3) -> None:
-    df = evaluate_robustness(
-        {"td3": model, "c": ConstantPolicy(0.1)},
-        ENV_ID,
+    setting = dict(
         params={"body_mass": [0.5, 1.0, 2.0], "dof_damping": [1.0, 3.0]},
         noise_probs=[0.0, 0.3],
         obs_attacks=["uniform"],
@@ -586,6 +584,7 @@ def test_write_report(tmp_path, model: TD3) -> None:
         attack_n_episodes=1,
         seed=7,
     )
+    df = evaluate_robustness({"td3": model, "c": ConstantPolicy(0.1)}, ENV_ID, **setting)
     paths = write_report(df, tmp_path / "report")
     for key in ("episodes", "per_cell", "per_member", "contenders", "comparison", "attacks", "summary_md", "summary_json"):
         assert paths[key].is_file(), key
@@ -602,18 +601,7 @@ def test_write_report(tmp_path, model: TD3) -> None:
     text = paths["summary_md"].read_text()
     assert "seed: 7" in text and "stable-baselines3" in text and "td3" in text
     # a rerun with the same seeds reproduces the per-episode table exactly
-    again = evaluate_robustness(
-        {"td3": model, "c": ConstantPolicy(0.1)},
-        ENV_ID,
-        params={"body_mass": [0.5, 1.0, 2.0], "dof_damping": [1.0, 3.0]},
-        noise_probs=[0.0, 0.3],
-        obs_attacks=["uniform"],
-        eps=[0.05],
-        n_episodes=2,
-        noise_n_episodes=1,
-        attack_n_episodes=1,
-        seed=7,
-    )
+    again = evaluate_robustness({"td3": model, "c": ConstantPolicy(0.1)}, ENV_ID, **setting)
     pd.testing.assert_frame_equal(pd.read_csv(paths["episodes"]), again, check_dtype=False)
 
 

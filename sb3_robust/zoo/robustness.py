@@ -23,6 +23,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from sb3_robust.zoo.cli import _DefaultsHelpFormatter as DefaultsHelpFormatter
+
 PROG = "sb3-robust robustness"
 DESCRIPTION = (
     "Evaluate trained models over grids of physical parameters (MuJoCo model fields, classic-control attributes) x "
@@ -40,20 +42,13 @@ def _split(values: Sequence[str] | None) -> list[str]:
     return [item for value in values or [] for item in value.split(",") if item.strip()]
 
 
-class _DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    def _get_help_string(self, action: argparse.Action) -> str | None:
-        if action.required or action.default is None:
-            return action.help
-        return super()._get_help_string(action)
-
-
 def build_parser() -> argparse.ArgumentParser:
     """
     The parser of ``sb3-robust robustness``.
 
     :return: the parser
     """
-    parser = argparse.ArgumentParser(prog=PROG, description=DESCRIPTION, formatter_class=_DefaultsHelpFormatter)
+    parser = argparse.ArgumentParser(prog=PROG, description=DESCRIPTION, formatter_class=DefaultsHelpFormatter)
     parser.add_argument("--env", required=True, help="Gymnasium id, e.g. Hopper-v5 or CartPole-v1")
     parser.add_argument(
         "--env-kwargs", type=str, nargs="+", default=None, metavar="KEY:VALUE", help="keyword arguments of gym.make"

@@ -138,7 +138,7 @@ def plot_parameter_curves(df: pd.DataFrame, path: str | Path, env_id: str | None
     path = _prepare_path(path)
     names = _model_order(df)
     columns = min(len(axes), _MAX_PANEL_COLUMNS)
-    fig = _figure(4.6 * columns, 3.6 * math.ceil(len(axes) / columns) + 0.4)
+    fig = _figure(max(4.6 * columns, 6.4), 3.6 * math.ceil(len(axes) / columns) + 0.4)  # room for the title
     panels = _panel_grid(fig, len(axes))
     for panel, axis in zip(panels, axes, strict=True):
         held, notes = _hold_other_axes(rows, axes, [axis])

@@ -375,9 +375,16 @@ class EpisodeSettings:
 Row = tuple[Any, ...]
 
 
-def run_cell(plan: EnvPlan, contenders: Sequence[Contender], cell: Cell, settings: EpisodeSettings) -> list[Row]:
+def run_cell(
+    plan: EnvPlan,
+    contenders: Sequence[Contender],
+    cell: Cell,
+    settings: EpisodeSettings,
+    episodes: Sequence[int] | None = None,
+) -> list[Row]:
     """
-    Play ``cell.n_episodes`` episodes of every contender in one cell.
+    Play ``cell.n_episodes`` episodes of every contender in one cell (or the episodes ``episodes`` of it: worker
+    processes share a cell's episodes).
 
     Episode ``i`` is reset with ``settings.seed + i``; its attack noise comes from a generator seeded with the same
     number and, when ``predict`` is stochastic, torch's generator is seeded with it too (inside a forked RNG state,
@@ -387,6 +394,7 @@ def run_cell(plan: EnvPlan, contenders: Sequence[Contender], cell: Cell, setting
     :param contenders: the runs to evaluate
     :param cell: the condition
     :param settings: the shared settings
+    :param episodes: which episodes of the cell to play (default: all, ``0 .. cell.n_episodes - 1``)
     :return: one row per episode, the columns of the per-episode table
     """
     env = plan.make(cell.point, cell.noise_mode, cell.noise_prob)
@@ -395,7 +403,7 @@ def run_cell(plan: EnvPlan, contenders: Sequence[Contender], cell: Cell, setting
         for contender in contenders:
             attack = None if cell.attack == "none" else contender.attack(cell.attack, settings.attack_steps)
             bound = contender.attack_bound(cell.eps, settings.attack_scale) if attack is not None else 0.0
-            for episode in range(cell.n_episodes):
+            for episode in range(cell.n_episodes) if episodes is None else episodes:
                 seed = settings.seed + episode
                 if settings.deterministic:
                     episode_return, length = _run_episode(plan, contender, env, cell, episode, seed, attack, bound, True)

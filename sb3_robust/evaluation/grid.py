@@ -395,8 +395,13 @@ def evaluate_robustness(
         for budget in budgets
     ]
     settings = EpisodeSettings(seed, deterministic, attack_scale, counts["attack_steps"])
+    # with workers, each run's cell is shared out in chunks of episodes (each episode's seeds are its own: the table
+    # does not depend on the split)
     tasks: list[tuple[Callable[..., list[Row]], tuple[Any, ...], int]] = [
-        (_cell_task, (cell, index), cell.n_episodes) for cell in cells for index in range(len(contenders))
+        (_cell_task, (cell, index, [int(e) for e in chunk]), len(chunk))
+        for cell in cells
+        for index in range(len(contenders))
+        for chunk in np.array_split(np.arange(cell.n_episodes), min(counts["n_jobs"], cell.n_episodes))
     ]
     columns = episode_columns([axis.name for axis in axes])
     search = dict(
@@ -464,9 +469,9 @@ def _grid_worst(grid: pd.DataFrame, contender: Contender, axes: Mapping[Axis, Se
 _CONTEXT: dict[str, Any] = {}
 
 
-def _cell_task(cell: Cell, index: int) -> list[Row]:
+def _cell_task(cell: Cell, index: int, episodes: Sequence[int]) -> list[Row]:
     context = _CONTEXT
-    return run_cell(context["plan"], [context["contenders"][index]], cell, context["settings"])
+    return run_cell(context["plan"], [context["contenders"][index]], cell, context["settings"], episodes)
 
 
 def _search_task(

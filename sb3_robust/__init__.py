@@ -16,6 +16,7 @@ if TYPE_CHECKING:
     from sb3_robust.ar_ddpg import ActionRobustDDPG
     from sb3_robust.cvar_reinforce import CVaRActorCritic, CVaRReinforce
     from sb3_robust.gamid_td3 import GamidTD3
+    from sb3_robust.robust_dqn import RobustDQN
 
 # Read version from file
 version_file = os.path.join(os.path.dirname(__file__), "version.txt")
@@ -31,6 +32,7 @@ _LAZY = {
     "CVaRActorCritic": "sb3_robust.cvar_reinforce",
     "CVaRReinforce": "sb3_robust.cvar_reinforce",
     "GamidTD3": "sb3_robust.gamid_td3",
+    "RobustDQN": "sb3_robust.robust_dqn",
 }
 
 
@@ -46,4 +48,13 @@ def __dir__() -> list[str]:
     return sorted([*globals(), *_LAZY])
 
 
-__all__ = ["AEAP", "ActionRobustDDPG", "CVaRActorCritic", "CVaRReinforce", "GamidTD3", "__version__", "register_envs"]
+__all__ = [
+    "AEAP",
+    "ActionRobustDDPG",
+    "CVaRActorCritic",
+    "CVaRReinforce",
+    "GamidTD3",
+    "RobustDQN",
+    "__version__",
+    "register_envs",
+]

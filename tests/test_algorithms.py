@@ -61,7 +61,8 @@ from stable_baselines3.common.preprocessing import get_flattened_obs_dim
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from sb3_robust import AEAP, ActionRobustDDPG, CVaRReinforce, GamidTD3
+from sb3_robust import AEAP, ActionRobustDDPG, CVaRReinforce, GamidTD3, RobustDQN
+from sb3_robust.robust_dqn import WorstFractionReplayBuffer
 
 #: the action-space kinds a row may declare in ``action_spaces``
 ACTION_KINDS = ("box", "discrete")
@@ -128,6 +129,30 @@ def _cvar_reinforce_extra_state(model: CVaRReinforce) -> dict[str, Any]:
         "cost_range": model._cost_range,
         "optimizer_steps": [s["step"].item() for s in model.policy.optimizer.state_dict()["state"].values()],
         "hyperparams": (model.constraint, model.confidence, model.threshold, model.reward_scale, model.step_size_exponents),
+    }
+
+
+def _robust_dqn_extra_state(model: RobustDQN) -> dict[str, Any]:
+    adversary = model.policy.adversary
+    return {
+        "adversary": None if adversary is None else {k: v.clone() for k, v in adversary.state_dict().items()},
+        "adversary_optimizer_steps": None
+        if adversary is None
+        else [s["step"].item() for s in adversary.optimizer.state_dict()["state"].values()],
+        "exploration_rate": model.exploration_rate,
+        "n_calls": model._n_calls,
+        "hyperparams": (
+            model.loss_alpha,
+            model.loss_scale,
+            model.adversary_budget,
+            model.attenuation,
+            model.adversary_temperature,
+            model.protagonist_steps,
+            model.adversary_steps,
+            model.worst_fraction,
+            model.worst_fraction_episodes,
+            model.policy.dueling,
+        ),
     }
 
 
@@ -199,6 +224,37 @@ ALGO_CASES = [
         dict(preset="aggressive", prune_interval=60, target_actor="max", **TINY_OFF_POLICY),
         **ENSEMBLE_CAPABILITIES,
         extra_state=_aeap_extra_state,
+    ),
+    AlgoCase(
+        # everything on: the observation adversary (2 protagonist steps, 1 adversary step), Cauchy loss, and the
+        # worst half of every 2 episodes (CartPole's random episodes are ~20 steps: several rounds in 200 steps)
+        "robust_dqn",
+        RobustDQN,
+        "CartPole-v1",
+        dict(
+            loss_alpha=0.0,
+            adversary_budget=0.05,
+            protagonist_steps=2,
+            adversary_steps=1,
+            worst_fraction=0.5,
+            worst_fraction_episodes=2,
+            **TINY_OFF_POLICY,
+        ),
+        kind="off_policy",
+        action_spaces=("discrete",),
+        extra_state=_robust_dqn_extra_state,
+    ),
+    AlgoCase(
+        # the robustness off (pseudo-Huber loss, SB3's buffer): HER and images, which the adversary refuses
+        "robust_dqn_plain",
+        RobustDQN,
+        "CartPole-v1",
+        dict(loss_alpha=1.0, **TINY_OFF_POLICY),
+        kind="off_policy",
+        action_spaces=("discrete",),
+        her=True,
+        cnn=True,
+        extra_state=_robust_dqn_extra_state,
     ),
     AlgoCase(
         # CartPole's random episodes are ~20 steps: several updates of 2 episodes in 200 steps; a threshold the
@@ -410,7 +466,11 @@ def test_multi_env(case: AlgoCase) -> None:
     assert model.n_envs == 2
     assert model.num_timesteps >= case.learn_steps
     assert model._n_updates > 0
-    if case.kind == "off_policy":
+    if isinstance(model.replay_buffer, WorstFractionReplayBuffer):
+        # one transition per row, staged per env before admission: every transition of both envs reached it
+        assert model.replay_buffer.n_transitions_added == model.num_timesteps
+        assert model.replay_buffer.n_episodes_ranked > 0
+    elif case.kind == "off_policy":
         # each buffer row holds one transition per env
         assert model.replay_buffer.pos * 2 >= case.learn_steps or model.replay_buffer.full
 

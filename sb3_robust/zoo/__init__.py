@@ -25,6 +25,7 @@ ALGO_CLASSES: dict[str, str] = {
     "gamid_td3": "sb3_robust.gamid_td3:GamidTD3",
     "aeap": "sb3_robust.aeap:AEAP",
     "cvar_reinforce": "sb3_robust.cvar_reinforce:CVaRReinforce",
+    "robust_dqn": "sb3_robust.robust_dqn:RobustDQN",
 }
 
 

@@ -1,0 +1,215 @@
+"""
+Barron's general and adaptive robust loss.
+
+Paper: J. T. Barron, "A General and Adaptive Robust Loss Function", CVPR 2019, https://arxiv.org/abs/1701.03077
+
+For a residual ``x``, a shape parameter ``α`` and a scale ``c > 0``, with ``z = (x/c)²`` and ``b = |α − 2|``::
+
+    ρ(x, α, c) = b/α · ((z/b + 1)^(α/2) − 1)
+
+and its limits and closed forms::
+
+    α = 2     ½ z                     L2
+    α = 1     √(z + 1) − 1            pseudo-Huber / Charbonnier
+    α = 0     log(½ z + 1)            Cauchy / Lorentzian
+    α = −2    2z / (z + 4)            Geman–McClure
+    α = −∞    1 − exp(−½ z)           Welsch / Leclerc
+    α = +∞    exp(½ z) − 1            (the paper's limit; not a robust loss: it grows exponentially)
+
+Every α gives ``ρ(0) = 0``, ``ρ >= 0``, ``ρ`` increasing in ``|x|`` and ``ρ ≈ ½ z`` near 0 (``dρ/dx ≈ x/c²``).
+
+Stable evaluation. With ``L = log1p(z/b)`` (computed as ``log z − log b`` where ``z/b`` overflows):
+
+- ``α < 1``: ``ρ = b/α · expm1(α/2 · L)``. Near α = 0 the ``0/0`` of the formula becomes a product of ``b/α`` and an
+  ``expm1`` of a small argument, both accurate; no subtraction is left.
+- ``α >= 1``: ``ρ = (z · exp(t) + b · expm1(t))/α`` with ``t = (α − 2)/2 · L`` (the same value: ``α/2 · L = L + t``).
+  Near α = 2 (``b → 0``) ``t`` is small and no intermediate of size ``z/b`` appears, so nothing overflows and the
+  error stays at a few ulp; for α > 2 both terms are positive, for 1 <= α < 2 the second is at most half the first.
+- exactly α ∈ {2, 1, 0, −2, ±∞}: the closed forms, written stably (``log1p``, ``−expm1``, ``z/(√(z + 1) + 1)``);
+  ``|α| >= 1e25`` is evaluated by the α = ±∞ form, which agrees with the formula there to 5e-20 (relative).
+  A tensor α takes a closed form only where the formula is singular (0, 2, ±∞), so that α = 1 or −2 keep their
+  gradient in α; at α = 0 the gradient in α is the formula's derivative there, so an adaptive α started at 0 moves.
+
+Note that ρ is continuous but not differentiable in α at α = 2: ``ρ(2 ± ε) − ½z ≈ ±(zε/4)·log(z/ε)``, so α = 2 ± 1e-4
+differs from L2 by about 4e-4 (relative) at ``|x| = c``. At α = 0, ρ is smooth in α.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import torch as th
+
+from sb3_robust.common.checks import check_float
+
+#: ``|α|`` from which the α = ±∞ closed form is used (its relative difference from the formula is below 5e-20)
+_ALPHA_INFINITE = 1e25
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, th.Tensor):
+        if value.numel() <= 6:
+            return f"{value.detach().cpu().tolist()!r} (tensor of dtype {value.dtype})"
+        return f"a tensor of shape {tuple(value.shape)} and dtype {value.dtype}"
+    return repr(value)
+
+
+def _check_x(x: Any) -> th.Tensor:
+    if not isinstance(x, th.Tensor) or not x.is_floating_point():
+        kind = f"a tensor of dtype {x.dtype}" if isinstance(x, th.Tensor) else f"{x!r} of type {type(x).__name__}"
+        raise TypeError(f"x must be a floating-point torch.Tensor, got {kind}")
+    return x
+
+
+def _check_tensor(name: str, value: th.Tensor, x: th.Tensor) -> th.Tensor:
+    """A floating tensor parameter that broadcasts to ``x.shape`` without changing it, in ``x``'s dtype and device."""
+    if not value.is_floating_point():
+        raise TypeError(f"{name} must be a number or a floating-point tensor, got a tensor of dtype {value.dtype}")
+    try:
+        shape = th.broadcast_shapes(value.shape, x.shape)
+    except RuntimeError:
+        shape = None
+    if shape != x.shape:
+        raise ValueError(
+            f"{name} must be broadcastable to the shape of x without changing it, got {name} of shape "
+            f"{tuple(value.shape)} and x of shape {tuple(x.shape)}"
+        )
+    return value.to(device=x.device, dtype=x.dtype)
+
+
+def _check_alpha(alpha: Any, x: th.Tensor) -> float | th.Tensor:
+    if isinstance(alpha, th.Tensor):
+        alpha = _check_tensor("alpha", alpha, x)
+        if bool(th.isnan(alpha).any()):
+            raise ValueError(f"alpha must be a number in [-inf, inf] (not NaN), got {_describe(alpha)}")
+        return alpha
+    try:
+        return check_float("alpha", alpha)  # the TypeError of a string, a bool or a non-number
+    except ValueError:
+        try:
+            number = float(alpha)
+        except OverflowError:  # an int beyond the float range
+            number = -math.inf if alpha < 0 else math.inf
+        if math.isnan(number):
+            raise ValueError(f"alpha must be a number in [-inf, inf] (not NaN), got {alpha!r}") from None
+        return number  # ±inf
+
+
+def _check_scale(scale: Any, x: th.Tensor) -> float | th.Tensor:
+    if isinstance(scale, th.Tensor):
+        scale = _check_tensor("scale", scale, x)
+        if not bool(((scale > 0) & th.isfinite(scale)).all()):
+            raise ValueError(f"scale must be in (0, inf) everywhere, got {_describe(scale)}")
+        return scale
+    return check_float("scale", scale, low=0.0, low_open=True)
+
+
+def _log1p_ratio(z: th.Tensor, b: float | th.Tensor) -> th.Tensor:
+    """``log1p(z/b)`` for ``b > 0``, as ``log z − log b`` where ``z/b`` overflows (``b`` tiny, ``z`` large)."""
+    ratio = z / b
+    if isinstance(b, float) and b >= 1.0:
+        return th.log1p(ratio)  # z/b <= z: no overflow
+    overflow = th.isinf(ratio) & th.isfinite(z)  # no `if overflow.any()`: that would wait for the device
+    # masked inputs: the branch not taken must not produce inf or NaN in the backward pass
+    log_b = math.log(b) if isinstance(b, float) else th.log(b)
+    large = th.log(th.where(overflow, z, th.ones_like(z))) - log_b
+    return th.where(overflow, large, th.log1p(th.where(overflow, th.zeros_like(z), z) / b))
+
+
+def _below_one(z: th.Tensor, alpha: float | th.Tensor) -> th.Tensor:
+    """``b/α · expm1(α/2 · L)``: the formula for α < 1, α ∉ {0, −∞}."""
+    b = 2.0 - alpha
+    return b / alpha * th.expm1(alpha / 2 * _log1p_ratio(z, b))
+
+
+def _from_one(z: th.Tensor, alpha: float | th.Tensor) -> th.Tensor:
+    """``(z · exp(t) + b · expm1(t))/α``, ``t = (α − 2)/2 · L``: the formula for α >= 1, α ∉ {2, +∞}."""
+    b = abs(alpha - 2.0)
+    t = (alpha - 2.0) / 2 * _log1p_ratio(z, b)
+    return (z * th.exp(t) + b * th.expm1(t)) / alpha
+
+
+def _cauchy(z: th.Tensor) -> th.Tensor:
+    return th.log1p(z / 2)
+
+
+def _welsch(z: th.Tensor) -> th.Tensor:
+    return -th.expm1(-z / 2)
+
+
+def _exponential(z: th.Tensor) -> th.Tensor:
+    return th.expm1(z / 2)
+
+
+def _float_alpha(z: th.Tensor, alpha: float) -> th.Tensor:
+    if alpha == 2.0:
+        return z / 2
+    if alpha == 0.0:
+        return _cauchy(z)
+    if alpha == 1.0:
+        return z / (th.sqrt(z + 1) + 1)
+    if alpha == -2.0:
+        return 2 * z / (z + 4)
+    if alpha <= -_ALPHA_INFINITE:
+        return _welsch(z)
+    if alpha >= _ALPHA_INFINITE:
+        return _exponential(z)
+    return _below_one(z, alpha) if alpha < 1.0 else _from_one(z, alpha)
+
+
+def _tensor_alpha(z: th.Tensor, alpha: th.Tensor) -> th.Tensor:
+    """
+    Elementwise dispatch for a tensor α. Only the points where the formula is singular (0, 2, ±∞) take a closed
+    form, so that α = 1 or −2 keep their gradient in α; every branch not taken is evaluated at a harmless α or z,
+    so that it adds no inf or NaN to the backward pass.
+    """
+    z, alpha = th.broadcast_tensors(z, alpha)
+    is_two, is_zero = alpha == 2, alpha == 0
+    negative, positive = alpha <= -_ALPHA_INFINITE, alpha >= _ALPHA_INFINITE
+    generic = ~(is_two | is_zero | negative | positive)
+    below, above = generic & (alpha < 1), generic & (alpha >= 1)
+    loss = th.where(below, _below_one(z, th.where(below, alpha, -1.0)), _from_one(z, th.where(above, alpha, 3.0)))
+    # α = 0: the Cauchy value with the exact derivative in α, −L/2 + z/(2(z + 2)) + L²/4 (L = log1p(z/2)), so that
+    # an adaptive α started at 0 still moves
+    log_term = _cauchy(z)
+    slope = -log_term / 2 + z / (2 * (z + 2)) + log_term**2 / 4
+    at_zero = th.where(is_zero, alpha, 0.0)  # α − α.detach() would be NaN at α = ±∞
+    cauchy = log_term + (at_zero - at_zero.detach()) * slope
+    loss = th.where(is_zero, cauchy, loss)
+    loss = th.where(is_two, z / 2, loss)
+    loss = th.where(negative, _welsch(z), loss)
+    return th.where(positive, _exponential(th.where(positive, z, th.zeros_like(z))), loss)
+
+
+def barron_loss(x: th.Tensor, alpha: float | th.Tensor, scale: float | th.Tensor) -> th.Tensor:
+    """
+    Barron's general robust loss ``ρ(x, α, c) = |α − 2|/α · (((x/c)²/|α − 2| + 1)^(α/2) − 1)``, elementwise, with
+    its limits at α = 2 (L2), 0 (Cauchy), −∞ (Welsch) and +∞ (``exp(½(x/c)²) − 1``).
+
+    As the TD loss of a value-based learner: ``barron_loss(current_q - target_q, alpha, scale).mean()``;
+    ``alpha=2, scale=1`` gives ``0.5 * F.mse_loss(current_q, target_q)`` exactly, ``alpha=1`` pseudo-Huber.
+    Gradients flow to ``x`` and to ``alpha`` and ``scale`` when they are tensors (the paper's adaptive loss). At
+    α = 2 exactly the derivative in α is unbounded (ρ behaves like ``½z ± (zε/4)·log(z/ε)`` at α = 2 ± ε) and the
+    closed form gives it as 0: start an adaptive α away from 2. A tensor ``alpha`` or ``scale`` is checked for NaN
+    or a bad value, which waits for the device.
+
+    :param x: the residuals, a floating-point tensor of any shape
+    :param alpha: the shape α, a number in [-inf, inf] or a floating-point tensor that broadcasts to ``x``'s shape
+    :param scale: the scale c > 0 (finite), a number or a floating-point tensor that broadcasts to ``x``'s shape
+    :return: ρ, a tensor of ``x``'s shape, dtype and device
+    :raises TypeError: if ``x`` is not a floating-point tensor, or ``alpha`` or ``scale`` is not a real number (a
+        bool or a string) or a floating-point tensor
+    :raises ValueError: if ``alpha`` is NaN, ``scale`` is not in (0, inf), or a tensor ``alpha`` or ``scale`` does
+        not broadcast to ``x``'s shape
+    """
+    x = _check_x(x)
+    alpha = _check_alpha(alpha, x)
+    scale = _check_scale(scale, x)
+    z = (x / scale) ** 2
+    if isinstance(alpha, th.Tensor):
+        return _tensor_alpha(z, alpha)
+    return _float_alpha(z, alpha)
+
+
+__all__ = ["barron_loss"]

@@ -1,0 +1,53 @@
+"""
+Parameter-randomised versions of registered environments, for EPOpt-style training (RobustDQN's
+``worst_fraction``) and plain domain randomisation: each draws its physical parameters anew at every ``reset()``
+through :class:`~sb3_robust.wrappers.ParameterRandomizationWrapper`.
+"""
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
+from sb3_robust.envs.random_barrier import RandomBarrierEnv
+
+#: CartPole: pole mass and pole half-length, each scaled by a factor drawn from U[0.5, 2] per episode
+CARTPOLE_SCALE_RANGES: dict[str, tuple[float, float]] = {"masspole": (0.5, 2.0), "length": (0.5, 2.0)}
+#: Random Barrier: the probability of the red wall (0.03) scaled by U[0.5, 4] per episode (0.015 .. 0.12)
+RANDOM_BARRIER_SCALE_RANGES: dict[str, tuple[float, float]] = {"wall_prob": (0.5, 4.0)}
+
+
+def randomized_cartpole(
+    scale_ranges: Mapping[str, tuple[float, float]] | None = None, render_mode: str | None = None
+) -> gym.Env:
+    """
+    Gymnasium's CartPole with per-episode random physical parameters (``sb3_robust/RandomizedCartPole-v1``).
+
+    :param scale_ranges: ``{attribute: (low, high)}`` factor ranges (default :data:`CARTPOLE_SCALE_RANGES`);
+        CartPole's attributes are ``gravity``, ``masscart``, ``masspole``, ``length``, ``force_mag``, ``tau``
+    :param render_mode: as CartPole's
+    :return: the wrapped env
+    """
+    ranges = CARTPOLE_SCALE_RANGES if scale_ranges is None else scale_ranges
+    from sb3_robust.wrappers import ParameterRandomizationWrapper
+
+    return ParameterRandomizationWrapper(CartPoleEnv(render_mode=render_mode), scale_ranges=ranges)
+
+
+def randomized_random_barrier(scale_ranges: Mapping[str, tuple[float, float]] | None = None, **kwargs: Any) -> gym.Env:
+    """
+    The Random Barrier world with a per-episode random wall probability (``sb3_robust/RandomizedRandomBarrier-v0``).
+
+    :param scale_ranges: ``{attribute: (low, high)}`` factor ranges (default :data:`RANDOM_BARRIER_SCALE_RANGES`)
+    :param kwargs: :class:`~sb3_robust.envs.random_barrier.RandomBarrierEnv`'s arguments (``wall_prob`` is the
+        nominal probability the factors multiply)
+    :return: the wrapped env
+    """
+    ranges = RANDOM_BARRIER_SCALE_RANGES if scale_ranges is None else scale_ranges
+    from sb3_robust.wrappers import ParameterRandomizationWrapper
+
+    return ParameterRandomizationWrapper(RandomBarrierEnv(**kwargs), scale_ranges=ranges)
+
+
+__all__ = ["CARTPOLE_SCALE_RANGES", "RANDOM_BARRIER_SCALE_RANGES", "randomized_cartpole", "randomized_random_barrier"]

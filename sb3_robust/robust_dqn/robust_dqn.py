@@ -1,0 +1,522 @@
+from typing import Any, ClassVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
+from stable_baselines3.dqn.dqn import DQN
+from torch.nn import functional as F
+
+from sb3_robust.common.checks import (
+    OFF_POLICY_ARGUMENTS,
+    CheckedLoadMixin,
+    SpaceCheckMixin,
+    WarmUpWarningMixin,
+    check_bool,
+    check_float,
+    check_int,
+    check_learning_rate,
+    check_off_policy_args,
+    check_probability,
+)
+from sb3_robust.common.losses import barron_loss
+from sb3_robust.robust_dqn.buffers import WorstFractionReplayBuffer, check_worst_fraction
+from sb3_robust.robust_dqn.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, RobustDQNPolicy
+
+#: SB3's off-policy arguments that the checks return converted to plain Python types
+_BASE_ARGUMENTS = OFF_POLICY_ARGUMENTS
+#: DQN's own arguments
+_DQN_ARGUMENTS = (
+    "target_update_interval",
+    "exploration_fraction",
+    "exploration_initial_eps",
+    "exploration_final_eps",
+    "max_grad_norm",
+    "stats_window_size",
+)
+#: Our own arguments
+_OWN_ARGUMENTS = (
+    "loss_alpha",
+    "loss_scale",
+    "adversary_budget",
+    "attenuation",
+    "adversary_temperature",
+    "protagonist_steps",
+    "adversary_steps",
+    "adversary_learning_rate",
+    "worst_fraction",
+    "worst_fraction_episodes",
+)
+#: Every argument checked in ``__init__`` and again after ``load()``
+_CHECKED_ARGUMENTS = (
+    *_BASE_ARGUMENTS,
+    *_DQN_ARGUMENTS,
+    "replay_buffer_class",
+    "replay_buffer_kwargs",
+    "optimize_memory_usage",
+    "policy_kwargs",
+    "tensorboard_log",
+    *_OWN_ARGUMENTS,
+)
+
+
+def adversary_reward(reward: th.Tensor, perturbation: th.Tensor, attenuation: float) -> th.Tensor:
+    """
+    The adversary's reward in the seed's zero-sum bookkeeping: r₂ = −(r₁ + r_w), r_w = γ_H²·wᵀw, so that
+    r₁ + r₂ = −γ_H²·wᵀw (the disturber pays for the size of its disturbance; H∞ attenuation level γ_H).
+
+    :param reward: the protagonist's reward r₁ (or its value), shape (B,) or (B, 1)
+    :param perturbation: the perturbations w, shape (B, *obs_shape)
+    :param attenuation: γ_H
+    :return: r₂, the shape of ``reward``
+    """
+    disturbance = attenuation**2 * perturbation.reshape(perturbation.shape[0], -1).pow(2).sum(dim=1)  # r_w, (B,)
+    return -(reward + disturbance.reshape(reward.shape))
+
+
+class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
+    """
+    Robust Deep Q-Network (RobustDQN): a dueling double DQN trained with Barron's general robust loss against a
+    learned observation adversary (RARL-style alternating phases, H∞ disturbance cost), optionally on the worst
+    fraction of the episodes of a parameter-randomised env (EPOpt's CVaR over model parameters).
+
+    Paper: Ince, Shin & Tsourdos, "Optimization of a Robust Reinforcement Learning Policy", AIAA SciTech 2023,
+    https://doi.org/10.2514/6.2023-0967; with Barron, "A General and Adaptive Robust Loss Function", CVPR 2019;
+    Pinto et al., "Robust Adversarial Reinforcement Learning", ICML 2017; Rajeswaran et al., "EPOpt", ICLR 2017.
+
+    Original implementation: none published; our choices (the adversary's objective, the phases, the replay
+    adaptation of EPOpt) are listed in the docs (``docs/modules/robust_dqn.md``).
+
+    Every robustness mechanism is off unless asked for: with ``loss_alpha=2``, ``loss_scale=1``,
+    ``adversary_budget=0`` and ``worst_fraction=1`` this is a (dueling) double DQN with ½·MSE.
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: The learning rate of the Q-network (and of the adversary when ``adversary_learning_rate``
+        is None); it can be a function of the current progress remaining (from 1 to 0)
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts
+    :param batch_size: Minibatch size for each gradient update
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1) default 1 for hard update
+    :param gamma: the discount factor
+    :param train_freq: Update the model every ``train_freq`` steps. Alternatively pass a tuple of frequency and unit
+        like ``(5, "step")`` or ``(2, "episode")``.
+    :param gradient_steps: How many gradient steps to do after each rollout (see ``train_freq``)
+        Set to ``-1`` means to do as many gradient steps as steps done in the environment
+        during the rollout.
+    :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
+        If ``None``, it will be automatically selected (:class:`WorstFractionReplayBuffer` when
+        ``worst_fraction < 1``).
+    :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
+    :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
+        at a cost of more complexity.
+    :param n_steps: When n_step > 1, uses n-step return (with the NStepReplayBuffer) when updating the Q-value network.
+    :param target_update_interval: update the target network every ``target_update_interval``
+        environment steps.
+    :param exploration_fraction: fraction of entire training period over which the exploration rate is reduced
+    :param exploration_initial_eps: initial value of random action probability
+    :param exploration_final_eps: final value of random action probability
+    :param max_grad_norm: The maximum value for the gradient clipping (of each player's update)
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+        the reported success rate, mean episode length, and mean reward over
+    :param loss_alpha: α of Barron's loss ρ(x, α, c) on the TD error: 2 is ½·L2, 1 pseudo-Huber, 0 Cauchy,
+        −2 Geman-McClure, ``-inf`` Welsch
+    :param loss_scale: c > 0 of Barron's loss (the TD error's scale where the loss bends)
+    :param adversary_budget: ε_w ≥ 0, the bound of the observation perturbation (‖w‖∞ ≤ ε_w, in the units of
+        the observations the policy sees); 0 switches the adversary off
+    :param attenuation: γ_H ≥ 0, the H∞ attenuation level: the adversary pays r_w = γ_H²·wᵀw
+    :param adversary_temperature: T > 0 of the softmax over Q(s + w, ·) that makes the protagonist's greedy choice
+        differentiable in the adversary's loss
+    :param protagonist_steps: gradient steps of a protagonist phase (the adversary frozen)
+    :param adversary_steps: gradient steps of an adversary phase (the protagonist frozen)
+    :param adversary_learning_rate: learning rate (or schedule) of the adversary; ``None`` uses ``learning_rate``
+    :param worst_fraction: ε ∈ (0, 1] of EPOpt: only the episodes whose return is among the lowest ⌈ε·N⌉ of each
+        N finished ones enter the replay buffer; 1 keeps every episode (plain domain randomisation when the env
+        randomises its parameters)
+    :param worst_fraction_episodes: N, the episodes ranked together
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation (``dueling``,
+        ``adversary_net_arch``, ``net_arch``, ...)
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages (such as device or wrappers used), 2 for
+        debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+        Setting it to auto, the code will be run on the GPU if possible.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    _supported_action_space_types = (spaces.Discrete,)
+    policy: RobustDQNPolicy
+
+    def __init__(
+        self,
+        policy: str | type[RobustDQNPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 32,
+        tau: float = 1.0,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 4,
+        gradient_steps: int = 1,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        target_update_interval: int = 10000,
+        exploration_fraction: float = 0.1,
+        exploration_initial_eps: float = 1.0,
+        exploration_final_eps: float = 0.05,
+        max_grad_norm: float = 10,
+        stats_window_size: int = 100,
+        loss_alpha: float = 1.0,
+        loss_scale: float = 1.0,
+        adversary_budget: float = 0.0,
+        attenuation: float = 1.0,
+        adversary_temperature: float = 1.0,
+        protagonist_steps: int = 4,
+        adversary_steps: int = 1,
+        adversary_learning_rate: float | Schedule | None = None,
+        worst_fraction: float = 1.0,
+        worst_fraction_episodes: int = 10,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        # User errors first, before the env or any network is built (and again in _setup_model, after load())
+        arguments = locals()
+        checked = self._check_arguments({name: arguments[name] for name in _CHECKED_ARGUMENTS})
+        if "adversary" in (policy_kwargs or {}):
+            raise ValueError(
+                f"policy_kwargs['adversary'] is set by adversary_budget (> 0 builds the adversary), got "
+                f"policy_kwargs={policy_kwargs!r}"
+            )
+        super().__init__(
+            policy=policy,
+            env=env,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            policy_kwargs=policy_kwargs,
+            tensorboard_log=tensorboard_log,
+            device=device,
+            # learning_rate, buffer_size, ..., n_steps, verbose, seed, DQN's own: the checked values
+            **{name: checked[name] for name in (*_BASE_ARGUMENTS, *_DQN_ARGUMENTS)},
+            _init_setup_model=False,
+        )
+        self.__dict__.update({name: checked[name] for name in _OWN_ARGUMENTS})
+        # The adversary network exists when the model is created with a budget (load() keeps the saved choice)
+        self.policy_kwargs = {**self.policy_kwargs, "adversary": self.adversary_budget > 0}
+        if _init_setup_model:
+            self._setup_model()
+
+    @staticmethod
+    def _check_arguments(args: dict[str, Any]) -> dict[str, Any]:
+        """
+        Check the hyperparameters: SB3's off-policy ones, DQN's and ours.
+
+        Called by ``__init__`` on its arguments, before the env or any network is built, and by ``_setup_model``
+        on the model's attributes (``load()`` skips ``__init__``'s checks, then applies the saved values and the
+        caller's overrides, and only then calls ``_setup_model``).
+
+        :param args: name → value of the hyperparameters listed in ``_CHECKED_ARGUMENTS``
+        :return: the values of ``_BASE_ARGUMENTS``, ``_DQN_ARGUMENTS``, ``_OWN_ARGUMENTS`` and
+            ``optimize_memory_usage`` as plain Python values
+        :raises TypeError: for a value of the wrong kind
+        :raises ValueError: for a value out of range
+        """
+        checked = check_off_policy_args(args)
+        checked["optimize_memory_usage"] = check_bool("optimize_memory_usage", args["optimize_memory_usage"])
+        dqn = dict(
+            target_update_interval=check_int("target_update_interval", args["target_update_interval"], 1),
+            exploration_fraction=check_probability("exploration_fraction", args["exploration_fraction"]),
+            exploration_initial_eps=check_probability("exploration_initial_eps", args["exploration_initial_eps"]),
+            exploration_final_eps=check_probability("exploration_final_eps", args["exploration_final_eps"]),
+            max_grad_norm=check_float("max_grad_norm", args["max_grad_norm"], 0.0, low_open=True),
+            stats_window_size=check_int("stats_window_size", args["stats_window_size"], 1),
+        )
+        loss_alpha = args["loss_alpha"]
+        # α = ±inf are the limits of Barron's family (−inf: Welsch): allowed; NaN and non-numbers are not
+        if not (isinstance(loss_alpha, (float, np.floating)) and np.isinf(loss_alpha)):
+            loss_alpha = check_float("loss_alpha", loss_alpha)
+        worst_fraction, worst_fraction_episodes = check_worst_fraction(args["worst_fraction"], args["worst_fraction_episodes"])
+        own = dict(
+            loss_alpha=float(loss_alpha),
+            loss_scale=check_float("loss_scale", args["loss_scale"], 0.0, low_open=True),
+            adversary_budget=check_float("adversary_budget", args["adversary_budget"], 0.0),
+            attenuation=check_float("attenuation", args["attenuation"], 0.0),
+            adversary_temperature=check_float("adversary_temperature", args["adversary_temperature"], 0.0, low_open=True),
+            protagonist_steps=check_int("protagonist_steps", args["protagonist_steps"], 1),
+            adversary_steps=check_int("adversary_steps", args["adversary_steps"], 1),
+            adversary_learning_rate=args["adversary_learning_rate"],
+            worst_fraction=worst_fraction,
+            worst_fraction_episodes=worst_fraction_episodes,
+        )
+        if own["adversary_learning_rate"] is not None:
+            own["adversary_learning_rate"] = check_learning_rate("adversary_learning_rate", own["adversary_learning_rate"])
+        if worst_fraction < 1.0 and checked.get("n_steps", 1) > 1:
+            raise ValueError(
+                f"worst_fraction < 1 stages whole episodes in its own buffer, which has no n-step returns: use "
+                f"n_steps=1, got n_steps={checked['n_steps']} with worst_fraction={worst_fraction}"
+            )
+        return {**checked, **dqn, **own}
+
+    def _setup_model(self) -> None:
+        # Again after load() (which skips __init__): the saved values and the caller's overrides.
+        # SB3 keeps stats_window_size as _stats_window_size (a load() override sets the public name).
+        current = {name: getattr(self, name, None) for name in _CHECKED_ARGUMENTS}
+        current["stats_window_size"] = self.__dict__.pop("stats_window_size", self._stats_window_size)
+        checked = self._check_arguments(current)
+        self._stats_window_size = checked.pop("stats_window_size")
+        self.__dict__.update(checked)
+        if self.adversary_budget > 0 and not self.policy_kwargs.get("adversary", False):
+            raise ValueError(
+                f"adversary_budget={self.adversary_budget} needs the adversary network, which this model was built "
+                "without (adversary_budget=0 when it was created): train a new model with adversary_budget > 0"
+            )
+        self._select_replay_buffer()
+        super()._setup_model()
+        lr = self.learning_rate if self.adversary_learning_rate is None else self.adversary_learning_rate
+        self.adversary_lr_schedule = FloatSchedule(lr)
+        if self.adversary is not None:
+            update_learning_rate(self.adversary.optimizer, self.adversary_lr_schedule(1.0))
+
+    def _select_replay_buffer(self) -> None:
+        """``worst_fraction < 1``: the worst-fraction buffer (with ε and N); 1: SB3's choice."""
+        buffer_class = self.replay_buffer_class
+        ours = isinstance(buffer_class, type) and issubclass(buffer_class, WorstFractionReplayBuffer)
+        if self.worst_fraction < 1.0:
+            if buffer_class not in (None, ReplayBuffer) and not ours:
+                raise ValueError(
+                    f"worst_fraction={self.worst_fraction} needs the WorstFractionReplayBuffer (or a subclass), got "
+                    f"replay_buffer_class={buffer_class!r}: use worst_fraction=1 with another buffer"
+                )
+            if isinstance(self.observation_space, spaces.Dict):
+                raise TypeError(
+                    f"worst_fraction={self.worst_fraction} stages episodes in a buffer for Box or Discrete "
+                    f"observations, got observation_space={self.observation_space}"
+                )
+            self.replay_buffer_class = buffer_class if ours else WorstFractionReplayBuffer
+            self.replay_buffer_kwargs.update(worst_fraction=self.worst_fraction, n_episodes=self.worst_fraction_episodes)
+        elif ours and buffer_class is WorstFractionReplayBuffer:
+            # worst_fraction = 1 (e.g. a load() override): every episode is admitted, with no staging
+            self.replay_buffer_class = None
+            for key in ("worst_fraction", "n_episodes"):
+                self.replay_buffer_kwargs.pop(key, None)
+
+    def _create_aliases(self) -> None:
+        super()._create_aliases()
+        self.adversary = self.policy.adversary
+
+    @property
+    def adversary_active(self) -> bool:
+        """Whether the observation adversary plays (``adversary_budget > 0``)."""
+        return self.adversary_budget > 0 and self.adversary is not None
+
+    def is_adversary_step(self, update_index: int) -> bool:
+        """
+        Whether gradient step number ``update_index`` (1-based) belongs to an adversary phase.
+
+        Phases alternate (RARL): ``protagonist_steps`` protagonist steps, then ``adversary_steps`` adversary steps.
+        Without an adversary every step is the protagonist's.
+
+        :param update_index: the 1-based index of the gradient step (``self._n_updates``)
+        :return: True in an adversary phase
+        """
+        if not self.adversary_active:
+            return False
+        return (update_index - 1) % (self.protagonist_steps + self.adversary_steps) >= self.protagonist_steps
+
+    def perturbation(self, observation: th.Tensor) -> th.Tensor:
+        """
+        The adversary's perturbation w(s) = ε_w · u(s) of a batch of observations (‖w‖∞ ≤ ε_w); zero when the
+        adversary is off. Gradients flow to the adversary unless the caller disables them.
+
+        :param observation: observations as the policy sees them, shape (B, *obs_shape)
+        :return: w, shape (B, *obs_shape)
+        """
+        if not self.adversary_active:
+            return th.zeros_like(observation, dtype=th.float32)
+        # ε_w rounded down to float32 (0.05 in float32 is 0.0500000007): |u| ≤ 1 then gives |w| ≤ ε_w exactly
+        budget = np.float32(self.adversary_budget)
+        if float(budget) > self.adversary_budget:
+            budget = np.nextafter(budget, np.float32(0.0))
+        return float(budget) * self.adversary(observation)  # type: ignore[misc]
+
+    def perturb(self, observation: np.ndarray) -> np.ndarray:
+        """
+        The observations the protagonist sees under the adversary: s + w(s) (numpy in, numpy out), e.g. to
+        evaluate ``model.predict(model.perturb(obs))`` under the learned adversary. The identity when it is off.
+
+        :param observation: observations, shape (*obs_shape) or (B, *obs_shape)
+        :return: s + w(s), the same shape
+        """
+        if not self.adversary_active:
+            return observation
+        self.policy.set_training_mode(False)
+        with th.no_grad():
+            obs_tensor, vectorized = self.policy.obs_to_tensor(observation)
+            perturbed = obs_tensor + self.perturbation(obs_tensor)  # type: ignore[operator]
+        perturbed_np = perturbed.cpu().numpy()
+        return perturbed_np if vectorized else perturbed_np[0]
+
+    def _sample_action(
+        self,
+        learning_starts: int,
+        action_noise: Any = None,
+        n_envs: int = 1,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        # Overrides OffPolicyAlgorithm._sample_action (stable_baselines3/common/off_policy_algorithm.py, SB3 2.x) for
+        # Discrete actions: after the warm-up the protagonist acts ε-greedily on s + w(s), the observation the
+        # adversary lets it see. tests/test_robust_dqn.py::test_rollouts_act_on_the_perturbed_observation checks it.
+        if self.num_timesteps < learning_starts or not self.adversary_active:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        if self._last_obs is None:  # set by OffPolicyAlgorithm._setup_learn before any rollout
+            raise RuntimeError("_sample_action called before learn() reset the env (self._last_obs is None)")
+        action, _ = self.predict(self.perturb(self._last_obs), deterministic=False)  # type: ignore[arg-type]
+        return action, action
+
+    def _setup_learn(self, total_timesteps: int, callback: Any = None, *args: Any, **kwargs: Any) -> Any:
+        # A reset of the envs cuts the staged episodes short: they never finish, so they are dropped
+        resets = kwargs.get("reset_num_timesteps", args[0] if args else True) or self._last_obs is None
+        result = super()._setup_learn(total_timesteps, callback, *args, **kwargs)
+        if resets and isinstance(self.replay_buffer, WorstFractionReplayBuffer):
+            self.replay_buffer.discard_partial_episodes()
+        return result
+
+    def _td_loss(self, replay_data: Any, perturbed: bool) -> th.Tensor:
+        """
+        The protagonist's loss: Barron's ρ of the double-DQN TD error, on s + w(s) and s′ + w(s′) when
+        ``perturbed`` (the adversary frozen, no gradient to it).
+
+        :param replay_data: a replay batch
+        :param perturbed: whether the protagonist sees the adversary's perturbations
+        :return: the scalar loss
+        """
+        observations, next_observations = replay_data.observations, replay_data.next_observations
+        if perturbed:
+            with th.no_grad():
+                observations = observations + self.perturbation(observations)  # s + w(s)
+                next_observations = next_observations + self.perturbation(next_observations)  # s′ + w(s′)
+        # For n-step replay, discount factor is gamma**n_steps (when no early termination)
+        discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+        with th.no_grad():
+            # Double DQN: a* = argmax_a Q(s′, a) from the online network, evaluated by the target Q′(s′, a*)
+            next_actions = self.q_net(next_observations).argmax(dim=1, keepdim=True)  # (B, 1)
+            next_q_values = th.gather(self.q_net_target(next_observations), dim=1, index=next_actions)  # (B, 1)
+            # y = r + γ·m·Q′(s′, a*), m = 1 − terminated (time-outs are handled by the buffer)
+            target_q_values = replay_data.rewards + (1 - replay_data.dones) * discounts * next_q_values
+        current_q_values = th.gather(self.q_net(observations), dim=1, index=replay_data.actions.long())  # (B, 1)
+        # Barron's general robust loss ρ(x, α, c) of the TD error x = Q(s, a) − y, averaged over the batch
+        return barron_loss(current_q_values - target_q_values, self.loss_alpha, self.loss_scale).mean()
+
+    def _adversary_loss(self, observations: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """
+        The adversary's loss (the protagonist frozen): minus its reward r₂ = −(r₁ + γ_H²·wᵀw), with the
+        protagonist's value standing for r₁ (zero sum, one critic as in Morimoto & Doya's robust RL): the value
+        Σ_a softmax(Q(s + w, ·)/T)_a · Q(s, a) of the choice the protagonist would make on s + w, judged by its
+        value on the true s.
+
+        :param observations: true observations s, shape (B, *obs_shape)
+        :return: the scalar loss and the perturbations w, shape (B, *obs_shape)
+        """
+        perturbation = self.perturbation(observations)  # w(s), (B, *obs_shape)
+        with th.no_grad():
+            true_q_values = self.q_net(observations)  # Q(s, ·), (B, n_actions)
+        # Gradient through the perturbed input only: the protagonist's weights get none
+        self.q_net.requires_grad_(False)
+        try:
+            seen_q_values = self.q_net(observations + perturbation)  # Q(s + w, ·), (B, n_actions)
+        finally:
+            self.q_net.requires_grad_(True)
+        choice = F.softmax(seen_q_values / self.adversary_temperature, dim=1)  # (B, n_actions)
+        protagonist_value = (choice * true_q_values).sum(dim=1)  # (B,)
+        return -adversary_reward(protagonist_value, perturbation, self.attenuation).mean(), perturbation
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        # The structure of DQN.train (stable_baselines3/dqn/dqn.py, SB3 2.x: replay sampling with the VecNormalize
+        # env, n-step discounts, gradient clipping) with the double-DQN target, Barron's loss and the alternating
+        # phases. tests/test_robust_dqn.py::test_reduces_to_double_dqn_with_half_mse compares one update with a
+        # double DQN built from SB3's DQN and fails if upstream changes.
+        if self.replay_buffer is None or self.replay_buffer.size() == 0:
+            return  # the worst-fraction buffer admits its first episodes only when a round of them has finished
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        if self.adversary is not None:
+            adversary_lr = self.adversary_lr_schedule(self._current_progress_remaining)
+            update_learning_rate(self.adversary.optimizer, adversary_lr)
+            self.logger.record("train/adversary_learning_rate", adversary_lr)
+
+        losses, adversary_losses, perturbation_norms = [], [], []
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            if self.is_adversary_step(self._n_updates):
+                # Adversary phase: the protagonist frozen (eval mode, no optimizer step: bitwise unchanged)
+                self.q_net.set_training_mode(False)
+                self.adversary.set_training_mode(True)  # type: ignore[union-attr]
+                adversary_loss, perturbation = self._adversary_loss(replay_data.observations)
+                adversary_losses.append(adversary_loss.item())
+                perturbation_norms.append(perturbation.detach().flatten(1).abs().amax(dim=1).mean().item())
+                self.adversary.optimizer.zero_grad()  # type: ignore[union-attr]
+                adversary_loss.backward()
+                th.nn.utils.clip_grad_norm_(self.adversary.parameters(), self.max_grad_norm)  # type: ignore[union-attr]
+                self.adversary.optimizer.step()  # type: ignore[union-attr]
+                continue
+            # Protagonist phase: the adversary frozen (eval mode, no gradient, no optimizer step)
+            self.q_net.set_training_mode(True)
+            if self.adversary is not None:
+                self.adversary.set_training_mode(False)
+            loss = self._td_loss(replay_data, perturbed=self.adversary_active)
+            losses.append(loss.item())
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+            # Clip the gradient norm of the Q-network (SB3's DQN clips the policy's parameters: the same set)
+            th.nn.utils.clip_grad_norm_(self.q_net.parameters(), self.max_grad_norm)
+            self.policy.optimizer.step()
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        if len(losses) > 0:
+            self.logger.record("train/loss", np.mean(losses))
+        if len(adversary_losses) > 0:
+            self.logger.record("train/adversary_loss", np.mean(adversary_losses))
+            self.logger.record("train/perturbation_norm", np.mean(perturbation_norms))
+        if isinstance(self.replay_buffer, WorstFractionReplayBuffer) and self.replay_buffer.n_transitions_ranked > 0:
+            self.logger.record("rollout/admitted_fraction", self.replay_buffer.admitted_fraction)
+
+    def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
+        """
+        Load a replay buffer from a pickle file (SB3's ``load_replay_buffer``); a worst-fraction buffer takes this
+        model's ε and N (a ``load()`` override of ``worst_fraction`` applies to the loaded buffer too).
+
+        :param path: Path to the pickled replay buffer.
+        :param truncate_last_traj: as in SB3 (for HER buffers)
+        """
+        super().load_replay_buffer(path, truncate_last_traj)
+        if isinstance(self.replay_buffer, WorstFractionReplayBuffer):
+            self.replay_buffer.worst_fraction = self.worst_fraction
+            self.replay_buffer.n_episodes = self.worst_fraction_episodes
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "adversary"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, torch_variables = super()._get_torch_save_params()
+        if self.policy.adversary is not None:
+            state_dicts = [*state_dicts, "policy.adversary.optimizer"]
+        return state_dicts, torch_variables
+
+
+__all__ = ["RobustDQN", "adversary_reward"]

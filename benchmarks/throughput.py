@@ -2,7 +2,9 @@
 Training throughput of each sb3_robust algorithm relative to its SB3 base (``--algo``, a zoo key):
 ``ar_ddpg`` — ActionRobustDDPG (PR, N=10; NR, N=1) against SB3's DDPG;
 ``gamid_td3`` — GamidTD3 with K = 1, 3, 5, 7 against SB3's TD3;
-``aeap`` — AEAP with N = 7 (and N = 3) against SB3's TD3.
+``aeap`` — AEAP with N = 7 (and N = 3) against SB3's TD3;
+``robust_dqn`` — RobustDQN (dueling double DQN with Barron's loss) with the adversary off, on, and with the
+worst-fraction buffer against SB3's DQN (``--env CartPole-v1``: train_freq 1, one gradient step per env step).
 
 Same env, networks, batch size and one gradient step per env step; the contenders are interleaved round by round
 in one process (so drifts of the machine's speed hit all of them alike), and each figure is the median over rounds.
@@ -18,12 +20,15 @@ choice (K actor passes and K twin-critic passes).
 Expected ratios, from a count of network passes per env step (one gradient step per env step, policy_delay 2):
 AEAP acts, builds the target and updates with one member, so it does TD3's passes (bound ≈ 1, goal ≥ 0.90);
 GamidTD3 runs all K members (and the critic on K actions) to act, in the target and in the actor loss, so on a CPU,
-where cost grows with the batch, its bound is about 0.5 for K = 3 (goal ≥ 0.45).
+where cost grows with the batch, its bound is about 0.5 for K = 3 (goal ≥ 0.45). RobustDQN without the adversary adds
+the double-DQN pass Q(s′) and the dueling heads (goal ≥ 0.85); with it, a protagonist step also runs the adversary on s
+and s′, an adversary step runs it once with its backward and the Q-network twice, and acting runs it once (goal ≥ 0.70).
 
 Usage::
 
     python benchmarks/throughput.py --algo ar_ddpg --env Pendulum-v1 --rounds 5 --steps 1000
     python benchmarks/throughput.py --algo gamid_td3 --env Pendulum-v1 --rounds 5 --steps 1000 --acting
+    python benchmarks/throughput.py --algo robust_dqn --env CartPole-v1 --rounds 5 --steps 1000
 """
 
 import argparse
@@ -34,12 +39,13 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from stable_baselines3 import DDPG, TD3
+from gymnasium import spaces
+from stable_baselines3 import DDPG, DQN, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_robust import AEAP, ActionRobustDDPG, GamidTD3
+from sb3_robust import AEAP, ActionRobustDDPG, GamidTD3, RobustDQN
 from sb3_robust.common.ensemble import ensemble_q_values
 
 
@@ -72,8 +78,25 @@ def aeap_contenders(env_id: str, kwargs: dict[str, Any]) -> dict[str, BaseAlgori
     return models
 
 
+def robust_dqn_contenders(env_id: str, kwargs: dict[str, Any]) -> dict[str, BaseAlgorithm]:
+    """SB3's DQN (the base, first) and RobustDQN: adversary off, on (4 protagonist : 1 adversary step), and the
+    worst-fraction buffer (ε = 0.2, N = 10) without the adversary. One gradient step per env step for all."""
+    kwargs = {**kwargs, "train_freq": 1, "gradient_steps": 1}
+    return {
+        "dqn": DQN("MlpPolicy", env_id, **kwargs),
+        "robust_dqn_off": RobustDQN("MlpPolicy", env_id, loss_alpha=1.0, **kwargs),
+        "robust_dqn_on": RobustDQN("MlpPolicy", env_id, loss_alpha=1.0, adversary_budget=0.05, **kwargs),
+        "robust_dqn_epopt": RobustDQN("MlpPolicy", env_id, loss_alpha=1.0, worst_fraction=0.2, **kwargs),
+    }
+
+
 #: zoo key → builder of {name: model}, the SB3 base first (its rate is the denominator of every ratio)
-CONTENDERS = {"ar_ddpg": ar_ddpg_contenders, "gamid_td3": gamid_td3_contenders, "aeap": aeap_contenders}
+CONTENDERS = {
+    "ar_ddpg": ar_ddpg_contenders,
+    "gamid_td3": gamid_td3_contenders,
+    "aeap": aeap_contenders,
+    "robust_dqn": robust_dqn_contenders,
+}
 
 
 def _acting_steps(policy: Any, obs: th.Tensor) -> tuple[Callable[[], Any], ...]:
@@ -127,6 +150,8 @@ def contenders(algo: str, env_id: str, net_arch: list[int], batch_size: int, dev
     )
     models = CONTENDERS[algo](env_id, kwargs)
     for model in models.values():
+        if not isinstance(model.action_space, spaces.Box):  # DQN and RobustDQN: Discrete actions, no noise
+            continue
         n_actions = model.action_space.shape[0]
         model.action_noise = NormalActionNoise(np.zeros(n_actions), 0.1 * np.ones(n_actions))
     return models

@@ -124,13 +124,17 @@ def test_barron_loss_is_the_td_loss() -> None:
 
 
 def test_dueling_head() -> None:
-    """Q = V + A − mean A: the mean of Q over the actions is V."""
-    model = RobustDQN("MlpPolicy", "CartPole-v1", seed=0, **TINY)
+    """Q = V + A − mean A, the aggregation written out from the two streams."""
+    model = RobustDQN("MlpPolicy", "Acrobot-v1", seed=0, **TINY)
     obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(6)]))
     q_net = model.q_net
-    hidden = q_net.q_net(q_net.extract_features(obs, q_net.features_extractor))
-    th.testing.assert_close(q_net(obs).mean(dim=1, keepdim=True), q_net.value_head(hidden))
-    assert q_net(obs).shape == (6, 2)
+    streams = q_net.value_and_advantage(obs)
+    value, advantage = streams[:, :1], streams[:, 1:]
+    q_values = q_net(obs)
+    assert q_values.shape == (6, 3)
+    th.testing.assert_close(q_values, value + advantage - advantage.mean(dim=1, keepdim=True))
+    th.testing.assert_close(q_values.mean(dim=1, keepdim=True), value)  # the mean of Q over the actions is V
+    assert "aggregation" not in q_net.state_dict()  # a constant, not a saved parameter
 
 
 # ------------------------------------------------------------------------------------------------- the adversary
@@ -237,26 +241,46 @@ def test_protagonist_trains_on_the_perturbed_observations() -> None:
     assert not th.equal(clean, seen)
 
 
-def test_rollouts_act_on_the_perturbed_observation(monkeypatch) -> None:
-    """After the warm-up the protagonist acts on s + w(s); predict() (evaluation) sees the clean observation."""
+def test_rollouts_act_on_the_perturbed_observation() -> None:
+    """After the warm-up the protagonist acts greedily on s + w(s) (exploration off); predict() (evaluation) on s."""
     model = RobustDQN(
         "MlpPolicy", "CartPole-v1", seed=0, exploration_final_eps=0.0, exploration_initial_eps=0.0, **TINY, **ADVERSARY
     )
-    seen: list[np.ndarray] = []
-    original = model.policy.predict
-
-    def predict(observation: Any, *args: Any, **kwargs: Any) -> Any:
-        seen.append(np.array(observation))
-        return original(observation, *args, **kwargs)
-
     model.learn(60)  # past learning_starts=50
-    monkeypatch.setattr(model.policy, "predict", predict)
-    action, buffer_action = model._sample_action(model.learning_starts)
-    np.testing.assert_allclose(seen[-1], model.perturb(model._last_obs), rtol=0, atol=0)
-    assert np.abs(seen[-1] - model._last_obs).max() > 0
-    np.testing.assert_array_equal(action, buffer_action)
-    model.predict(model._last_obs, deterministic=True)
-    np.testing.assert_array_equal(seen[-1], model._last_obs)
+    with th.no_grad():
+        for parameter in model.adversary.parameters():
+            parameter.mul_(1000.0)  # a saturated adversary: the perturbation is as large as the budget allows
+    rng = np.random.default_rng(0)
+    observations = rng.normal(0.0, 0.05, size=(200, 4)).astype(np.float32)  # near the decision boundary
+    disagree = 0
+    for obs in observations:
+        model._last_obs = obs[None]
+        action, buffer_action = model._sample_action(model.learning_starts)
+        np.testing.assert_array_equal(action, buffer_action)
+        expected, _ = model.predict(model.perturb(obs[None]), deterministic=True)
+        np.testing.assert_array_equal(action, expected)
+        clean, _ = model.predict(obs[None], deterministic=True)
+        disagree += int(clean[0] != action[0])
+    assert disagree > 0, "the perturbation never changed an action: the test cannot tell s + w from s"
+
+
+def test_warm_up_and_exploration_ignore_the_adversary() -> None:
+    """Random actions (warm-up, ε-greedy) draw what DQN draws: the same stream with the adversary on or off."""
+    runs = []
+    for budget in (0.0, 0.05):
+        model = RobustDQN(
+            "MlpPolicy",
+            "CartPole-v1",
+            seed=0,
+            exploration_initial_eps=1.0,
+            exploration_fraction=1.0,
+            exploration_final_eps=1.0,
+            **{**TINY, "learning_starts": 10},
+            adversary_budget=budget,
+        )
+        model.learn(40)
+        runs.append(model.replay_buffer.actions[:40].copy())
+    np.testing.assert_array_equal(runs[0], runs[1])
 
 
 def test_logs_the_adversary_and_the_buffer() -> None:

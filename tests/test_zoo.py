@@ -16,15 +16,19 @@ from typing import Any
 import gymnasium as gym
 import optuna
 import pytest
+import torch as th
 import yaml
-from helpers import TIMEOUT, explain, run_cli
+from gymnasium import spaces
+from gymnasium.envs.registration import parse_env_id
+from helpers import TIMEOUT, explain, run_cli, state
 from optuna.storages import JournalStorage
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 import sb3_robust  # noqa: F401  (registers DoubleIntegrator-v0)
-from sb3_robust import ActionRobustDDPG
+from sb3_robust import ActionRobustDDPG, RobustDQN
+from sb3_robust.robust_dqn import WorstFractionReplayBuffer
 from sb3_robust.zoo import ALGOS, cli, config_path, register_zoo
 from sb3_robust.zoo.experiment import (
     TRIAL_ID_WORKAROUND,
@@ -36,6 +40,23 @@ from sb3_robust.zoo.samplers import REINFORCE_NET_ARCH, SAMPLERS, convert_td3_fa
 
 CONFIG_DIR = Path(config_path("ar_ddpg")).parent
 CONFIG_FILES = sorted(CONFIG_DIR.glob("*.yml"))
+#: config keys that are not env ids but YAML anchors for a block of the user's own (file stem → keys): no run
+#: reads them by themselves; test_config_keys_are_env_ids_or_anchors checks that nothing else is skipped
+ANCHOR_KEYS: dict[str, set[str]] = {"robust_dqn": {"seed-table-4"}}
+# Our algorithms' own config keys that land on the model as attributes of the same name
+OWN_CONFIG_KEYS = (
+    "mixture",
+    "alpha",
+    "n_actor_steps",
+    "loss_alpha",
+    "loss_scale",
+    "adversary_budget",
+    "attenuation",
+    "protagonist_steps",
+    "adversary_steps",
+    "worst_fraction",
+    "worst_fraction_episodes",
+)
 # Keys that rl_zoo3 consumes itself and never passes to the algorithm's constructor
 ZOO_ONLY_KEYS = {
     "n_timesteps",
@@ -70,13 +91,21 @@ def _run_in_tmp_path(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
 
 
+def _config(algo: str) -> dict[str, Any]:
+    """The shipped config of ``algo``, every block (anchors included)."""
+    with open(config_path(algo)) as file:
+        return yaml.safe_load(file)
+
+
 def _config_blocks() -> list[tuple[str, str, dict[str, Any]]]:
+    """(algo, env id, block) of every shipped env block: the keys of :data:`ANCHOR_KEYS` are not env ids."""
     blocks = []
     for path in CONFIG_FILES:
         with open(path) as file:
             content = yaml.safe_load(file)
         for env_id, block in content.items():
-            blocks.append((path.stem, env_id, block))
+            if env_id not in ANCHOR_KEYS.get(path.stem, set()):
+                blocks.append((path.stem, env_id, block))
     return blocks
 
 
@@ -140,6 +169,22 @@ def test_every_config_has_an_algorithm():
 
 
 @pytest.mark.parametrize("path", CONFIG_FILES, ids=lambda path: path.name)
+def test_config_keys_are_env_ids_or_anchors(path):
+    """Every key of a config is a versioned env id (``Name-vN``, a namespace allowed) that the zoo can look up, or
+    one of the declared :data:`ANCHOR_KEYS`: a YAML anchor of the file, not a registered env id."""
+    text = path.read_text()
+    content = yaml.safe_load(text)
+    anchors = ANCHOR_KEYS.get(path.stem, set())
+    assert anchors <= set(content), f"declared anchors missing from {path.name}: {sorted(anchors - set(content))}"
+    for key in content:
+        if key in anchors:
+            assert re.search(rf"^{re.escape(key)}: &\S+$", text, re.MULTILINE), f"{key}: not a YAML anchor"
+            assert key not in gym.registry, f"{key}: a registered env id, not only an anchor"
+        else:
+            assert parse_env_id(key)[2] is not None, f"{key}: not a versioned env id (an anchor? add it to ANCHOR_KEYS)"
+
+
+@pytest.mark.parametrize("path", CONFIG_FILES, ids=lambda path: path.name)
 def test_config_is_plain_yaml(path):
     """Every block parses with safe_load, and nothing in it needs rl_zoo3's eval of strings."""
     with open(path) as file:
@@ -184,11 +229,62 @@ def test_config_builds_model(algo, env_id, block):
         kwargs["buffer_size"] = 1000
     # An env object, not the id: SB3 makes ids with render_mode="rgb_array" (see test_env_id_string_double_integrator)
     model = cls(block["policy"], gym.make(env_id, **block.get("env_kwargs", {})), **kwargs, _init_setup_model=True)
-    for key in ("mixture", "alpha", "n_actor_steps"):
+    for key in OWN_CONFIG_KEYS:
         if key in block:
-            assert getattr(model, key) == block[key]
+            assert getattr(model, key) == block[key], key
     if "net_arch" in block.get("policy_kwargs", {}):
         assert model.policy.net_arch == block["policy_kwargs"]["net_arch"]
+    if algo == "robust_dqn":
+        # EPOpt's worst fraction (the randomised envs' blocks) stages episodes in its own buffer
+        assert isinstance(model.replay_buffer, WorstFractionReplayBuffer) == (block.get("worst_fraction", 1.0) < 1)
+        assert (model.adversary is not None) == (block.get("adversary_budget", 0.0) > 0)
+    model.env.close()
+
+
+def test_seed_table_4_anchor_builds_robust_dqn():
+    """The seed paper's Table 4 block (an anchor, not an env id) builds RobustDQN on CartPole-v1 with its values."""
+    block = _config("robust_dqn")["seed-table-4"]
+    kwargs = {key: value for key, value in block.items() if key not in ZOO_ONLY_KEYS}
+    assert kwargs == dict(
+        batch_size=32, buffer_size=100000, tau=0.01, target_update_interval=1, learning_rate=2.5e-4, gamma=0.98
+    )
+    model = RobustDQN(block["policy"], gym.make("CartPole-v1"), **kwargs)
+    assert {key: getattr(model, key) for key in kwargs} == kwargs
+    assert model.learning_starts < float(block["n_timesteps"])  # RobustDQN's default warm-up, within the budget
+    model.env.close()
+
+
+def test_seed_table_4_anchor_merges_into_a_user_block(tmp_path):
+    """The documented use: a copy of robust_dqn.yml with ``MyEnv-v0: {<<: *seed-table-4, ...}`` appended, read by the
+    zoo (its loader resolves the merge key), gives Table 4's values and the block's own."""
+    config = tmp_path / "mine.yml"
+    config.write_text(config_path("robust_dqn").read_text() + "\nAcrobot-v1:\n  <<: *seed-table-4\n  adversary_budget: 0.05\n")
+    hyperparams = _processed(_manager(tmp_path, -1, config=config, algo="robust_dqn", env_id="Acrobot-v1"))
+    assert (hyperparams["batch_size"], hyperparams["tau"], hyperparams["gamma"]) == (32, 0.01, 0.98)
+    model = RobustDQN(env=gym.make("Acrobot-v1"), **{**hyperparams, "buffer_size": 1000})
+    # the zoo turns a constant learning rate into a schedule
+    assert (model.target_update_interval, model.lr_schedule(1.0), model.adversary_budget) == (1, 2.5e-4, 0.05)
+    model.env.close()
+
+
+@pytest.mark.parametrize(
+    ("env_id", "base"),
+    [
+        ("sb3_robust/RandomizedCartPole-v1", "CartPole-v1"),
+        ("sb3_robust/RandomizedRandomBarrier-v0", "sb3_robust/RandomBarrier-v0"),
+    ],
+    ids=["cartpole", "random-barrier"],
+)
+def test_robust_dqn_randomized_blocks(tmp_path, env_id, base):
+    """The randomised envs' blocks, read by the zoo: their nominal env's block (a YAML merge) plus EPOpt's worst
+    fraction, which builds the WorstFractionReplayBuffer with ε and N."""
+    hyperparams = _processed(_manager(tmp_path, -1, config=config_path("robust_dqn"), algo="robust_dqn", env_id=env_id))
+    nominal = {key: value for key, value in _config("robust_dqn")[base].items() if key not in ZOO_ONLY_KEYS}
+    assert hyperparams.pop("learning_rate")(1.0) == nominal.pop("learning_rate")  # the zoo makes it a schedule
+    assert hyperparams == {**nominal, "policy": "MlpPolicy", "worst_fraction": 0.2, "worst_fraction_episodes": 10}
+    model = RobustDQN(env=gym.make(env_id), **{**hyperparams, "buffer_size": 1000})
+    assert isinstance(model.replay_buffer, WorstFractionReplayBuffer)
+    assert (model.replay_buffer.worst_fraction, model.replay_buffer.n_episodes) == (0.2, 10)
     model.env.close()
 
 
@@ -216,6 +312,8 @@ def test_env_id_string_double_integrator():
     model.env.close()
 
 
+#: RobustDQN's own sampled parameters (constructor arguments, and model attributes, of the same names)
+ROBUST_DQN_OWN = {"loss_alpha", "loss_scale", "protagonist_steps", "attenuation", "adversary_temperature"}
 #: algorithm → (names of its own sampled parameters, check of a model built from a trial's arguments)
 SAMPLED: dict[str, tuple[set[str], Callable[[Any, dict[str, Any]], None]]] = {
     "ar_ddpg": (
@@ -249,9 +347,19 @@ SAMPLED: dict[str, tuple[set[str], Callable[[Any, dict[str, Any]], None]]] = {
             )
         ),
     ),
+    "robust_dqn": (
+        ROBUST_DQN_OWN,
+        lambda model, params: all(getattr(model, key) == params[key] for key in ROBUST_DQN_OWN),
+    ),
 }
-#: what a model needs besides a trial's arguments: a small replay buffer (off-policy), the constraint's bound (CVaR)
-SAMPLER_EXTRAS: dict[str, dict[str, Any]] = {"cvar_reinforce": dict(threshold=1000.0)}
+#: what a model needs besides a trial's arguments (off-policy ones get a small replay buffer too): the constraint's
+#: bound (CVaR), the adversary's budget (RobustDQN's sampler leaves it to the config)
+SAMPLER_EXTRAS: dict[str, dict[str, Any]] = {
+    "cvar_reinforce": dict(threshold=1000.0),
+    "robust_dqn": dict(adversary_budget=0.05),
+}
+#: the env each sampler is tried on: Pendulum-v1 (continuous actions) unless the algorithm needs another
+SAMPLER_ENVS: dict[str, str] = {"robust_dqn": "CartPole-v1"}
 
 
 @pytest.mark.parametrize("algo", sorted(SAMPLERS))
@@ -259,13 +367,20 @@ def test_sampler_and_converter(algo: str):
     """The sampler's and the converter's constructor arguments agree, and both build the algorithm."""
     sampler, converter = SAMPLERS[algo]
     own, check = SAMPLED[algo]
-    env = gym.make("Pendulum-v1")
+    env = gym.make(SAMPLER_ENVS.get(algo, "Pendulum-v1"))
+    continuous = isinstance(env.action_space, spaces.Box)
+    n_actions = env.action_space.shape[0] if continuous else 0  # as rl_zoo3's ExperimentManager sets it
     additional_args = {"using_her_replay_buffer": False, "her_kwargs": {}}
+    off_policy = issubclass(ALGOS[algo], OffPolicyAlgorithm)
+    # rl_zoo3's TD3 space samples τ; its DQN space the target network's period and the exploration schedule
+    base_keys = {"gamma", "learning_rate", "policy_kwargs"}
+    if off_policy:
+        base_keys |= {"batch_size", "gradient_steps"}
+        base_keys |= {"tau"} if continuous else {"target_update_interval", "exploration_fraction", "exploration_final_eps"}
 
     def objective(trial: optuna.Trial) -> float:
-        sampled = sampler(trial, n_actions=1, n_envs=1, additional_args=additional_args)
-        off_policy = issubclass(ALGOS[algo], OffPolicyAlgorithm)
-        assert {"gamma", "learning_rate", "policy_kwargs"} | ({"batch_size", "tau"} if off_policy else set()) <= set(sampled)
+        sampled = sampler(trial, n_actions=n_actions, n_envs=1, additional_args=additional_args)
+        assert base_keys <= set(sampled)
         assert own <= set(trial.params)
         converted = converter(trial.params)
         # The zoo turns noise_type/noise_std into action_noise; everything else must match the sampler's
@@ -274,7 +389,7 @@ def test_sampler_and_converter(algo: str):
         assert (action_noise is None) == (noise_type is None)
         assert (noise_std is None) == (noise_type is None)  # both dropped when there is no noise
         assert converted == sampled
-        extras = dict(buffer_size=1000) if off_policy else SAMPLER_EXTRAS[algo]
+        extras = {**(dict(buffer_size=1000) if off_policy else {}), **SAMPLER_EXTRAS.get(algo, {})}
         for kwargs in (sampled, converted):
             model = ALGOS[algo]("MlpPolicy", env, **kwargs, **extras)
             assert check(model, trial.params)
@@ -291,11 +406,18 @@ def test_sampler_and_converter(algo: str):
 # ---------------------------------------------------------------------------------------------
 
 
-def _manager(tmp_path: Path, n_timesteps: int, config: Path | None = None, **kwargs: Any) -> RobustExperimentManager:
+def _manager(
+    tmp_path: Path,
+    n_timesteps: int,
+    config: Path | None = None,
+    algo: str = "ar_ddpg",
+    env_id: str = "Pendulum-v1",
+    **kwargs: Any,
+) -> RobustExperimentManager:
     register_zoo()
-    config = config or config_path("ar_ddpg")
+    config = config or config_path(algo)
     return RobustExperimentManager(
-        argparse.Namespace(), "ar_ddpg", "Pendulum-v1", str(tmp_path), n_timesteps=n_timesteps, config=str(config), **kwargs
+        argparse.Namespace(), algo, env_id, str(tmp_path), n_timesteps=n_timesteps, config=str(config), **kwargs
     )
 
 
@@ -417,6 +539,71 @@ def test_ensemble_sampler_corners_train(algo, own):
     assert model._n_updates == 100 and model.policy.n_actors == own.get("n_actors", model.policy.n_actors)
 
 
+@pytest.mark.filterwarnings("ignore:.*learning_starts=1000:UserWarning")
+@pytest.mark.parametrize(
+    "corner",
+    [
+        # every sampled value at its low end: Geman-McClure (α = −2) at c = 0.1, alternating phases, no H∞ cost,
+        # the sharpest softmax; the DQN space's smallest batch, target update at every step, no exploration
+        dict(
+            one_minus_gamma=0.0001,
+            learning_rate=1e-5,
+            batch_size_pow=2,
+            train_freq=1,
+            subsample_steps=1,
+            exploration_final_eps=0.0,
+            exploration_fraction=0.0,
+            target_update_interval=1,
+            loss_alpha=-2.0,
+            loss_scale=0.1,
+            protagonist_steps=1,
+            attenuation=0.0,
+            adversary_temperature=0.1,
+        ),
+        # at its high end (subsample_steps=1: the most gradient steps, 10 per 10 env steps)
+        dict(
+            one_minus_gamma=0.03,
+            learning_rate=0.002,
+            batch_size_pow=11,
+            train_freq=10,
+            subsample_steps=1,
+            exploration_final_eps=0.2,
+            exploration_fraction=0.5,
+            target_update_interval=20000,
+            loss_alpha=2.0,
+            loss_scale=10.0,
+            protagonist_steps=8,
+            attenuation=10.0,
+            adversary_temperature=10.0,
+        ),
+    ],
+    ids=["low", "high"],
+)
+def test_robust_dqn_sampler_corners_train(tmp_path, corner):
+    """The corners of RobustDQN's search space, in a short trial (300 steps, the CartPole block's warm-up 1000 and
+    adversary budget 0.05), make gradient steps in both phases: the protagonist's and the adversary's."""
+    manager = _manager(tmp_path, 300, algo="robust_dqn", env_id="CartPole-v1", optimize_hyperparameters=True, n_evaluations=1)
+    base = _processed(manager)
+    sampler, _ = SAMPLERS["robust_dqn"]
+    sampled = sampler(
+        optuna.trial.FixedTrial({**corner, "net_arch": "small"}), 0, 1, {"using_her_replay_buffer": False, "her_kwargs": {}}
+    )
+    # as in ExperimentManager.objective, with a tiny network and buffer for speed
+    kwargs = {**base, **sampled, "policy_kwargs": {"net_arch": [16]}, "buffer_size": 1000}
+    model = RobustDQN(env=gym.make("CartPole-v1"), seed=0, **kwargs)
+    assert (model.learning_starts, model.adversary_budget) == (30, 0.05)
+    q_net, adversary = state(model.q_net), state(model.adversary)
+    model.learn(manager.n_timesteps)
+    assert model._n_updates >= model.protagonist_steps + model.adversary_steps
+    phases = [model.is_adversary_step(index) for index in range(1, model._n_updates + 1)]
+    assert any(phases) and not all(phases)
+    # both players were updated
+    assert state(model.q_net).keys() == q_net.keys()
+    assert any(not th.equal(value, q_net[key]) for key, value in state(model.q_net).items())
+    assert any(not th.equal(value, adversary[key]) for key, value in state(model.adversary).items())
+    model.env.close()
+
+
 @pytest.mark.parametrize(
     ("version", "needed"),
     [
@@ -520,6 +707,60 @@ def test_cli_optimize_cvar_reinforce(tmp_path):
     assert [trial.state for trial in study.trials] == [TrialState.COMPLETE] * 2
     for trial in study.trials:
         assert {"n_episodes_per_update", "lagrange_lr", "step_size_offset", "baseline", "net_arch"} <= set(trial.params)
+
+
+def test_cli_train_robust_dqn_cartpole(tmp_path):
+    """``sb3-robust train --algo robust_dqn --env CartPole-v1``: our block (Barron's loss, the adversary) on the model,
+    the warm-up scaled to the budget, both players' losses in the log."""
+    args = ["train", "--algo", "robust_dqn", "--env", "CartPole-v1", "-n", "300", "-f", "logs", "--seed", "0"]
+    # 5 gradient steps per 10 env steps: 4 protagonist steps and 1 adversary step in every train() call
+    args += ["--eval-freq", "-1", "--log-interval", "1", "-params", *TINY, "train_freq:10", "gradient_steps:5"]
+    result = run_cli(args, tmp_path)
+    assert result.returncode == 0, explain(result)
+    for key in ("loss", "adversary_loss", "perturbation_norm"):  # the protagonist's (train/loss) and the adversary's
+        assert re.search(rf"^\|\s+{key}\s+\|", result.stdout, re.MULTILINE), key
+    model = RobustDQN.load(tmp_path / "logs" / "robust_dqn" / "CartPole-v1_1" / "CartPole-v1.zip", device="cpu")
+    block = _config("robust_dqn")["CartPole-v1"]
+    for key in ("loss_alpha", "loss_scale", "adversary_budget", "attenuation", "protagonist_steps", "gamma", "batch_size"):
+        assert getattr(model, key) == block[key], key
+    assert model.learning_starts == 30 and model.num_timesteps == 300
+    assert model.policy.net_arch == [16] and model.adversary is not None
+    assert model._n_updates > model.protagonist_steps
+
+
+@pytest.fixture(scope="module")
+def robust_dqn_study(tmp_path_factory):
+    """A 2-trial ``train -optimize`` of RobustDQN on CartPole-v1 with journal storage: (cwd, storage, result)."""
+    cwd = tmp_path_factory.mktemp("optimize_robust_dqn")
+    args = ["train", "--algo", "robust_dqn", "--env", "CartPole-v1", "-n", "300", "-optimize", "--n-trials", "2"]
+    args += ["--storage", "x.log", "--study-name", "s", "--n-evaluations", "1", "--eval-episodes", "1", "--seed", "0"]
+    return cwd, cwd / "x.log", run_cli(args, cwd)
+
+
+def test_cli_optimize_robust_dqn(robust_dqn_study):
+    """Two tuning trials of RobustDQN (the trial budget under the block's warm-up): its own parameters are stored."""
+    _, storage, result = robust_dqn_study
+    assert result.returncode == 0, explain(result)
+    study = _load_study(storage, "s")
+    assert [trial.state for trial in study.trials] == [TrialState.COMPLETE] * 2
+    for trial in study.trials:
+        assert ROBUST_DQN_OWN | {"batch_size_pow", "target_update_interval"} <= set(trial.params)
+
+
+def test_cli_trial_id_robust_dqn(robust_dqn_study):
+    """--trial-id retrains RobustDQN with a stored trial's parameters (our converter), the budget from the config."""
+    cwd, storage, optimize_result = robust_dqn_study
+    assert optimize_result.returncode == 0, explain(optimize_result)
+    args = ["train", "--algo", "robust_dqn", "--env", "CartPole-v1", "-n", "200", "--storage", "x.log"]
+    args += ["--study-name", "s", "--trial-id", "1", "-f", "logs_trial", "--eval-freq", "-1"]
+    result = run_cli(args, cwd)
+    assert result.returncode == 0, explain(result)
+    params = _load_study(storage, "s").trials[1].params
+    model = RobustDQN.load(cwd / "logs_trial" / "robust_dqn" / "CartPole-v1_1" / "CartPole-v1.zip", device="cpu")
+    assert SAMPLED["robust_dqn"][1](model, params)
+    assert model.batch_size == 2 ** params["batch_size_pow"]
+    assert model.gamma == pytest.approx(1 - params["one_minus_gamma"])
+    assert model.adversary_budget == _config("robust_dqn")["CartPole-v1"]["adversary_budget"]
 
 
 def test_cli_train_uses_our_config(trained_run):

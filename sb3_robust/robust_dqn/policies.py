@@ -19,6 +19,7 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 from torch import nn
+from torch.nn import functional as F
 
 
 class DuelingQNetwork(QNetwork):
@@ -28,7 +29,9 @@ class DuelingQNetwork(QNetwork):
     Reinforcement Learning", ICML 2016, eq. 9).
 
     The trunk is ``net_arch`` (the hidden layers of SB3's QNetwork); the two heads are linear layers on its last
-    hidden layer (the paper's two fully connected streams reduced to their output layers).
+    hidden layer (the paper's two fully connected streams reduced to their output layers), computed as one
+    ``Linear(d, 1 + n_actions)`` (row 0: V, rows 1..n: A) followed by the fixed aggregation matrix
+    ``[1 | I − 1/n]``, which maps (V, A) to V + A − mean A in one matrix product.
 
     :param observation_space: Observation space
     :param action_space: Action space
@@ -55,21 +58,31 @@ class DuelingQNetwork(QNetwork):
         # Replace SB3's single stream by the trunk and the two heads
         self.q_net = nn.Sequential(*create_mlp(self.features_dim, -1, self.net_arch, self.activation_fn))
         trunk_dim = self.net_arch[-1] if len(self.net_arch) > 0 else self.features_dim
-        self.value_head = nn.Linear(trunk_dim, 1)
-        self.advantage_head = nn.Linear(trunk_dim, int(self.action_space.n))
+        n_actions = int(self.action_space.n)
+        # V(s) and A(s, ·) in one layer: output column 0 is V, columns 1..n are A
+        self.value_advantage = nn.Linear(trunk_dim, 1 + n_actions)
+        # Q = V + A − mean A as a matrix: Q_a = Σ_j M[a, j]·(V, A)_j with M = [1 | I − 1/n], shape (n, 1 + n)
+        aggregation = th.cat([th.ones(n_actions, 1), th.eye(n_actions) - 1.0 / n_actions], dim=1)
+        self.register_buffer("aggregation", aggregation, persistent=False)
+
+    def value_and_advantage(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        The two streams before their aggregation.
+
+        :param obs: Observation
+        :return: (V(s), A(s, ·)) side by side, shape (B, 1 + n_actions)
+        """
+        return self.value_advantage(self.q_net(self.extract_features(obs, self.features_extractor)))
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
         Predict the Q-values.
 
         :param obs: Observation
-        :return: Q(s, ·), shape (B, n_actions)
+        :return: Q(s, ·) = V(s) + A(s, ·) − mean_a A(s, a), shape (B, n_actions)
         """
-        hidden = self.q_net(self.extract_features(obs, self.features_extractor))
-        value = self.value_head(hidden)  # V(s), (B, 1)
-        advantage = self.advantage_head(hidden)  # A(s, ·), (B, n_actions)
-        # Q = V + A − mean A: (B, 1) broadcast over the actions
-        return value + advantage - advantage.mean(dim=1, keepdim=True)
+        # (B, 1 + n) @ M^T → (B, n)
+        return F.linear(self.value_and_advantage(obs), self.aggregation)
 
 
 class ObservationAdversary(BasePolicy):

@@ -385,7 +385,14 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
             return super()._sample_action(learning_starts, action_noise, n_envs)
         if self._last_obs is None:  # set by OffPolicyAlgorithm._setup_learn before any rollout
             raise RuntimeError("_sample_action called before learn() reset the env (self._last_obs is None)")
-        action, _ = self.predict(self.perturb(self._last_obs), deterministic=False)  # type: ignore[arg-type]
+        # DQN.predict's ε-greedy choice, with the same draws (np.random.rand, then action_space.sample per env)
+        if np.random.rand() < self.exploration_rate:
+            action = np.array([self.action_space.sample() for _ in range(n_envs)])
+        else:
+            with th.no_grad():  # rollouts run in evaluation mode (collect_rollouts sets it)
+                obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)
+                # argmax_a Q(s + w(s), a), shape (n_envs,)
+                action = self.q_net._predict(obs_tensor + self.perturbation(obs_tensor)).cpu().numpy().reshape(-1)
         return action, action
 
     def _setup_learn(self, total_timesteps: int, callback: Any = None, *args: Any, **kwargs: Any) -> Any:
@@ -408,8 +415,10 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
         observations, next_observations = replay_data.observations, replay_data.next_observations
         if perturbed:
             with th.no_grad():
-                observations = observations + self.perturbation(observations)  # s + w(s)
-                next_observations = next_observations + self.perturbation(next_observations)  # s′ + w(s′)
+                # w(s) and w(s′) in one forward of the frozen adversary (evaluation mode: rows are independent)
+                both = th.cat([observations, next_observations])  # (2B, *obs_shape)
+                perturbed_both = both + self.perturbation(both)
+                observations, next_observations = perturbed_both.split(len(observations))  # s + w(s), s′ + w(s′)
         # For n-step replay, discount factor is gamma**n_steps (when no early termination)
         discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
         with th.no_grad():
@@ -460,13 +469,18 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
             self.logger.record("train/adversary_learning_rate", adversary_lr)
 
         losses, adversary_losses, perturbation_norms = [], [], []
+        phase = None
         for _ in range(gradient_steps):
             self._n_updates += 1
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            if self.is_adversary_step(self._n_updates):
-                # Adversary phase: the protagonist frozen (eval mode, no optimizer step: bitwise unchanged)
-                self.q_net.set_training_mode(False)
-                self.adversary.set_training_mode(True)  # type: ignore[union-attr]
+            adversary_phase = self.is_adversary_step(self._n_updates)
+            if adversary_phase != phase and self.adversary is not None:
+                # The frozen player in evaluation mode (its batch-norm statistics stay), the other in training mode
+                self.q_net.set_training_mode(not adversary_phase)
+                self.adversary.set_training_mode(adversary_phase)
+            phase = adversary_phase
+            if adversary_phase:
+                # Adversary phase: the protagonist frozen (no gradient, no optimizer step: bitwise unchanged)
                 adversary_loss, perturbation = self._adversary_loss(replay_data.observations)
                 adversary_losses.append(adversary_loss.item())
                 perturbation_norms.append(perturbation.detach().flatten(1).abs().amax(dim=1).mean().item())
@@ -475,10 +489,7 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
                 th.nn.utils.clip_grad_norm_(self.adversary.parameters(), self.max_grad_norm)  # type: ignore[union-attr]
                 self.adversary.optimizer.step()  # type: ignore[union-attr]
                 continue
-            # Protagonist phase: the adversary frozen (eval mode, no gradient, no optimizer step)
-            self.q_net.set_training_mode(True)
-            if self.adversary is not None:
-                self.adversary.set_training_mode(False)
+            # Protagonist phase: the adversary frozen (no gradient, no optimizer step)
             loss = self._td_loss(replay_data, perturbed=self.adversary_active)
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()

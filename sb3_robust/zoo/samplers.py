@@ -14,6 +14,12 @@ the search space under a short trial budget):
 - CVaRReinforce: θ's step size in [1e-4, 3e-2] (log), N in {10 .. 200}, γ in {0.95 .. 1}, λ's step size in
   [1e-3, 1] (log), the decay offset κ in {1, 10, 100}, the baseline and the policy size, inside its checks; the
   constraint (its kind, α and β) comes from the config;
+- RobustDQN: rl_zoo3's DQN space (batch sizes 2**2 .. 2**11, ``train_freq`` in 1 .. 10 with
+  ``gradient_steps = train_freq // subsample_steps``, the target network's period in 1 .. 20000 (log), the final ε
+  in [0, 0.2] reached after a fraction in [0, 0.5] of the run) plus Barron's α in
+  {-2, 0, 1, 2} and c in [0.1, 10] (log), the protagonist's phase length in {1, 2, 4, 8}, the attenuation γ_H in
+  [0, 10] and the adversary's softmax temperature in [0.1, 10] (log), inside its checks (c > 0, γ_H ≥ 0, T > 0,
+  phases ≥ 1); the adversary's budget and the worst fraction come from the config;
 - ``learning_starts`` is not sampled: it comes from the config, and
   :class:`~sb3_robust.zoo.experiment.RobustExperimentManager` scales a warm-up that the trial budget would not
   pass, so a short trial does make gradient steps.
@@ -22,7 +28,7 @@ the search space under a short trial budget):
 from typing import Any
 
 import optuna
-from rl_zoo3.hyperparams_opt import convert_offpolicy_params, sample_td3_params
+from rl_zoo3.hyperparams_opt import convert_offpolicy_params, sample_dqn_params, sample_td3_params
 
 
 def sample_ar_ddpg_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
@@ -140,10 +146,53 @@ def sample_cvar_reinforce_params(trial: optuna.Trial, n_actions: int, n_envs: in
     return convert_cvar_reinforce_params(params)
 
 
+def sample_robust_dqn_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Sampler for RobustDQN: rl_zoo3's DQN search space plus Barron's α and c, the protagonist's phase length, the
+    attenuation γ_H and the adversary's softmax temperature. Every value is inside RobustDQN's checks.
+
+    The adversary's budget ε_w (``adversary_budget``) and the worst fraction (``worst_fraction``,
+    ``worst_fraction_episodes``) define the robustness problem being solved, not hyperparameters: they come from the
+    config, as does the adversary's phase length (``adversary_steps``).
+
+    :param trial: the optuna trial
+    :param n_actions: action dimension (unused: no action noise)
+    :param n_envs: number of parallel environments
+    :param additional_args: zoo extras (HER settings)
+    :return: constructor keyword arguments
+    """
+    hyperparams = sample_dqn_params(trial, n_actions, n_envs, additional_args)
+    # Barron's ρ(x, α, c) on the TD error: α from Geman-McClure (−2) to ½·L2 (2), c the scale where it bends
+    hyperparams["loss_alpha"] = trial.suggest_categorical("loss_alpha", [-2.0, 0.0, 1.0, 2.0])
+    hyperparams["loss_scale"] = trial.suggest_float("loss_scale", 0.1, 10.0, log=True)
+    # The RARL phases: protagonist steps per adversary phase; the H∞ attenuation γ_H (r_w = γ_H²·wᵀw) and the
+    # temperature T of the softmax that makes the protagonist's greedy choice differentiable for the adversary
+    hyperparams["protagonist_steps"] = trial.suggest_categorical("protagonist_steps", [1, 2, 4, 8])
+    hyperparams["attenuation"] = trial.suggest_float("attenuation", 0.0, 10.0)
+    hyperparams["adversary_temperature"] = trial.suggest_float("adversary_temperature", 0.1, 10.0, log=True)
+    return hyperparams
+
+
+def convert_robust_dqn_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """
+    Turn the raw parameters of a stored RobustDQN trial (``--trial-id``) back into constructor arguments.
+
+    rl_zoo3's ``convert_offpolicy_params`` maps the DQN space (``one_minus_gamma`` → ``gamma``, ``batch_size_pow``
+    → ``batch_size``, ``train_freq`` / ``subsample_steps`` → ``gradient_steps``, ``net_arch`` → ``policy_kwargs``)
+    and copies every other key unchanged: RobustDQN's own parameters are named as its constructor arguments, so
+    they pass through as they are.
+
+    :param sampled_params: ``trial.params``
+    :return: constructor keyword arguments
+    """
+    return convert_offpolicy_params(dict(sampled_params))
+
+
 #: algorithm name → (sampler, converter)
 SAMPLERS = {
     "ar_ddpg": (sample_ar_ddpg_params, convert_td3_family_params),
     "gamid_td3": (sample_gamid_td3_params, convert_td3_family_params),
     "aeap": (sample_aeap_params, convert_td3_family_params),
     "cvar_reinforce": (sample_cvar_reinforce_params, convert_cvar_reinforce_params),
+    "robust_dqn": (sample_robust_dqn_params, convert_robust_dqn_params),
 }

@@ -68,7 +68,8 @@ BARRIER_RECIPE: dict[str, Any] = dict(
 )
 #: RobustDQN's settings in the full method and the ablations
 ADVERSARY = dict(adversary_budget=0.05, attenuation=1.0, protagonist_steps=4, adversary_steps=1)
-EPOPT = dict(worst_fraction=0.2, worst_fraction_episodes=10)
+#: (EPOpt's warm start: every episode is admitted in the first half of the 50 000 steps)
+EPOPT = dict(worst_fraction=0.2, worst_fraction_episodes=10, worst_fraction_start=25_000)
 
 #: task → (nominal env, randomised env, recipe, budget, variants: name → (class, randomised?, RobustDQN's own kwargs))
 TASKS: dict[str, dict[str, Any]] = {

@@ -151,6 +151,7 @@ def _robust_dqn_extra_state(model: RobustDQN) -> dict[str, Any]:
             model.adversary_steps,
             model.worst_fraction,
             model.worst_fraction_episodes,
+            model.worst_fraction_start,
             model.policy.dueling,
         ),
     }

@@ -385,6 +385,33 @@ def test_buffer_with_several_envs() -> None:
     assert buffer.staged == [[], []]
 
 
+def test_buffer_warm_start_admits_every_episode() -> None:
+    buffer = _buffer(worst_fraction=0.5, n_episodes=2)
+    buffer.admit_all = True
+    _episode(buffer, [1.0], marker=0)
+    _episode(buffer, [2.0], marker=1)
+    assert buffer.n_episodes_admitted == 2
+    buffer.admit_all = False
+    _episode(buffer, [1.0], marker=2)
+    _episode(buffer, [2.0], marker=3)
+    assert buffer.n_episodes_admitted == 3
+    np.testing.assert_array_equal(buffer.observations[:3, 0, 0], [0, 1, 2])
+
+
+def test_worst_fraction_start() -> None:
+    """Before worst_fraction_start every episode is admitted, after it the worst fraction only."""
+    model = RobustDQN(
+        "MlpPolicy", "CartPole-v1", worst_fraction=0.5, worst_fraction_episodes=2, worst_fraction_start=200, seed=0, **TINY
+    )
+    model.learn(200)
+    buffer = model.replay_buffer
+    ranked, admitted = buffer.n_episodes_ranked, buffer.n_episodes_admitted
+    assert ranked >= 4 and admitted >= ranked - 2  # all, but perhaps the round ranked at the boundary
+    model.learn(300, reset_num_timesteps=False)
+    assert buffer.n_episodes_admitted - admitted < buffer.n_episodes_ranked - ranked
+    assert buffer.n_episodes_admitted - admitted >= (buffer.n_episodes_ranked - ranked) // 2
+
+
 def test_worst_fraction_selects_the_buffer() -> None:
     assert type(RobustDQN("MlpPolicy", "CartPole-v1", **TINY).replay_buffer) is ReplayBuffer
     model = RobustDQN("MlpPolicy", "CartPole-v1", worst_fraction=0.2, worst_fraction_episodes=5, **TINY)
@@ -494,6 +521,8 @@ CONSTRUCTOR_CASES = [
     (dict(worst_fraction=NAN), ValueError, "worst_fraction"),
     (dict(worst_fraction_episodes=0), ValueError, "worst_fraction_episodes"),
     (dict(worst_fraction_episodes=2.0), TypeError, "worst_fraction_episodes"),
+    (dict(worst_fraction_start=-1), ValueError, "worst_fraction_start"),
+    (dict(worst_fraction_start=1e4), TypeError, "worst_fraction_start"),
     (dict(worst_fraction=0.5, n_steps=3), ValueError, "n_steps"),
     (dict(target_update_interval=0), ValueError, "target_update_interval"),
     (dict(exploration_fraction=1.5), ValueError, "exploration_fraction"),

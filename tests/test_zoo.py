@@ -56,6 +56,7 @@ OWN_CONFIG_KEYS = (
     "adversary_steps",
     "worst_fraction",
     "worst_fraction_episodes",
+    "worst_fraction_start",
 )
 # Keys that rl_zoo3 consumes itself and never passes to the algorithm's constructor
 ZOO_ONLY_KEYS = {
@@ -268,20 +269,22 @@ def test_seed_table_4_anchor_merges_into_a_user_block(tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("env_id", "base"),
+    ("env_id", "base", "start"),
     [
-        ("sb3_robust/RandomizedCartPole-v1", "CartPole-v1"),
-        ("sb3_robust/RandomizedRandomBarrier-v0", "sb3_robust/RandomBarrier-v0"),
+        ("sb3_robust/RandomizedCartPole-v1", "CartPole-v1", 25000),
+        ("sb3_robust/RandomizedRandomBarrier-v0", "sb3_robust/RandomBarrier-v0", 50000),
     ],
     ids=["cartpole", "random-barrier"],
 )
-def test_robust_dqn_randomized_blocks(tmp_path, env_id, base):
+def test_robust_dqn_randomized_blocks(tmp_path, env_id, base, start):
     """The randomised envs' blocks, read by the zoo: their nominal env's block (a YAML merge) plus EPOpt's worst
-    fraction, which builds the WorstFractionReplayBuffer with ε and N."""
+    fraction (with its warm start: half the block's budget), which builds the WorstFractionReplayBuffer with ε and N."""
     hyperparams = _processed(_manager(tmp_path, -1, config=config_path("robust_dqn"), algo="robust_dqn", env_id=env_id))
     nominal = {key: value for key, value in _config("robust_dqn")[base].items() if key not in ZOO_ONLY_KEYS}
     assert hyperparams.pop("learning_rate")(1.0) == nominal.pop("learning_rate")  # the zoo makes it a schedule
-    assert hyperparams == {**nominal, "policy": "MlpPolicy", "worst_fraction": 0.2, "worst_fraction_episodes": 10}
+    epopt = {"worst_fraction": 0.2, "worst_fraction_episodes": 10, "worst_fraction_start": start}
+    assert hyperparams == {**nominal, "policy": "MlpPolicy", **epopt}
+    assert 2 * start == float(_config("robust_dqn")[env_id]["n_timesteps"])
     model = RobustDQN(env=gym.make(env_id), **{**hyperparams, "buffer_size": 1000})
     assert isinstance(model.replay_buffer, WorstFractionReplayBuffer)
     assert (model.replay_buffer.worst_fraction, model.replay_buffer.n_episodes) == (0.2, 10)

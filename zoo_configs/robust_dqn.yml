@@ -50,11 +50,13 @@ CartPole-v1: &cartpole
   adversary_steps: 1
 
 # EPOpt on CartPole with the pole's mass and length scaled by U[0.5, 2] per episode (sb3_robust/envs/randomized.py):
-# the CartPole block, and only the worst 20% of every 10 finished episodes enter the replay buffer.
+# the CartPole block, and only the worst 20% of every 10 finished episodes enter the replay buffer after EPOpt's warm
+# start (every episode in the first half of the budget).
 sb3_robust/RandomizedCartPole-v1:
   <<: *cartpole
   worst_fraction: 0.2
   worst_fraction_episodes: 10
+  worst_fraction_start: 25000
 
 # The Random Barrier world (sb3_robust, discrete actions): pseudo-Huber loss and a small adversary, since the
 # observations are in [0, 1] / [-1, 1].
@@ -77,8 +79,10 @@ sb3_robust/RandomBarrier-v0: &random-barrier
   adversary_budget: 0.02
 
 # EPOpt in the Random Barrier world with the red wall's probability scaled by U[0.5, 4] per episode (0.015 .. 0.12):
-# the Random Barrier block, and only the worst 20% of every 10 finished episodes enter the replay buffer.
+# the Random Barrier block, and only the worst 20% of every 10 finished episodes enter the replay buffer after the
+# warm start (every episode in the first half of the budget).
 sb3_robust/RandomizedRandomBarrier-v0:
   <<: *random-barrier
   worst_fraction: 0.2
   worst_fraction_episodes: 10
+  worst_fraction_start: 50000

@@ -72,7 +72,9 @@ class WorstFractionReplayBuffer(ReplayBuffer):
 
     Counters (kept when the buffer is saved): ``n_transitions_added`` (every transition given to :meth:`add`),
     ``n_episodes_ranked``, ``n_transitions_ranked`` (of the finished, ranked episodes), ``n_episodes_admitted`` and
-    ``n_transitions_admitted``; :attr:`admitted_fraction` is admitted / ranked transitions.
+    ``n_transitions_admitted``; :attr:`admitted_fraction` is admitted / ranked transitions. While :attr:`admit_all`
+    is set every finished episode is admitted (EPOpt's warm start, Rajeswaran et al. 2017, Algorithm 1: ε = 1 in the
+    first iterations).
 
     :param buffer_size: Max number of transitions in the replay memory
     :param observation_space: Observation space
@@ -109,6 +111,8 @@ class WorstFractionReplayBuffer(ReplayBuffer):
             handle_timeout_termination=handle_timeout_termination,
         )
         self.n_envs_staged = n_envs
+        #: admit every episode of a round (EPOpt's warm start: RobustDQN sets it before ``worst_fraction_start``)
+        self.admit_all = False
         #: per env, the transitions of its episode so far: (obs, next_obs, action, reward, done, info)
         self.staged: list[list[tuple[Any, ...]]] = [[] for _ in range(n_envs)]
         #: the finished episodes of the current round, in the order they finished
@@ -166,7 +170,8 @@ class WorstFractionReplayBuffer(ReplayBuffer):
     def _rank_round(self) -> None:
         """Admit the ⌈ε·N⌉ lowest-return episodes of the round into the replay memory, drop the others."""
         returns = [sum(transition[3] for transition in episode) for episode in self.finished]
-        for index in worst_episodes(returns, n_admitted(self.worst_fraction, self.n_episodes)):
+        k = len(returns) if self.admit_all else n_admitted(self.worst_fraction, self.n_episodes)
+        for index in worst_episodes(returns, k):
             for obs, next_obs, action, reward, done, info in self.finished[index]:
                 super().add(obs[None], next_obs[None], action[None], np.array([reward]), np.array([done]), [info])
             self.n_episodes_admitted += 1

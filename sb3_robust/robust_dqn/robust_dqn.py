@@ -49,6 +49,7 @@ _OWN_ARGUMENTS = (
     "adversary_learning_rate",
     "worst_fraction",
     "worst_fraction_episodes",
+    "worst_fraction_start",
 )
 #: Every argument checked in ``__init__`` and again after ``load()``
 _CHECKED_ARGUMENTS = (
@@ -137,6 +138,8 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
         N finished ones enter the replay buffer; 1 keeps every episode (plain domain randomisation when the env
         randomises its parameters)
     :param worst_fraction_episodes: N, the episodes ranked together
+    :param worst_fraction_start: EPOpt's warm start: before this many env steps every episode is admitted
+        (ε = 1), so that the first Q-values are learnt from all the data
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
     :param policy_kwargs: additional arguments to be passed to the policy on creation (``dueling``,
         ``adversary_net_arch``, ``net_arch``, ...)
@@ -188,6 +191,7 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
         adversary_learning_rate: float | Schedule | None = None,
         worst_fraction: float = 1.0,
         worst_fraction_episodes: int = 10,
+        worst_fraction_start: int = 0,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
         verbose: int = 0,
@@ -263,6 +267,7 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
             adversary_learning_rate=args["adversary_learning_rate"],
             worst_fraction=worst_fraction,
             worst_fraction_episodes=worst_fraction_episodes,
+            worst_fraction_start=check_int("worst_fraction_start", args["worst_fraction_start"], 0),
         )
         if own["adversary_learning_rate"] is not None:
             own["adversary_learning_rate"] = check_learning_rate("adversary_learning_rate", own["adversary_learning_rate"])
@@ -395,12 +400,20 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
                 action = self.q_net._predict(obs_tensor + self.perturbation(obs_tensor)).cpu().numpy().reshape(-1)
         return action, action
 
+    def _on_step(self) -> None:
+        # DQN's exploration schedule and target updates, then EPOpt's warm start for the next ranked round
+        super()._on_step()
+        if isinstance(self.replay_buffer, WorstFractionReplayBuffer):
+            self.replay_buffer.admit_all = self.num_timesteps < self.worst_fraction_start
+
     def _setup_learn(self, total_timesteps: int, callback: Any = None, *args: Any, **kwargs: Any) -> Any:
         # A reset of the envs cuts the staged episodes short: they never finish, so they are dropped
         resets = kwargs.get("reset_num_timesteps", args[0] if args else True) or self._last_obs is None
         result = super()._setup_learn(total_timesteps, callback, *args, **kwargs)
-        if resets and isinstance(self.replay_buffer, WorstFractionReplayBuffer):
-            self.replay_buffer.discard_partial_episodes()
+        if isinstance(self.replay_buffer, WorstFractionReplayBuffer):
+            if resets:
+                self.replay_buffer.discard_partial_episodes()
+            self.replay_buffer.admit_all = self.num_timesteps < self.worst_fraction_start
         return result
 
     def _td_loss(self, replay_data: Any, perturbed: bool) -> th.Tensor:

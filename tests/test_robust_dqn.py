@@ -531,6 +531,9 @@ CONSTRUCTOR_CASES = [
     (dict(max_grad_norm=0.0), ValueError, "max_grad_norm"),
     (dict(stats_window_size=0), ValueError, "stats_window_size"),
     (dict(policy_kwargs=dict(adversary=True)), ValueError, "adversary"),
+    (dict(policy_kwargs=dict(dueling="yes")), TypeError, "dueling"),
+    (dict(policy_kwargs=dict(adversary_net_arch="64")), TypeError, "adversary_net_arch"),
+    (dict(policy_kwargs=dict(adversary_net_arch=[0])), ValueError, "adversary_net_arch"),
     (dict(tau=0.0), ValueError, "tau"),
     (dict(batch_size=0), ValueError, "batch_size"),
 ]

@@ -140,8 +140,8 @@ class WorstFractionReplayBuffer(ReplayBuffer):
         """
         Stage one transition per env; rank a round when its N-th episode finishes.
 
-        :param obs: observations, shape (n_envs, *obs_shape)
-        :param next_obs: next observations, shape (n_envs, *obs_shape)
+        :param obs: observations, shape ``(n_envs, *obs_shape)``
+        :param next_obs: next observations, shape ``(n_envs, *obs_shape)``
         :param action: actions, shape (n_envs, ...)
         :param reward: rewards, shape (n_envs,)
         :param done: episode ends (terminated or truncated), shape (n_envs,)

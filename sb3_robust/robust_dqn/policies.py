@@ -122,8 +122,8 @@ class ObservationAdversary(BasePolicy):
         """
         The direction of the perturbation.
 
-        :param obs: observations, shape (B, *obs_shape)
-        :return: u(s) ∈ (−1, 1), shape (B, *obs_shape)
+        :param obs: observations, shape ``(B, *obs_shape)``
+        :return: u(s) ∈ (−1, 1), shape ``(B, *obs_shape)``
         """
         direction = self.mu(self.extract_features(obs, self.features_extractor))  # (B, obs_dim)
         return direction.reshape(obs.shape)

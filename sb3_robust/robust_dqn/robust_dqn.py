@@ -18,6 +18,7 @@ from sb3_robust.common.checks import (
     check_bool,
     check_float,
     check_int,
+    check_int_sequence,
     check_learning_rate,
     check_off_policy_args,
     check_probability,
@@ -70,7 +71,7 @@ def adversary_reward(reward: th.Tensor, perturbation: th.Tensor, attenuation: fl
     r₁ + r₂ = −γ_H²·wᵀw (the disturber pays for the size of its disturbance; H∞ attenuation level γ_H).
 
     :param reward: the protagonist's reward r₁ (or its value), shape (B,) or (B, 1)
-    :param perturbation: the perturbations w, shape (B, *obs_shape)
+    :param perturbation: the perturbations w, shape ``(B, *obs_shape)``
     :param attenuation: γ_H
     :return: r₂, the shape of ``reward``
     """
@@ -269,6 +270,11 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
             worst_fraction_episodes=worst_fraction_episodes,
             worst_fraction_start=check_int("worst_fraction_start", args["worst_fraction_start"], 0),
         )
+        policy_kwargs = args["policy_kwargs"] or {}
+        if "dueling" in policy_kwargs:
+            check_bool("policy_kwargs['dueling']", policy_kwargs["dueling"])
+        if policy_kwargs.get("adversary_net_arch") is not None:
+            check_int_sequence("policy_kwargs['adversary_net_arch']", policy_kwargs["adversary_net_arch"], 1, min_length=0)
         if own["adversary_learning_rate"] is not None:
             own["adversary_learning_rate"] = check_learning_rate("adversary_learning_rate", own["adversary_learning_rate"])
         if worst_fraction < 1.0 and checked.get("n_steps", 1) > 1:
@@ -349,8 +355,8 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
         The adversary's perturbation w(s) = ε_w · u(s) of a batch of observations (‖w‖∞ ≤ ε_w); zero when the
         adversary is off. Gradients flow to the adversary unless the caller disables them.
 
-        :param observation: observations as the policy sees them, shape (B, *obs_shape)
-        :return: w, shape (B, *obs_shape)
+        :param observation: observations as the policy sees them, shape ``(B, *obs_shape)``
+        :return: w, shape ``(B, *obs_shape)``
         """
         if not self.adversary_active:
             return th.zeros_like(observation, dtype=th.float32)
@@ -365,7 +371,7 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
         The observations the protagonist sees under the adversary: s + w(s) (numpy in, numpy out), e.g. to
         evaluate ``model.predict(model.perturb(obs))`` under the learned adversary. The identity when it is off.
 
-        :param observation: observations, shape (*obs_shape) or (B, *obs_shape)
+        :param observation: observations, shape ``(*obs_shape)`` or ``(B, *obs_shape)``
         :return: s + w(s), the same shape
         """
         if not self.adversary_active:
@@ -451,8 +457,8 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
         Σ_a softmax(Q(s + w, ·)/T)_a · Q(s, a) of the choice the protagonist would make on s + w, judged by its
         value on the true s.
 
-        :param observations: true observations s, shape (B, *obs_shape)
-        :return: the scalar loss and the perturbations w, shape (B, *obs_shape)
+        :param observations: true observations s, shape ``(B, *obs_shape)``
+        :return: the scalar loss and the perturbations w, shape ``(B, *obs_shape)``
         """
         perturbation = self.perturbation(observations)  # w(s), (B, *obs_shape)
         with th.no_grad():

@@ -605,3 +605,59 @@ def test_load_overrides_apply(saved: dict[str, Any]) -> None:
     assert isinstance(model.replay_buffer, WorstFractionReplayBuffer) and model.loss_alpha == 0.0
     back = RobustDQN.load(saved["plain"], env=gym.make("CartPole-v1"), worst_fraction=1.0)
     assert type(back.replay_buffer) is ReplayBuffer
+
+
+# ------------------------------------------------------------------------------------------------- the evaluator
+
+
+def test_the_evaluator_attacks_robust_dqn() -> None:
+    """The evaluator's gradient attacks reach RobustDQN's dueling Q-network, and its CartPole parameter axes apply."""
+    from sb3_robust.evaluation import evaluate_robustness
+
+    model = RobustDQN("MlpPolicy", "CartPole-v1", seed=0, **TINY, **ADVERSARY)
+    model.learn(100)
+    df = evaluate_robustness(
+        {"robust_dqn": model},
+        "CartPole-v1",
+        params={"length": (0.5, 2.0)},
+        obs_attacks=("fgsm", "pgd"),
+        eps=(0.05,),
+        n_episodes=1,
+        attack_n_episodes=1,
+        attack_steps=2,
+        seed=0,
+    )
+    assert set(df["source"]) == {"grid", "attack"}
+    assert set(df.loc[df["source"] == "attack", "attack"]) == {"fgsm", "pgd"}
+    assert np.isfinite(df["return"]).all() and (df["episode_length"] > 0).all()
+
+
+@pytest.mark.parametrize(
+    ("env_id", "ranges", "nominal"),
+    [
+        ("sb3_robust/RandomizedCartPole-v1", {"masspole": (0.5, 2.0), "length": (0.5, 2.0)}, {"masspole": 0.1, "length": 0.5}),
+        ("sb3_robust/RandomizedRandomBarrier-v0", {"wall_prob": (0.5, 4.0)}, {"wall_prob": 0.03}),
+    ],
+    ids=["cartpole", "random-barrier"],
+)
+def test_randomized_envs(env_id: str, ranges: dict[str, tuple[float, float]], nominal: dict[str, float]) -> None:
+    """The registered randomised envs pass Gymnasium's checker and draw their parameters anew, in range, per episode."""
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id)
+    wrapper = env.env.env.env  # under gym.make's TimeLimit, OrderEnforcing and PassiveEnvChecker
+    assert isinstance(wrapper, ParameterRandomizationWrapper)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "different from the unwrapped version": a wrapper, on purpose
+        check_env(wrapper, skip_render_check=True)
+    draws = []
+    for seed in range(20):
+        _, info = env.reset(seed=seed)
+        draws.append(info["model_scales"])
+        for field, (low, high) in ranges.items():
+            assert low <= info["model_scales"][field] <= high
+            assert getattr(env.unwrapped, field) == pytest.approx(nominal[field] * info["model_scales"][field])
+    for field in ranges:
+        assert len({draw[field] for draw in draws}) == 20  # a new factor every episode
+    assert gym.spec(env_id).max_episode_steps == (500 if "CartPole" in env_id else 100)
+    env.close()

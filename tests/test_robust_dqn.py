@@ -661,3 +661,11 @@ def test_randomized_envs(env_id: str, ranges: dict[str, tuple[float, float]], no
         assert len({draw[field] for draw in draws}) == 20  # a new factor every episode
     assert gym.spec(env_id).max_episode_steps == (500 if "CartPole" in env_id else 100)
     env.close()
+
+
+def test_load_a_model_saved_without_a_newer_argument(tmp_path) -> None:
+    """A saved model that lacks an argument added later loads with that argument's default."""
+    model = RobustDQN("MlpPolicy", "CartPole-v1", seed=0, worst_fraction_start=500, **TINY)
+    del model.worst_fraction_start
+    model.save(tmp_path / "old.zip")
+    assert RobustDQN.load(tmp_path / "old.zip").worst_fraction_start == 0

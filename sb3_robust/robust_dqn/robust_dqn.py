@@ -1,3 +1,4 @@
+import inspect
 from typing import Any, ClassVar
 
 import numpy as np
@@ -287,7 +288,9 @@ class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
     def _setup_model(self) -> None:
         # Again after load() (which skips __init__): the saved values and the caller's overrides.
         # SB3 keeps stats_window_size as _stats_window_size (a load() override sets the public name).
-        current = {name: getattr(self, name, None) for name in _CHECKED_ARGUMENTS}
+        # A model saved before an argument existed takes the argument's default
+        defaults = {name: parameter.default for name, parameter in inspect.signature(RobustDQN.__init__).parameters.items()}
+        current = {name: getattr(self, name, defaults.get(name)) for name in _CHECKED_ARGUMENTS}
         current["stats_window_size"] = self.__dict__.pop("stats_window_size", self._stats_window_size)
         checked = self._check_arguments(current)
         self._stats_window_size = checked.pop("stats_window_size")

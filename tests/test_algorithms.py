@@ -467,7 +467,7 @@ def test_multi_env(case: AlgoCase) -> None:
     assert model.n_envs == 2
     assert model.num_timesteps >= case.learn_steps
     assert model._n_updates > 0
-    if isinstance(model.replay_buffer, WorstFractionReplayBuffer):
+    if isinstance(getattr(model, "replay_buffer", None), WorstFractionReplayBuffer):
         # one transition per row, staged per env before admission: every transition of both envs reached it
         assert model.replay_buffer.n_transitions_added == model.num_timesteps
         assert model.replay_buffer.n_episodes_ranked > 0

@@ -355,3 +355,11 @@ def test_budget_below_warm_up_warns() -> None:
         warnings.simplefilter("error")
         model.learn(450, reset_num_timesteps=False)  # ends at 550: past the warm-up
     assert model._n_updates > 0
+
+
+def test_policy_kwargs_of_the_caller_are_not_changed() -> None:
+    """DDPG's single critic is set on a copy: a policy_kwargs dict shared with other models stays as given."""
+    policy_kwargs = dict(net_arch=[16])
+    model = ActionRobustDDPG("MlpPolicy", "Pendulum-v1", buffer_size=100, policy_kwargs=policy_kwargs)
+    assert policy_kwargs == dict(net_arch=[16])
+    assert model.policy_kwargs["n_critics"] == 1 and model.critic.n_critics == 1

@@ -183,9 +183,9 @@ class ActionRobustDDPG(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, TD
         self._mixture_rng = np.random.default_rng(self.seed)
         self._n_adversary_actions = 0
         self._n_policy_actions = 0
-        # Use only one critic (DDPG)
+        # Use only one critic (DDPG); on a copy: the caller's dict (often shared between models) stays as given
         if "n_critics" not in self.policy_kwargs:
-            self.policy_kwargs["n_critics"] = 1
+            self.policy_kwargs = {**self.policy_kwargs, "n_critics": 1}
         if _init_setup_model:
             self._setup_model()
 

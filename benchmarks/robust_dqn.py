@@ -7,8 +7,8 @@ Tasks (``--task``):
 
 - ``cartpole``: trained on CartPole-v1 (or its randomised version ``sb3_robust/RandomizedCartPole-v1``: pole mass
   and length x U[0.5, 2] per episode), evaluated over a grid of pole lengths x masses (x 0.5 .. 3) with a worst-case
-  search over the same box, and under observation attacks (uniform noise, FGSM and PGD against the Q-network) at
-  several budgets;
+  search over the same box, and under observation attacks (uniform noise, FGSM and PGD with 5 steps against the
+  Q-network) at L-inf budgets 0.02, 0.05 (the adversary's training budget) and 0.1;
 - ``barrier``: trained on the Random Barrier world (wall probability 0.03, or x U[0.5, 4] per episode), evaluated
   under raised wall probabilities (x 1 .. 10: 0.03 .. 0.3).
 
@@ -109,7 +109,9 @@ STUDIES: dict[str, dict[str, dict[str, Any]]] = {
             search_trials=10,
             search_episodes=3,
         ),
-        "attacks": dict(obs_attacks=("uniform", "fgsm", "pgd"), eps=(0.02, 0.05, 0.1, 0.2), attack_n_episodes=5, n_episodes=5),
+        "attacks": dict(
+            obs_attacks=("uniform", "fgsm", "pgd"), eps=(0.02, 0.05, 0.1), attack_n_episodes=5, attack_steps=5, n_episodes=5
+        ),
     },
     "barrier": {
         "walls": dict(params={"wall_prob": (1.0, 2.0, 3.5, 5.0, 7.5, 10.0)}, n_episodes=50),

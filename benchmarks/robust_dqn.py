@@ -20,8 +20,9 @@ Usage (``train`` runs one model at a time: start one process per core with disjo
 
 ``train`` saves ``<out>/<task>/models/<variant>_seed<seed>.zip`` through a temporary file (a model file that exists is
 complete and is skipped: a killed run is redone on rerun) and appends its training speed to ``train_speed.csv``;
-``evaluate`` writes one report folder per study (:func:`sb3_robust.evaluation.write_report`); ``report`` prints the
-contenders' tables and writes ``table.md``.
+``evaluate`` saves each variant's per-episode table per study (``--variants`` evaluates some of them: the others keep
+theirs); ``report`` joins them into one report folder per study (:func:`sb3_robust.evaluation.write_report`: CSVs,
+PNGs, summary), prints the contenders' tables and writes ``table.md``.
 """
 
 import argparse
@@ -156,29 +157,53 @@ def train(args: argparse.Namespace) -> None:
 
 
 def evaluate(args: argparse.Namespace) -> None:
-    """Evaluate every variant's trained seeds as one group per variant, one report folder per study."""
+    """
+    Evaluate each variant's trained seeds as one group, per study; the per-episode table of each variant is saved to
+    ``<study>/episodes/<variant>.pkl`` (its episodes do not depend on the other variants: the same seeds), so that
+    variants trained later are evaluated on their own and ``report`` puts them together.
+    """
     root = Path(args.out) / args.task
     spec = TASKS[args.task]
-    models = {}
-    for variant, (cls, _, _) in spec["variants"].items():
+    for variant in args.variants or spec["variants"]:
+        cls = spec["variants"][variant][0]
         paths = sorted((root / "models").glob(f"{variant}_seed*.zip"))
-        if paths:
-            models[variant] = [cls.load(path, device="cpu") for path in paths]
-            print(f"{variant}: {len(paths)} seeds", flush=True)
-    for study in args.studies or STUDIES[args.task]:
-        start = time.time()
-        df = evaluate_robustness(models, spec["env"], seed=args.eval_seed, n_jobs=args.n_jobs, **STUDIES[args.task][study])
-        elapsed = time.time() - start
-        write_report(df, root / study, env_id=spec["env"], metadata={"study": study, "seconds": round(elapsed, 1)})
-        print(f"{study}: {len(df)} episodes in {elapsed:.0f} s ({len(df) / elapsed:.2f} episodes/s)", flush=True)
+        if not paths:
+            continue
+        models = {variant: [cls.load(path, device="cpu") for path in paths]}
+        for study in args.studies or STUDIES[args.task]:
+            start = time.time()
+            df = evaluate_robustness(models, spec["env"], seed=args.eval_seed, n_jobs=args.n_jobs, **STUDIES[args.task][study])
+            elapsed = time.time() - start
+            df.attrs["sb3_robust"]["seconds"] = round(elapsed, 1)
+            (root / study / "episodes").mkdir(parents=True, exist_ok=True)
+            with atomic_path(root / study / "episodes" / f"{variant}.pkl") as tmp:
+                df.to_pickle(tmp)
+            print(f"{study} {variant} ({len(paths)} seeds): {len(df)} episodes in {elapsed:.0f} s", flush=True)
 
 
 def report(args: argparse.Namespace) -> None:
-    """Print the contenders' tables of every study (and the strongest attacks) and write them to ``table.md``."""
+    """
+    Per study: the variants' episode tables together, the evaluator's report (CSVs, PNGs, summary), and the
+    contenders' tables (and the strongest attacks) printed and written to ``table.md``.
+    """
     root = Path(args.out) / args.task
+    spec = TASKS[args.task]
     lines = []
     metrics = ["nominal_return", "worst_case_return", "search_worst_return", "overall_worst_return", "normalized_auc"]
     for study in STUDIES[args.task]:
+        tables = [
+            pd.read_pickle(path)
+            for variant in spec["variants"]
+            if (path := root / study / "episodes" / f"{variant}.pkl").is_file()
+        ]
+        if not tables:
+            continue
+        df = pd.concat(tables, ignore_index=True)
+        settings = dict(tables[0].attrs["sb3_robust"])
+        settings["models"] = {name: n for table in tables for name, n in table.attrs["sb3_robust"]["models"].items()}
+        settings["seconds"] = sum(table.attrs["sb3_robust"]["seconds"] for table in tables)
+        df.attrs["sb3_robust"] = settings
+        write_report(df, root / study, env_id=spec["env"], metadata={"study": study, "task": args.task})
         path = root / study / "robustness_contenders.csv"
         if path.is_file():
             table = pd.read_csv(path)
@@ -192,7 +217,12 @@ def report(args: argparse.Namespace) -> None:
             lines.append("")
         path = root / study / "robustness_attacks.csv"
         if path.is_file():
-            lines += [f"### {study}: observation attacks", "", pd.read_csv(path).to_markdown(index=False), ""]
+            attacks = pd.read_csv(path)
+            lines += [f"### {study}: observation attacks", "", "| " + " | ".join(attacks.columns) + " |"]
+            lines.append("|" + "---|" * len(attacks.columns))
+            for row in attacks.itertuples(index=False):
+                lines.append("| " + " | ".join(f"{v:.1f}" if isinstance(v, float) else str(v) for v in row) + " |")
+            lines.append("")
     text = "\n".join(lines)
     print(text)
     with atomic_path(root / "table.md") as tmp:

@@ -205,7 +205,7 @@ def report(args: argparse.Namespace) -> None:
         df.attrs["sb3_robust"] = settings
         write_report(df, root / study, env_id=spec["env"], metadata={"study": study, "task": args.task})
         path = root / study / "robustness_contenders.csv"
-        if path.is_file():
+        if path.is_file() and settings["params"]:
             table = pd.read_csv(path)
             table = table[table["metric"].isin(metrics)]
             lines += [f"### {study}", "", "| variant | metric | seeds | median | IQM [95% CI] |", "|---|---|---|---|---|"]
@@ -217,11 +217,16 @@ def report(args: argparse.Namespace) -> None:
             lines.append("")
         path = root / study / "robustness_attacks.csv"
         if path.is_file():
+            # per variant, attack and budget: the median over the seeds of each seed's mean return [min, max]
             attacks = pd.read_csv(path)
-            lines += [f"### {study}: observation attacks", "", "| " + " | ".join(attacks.columns) + " |"]
-            lines.append("|" + "---|" * len(attacks.columns))
-            for row in attacks.itertuples(index=False):
-                lines.append("| " + " | ".join(f"{v:.1f}" if isinstance(v, float) else str(v) for v in row) + " |")
+            attacks = attacks[attacks["attack"] != "strongest"]
+            grouped = attacks.groupby(["model", "attack", "eps"], sort=False)["mean_return"]
+            lines += [f"### {study}: observation attacks (median over seeds [min, max])", ""]
+            lines += ["| variant | attack | eps | return |", "|---|---|---|---|"]
+            for (model, attack, eps), returns in grouped:
+                lines.append(
+                    f"| {model} | {attack} | {eps:g} | {returns.median():.1f} [{returns.min():.1f}, {returns.max():.1f}] |"
+                )
             lines.append("")
     text = "\n".join(lines)
     print(text)

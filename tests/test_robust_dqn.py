@@ -572,6 +572,15 @@ LOAD_CASES = [
     (dict(stats_window_size=0), ValueError, "stats_window_size"),
     (dict(target_update_interval=-5), ValueError, "target_update_interval"),
     (dict(loss_alpha="huber"), TypeError, "loss_alpha"),
+    (dict(loss_alpha=NAN), ValueError, "loss_alpha"),
+    (dict(adversary_temperature=np.float64(0.0)), ValueError, "adversary_temperature"),
+    (dict(adversary_steps=[]), TypeError, "adversary_steps"),
+    (dict(adversary_learning_rate=NAN), ValueError, "adversary_learning_rate"),
+    (dict(worst_fraction_episodes=np.int64(0)), ValueError, "worst_fraction_episodes"),
+    (dict(worst_fraction_start=-1), ValueError, "worst_fraction_start"),
+    (dict(worst_fraction=0.5, n_steps=2), ValueError, "n_steps"),
+    (dict(exploration_final_eps=2.0), ValueError, "exploration_final_eps"),
+    (dict(max_grad_norm="10"), TypeError, "max_grad_norm"),
     (dict(alpah=0.3), TypeError, "alpah"),
 ]
 

@@ -31,6 +31,8 @@ _LAZY = {
     "AEAP": "sb3_robust.aeap",
     "CVaRActorCritic": "sb3_robust.cvar_reinforce",
     "CVaRReinforce": "sb3_robust.cvar_reinforce",
+    "DivergenceError": "sb3_robust.common.callbacks",
+    "DivergenceGuard": "sb3_robust.common.callbacks",
     "GamidTD3": "sb3_robust.gamid_td3",
     "RobustDQN": "sb3_robust.robust_dqn",
 }
@@ -53,6 +55,8 @@ __all__ = [
     "ActionRobustDDPG",
     "CVaRActorCritic",
     "CVaRReinforce",
+    "DivergenceError",
+    "DivergenceGuard",
     "GamidTD3",
     "RobustDQN",
     "__version__",

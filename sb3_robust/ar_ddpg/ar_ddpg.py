@@ -25,6 +25,7 @@ from sb3_robust.common.checks import (
     check_off_policy_args,
     check_probability,
 )
+from sb3_robust.common.files import AtomicReplayBufferMixin, AtomicSaveMixin
 
 #: SB3's off-policy arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
 _BASE_ARGUMENTS = OFF_POLICY_ARGUMENTS
@@ -55,7 +56,7 @@ _CHECKED_ARGUMENTS = (
 DEFAULT_N_ACTOR_STEPS = {"probabilistic": 10, "noisy": 1}
 
 
-class ActionRobustDDPG(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, TD3):
+class ActionRobustDDPG(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, TD3):
     """
     Action-Robust Deep Deterministic Policy Gradient (AR-DDPG): DDPG on the probabilistic (PR-MDP) or noisy
     (NR-MDP) action-robust MDP, an actor μ_θ (maximises) against an adversary μ̄_φ (minimises) with a critic Q

@@ -27,6 +27,7 @@ from sb3_robust.common.checks import (
     check_off_policy_args,
 )
 from sb3_robust.common.ensemble import ActorEnsemble, EnsembleTD3Policy
+from sb3_robust.common.files import AtomicReplayBufferMixin, AtomicSaveMixin
 
 #: TD3's arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
 BASE_ARGUMENTS = (*OFF_POLICY_ARGUMENTS, "policy_delay", "target_policy_noise", "target_noise_clip", "stats_window_size")
@@ -56,7 +57,7 @@ def check_td3_args(args: dict[str, Any]) -> dict[str, Any]:
     return checked
 
 
-class EnsembleTD3(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, TD3):
+class EnsembleTD3(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, TD3):
     """
     TD3 with an :class:`~sb3_robust.common.ensemble.ActorEnsemble` in place of the actor (base class only).
 

@@ -27,6 +27,7 @@ from sb3_robust.common.checks import (
     check_int,
     check_off_policy_args,
 )
+from sb3_robust.common.files import AtomicSaveMixin
 from sb3_robust.common.risk import empirical_cvar
 from sb3_robust.cvar_reinforce.cvar_reinforce import step_costs_from_info
 from sb3_robust.cvar_reinforce.lagrangian import RISK_ARGUMENTS, LagrangianMixin, check_risk_arguments
@@ -142,7 +143,7 @@ class BudgetVecEnv(VecEnvWrapper):
         return self._augment(observations, self.budget), out_rewards, dones, infos  # type: ignore[arg-type]
 
 
-class CVaRActorCritic(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, A2C):
+class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, A2C):
     """
     CVaR-constrained actor-critic (CVaR-AC): A2C on the augmented MDP (s, x) of a CVaR constraint, with the VaR
     estimate ν updated by a finite difference of the critic and the Lagrange multiplier λ by the episodes' tail.

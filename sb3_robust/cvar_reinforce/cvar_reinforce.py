@@ -21,6 +21,7 @@ from sb3_robust.common.checks import (
     check_int,
     check_off_policy_args,
 )
+from sb3_robust.common.files import AtomicSaveMixin
 from sb3_robust.common.risk import (
     empirical_cvar,
     empirical_var,
@@ -138,7 +139,7 @@ def leave_one_out_baseline(weights: th.Tensor) -> th.Tensor:
     return weights - (weights.sum() - weights) / (n - 1)
 
 
-class CVaRReinforce(LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
+class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
     """
     CVaR-constrained policy gradient (CVaR-PG): episodic REINFORCE on the Lagrangian of a CVaR (or VaR) constraint
     on the episode cost, with the VaR estimate ν, the policy θ and the Lagrange multiplier λ updated on three

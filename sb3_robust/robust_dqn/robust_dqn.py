@@ -24,6 +24,7 @@ from sb3_robust.common.checks import (
     check_off_policy_args,
     check_probability,
 )
+from sb3_robust.common.files import AtomicReplayBufferMixin, AtomicSaveMixin
 from sb3_robust.common.losses import barron_loss
 from sb3_robust.robust_dqn.buffers import WorstFractionReplayBuffer, check_worst_fraction
 from sb3_robust.robust_dqn.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, RobustDQNPolicy
@@ -80,7 +81,7 @@ def adversary_reward(reward: th.Tensor, perturbation: th.Tensor, attenuation: fl
     return -(reward + disturbance.reshape(reward.shape))
 
 
-class RobustDQN(WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
+class RobustDQN(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
     """
     Robust Deep Q-Network (RobustDQN): a dueling double DQN trained with Barron's general robust loss against a
     learned observation adversary (RARL-style alternating phases, H∞ disturbance cost), optionally on the worst

@@ -6,7 +6,10 @@ trained models).
 Examples::
 
     sb3-robust train --algo ar_ddpg --env Hopper-v5            # uses zoo_configs/ar_ddpg.yml
-    sb3-robust tune --algo ar_ddpg --env Pendulum-v1 --n-trials 20 --storage study.log
+    sb3-robust train --algo ar_ddpg --env Hopper-v5 --save-freq 50000     # resumable checkpoints
+    sb3-robust train --algo ar_ddpg --env Hopper-v5 --save-freq 50000 --resume logs/ar_ddpg/Hopper-v5_1
+    sb3-robust tune --algo ar_ddpg --env Pendulum-v1 --n-trials 20 --n-workers 2
+    sb3-robust tune --algo ar_ddpg --env Pendulum-v1 --n-trials 50 --storage postgresql://user:pw@host/db
     sb3-robust enjoy --algo ar_ddpg --env Hopper-v5 -f logs/
     sb3-robust robustness --env Hopper-v5 --model ar_ddpg=logs/ar_ddpg/Hopper-v5_1 --model td3=td3_hopper.zip \\
         --param body_mass=0.5:2:7 --obs-attack random,pgd --eps 0.01,0.05
@@ -22,7 +25,7 @@ import sys
 import types
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, NoReturn
 
 PROG = "sb3-robust"
 
@@ -32,13 +35,19 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "train an agent (rl_zoo3's train, our configs by default)",
         "Train an agent with rl_zoo3's train script, the sb3_robust algorithms registered (--algo ar_ddpg) and "
         "zoo_configs/<algo>.yml as the default config (-conf for your own). A warm-up (learning_starts) from the "
-        "config that the budget -n would not pass is scaled to 10% of the budget, with a warning.",
+        "config that the budget -n would not pass is scaled to 10% of the budget, with a warning. --save-freq N "
+        "writes a resumable checkpoint every N steps; after a crash, the same command with --resume RUN_FOLDER "
+        "continues from the last one. A divergence guard stops the run when a loss or an input becomes non-finite.",
     ),
     "tune": (
         "tune hyperparameters with optuna (train -optimize)",
         "Tune hyperparameters with optuna: rl_zoo3's train script with -optimize (added if missing), the "
         "sb3_robust samplers and zoo_configs/<algo>.yml as the default config. Each trial trains for -n steps; a "
-        "warm-up (learning_starts) from the config that a trial would not pass is scaled to 10% of it.",
+        "warm-up (learning_starts) from the config that a trial would not pass is scaled to 10% of it. The study "
+        "is kept in <log folder>/<algo>/optuna.log (or --storage, e.g. postgresql://...) under the name "
+        "<algo>_<env> (or --study-name): rerunning a command resumes it. --n-trials is the study's total of "
+        "finished trials. A trial whose worker died is failed and retried; a diverging trial is pruned. A report "
+        "(best trial, table, plots) is written to <log folder>/<algo>/report_<study>/.",
     ),
     "enjoy": (
         "replay a trained agent (rl_zoo3's enjoy)",
@@ -80,6 +89,127 @@ def _main_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (``PROG: error: MESSAGE (see PROG --help)``)."""
+
+    def error(self, message: str) -> NoReturn:  # type: ignore[override]
+        """
+        Print the error on one line and exit with status 2.
+
+        :param message: argparse's message
+        """
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def _tune_options(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
+    """
+    Split off the ``tune`` options that rl_zoo3 does not have.
+
+    :param argv: the ``tune`` arguments
+    :return: our options, and the rest for rl_zoo3
+    """
+    parser = _OneLineParser(prog=f"{PROG} tune", add_help=False, allow_abbrev=False)
+    parser.add_argument("--n-workers", type=int, default=1)
+    parser.add_argument("--worker-index", type=int, default=None)
+    parser.add_argument("--heartbeat-interval", type=int, default=60)
+    parser.add_argument("--grace-period", type=int, default=None)
+    parser.add_argument("--max-retry", type=int, default=3)
+    parser.add_argument("--no-divergence-guard", action="store_true")
+    return parser.parse_known_args(argv)
+
+
+def _train_options(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
+    """
+    Split off the ``train`` options that rl_zoo3 does not have.
+
+    :param argv: the ``train`` arguments
+    :return: our options, and the rest for rl_zoo3
+    """
+    parser = _OneLineParser(prog=f"{PROG} train", add_help=False, allow_abbrev=False)
+    parser.add_argument("--resume", default=None)
+    parser.add_argument("--keep-checkpoints", type=int, default=2)
+    parser.add_argument("--no-divergence-guard", action="store_true")
+    return parser.parse_known_args(argv)
+
+
+#: the help of our own options, added to rl_zoo3's parser so that ``--help`` lists them
+_OWN_OPTIONS: dict[str, list[tuple[tuple[str, ...], dict[str, Any]]]] = {
+    "train": [
+        (
+            ("--resume",),
+            {
+                "metavar": "RUN_FOLDER",
+                "help": "continue the run in RUN_FOLDER from its last --save-freq "
+                "checkpoint (same step counter, same replay buffer); repeat the run's command with it",
+            },
+        ),
+        (("--keep-checkpoints",), {"type": int, "default": 2, "help": "how many --save-freq checkpoints to keep"}),
+        (("--no-divergence-guard",), {"action": "store_true", "help": "do not stop on a non-finite loss or input"}),
+    ],
+    "tune": [
+        (
+            ("--n-workers",),
+            {
+                "type": int,
+                "default": 1,
+                "help": "worker processes on this machine, each with its own sampler seed, on one study",
+            },
+        ),
+        (("--heartbeat-interval",), {"type": int, "default": 60, "help": "seconds between heartbeats of a running trial"}),
+        (
+            ("--grace-period",),
+            {
+                "type": int,
+                "default": None,
+                "help": "seconds without a heartbeat after which a "
+                "trial is failed and retried (default: 3 heartbeats; a worker that died on this "
+                "machine is noticed at once with the embedded storage)",
+            },
+        ),
+        (("--max-retry",), {"type": int, "default": 3, "help": "how many times a trial whose worker died is retried"}),
+        (("--no-divergence-guard",), {"action": "store_true", "help": "do not prune trials on a non-finite loss or input"}),
+    ],
+}
+
+
+def _resume_argv(argv: list[str], run: str) -> list[str]:
+    """
+    The ``train`` arguments that resume the run in folder ``run``: ``-i`` its newest checkpoint's model.
+
+    :param argv: the other ``train`` arguments
+    :param run: ``--resume``
+    :return: the arguments for rl_zoo3
+    :raises UsageError: for a folder with no checkpoint, a checkpoint of another algorithm, or ``-i`` given too
+    """
+    from sb3_robust.common.checkpoints import MODEL_FILE, latest_checkpoint, read_checkpoint_state
+    from sb3_robust.zoo.tuning import UsageError
+
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--algo", default="ppo")
+    parser.add_argument("-i", "--trained-agent", default="")
+    known, _ = parser.parse_known_args(argv)
+    if known.trained_agent:
+        raise UsageError("argument --resume: it cannot be used with -i/--trained-agent (it sets it)")
+    try:
+        checkpoint = latest_checkpoint(run)
+    except FileNotFoundError as error:
+        raise UsageError(f"argument --resume: {error}") from None
+    state = read_checkpoint_state(checkpoint)
+    from sb3_robust.zoo import register_zoo
+
+    register_zoo()
+    from rl_zoo3.utils import ALGOS
+
+    algo = ALGOS.get(known.algo)
+    saved = state.get("algorithm", "")
+    if algo is not None and saved and saved.rsplit(".", 1)[-1] != algo.__qualname__:
+        raise UsageError(
+            f"argument --resume: the checkpoint {str(checkpoint)!r} is of {saved.rsplit('.', 1)[-1]}, not of "
+            f"--algo {known.algo} ({algo.__qualname__})"
+        )
+    return [*argv, "-i", str(checkpoint / MODEL_FILE)]
+
+
 def _with_default_config(argv: list[str]) -> list[str]:
     """
     Add ``--conf-file zoo_configs/<algo>.yml`` unless the user gave one (rl_zoo3 only looks in its own folder).
@@ -119,7 +249,11 @@ def _our_parser(module: types.ModuleType, command: str) -> Iterator[None]:
         kwargs.setdefault("prog", f"{PROG} {command}")
         kwargs.setdefault("description", COMMANDS[command][1])
         kwargs.setdefault("formatter_class", _DefaultsHelpFormatter)
-        return argparse.ArgumentParser(*args, **kwargs)
+        parser = _OneLineParser(*args, **kwargs)
+        group = parser.add_argument_group(f"{PROG} options")
+        for flags, settings in _OWN_OPTIONS.get(command, []):
+            group.add_argument(*flags, **settings)
+        return parser
 
     original = module.argparse
     module.argparse = types.SimpleNamespace(**{**vars(argparse), "ArgumentParser": argument_parser})
@@ -183,15 +317,95 @@ def main(argv: Sequence[str] | None = None) -> None:
         parser.error(f"unknown command {command!r} (choose from {', '.join(COMMANDS)})")
     # Importing sb3_robust (done above, for its version) registers its Gymnasium environments (DoubleIntegrator-v0)
     os.environ.setdefault("MPLBACKEND", "Agg")
-    if command == "train":
-        _run_zoo("train", _with_default_config(rest))
-    elif command == "tune":
-        flags = rest if ("-optimize" in rest or "--optimize-hyperparameters" in rest) else [*rest, "-optimize"]
-        _run_zoo("train", _with_default_config(flags), command="tune")
-    elif command == "enjoy":
-        _run_zoo("enjoy", rest)
+    from sb3_robust.zoo.tuning import UsageError
+
+    try:
+        if command == "train":
+            _train(rest)
+        elif command == "tune":
+            _tune(rest)
+        else:
+            _other(command, rest)
+    except UsageError as error:
+        print(f"{PROG} {command}: error: {error}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _train(argv: list[str]) -> None:
+    """
+    ``sb3-robust train``: rl_zoo3's train with our options (``--resume``, ``--keep-checkpoints``,
+    ``--no-divergence-guard``).
+
+    :param argv: the arguments
+    """
+    from sb3_robust.zoo.experiment import RunOptions, run_options
+    from sb3_robust.zoo.tuning import UsageError
+
+    ours, rest = _train_options(argv)
+    if ours.keep_checkpoints < 1:
+        raise UsageError(f"argument --keep-checkpoints: must be >= 1, got {ours.keep_checkpoints}")
+    if ours.resume is not None:
+        rest = _resume_argv(rest, ours.resume)
+    run_options(RunOptions(divergence_guard=not ours.no_divergence_guard, keep_checkpoints=ours.keep_checkpoints))
+    _run_zoo("train", _with_default_config(rest))
+
+
+def _tune(argv: list[str]) -> None:
+    """
+    ``sb3-robust tune``: rl_zoo3's train with ``-optimize``, our storage and options; with ``--n-workers K``,
+    this process creates the study, runs K worker processes on it, and writes the report when they are done.
+
+    :param argv: the arguments
+    """
+    from dataclasses import replace
+
+    from sb3_robust.zoo.experiment import RunOptions, run_options
+    from sb3_robust.zoo.tuning import TuningOptions, describe_exit, run_workers
+
+    ours, rest = _tune_options(argv)
+    tuning = TuningOptions(
+        n_workers=ours.n_workers,
+        worker_index=ours.worker_index,
+        heartbeat_interval=ours.heartbeat_interval,
+        grace_period=ours.grace_period,
+        max_retry=ours.max_retry,
+    )
+    tuning.check()
+    flags = rest if ("-optimize" in rest or "--optimize-hyperparameters" in rest) else [*rest, "-optimize"]
+    flags = _with_default_config(flags)
+    options = RunOptions(tuning=tuning, divergence_guard=not ours.no_divergence_guard)
+    if tuning.n_workers == 1 or tuning.worker_index is not None:
+        run_options(options)
+        _run_zoo("train", flags, command="tune")
+        return
+    # The launcher: create the study (checking every argument once), run the workers, write the report
+    run_options(replace(options, tuning=replace(tuning, mode="prepare")))
+    _run_zoo("train", flags, command="tune")
+    extra = ["--heartbeat-interval", str(tuning.heartbeat_interval), "--max-retry", str(tuning.max_retry)]
+    if tuning.grace_period is not None:
+        extra += ["--grace-period", str(tuning.grace_period)]
+    if ours.no_divergence_guard:
+        extra.append("--no-divergence-guard")
+    codes = run_workers([*flags, *extra], tuning.n_workers)
+    run_options(replace(options, tuning=replace(tuning, mode="report")))
+    _run_zoo("train", flags, command="tune")
+    problem = describe_exit(codes)
+    if problem is not None:
+        print(f"{PROG} tune: {problem}; rerun the same command to finish the study", file=sys.stderr)
+        sys.exit(1)
+
+
+def _other(command: str, argv: list[str]) -> None:
+    """
+    ``sb3-robust enjoy`` and ``sb3-robust robustness``.
+
+    :param command: the command
+    :param argv: its arguments
+    """
+    if command == "enjoy":
+        _run_zoo("enjoy", argv)
     else:
-        robustness(rest)
+        robustness(argv)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,7 @@
 """
-rl_zoo3's ``ExperimentManager`` for sb3_robust: the warm-up fits the budget, and ``--trial-id 0`` is honoured.
+rl_zoo3's ``ExperimentManager`` for sb3_robust: the warm-up fits the budget, ``--trial-id 0`` is honoured, tuning
+survives killed workers (:mod:`sb3_robust.zoo.tuning`), ``--save-freq`` checkpoints resume
+(:mod:`sb3_robust.common.checkpoints`), every save is atomic, and a divergence guard is on.
 
 :func:`sb3_robust.zoo.register_zoo` makes ``rl_zoo3.train`` use :class:`RobustExperimentManager`, for every
 algorithm (the zoo's own ``td3``, ``sac``, ... too).
@@ -7,18 +9,48 @@ algorithm (the zoo's own ``td3``, ``sac``, ... too).
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import numbers
+import os
+import socket
+import sys
 import warnings
 from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
+import optuna
 import rl_zoo3
 from packaging.version import Version
+from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import ALGOS
 from stable_baselines3 import HerReplayBuffer
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+
+from sb3_robust.common.callbacks import DivergenceError, DivergenceGuard
+from sb3_robust.common.checkpoints import STATE_FILE, ResumableCheckpoint, read_checkpoint_state
+from sb3_robust.common.files import atomic_save
+from sb3_robust.zoo.tuning import (
+    DIVERGED_ATTR,
+    SAMPLER_SEED_ATTR,
+    SURPLUS_ATTR,
+    WORKER_ATTR,
+    StudyTotal,
+    SurplusTrial,
+    TuningOptions,
+    UsageError,
+    completed_trial,
+    is_surplus,
+    load_existing_study,
+    make_storage,
+    n_finished,
+    safe_name,
+    worker_seed,
+)
 
 #: A warm-up that the budget would not pass is scaled to this fraction of the budget
 WARM_UP_FRACTION = 0.1
@@ -67,6 +99,73 @@ class _TrialId(int):
         return True
 
 
+@dataclass
+class RunOptions:
+    """
+    The options of an ``sb3-robust`` run that rl_zoo3's parser does not have (the CLI sets them, see
+    :func:`run_options`).
+
+    :param tuning: the tuning options (``--n-workers``, heartbeats, retries)
+    :param divergence_guard: add :class:`~sb3_robust.common.callbacks.DivergenceGuard` to training and to every
+        trial (``--no-divergence-guard`` turns it off)
+    :param keep_checkpoints: how many ``--save-freq`` checkpoints to keep
+    """
+
+    tuning: TuningOptions = field(default_factory=TuningOptions)
+    divergence_guard: bool = True
+    keep_checkpoints: int = 2
+
+
+#: the options the next :class:`RobustExperimentManager` takes (the CLI replaces them for its run)
+RUN_OPTIONS = RunOptions()
+
+
+def run_options(options: RunOptions) -> None:
+    """
+    Set the options of the managers built from now on (the ``sb3-robust`` CLI calls it before rl_zoo3's train).
+
+    :param options: the options
+    """
+    global RUN_OPTIONS
+    RUN_OPTIONS = options
+
+
+class AtomicEvalCallback(EvalCallback):
+    """
+    SB3's ``EvalCallback`` whose ``best_model.zip`` is written atomically, whatever the algorithm (SB3's zoo
+    algorithms write theirs in place).
+    """
+
+    def __init__(self, *args: Any, best_model_save_path: str | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, best_model_save_path=None, **kwargs)
+        self.atomic_best_model_save_path = best_model_save_path
+
+    def _init_callback(self) -> None:
+        super()._init_callback()
+        if self.atomic_best_model_save_path is not None:
+            os.makedirs(self.atomic_best_model_save_path, exist_ok=True)
+
+    def _on_step(self) -> bool:
+        best = self.best_mean_reward
+        # callback_on_new_best (the VecNormalize statistics) runs inside; the model is saved right after it
+        continue_training = super()._on_step()
+        if self.best_mean_reward > best and self.atomic_best_model_save_path is not None:
+            atomic_save(self.model.save, os.path.join(self.atomic_best_model_save_path, "best_model"), "zip")
+        return continue_training
+
+
+class AtomicSaveVecNormalizeCallback(SaveVecNormalizeCallback):
+    """rl_zoo3's ``SaveVecNormalizeCallback``, writing ``vecnormalize.pkl`` atomically."""
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            vec_normalize = self.model.get_vec_normalize_env()
+            if vec_normalize is not None:
+                name = f"{self.name_prefix}_{self.num_timesteps}_steps.pkl" if self.name_prefix else "vecnormalize.pkl"
+                atomic_save(vec_normalize.save, os.path.join(self.save_path, name))
+        return True
+
+
 class RobustExperimentManager(ExperimentManager):
     """
     rl_zoo3's ``ExperimentManager`` with two changes.
@@ -78,7 +177,321 @@ class RobustExperimentManager(ExperimentManager):
     set in ``-params`` is kept, with a warning.
 
     ``--trial-id 0`` loads trial 0 of the study (rl_zoo3 2.9.x ignores it, see :func:`trial_id_zero_is_ignored`).
+
+    Tuning (``-optimize``): the study lives in the embedded journal file ``<log folder>/<algo>/optuna.log`` unless
+    ``--storage`` names another (a journal file or ``postgresql://...``), under the name ``<algo>_<env>`` unless
+    ``--study-name`` is given, so that rerunning a command resumes its study. ``--n-trials`` (or
+    ``--max-total-trials``) is the study's total of finished trials, over all workers and restarts. Each worker
+    samples with its own seed; a trial whose worker died is failed and retried (see :mod:`sb3_robust.zoo.tuning`);
+    a trial whose training diverges is pruned. At the end a report is written to
+    ``<log folder>/<algo>/report_<study>/``.
+
+    Training: ``--save-freq N`` writes a resumable checkpoint (model, replay buffer, ``VecNormalize`` statistics,
+    counters) every N steps to ``<run>/checkpoints/``; ``-i <run>/checkpoints/step_.../model.zip`` (what
+    ``sb3-robust train --resume <run>`` passes) continues that run in its folder with the same step counter and
+    buffer. Final models, ``best_model.zip`` and ``vecnormalize.pkl`` are written atomically, and a
+    :class:`~sb3_robust.common.callbacks.DivergenceGuard` stops a run that diverges.
     """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.options = replace(RUN_OPTIONS, tuning=replace(RUN_OPTIONS.tuning))
+        self._study_total: int | None = None
+        self._sampler_seed: int | None = None
+        self.storage_given = self.storage
+        if self.optimize_hyperparameters or self.trial_id is not None:
+            self._check_tuning_args()
+            if self.study_name is None:
+                self.study_name = f"{self.algo}_{self.env_name.gym_id}"
+        # A checkpoint of ours (-i .../checkpoints/step_N/model.zip): continue that run, in its folder
+        self.checkpoint: Path | None = None
+        if self.continue_training and (Path(self.trained_agent).parent / STATE_FILE).is_file():
+            self.checkpoint = Path(self.trained_agent).parent
+            run_dir = self.checkpoint.parent.parent if self.checkpoint.parent.name == "checkpoints" else None
+            if run_dir is not None:
+                self.save_path = str(run_dir)
+                self.params_path = f"{self.save_path}/{self.env_name}"
+
+    def _check_tuning_args(self) -> None:
+        """Check the tuning arguments before anything runs, raising :class:`UsageError` naming the argument."""
+        self.options.tuning.check()
+        checks: list[tuple[str, Any, int]] = [
+            ("--n-jobs", self.n_jobs, 1),
+            ("--n-startup-trials", self.n_startup_trials, 0),
+            ("--eval-episodes", self.n_eval_episodes, 1),
+        ]
+        if self.optimize_hyperparameters:
+            checks.append(("--n-trials", self.n_trials, 1))
+        if self.max_total_trials is not None:
+            checks.append(("--max-total-trials", self.max_total_trials, 1))
+        if self.n_evaluations is not None:
+            checks.append(("--n-evaluations", self.n_evaluations, 1))
+        if self.trial_id is not None:
+            checks.append(("--trial-id", int(self.trial_id), 0))
+        for flag, value, low in checks:
+            if value < low:
+                raise UsageError(f"argument {flag}: must be >= {low}, got {value}")
+        if self.n_timesteps != -1 and self.n_timesteps < 1:
+            raise UsageError(f"argument -n/--n-timesteps: must be >= 1, got {self.n_timesteps}")
+        if self.study_name is not None and not self.study_name.strip():
+            raise UsageError("argument --study-name: must not be empty")
+        if self.optimize_hyperparameters and self.trial_id is not None:
+            raise UsageError("argument --trial-id: it trains with a stored trial, it cannot be used with -optimize")
+        if self.optimize_hyperparameters and self.continue_training:
+            raise UsageError("argument -i/--trained-agent: it cannot be used with -optimize")
+
+    # ----------------------------------------------------------------------------------------------- tuning
+
+    def tuning_storage(self) -> optuna.storages.BaseStorage:
+        """The study's storage: ``--storage``, or the embedded journal file ``<log folder>/<algo>/optuna.log``."""
+        default = Path(self.log_folder) / self.algo / "optuna.log"
+        return make_storage(self.storage_given, default, self.options.tuning)
+
+    def _storage_label(self) -> str:
+        """The storage as messages name it."""
+        from sb3_robust.zoo.tuning import mask_url
+
+        if self.storage_given is None:
+            return str(Path(self.log_folder) / self.algo / "optuna.log")
+        return mask_url(self.storage_given)
+
+    def load_trial(self, storage: str, study_name: str, trial_id: int | None = None, convert: bool = True) -> dict[str, Any]:
+        """
+        The parameters of a stored trial (``--trial-id``) or of the best trial, as constructor arguments.
+
+        :param storage: ignored: the run's storage is used (``--storage`` or the embedded default)
+        :param study_name: the study
+        :param trial_id: the trial number (``None``: the best trial)
+        :param convert: convert the sampled parameters to constructor arguments (rl_zoo3's converters)
+        :return: the parameters
+        :raises UsageError: for an unknown study, a trial that does not exist or did not complete
+        """
+        from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER
+
+        study = load_existing_study(self.tuning_storage(), study_name, self._storage_label())
+        if trial_id is None:
+            if not study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)):
+                raise UsageError(f"argument --study-name: study {study_name!r} has no complete trial yet")
+            params = dict(study.best_trial.params)
+        else:
+            params = dict(completed_trial(study, int(trial_id)).params)
+        if convert and self.algo in HYPERPARAMS_CONVERTER:
+            return HYPERPARAMS_CONVERTER[self.algo](params)
+        return params
+
+    def objective(self, trial: optuna.Trial) -> float:
+        """
+        rl_zoo3's objective with the study total, the worker's name and seed recorded, a divergence guard, and a
+        diverging trial pruned.
+
+        :param trial: the trial
+        :return: the trial's last mean evaluation reward
+        """
+        if self._study_total is not None and is_surplus(trial.study, trial, self._study_total):
+            trial.set_user_attr(SURPLUS_ATTR, True)
+            raise SurplusTrial(f"trial {trial.number} is beyond the study total of {self._study_total} trials")
+        trial.set_user_attr(WORKER_ATTR, f"{socket.gethostname()}:{os.getpid()}")
+        trial.set_user_attr(SAMPLER_SEED_ATTR, self._sampler_seed)
+        specified = self.specified_callbacks
+        if self.options.divergence_guard:
+            listed = specified if isinstance(specified, list) else ([] if specified is None else [specified])
+            self.specified_callbacks = [*listed, "sb3_robust.common.callbacks.DivergenceGuard"]
+        try:
+            return super().objective(trial)
+        except DivergenceError as error:
+            trial.set_user_attr(DIVERGED_ATTR, str(error))
+            print(f"Trial {trial.number} pruned: {error}")
+            raise optuna.TrialPruned(str(error)) from error
+        finally:
+            self.specified_callbacks = specified
+
+    def hyperparameters_optimization(self) -> None:
+        """
+        Run this worker's share of the study (until it has ``--n-trials`` finished trials), then write the report
+        (unless this process is one of the workers of ``--n-workers``, whose launcher writes it).
+        """
+        options = self.options.tuning
+        if self.tensorboard_log is not None:
+            warnings.warn("Tensorboard log is deactivated when running hyperparameter optimization", stacklevel=2)
+            self.tensorboard_log = None
+        storage = self.tuning_storage()
+        assert self.study_name is not None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            study = optuna.create_study(
+                storage=storage,
+                study_name=self.study_name,
+                load_if_exists=True,
+                direction="maximize",
+                pruner=self._create_pruner(self.pruner),
+            )
+        # Each worker its own seed (``--seed`` mixed with the worker, the process and the study's size)
+        self._sampler_seed = worker_seed(self.seed, options.worker_index or 0, len(study.trials))
+        seed, self.seed = self.seed, self._sampler_seed
+        try:
+            study.sampler = self._create_sampler(self.sampler)
+        finally:
+            self.seed = seed
+        if "command" not in study.user_attrs:
+            study.set_user_attr("command", " ".join(sys.orig_argv))
+            for key in sorted(self._hyperparams):
+                study.set_user_attr(key, str(self._hyperparams[key]))
+        total = self.max_total_trials if self.max_total_trials is not None else self.n_trials
+        self._study_total = total
+        if options.mode != "run":
+            if options.mode == "report":
+                self.write_report(study)
+            return
+        done = n_finished(study)
+        if self.verbose > 0:
+            print(
+                f"Study {self.study_name!r} in {self._storage_label()}: {done} of {total} trials finished, "
+                f"sampler {self.sampler} (seed {self._sampler_seed}), pruner {self.pruner}"
+            )
+        if done < total:
+            with contextlib.suppress(KeyboardInterrupt):
+                study.optimize(
+                    self.objective,
+                    n_jobs=self.n_jobs,
+                    callbacks=[StudyTotal(total)],
+                    catch=(SurplusTrial,),
+                    gc_after_trial=True,
+                )
+        if options.worker_index is None:
+            self.write_report(study)
+
+    def report_dir(self) -> Path:
+        """Where the study's report goes: ``<log folder>/<algo>/report_<study>/``."""
+        assert self.study_name is not None
+        return Path(self.log_folder) / self.algo / f"report_{safe_name(self.study_name)}"
+
+    def write_report(self, study: optuna.Study | None = None) -> dict[str, Path]:
+        """
+        Print the best trial and write the study's report (:func:`~sb3_robust.zoo.tuning_report.write_tuning_report`).
+
+        :param study: the study (default: loaded from the run's storage)
+        :return: the files written
+        """
+        from sb3_robust.zoo.tuning_report import write_tuning_report
+
+        if study is None:
+            assert self.study_name is not None
+            study = load_existing_study(self.tuning_storage(), self.study_name, self._storage_label())
+        command = f"sb3-robust train --algo {self.algo} --env {self.env_name.gym_id} --study-name {self.study_name}"
+        if self.storage_given is not None:
+            command += f" --storage {self.storage_given}"
+        if self.log_folder != "logs" and self.storage_given is None:
+            command += f" -f {self.log_folder}"
+        paths = write_tuning_report(study, self.report_dir(), command)
+        finished = n_finished(study)
+        print(f"Finished trials: {finished} of {self._study_total or finished}")
+        complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+        if complete:
+            best = study.best_trial
+            print(f"Best trial: {best.number}, value {best.value}")
+            for key, value in best.params.items():
+                print(f"    {key}: {value}")
+        else:
+            print("No trial has completed yet.")
+        print(f"Report written to {self.report_dir()}")
+        return paths
+
+    # --------------------------------------------------------------------------------------- training runs
+
+    def create_callbacks(self) -> None:
+        """
+        rl_zoo3's callbacks with our checkpoints (:class:`~sb3_robust.common.checkpoints.ResumableCheckpoint`
+        instead of SB3's ``CheckpointCallback``), atomic evaluation saves, and the divergence guard.
+        """
+        save_freq, self.save_freq = self.save_freq, -1
+        try:
+            super().create_callbacks()
+        finally:
+            self.save_freq = save_freq
+        for index, callback in enumerate(self.callbacks):
+            if type(callback) is EvalCallback:
+                self.callbacks[index] = self._atomic_eval_callback(callback)
+        if save_freq > 0:
+            self.callbacks.append(
+                ResumableCheckpoint(
+                    save_freq=save_freq,
+                    save_path=os.path.join(self.save_path, "checkpoints"),
+                    env_name=str(self.env_name),
+                    keep=self.options.keep_checkpoints,
+                    verbose=self.verbose,
+                )
+            )
+        if self.options.divergence_guard and not self.optimize_hyperparameters:
+            self.callbacks.append(DivergenceGuard())
+        assert not any(type(callback) is CheckpointCallback for callback in self.callbacks)
+
+    def _atomic_eval_callback(self, callback: EvalCallback) -> AtomicEvalCallback:
+        """The same evaluation, saving its best model and statistics atomically."""
+        on_new_best = callback.callback_on_new_best
+        if isinstance(on_new_best, SaveVecNormalizeCallback):
+            on_new_best = AtomicSaveVecNormalizeCallback(save_freq=1, save_path=self.params_path)
+        return AtomicEvalCallback(
+            callback.eval_env,
+            callback_on_new_best=on_new_best,
+            best_model_save_path=callback.best_model_save_path,
+            n_eval_episodes=callback.n_eval_episodes,
+            log_path=self.save_path,
+            eval_freq=callback.eval_freq,
+            deterministic=callback.deterministic,
+        )
+
+    def learn(self, model: BaseAlgorithm) -> None:
+        """
+        Train, as rl_zoo3 does; a run resumed from a checkpoint continues its step counter up to ``-n`` (with
+        ``reset_num_timesteps=False``: no second warm-up, the schedules where they were).
+
+        :param model: the model
+        """
+        if self.checkpoint is None:
+            super().learn(model)
+            return
+        remaining = self.n_timesteps - model.num_timesteps
+        print(f"Resuming from {self.checkpoint} at step {model.num_timesteps}: {max(remaining, 0)} steps to go")
+        if remaining <= 0:
+            return
+        original = model.learn
+
+        def learn(total_timesteps: int, **kwargs: Any) -> BaseAlgorithm:
+            return original(remaining, reset_num_timesteps=False, **kwargs)
+
+        model.learn = learn  # type: ignore[method-assign]
+        try:
+            super().learn(model)
+        finally:
+            del model.learn
+
+    def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: Any) -> BaseAlgorithm:
+        model = super()._load_pretrained_agent(hyperparams, env)
+        if self.checkpoint is not None:
+            state = read_checkpoint_state(self.checkpoint)
+            if model.num_timesteps != state["num_timesteps"]:
+                raise UsageError(
+                    f"argument -i/--trained-agent: the checkpoint's model is at step {model.num_timesteps}, its "
+                    f"state.json at {state['num_timesteps']}"
+                )
+        return model
+
+    def save_trained_model(self, model: BaseAlgorithm) -> None:
+        """
+        Save the final model (and the replay buffer with ``--save-replay-buffer``, the ``VecNormalize``
+        statistics), each atomically, for every algorithm.
+
+        :param model: the model
+        """
+        print(f"Saving to {self.save_path}")
+        atomic_save(model.save, f"{self.save_path}/{self.env_name}", "zip")
+        if hasattr(model, "save_replay_buffer") and self.save_replay_buffer:
+            print("Saving replay buffer")
+            atomic_save(model.save_replay_buffer, os.path.join(self.save_path, "replay_buffer.pkl"), "pkl")
+        if self.normalize:
+            vec_normalize = model.get_vec_normalize_env()
+            assert vec_normalize is not None
+            atomic_save(vec_normalize.save, os.path.join(self.params_path, "vecnormalize.pkl"))
 
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
         """
@@ -100,6 +513,9 @@ class RobustExperimentManager(ExperimentManager):
         # fails if the method stops doing so.
         resolve_replay_buffer_class(hyperparams)
         processed = super()._preprocess_hyperparams(hyperparams)
+        if self.checkpoint is not None:
+            # A resumed run appends to its monitor files instead of truncating them
+            self.monitor_kwargs = {**self.monitor_kwargs, "override_existing": False}
         # A plain-YAML config writes monitor_kwargs' keywords as lists; SB3's Monitor concatenates them with tuples
         self.monitor_kwargs = {
             key: tuple(value) if key in ("info_keywords", "reset_keywords") and isinstance(value, list) else value
@@ -174,9 +590,14 @@ class RobustExperimentManager(ExperimentManager):
 
 
 __all__ = [
+    "RUN_OPTIONS",
     "TRIAL_ID_WORKAROUND",
     "WARM_UP_FRACTION",
+    "AtomicEvalCallback",
+    "AtomicSaveVecNormalizeCallback",
     "RobustExperimentManager",
+    "RunOptions",
     "resolve_replay_buffer_class",
+    "run_options",
     "trial_id_zero_is_ignored",
 ]

@@ -32,10 +32,13 @@ UNCHECKED_KEYS = frozenset({"train/explained_variance"})
 _ENV_CAUSE = "the environment (or a wrapper) returned it; stopped before training on it"
 
 
-def _all_finite(array: np.ndarray) -> bool:
-    """Whether every element of a floating-point array is finite, at the cost of one small reduction."""
+def _finite(value: Any) -> bool:
+    """False for a floating-point array with a non-finite element, True otherwise (other dtypes and types too), at
+    the cost of one small reduction: this runs on every env step."""
+    if not isinstance(value, np.ndarray) or value.dtype.kind != "f":
+        return True
     # Σx² is nan or inf if and only if an element is, or the sum overflows: only then the exact (slower) test
-    return math.isfinite(np.vdot(array, array)) or bool(np.isfinite(array).all())
+    return math.isfinite(np.vdot(value, value)) or bool(np.isfinite(value).all())
 
 
 def _is_float_array(value: Any) -> bool:
@@ -220,21 +223,23 @@ class DivergenceGuard(BaseCallback):
     def _check_inputs(self) -> None:
         """This step's rewards, observations and terminal observations (the per-step cost of the guard)."""
         locals_ = self.locals
-        rewards = locals_["rewards"]
-        if _is_float_array(rewards) and not _all_finite(rewards):
+        rewards, obs = locals_["rewards"], locals_["new_obs"]
+        if not _finite(rewards):
             self._raise_input(rewards, "reward", None)
-        self._check_observation(locals_["new_obs"], "observation", None)
+        if isinstance(obs, dict):
+            self._check_observation(obs, "observation", None)
+        elif not _finite(obs):
+            self._raise_input(obs, "observation", None)
         for index, info in enumerate(locals_.get("infos", ())):
-            terminal = info.get("terminal_observation")
-            if terminal is not None:
-                self._check_terminal_observation(terminal, index)
+            if "terminal_observation" in info:
+                self._check_terminal_observation(info["terminal_observation"], index)
 
     def _check_observation(self, obs: Any, quantity: str, context: str | None) -> None:
         if isinstance(obs, dict):
             for key, value in obs.items():
-                if _is_float_array(value) and not _all_finite(value):
+                if not _finite(value):
                     self._raise_input(value, quantity, key, context)
-        elif _is_float_array(obs) and not _all_finite(obs):
+        elif not _finite(obs):
             self._raise_input(obs, quantity, None, context)
 
     def _check_terminal_observation(self, terminal: Any, env_index: int) -> None:
@@ -242,7 +247,7 @@ class DivergenceGuard(BaseCallback):
         values = terminal if isinstance(terminal, dict) else {None: terminal}
         for key, value in values.items():
             array = np.asarray(value)
-            if array.dtype.kind == "f" and not _all_finite(array):
+            if not _finite(array):
                 _, bad_value, where = _first_bad(array.reshape(1, -1))
                 self._raise_input_at(env_index, bad_value, where, "terminal observation", key, None)
 

@@ -13,7 +13,6 @@ import contextlib
 import inspect
 import numbers
 import os
-import socket
 import sys
 import warnings
 from collections.abc import Callable
@@ -36,18 +35,13 @@ from sb3_robust.common.checkpoints import STATE_FILE, ResumableCheckpoint, read_
 from sb3_robust.common.files import atomic_save
 from sb3_robust.zoo.tuning import (
     DIVERGED_ATTR,
-    SAMPLER_SEED_ATTR,
-    SURPLUS_ATTR,
-    WORKER_ATTR,
-    StudyTotal,
-    SurplusTrial,
     TuningOptions,
     UsageError,
     completed_trial,
-    is_surplus,
     load_existing_study,
     make_storage,
     n_finished,
+    run_study,
     safe_name,
     worker_seed,
 )
@@ -203,6 +197,10 @@ class RobustExperimentManager(ExperimentManager):
             self._check_tuning_args()
             if self.study_name is None:
                 self.study_name = f"{self.algo}_{self.env_name.gym_id}"
+            self._storage: optuna.storages.BaseStorage | None = None
+            self.tuning_storage()  # a bad --storage is reported before anything runs
+            # rl_zoo3 loads --trial-id only when self.storage is set: the embedded default counts
+            self.storage = self.storage_given or str(Path(self.log_folder) / self.algo / "optuna.log")
         # A checkpoint of ours (-i .../checkpoints/step_N/model.zip): continue that run, in its folder
         self.checkpoint: Path | None = None
         if self.continue_training and (Path(self.trained_agent).parent / STATE_FILE).is_file():
@@ -244,8 +242,11 @@ class RobustExperimentManager(ExperimentManager):
 
     def tuning_storage(self) -> optuna.storages.BaseStorage:
         """The study's storage: ``--storage``, or the embedded journal file ``<log folder>/<algo>/optuna.log``."""
-        default = Path(self.log_folder) / self.algo / "optuna.log"
-        return make_storage(self.storage_given, default, self.options.tuning)
+        if getattr(self, "_storage", None) is None:
+            default = Path(self.log_folder) / self.algo / "optuna.log"
+            self._storage = make_storage(self.storage_given, default, self.options.tuning)
+        assert self._storage is not None
+        return self._storage
 
     def _storage_label(self) -> str:
         """The storage as messages name it."""
@@ -281,17 +282,11 @@ class RobustExperimentManager(ExperimentManager):
 
     def objective(self, trial: optuna.Trial) -> float:
         """
-        rl_zoo3's objective with the study total, the worker's name and seed recorded, a divergence guard, and a
-        diverging trial pruned.
+        rl_zoo3's objective with a divergence guard, and a diverging trial pruned.
 
         :param trial: the trial
         :return: the trial's last mean evaluation reward
         """
-        if self._study_total is not None and is_surplus(trial.study, trial, self._study_total):
-            trial.set_user_attr(SURPLUS_ATTR, True)
-            raise SurplusTrial(f"trial {trial.number} is beyond the study total of {self._study_total} trials")
-        trial.set_user_attr(WORKER_ATTR, f"{socket.gethostname()}:{os.getpid()}")
-        trial.set_user_attr(SAMPLER_SEED_ATTR, self._sampler_seed)
         specified = self.specified_callbacks
         if self.options.divergence_guard:
             listed = specified if isinstance(specified, list) else ([] if specified is None else [specified])
@@ -348,15 +343,8 @@ class RobustExperimentManager(ExperimentManager):
                 f"Study {self.study_name!r} in {self._storage_label()}: {done} of {total} trials finished, "
                 f"sampler {self.sampler} (seed {self._sampler_seed}), pruner {self.pruner}"
             )
-        if done < total:
-            with contextlib.suppress(KeyboardInterrupt):
-                study.optimize(
-                    self.objective,
-                    n_jobs=self.n_jobs,
-                    callbacks=[StudyTotal(total)],
-                    catch=(SurplusTrial,),
-                    gc_after_trial=True,
-                )
+        with contextlib.suppress(KeyboardInterrupt):
+            run_study(study, self.objective, total, n_jobs=self.n_jobs, sampler_seed=self._sampler_seed)
         if options.worker_index is None:
             self.write_report(study)
 

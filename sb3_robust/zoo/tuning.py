@@ -259,7 +259,9 @@ def make_storage(storage: str | None, default_path: str | os.PathLike, options: 
     :raises UsageError: for a value that is none of these, a database that cannot be reached, SQLite with several
         workers, or a journal path that is a folder
     """
-    retry = RetryHeartbeatStaleTrialCallback(max_retry=options.max_retry)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        retry = RetryHeartbeatStaleTrialCallback(max_retry=options.max_retry)
     if storage is None or not is_database_url(storage):
         path = Path(default_path if storage is None else storage)
         if path.is_dir():
@@ -419,6 +421,43 @@ class StudyTotal:
                 optuna.storages.fail_stale_trials(study)
 
 
+def run_study(
+    study: optuna.Study,
+    objective: Callable[[optuna.Trial], float],
+    total: int,
+    n_jobs: int = 1,
+    sampler_seed: int | None = None,
+) -> None:
+    """
+    Run trials of ``study`` until it has ``total`` finished trials (:class:`StudyTotal`), as one worker of many.
+
+    Each trial records the worker (``host:pid``) and its sampler seed in its user attributes; a trial beyond the
+    total (:func:`is_surplus`: the other workers run the remaining ones) ends FAIL, marked ``surplus``, without
+    running ``objective``. Stale trials of dead workers are failed and retried by optuna before each trial when
+    the storage has a heartbeat (:func:`make_storage`).
+
+    :param study: the study
+    :param objective: the objective
+    :param total: the study total
+    :param n_jobs: threads (optuna's ``n_jobs``)
+    :param sampler_seed: this worker's sampler seed, recorded with each trial
+    """
+
+    def run(trial: optuna.Trial) -> float:
+        if is_surplus(study, trial, total):
+            trial.set_user_attr(SURPLUS_ATTR, True)
+            raise SurplusTrial(f"trial {trial.number} is beyond the study total of {total} trials")
+        trial.set_user_attr(WORKER_ATTR, f"{socket.gethostname()}:{os.getpid()}")
+        trial.set_user_attr(SAMPLER_SEED_ATTR, sampler_seed)
+        return objective(trial)
+
+    if n_finished(study) >= total:
+        return
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", ".*beyond the study total.*")
+        study.optimize(run, n_jobs=n_jobs, callbacks=[StudyTotal(total)], catch=(SurplusTrial,), gc_after_trial=True)
+
+
 def worker_seed(seed: int, worker_index: int, n_existing: int) -> int:
     """
     The sampler seed of one worker: distinct for every worker and every restart (the process id and the number
@@ -517,6 +556,7 @@ __all__ = [
     "n_finished",
     "process_alive",
     "process_start",
+    "run_study",
     "run_workers",
     "safe_name",
     "study_names",

@@ -1,0 +1,292 @@
+"""
+Crash-tolerant tuning: workers SIGKILLed mid-trial on the embedded journal storage and on a real PostgreSQL
+server, the study total, per-worker seeds, the report, and one-line errors for bad tuning arguments.
+
+The PostgreSQL tests need a server on 127.0.0.1 (``.ci/postgres.sh`` starts one; ``SB3_ROBUST_POSTGRES_URL``
+names it). They skip when none can be reached, unless ``SB3_ROBUST_REQUIRE_POSTGRES=1`` (set by ``.ci/run``),
+where they fail instead.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import optuna
+import pytest
+from optuna.trial import TrialState
+
+from sb3_robust.zoo import cli
+from sb3_robust.zoo.tuning import (
+    HEARTBEAT_ATTR,
+    SURPLUS_ATTR,
+    WORKER_ATTR,
+    JournalHeartbeatStorage,
+    StudyTotal,
+    TuningOptions,
+    UsageError,
+    completed_trial,
+    is_surplus,
+    make_storage,
+    mask_url,
+    process_alive,
+    process_start,
+    worker_seed,
+)
+
+WORKER = Path(__file__).parent / "tuning_worker.py"
+POSTGRES_URL = os.environ.get(
+    "SB3_ROBUST_POSTGRES_URL", "postgresql://sb3_robust:sb3_robust@127.0.0.1:5432/sb3_robust"
+)
+
+
+@pytest.fixture(scope="module")
+def postgres_url() -> str:
+    """The test server's URL; skip (or fail, where CI requires the server) when it cannot be reached."""
+    import sqlalchemy
+
+    try:
+        engine = sqlalchemy.create_engine(POSTGRES_URL)
+        with engine.connect():
+            pass
+        engine.dispose()
+    except Exception as error:  # no driver, no server, bad credentials
+        reason = f"no PostgreSQL server at {mask_url(POSTGRES_URL)}: {str(error).splitlines()[0]}"
+        if os.environ.get("SB3_ROBUST_REQUIRE_POSTGRES") == "1":
+            pytest.fail(reason + " (SB3_ROBUST_REQUIRE_POSTGRES=1)")
+        pytest.skip(reason + " (.ci/postgres.sh starts one)")
+    return POSTGRES_URL
+
+
+def _worker(storage: str, study: str, total: int, markers: Path, sleep: float = 1.0, grace: int = 30):
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    command = [sys.executable, str(WORKER), storage, study, str(total), str(sleep), str(markers), "1", str(grace)]
+    return subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _started(markers: Path, pid: int) -> list[int]:
+    """The trials worker ``pid`` has started, in order."""
+    return sorted(int(path.name.split("-")[0]) for path in markers.glob(f"*-{pid}"))
+
+
+def _kill_in_trial(process: subprocess.Popen, markers: Path, n_started: int, timeout: float = 60.0) -> int:
+    """SIGKILL ``process`` once it is in its ``n_started``-th trial (mid-trial); return that trial's number."""
+    deadline = time.monotonic() + timeout
+    while len(_started(markers, process.pid)) < n_started:
+        assert process.poll() is None, process.communicate()[0]
+        assert time.monotonic() < deadline, "the worker started no trial in time"
+        time.sleep(0.05)
+    time.sleep(0.2)  # well inside the 1 s trial
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    return _started(markers, process.pid)[-1]
+
+
+def _finish(process: subprocess.Popen, timeout: float = 120.0) -> None:
+    output, _ = process.communicate(timeout=timeout)
+    assert process.returncode == 0, output
+
+
+def _check_after_kill(study: optuna.Study, total: int, killed_trial: int, killed_pid: int) -> None:
+    """The killed trial is FAIL and retried; the study has its total; every COMPLETE trial is there; no twins."""
+    trials = study.get_trials()
+    by_number = {trial.number: trial for trial in trials}
+    assert not [t.number for t in trials if t.state in (TrialState.RUNNING, TrialState.WAITING)]
+    assert by_number[killed_trial].state == TrialState.FAIL
+    retries = [t for t in trials if t.system_attrs.get("failed_trial") == killed_trial]
+    assert len(retries) == 1, [(t.number, t.state) for t in retries]
+    assert retries[0].state == TrialState.COMPLETE
+    assert retries[0].params == by_number[killed_trial].params
+    complete = [t for t in trials if t.state == TrialState.COMPLETE]
+    assert len(complete) == total
+    # what the killed worker completed before the kill is still there
+    assert [t for t in complete if t.user_attrs[WORKER_ATTR].endswith(f":{killed_pid}")]
+    # no two trials share parameters (a retry shares its failed original's, by design)
+    proposed = [t for t in trials if "failed_trial" not in t.system_attrs and not t.user_attrs.get(SURPLUS_ATTR)]
+    keys = [tuple(sorted(t.params.items())) for t in proposed]
+    assert len(set(keys)) == len(keys)
+    # only the killed trial failed for a reason other than being surplus
+    failed = [t.number for t in trials if t.state == TrialState.FAIL and not t.user_attrs.get(SURPLUS_ATTR)]
+    assert failed == [killed_trial]
+
+
+def _study(storage: optuna.storages.BaseStorage, name: str) -> optuna.Study:
+    return optuna.load_study(study_name=name, storage=storage)
+
+
+def test_journal_kill_one_of_two_workers(tmp_path):
+    """Embedded storage: a surviving worker fails the dead worker's trial at once and retries it."""
+    journal = str(tmp_path / "study.log")
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    a = _worker(journal, "kill", 6, markers)
+    b = _worker(journal, "kill", 6, markers)
+    killed = _kill_in_trial(a, markers, n_started=2)
+    _finish(b)
+    study = _study(make_storage(journal, journal, TuningOptions()), "kill")
+    _check_after_kill(study, 6, killed, a.pid)
+
+
+def test_journal_restart_after_the_only_worker_is_killed(tmp_path):
+    """Embedded storage: the worker restarted (the same command) recognises its dead predecessor's trial."""
+    journal = str(tmp_path / "study.log")
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    a = _worker(journal, "restart", 3, markers)
+    killed = _kill_in_trial(a, markers, n_started=2)
+    study = _study(make_storage(journal, journal, TuningOptions()), "restart")
+    assert study.trials[killed].state == TrialState.RUNNING  # what a killed worker leaves
+    _finish(_worker(journal, "restart", 3, markers))
+    _check_after_kill(study, 3, killed, a.pid)
+
+
+def test_postgres_kill_one_of_two_workers(tmp_path, postgres_url):
+    """PostgreSQL: the heartbeat goes stale, a surviving worker fails the trial, and it is retried."""
+    name = f"kill-{uuid.uuid4().hex[:8]}"
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    a = _worker(postgres_url, name, 6, markers, grace=3)
+    b = _worker(postgres_url, name, 6, markers, grace=3)
+    try:
+        killed = _kill_in_trial(a, markers, n_started=2)
+        _finish(b)
+        storage = make_storage(postgres_url, "unused.log", TuningOptions(heartbeat_interval=1, grace_period=3))
+        _check_after_kill(_study(storage, name), 6, killed, a.pid)
+    finally:
+        optuna.delete_study(study_name=name, storage=postgres_url)
+
+
+def test_postgres_storage_has_a_heartbeat_and_retries(postgres_url):
+    storage = make_storage(postgres_url, "unused.log", TuningOptions(heartbeat_interval=2, grace_period=7))
+    assert isinstance(storage, optuna.storages.RDBStorage)
+    assert storage.get_heartbeat_interval() == 2
+    assert isinstance(storage.get_heartbeat_stale_trial_callback(), optuna.storages.RetryHeartbeatStaleTrialCallback)
+
+
+def test_journal_heartbeat_records_the_worker(tmp_path):
+    storage = JournalHeartbeatStorage(tmp_path / "sub" / "s.log", heartbeat_interval=5, grace_period=20)
+    study = optuna.create_study(storage=storage, study_name="beat")
+    trial = study.ask()
+    storage.record_heartbeat(trial._trial_id)
+    beat = study.trials[0].system_attrs[HEARTBEAT_ATTR]
+    assert beat["pid"] == os.getpid() and beat["trial_id"] == trial._trial_id
+    assert storage._get_stale_trial_ids(study._study_id) == []  # this process is alive
+    # a heartbeat of a process that is gone, on this host: stale at once
+    storage.set_trial_system_attr(trial._trial_id, HEARTBEAT_ATTR, {**beat, "pid": 2**22 + 12345, "start": 1})
+    assert storage._get_stale_trial_ids(study._study_id) == [trial._trial_id]
+    # another host: judged by time only
+    storage.set_trial_system_attr(trial._trial_id, HEARTBEAT_ATTR, {**beat, "host": "elsewhere/x"})
+    assert storage._get_stale_trial_ids(study._study_id) == []
+    storage.set_trial_system_attr(trial._trial_id, HEARTBEAT_ATTR, {**beat, "host": "elsewhere/x", "time": 0.0})
+    assert storage._get_stale_trial_ids(study._study_id) == [trial._trial_id]
+    # a heartbeat copied from another trial (a retry not yet beating) is not this trial's
+    storage.set_trial_system_attr(trial._trial_id, HEARTBEAT_ATTR, {**beat, "pid": 2**22 + 1, "trial_id": -5})
+    assert storage._get_stale_trial_ids(study._study_id) == []
+
+
+def test_process_liveness():
+    assert process_alive(os.getpid(), process_start(os.getpid()))
+    assert not process_alive(os.getpid(), -1)  # the same id, another start time: a reused id
+    done = subprocess.Popen([sys.executable, "-c", "pass"])
+    start = process_start(done.pid)
+    done.wait()
+    assert not process_alive(done.pid, start)
+
+
+def test_study_total_counts_finished_trials(tmp_path):
+    study = optuna.create_study(storage=make_storage(None, tmp_path / "s.log", TuningOptions()), study_name="t")
+    for value in (1.0, 2.0):
+        study.add_trial(optuna.trial.create_trial(value=value))
+    study.add_trial(optuna.trial.create_trial(state=TrialState.FAIL))
+    study.add_trial(optuna.trial.create_trial(state=TrialState.PRUNED))
+    trial = study.ask()  # number 4: three finished trials before it
+    assert not is_surplus(study, trial, 4)
+    assert is_surplus(study, trial, 3)
+    stopped = []
+    study.stop = lambda: stopped.append(True)  # type: ignore[method-assign]
+    StudyTotal(4)(study, study.trials[0])
+    assert not stopped
+    StudyTotal(3)(study, study.trials[0])
+    assert stopped
+
+
+def test_worker_seeds_differ():
+    seeds = {worker_seed(0, index, n) for index in range(4) for n in (0, 5)}
+    assert len(seeds) == 8
+
+
+def test_completed_trial_errors(tmp_path):
+    study = optuna.create_study(storage=make_storage(None, tmp_path / "s.log", TuningOptions()), study_name="t")
+    study.add_trial(optuna.trial.create_trial(value=1.0))
+    study.add_trial(optuna.trial.create_trial(state=TrialState.FAIL))
+    assert completed_trial(study, 0).value == 1.0
+    with pytest.raises(UsageError, match=r"--trial-id: no trial 7 .*trials 0 to 1"):
+        completed_trial(study, 7)
+    with pytest.raises(UsageError, match=r"--trial-id: trial 1 is FAIL, not COMPLETE \(complete trials: 0\)"):
+        completed_trial(study, 1)
+
+
+# ----------------------------------------------------------------------------------------- the command line
+
+TUNE = ["tune", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "200"]
+TRAIN = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "200"]
+
+BAD_TUNING_ARGS = [
+    ([*TUNE, "--n-trials", "0"], "argument --n-trials: must be >= 1, got 0"),
+    ([*TUNE, "--n-trials", "-3"], "argument --n-trials: must be >= 1, got -3"),
+    ([*TUNE, "--n-trials", "many"], "argument --n-trials: invalid int value: 'many'"),
+    ([*TUNE, "--n-workers", "0"], "argument --n-workers: must be >= 1, got 0"),
+    ([*TUNE, "--n-workers", "two"], "argument --n-workers: invalid int value: 'two'"),
+    ([*TUNE, "--heartbeat-interval", "0"], "argument --heartbeat-interval: must be >= 1, got 0"),
+    ([*TUNE, "--heartbeat-interval", "10", "--grace-period", "5"], "argument --grace-period: must be longer"),
+    ([*TUNE, "--max-retry", "-1"], "argument --max-retry: must be >= 0, got -1"),
+    ([*TUNE, "--n-jobs", "0"], "argument --n-jobs: must be >= 1, got 0"),
+    ([*TUNE, "--n-startup-trials", "-1"], "argument --n-startup-trials: must be >= 0, got -1"),
+    ([*TUNE, "--n-evaluations", "0"], "argument --n-evaluations: must be >= 1, got 0"),
+    ([*TUNE, "--eval-episodes", "0"], "argument --eval-episodes: must be >= 1, got 0"),
+    ([*TUNE, "--max-total-trials", "0"], "argument --max-total-trials: must be >= 1, got 0"),
+    (["tune", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "0"], "argument -n/--n-timesteps: must be >= 1"),
+    ([*TUNE, "--study-name", " "], "argument --study-name: must not be empty"),
+    ([*TUNE, "--storage", "study.db"], "argument --storage: 'study.db' is neither a journal file"),
+    ([*TUNE, "--storage", "sqlite:///s.db", "--n-workers", "2"], "argument --storage: SQLite is not for parallel"),
+    ([*TUNE, "--storage", "postgresql://u:secret@127.0.0.1:1/db"], "argument --storage: cannot open postgresql://u:***@"),
+    ([*TUNE, "--sampler", "bogus"], "argument --sampler: invalid choice: 'bogus'"),
+    ([*TUNE, "--trial-id", "0"], "argument --trial-id: it trains with a stored trial, it cannot be used with -optimize"),
+    ([*TRAIN, "--trial-id", "99"], "argument --trial-id: no trial 99 in study 'ar_ddpg_Pendulum-v1' (it has trials 0 to 2)"),
+    ([*TRAIN, "--trial-id", "-1"], "argument --trial-id: must be >= 0, got -1"),
+    ([*TRAIN, "--trial-id", "1"], "argument --trial-id: trial 1 is FAIL, not COMPLETE (complete trials: 0, 2)"),
+    ([*TRAIN, "--trial-id", "0", "--study-name", "nope"], "argument --study-name: no study 'nope' in"),
+    ([*TRAIN, "--resume", "no_such_run"], "argument --resume: no checkpoint in 'no_such_run'"),
+    ([*TRAIN, "--keep-checkpoints", "0"], "argument --keep-checkpoints: must be >= 1, got 0"),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), BAD_TUNING_ARGS, ids=[" ".join(a[1][:60].split()) for a in BAD_TUNING_ARGS])
+def test_bad_tuning_arguments_are_one_line_errors(argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "folder.log").mkdir()
+    journal = tmp_path / "logs" / "ar_ddpg" / "optuna.log"
+    study = optuna.create_study(
+        storage=make_storage(None, journal, TuningOptions()), study_name="ar_ddpg_Pendulum-v1", direction="maximize"
+    )
+    for state in (TrialState.COMPLETE, TrialState.FAIL, TrialState.COMPLETE):
+        value = 1.0 if state == TrialState.COMPLETE else None
+        study.add_trial(optuna.trial.create_trial(state=state, value=value, params={}, distributions={}))
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert message in lines[0], err
+    assert lines[0].startswith(f"sb3-robust {argv[0]}: error: ")
+    assert "secret" not in err
+    assert not (tmp_path / "logs" / "ar_ddpg" / "Pendulum-v1_1").exists() or argv[0] == "train"
+
+
+def test_storage_that_is_a_folder(tmp_path):
+    with pytest.raises(UsageError, match="argument --storage: .* is a folder"):
+        make_storage(str(tmp_path), tmp_path / "x.log", TuningOptions())

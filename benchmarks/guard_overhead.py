@@ -13,7 +13,9 @@ time; the ratio is with guard / without, per round, and every figure is the medi
 
 The guard's own costs are also timed directly, on the same model and a real step's locals: its per-step input check,
 its after-``train()`` check of the logged values (once per rollout: every step for TD3, every 256 steps for PPO) and
-one scan of the policy's parameters (every 1000 steps by default).
+one scan of the policy's parameters (every 1000 steps by default); their sum per env step, times the steps/s without
+the guard, is the estimated overhead: a figure that holds on a busy machine, where the learn() ratio's noise (a few
+percent per round) is larger than the guard's cost.
 
 Usage::
 
@@ -125,6 +127,12 @@ def run(algo: str, rounds: int, steps: int, batch_size: int, net_arch: list[int]
         for name in order:
             rates[name].append(_learn_rate(models[name], steps, guard=name == "with"))
     ratios = [with_ / without for with_, without in zip(rates["with"], rates["without"], strict=True)]
+    costs = guard_costs(models["with"])
+    # the guard's cost per env step from its timed parts: the input check every step, the logged values once per
+    # rollout (train_freq steps off-policy, n_steps on-policy), a parameter scan every 1000 steps
+    model = models["with"]
+    rollout = getattr(model, "n_steps", None) or model.train_freq.frequency
+    per_step_us = costs["input_check_us"] + costs["logged_values_check_us"] / rollout + costs["parameter_scan_us"] / 1000
     return {
         "algo": algo,
         "env": env_id,
@@ -134,22 +142,26 @@ def run(algo: str, rounds: int, steps: int, batch_size: int, net_arch: list[int]
         "median_steps_per_s_without": statistics.median(rates["without"]),
         "median_steps_per_s_with": statistics.median(rates["with"]),
         "median_ratio": statistics.median(ratios),
-        **guard_costs(models["with"]),
+        **costs,
+        "steps_per_rollout": rollout,
+        "guard_us_per_step": per_step_us,
+        "estimated_overhead": per_step_us * 1e-6 * statistics.median(rates["without"]),
     }
 
 
 def markdown_table(results: list[dict[str, Any]]) -> str:
     lines = [
         "| algo | env | steps/s without | steps/s with guard | ratio (median) | ratio min–max | input check µs/step "
-        "| logged-values check µs | parameter scan µs |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| logged-values check µs | parameter scan µs | guard µs/step | estimated overhead |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:
         lines.append(
             f"| {r['algo']} | {r['env']} | {r['median_steps_per_s_without']:.0f} | {r['median_steps_per_s_with']:.0f} "
             f"| {r['median_ratio']:.3f} | {min(r['ratios']):.3f}–{max(r['ratios']):.3f} | {r['input_check_us']:.1f} "
             f"| {r['logged_values_check_us']:.1f} ({r['n_logged_values']} values) "
-            f"| {r['parameter_scan_us']:.0f} ({r['n_parameter_tensors']} tensors) |"
+            f"| {r['parameter_scan_us']:.0f} ({r['n_parameter_tensors']} tensors) | {r['guard_us_per_step']:.1f} "
+            f"| {100 * r['estimated_overhead']:.2f}% |"
         )
     return "\n".join(lines)
 

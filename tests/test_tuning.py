@@ -38,9 +38,7 @@ from sb3_robust.zoo.tuning import (
 )
 
 WORKER = Path(__file__).parent / "tuning_worker.py"
-POSTGRES_URL = os.environ.get(
-    "SB3_ROBUST_POSTGRES_URL", "postgresql://sb3_robust:sb3_robust@127.0.0.1:5432/sb3_robust"
-)
+POSTGRES_URL = os.environ.get("SB3_ROBUST_POSTGRES_URL", "postgresql://sb3_robust:sb3_robust@127.0.0.1:5432/sb3_robust")
 
 
 @pytest.fixture(scope="module")
@@ -288,5 +286,79 @@ def test_bad_tuning_arguments_are_one_line_errors(argv, message, tmp_path, monke
 
 
 def test_storage_that_is_a_folder(tmp_path):
-    with pytest.raises(UsageError, match="argument --storage: .* is a folder"):
+    with pytest.raises(UsageError, match=r"argument --storage: .* is a folder"):
         make_storage(str(tmp_path), tmp_path / "x.log", TuningOptions())
+
+
+def _running_trial_of_a_worker(journal: Path, study_name: str, timeout: float = 120.0) -> tuple[int, int]:
+    """Wait for a RUNNING trial that a worker has claimed; return (trial number, worker pid)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if journal.is_file():
+            try:
+                study = optuna.load_study(study_name=study_name, storage=make_storage(str(journal), journal, TuningOptions()))
+            except KeyError:
+                study = None
+            for trial in study.get_trials(states=(TrialState.RUNNING,)) if study else []:
+                if WORKER_ATTR in trial.user_attrs:
+                    return trial.number, int(trial.user_attrs[WORKER_ATTR].rsplit(":", 1)[1])
+        time.sleep(0.2)
+    raise AssertionError("no worker started a trial in time")
+
+
+def test_cli_tune_with_two_workers_survives_a_killed_worker(tmp_path):
+    """``sb3-robust tune --n-workers 2``: one worker is SIGKILLed mid-trial; the other retries its trial, the study
+    reaches --n-trials, the launcher says which worker died, the report is written; a rerun adds no trial."""
+    from helpers import _cli, explain
+
+    argv = [
+        "tune",
+        "--algo",
+        "a2c",
+        "--env",
+        "CartPole-v1",
+        "-n",
+        "1000",
+        "--n-trials",
+        "3",
+        "--eval-episodes",
+        "1",
+        "--n-evaluations",
+        "1",
+        "--seed",
+        "3",
+        "-f",
+        "logs",
+    ]
+    env = dict(os.environ, MPLBACKEND="Agg", OMP_NUM_THREADS="1")
+    launcher = subprocess.Popen(
+        [*_cli(), *argv, "--n-workers", "2"], cwd=tmp_path, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    journal = tmp_path / "logs" / "a2c" / "optuna.log"
+    killed, pid = _running_trial_of_a_worker(journal, "a2c_CartPole-v1")
+    os.kill(pid, signal.SIGKILL)
+    out, err = launcher.communicate(timeout=300)
+    assert launcher.returncode == 1, f"{out[-3000:]}\n{err[-3000:]}"
+    assert "was killed by SIGKILL; rerun the same command to finish the study" in err
+    study = _study(make_storage(str(journal), journal, TuningOptions()), "a2c_CartPole-v1")
+    trials = study.get_trials()
+    assert trials[killed].state == TrialState.FAIL
+    retry = [t for t in trials if t.system_attrs.get("failed_trial") == killed]
+    assert len(retry) == 1 and retry[0].state == TrialState.COMPLETE and retry[0].params == trials[killed].params
+    assert len(study.get_trials(states=(TrialState.COMPLETE, TrialState.PRUNED))) == 3
+    assert not study.get_trials(states=(TrialState.RUNNING, TrialState.WAITING))
+    seeds = {t.user_attrs.get("sampler_seed") for t in trials if WORKER_ATTR in t.user_attrs}
+    assert len(seeds) == 2  # each worker its own sampler seed
+    report = tmp_path / "logs" / "a2c" / "report_a2c_CartPole-v1"
+    for name in ("trials.csv", "best_trial.yml", "summary.md", "optimization_history.png", "param_importances.png"):
+        assert (report / name).stat().st_size > 0, name
+    import yaml
+
+    best = yaml.safe_load((report / "best_trial.yml").read_text())
+    assert best["number"] == study.best_trial.number and best["value"] == pytest.approx(study.best_trial.value)
+    assert f"--trial-id {study.best_trial.number}" in (report / "summary.md").read_text()
+    # --n-trials is the study's total: the same command again runs no trial
+    rerun = subprocess.run([*_cli(), *argv], cwd=tmp_path, env=env, text=True, capture_output=True, timeout=300)
+    assert rerun.returncode == 0, explain(rerun)
+    assert "3 of 3 trials finished" in rerun.stdout, explain(rerun)
+    assert len(_study(make_storage(str(journal), journal, TuningOptions()), "a2c_CartPole-v1").trials) == len(trials)

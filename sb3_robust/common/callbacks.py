@@ -9,8 +9,9 @@ on_policy_algorithm.py, SB3 2.x) hands every callback in ``self.locals`` after `
 wrong, the actions sent to the env (``clipped_actions`` on-policy, ``actions`` off-policy), to tell a diverged policy
 from a broken env. The step's transition is stored after the callback returns, so a non-finite input is never trained
 on. The losses are the ``train/`` values the algorithm's ``train()`` recorded with ``self.logger.record``, which the
-logger keeps in ``logger.name_to_value`` until its next dump; every SB3 algorithm dumps after
-``on_rollout_start``, so they are read there (after the previous ``train()``) and at the end of training.
+logger keeps in ``logger.name_to_value`` until its next dump; SB3 dumps after ``on_rollout_start`` (off-policy within
+the rollout, at an episode's end; on-policy between the rollout and ``train()``), so they are read there, after the
+previous ``train()``, and at the end of training.
 """
 
 from __future__ import annotations
@@ -137,7 +138,7 @@ class DivergenceGuard(BaseCallback):
 
         model = TD3("MlpPolicy", "Pendulum-v1", learning_rate=1e10)
         model.learn(1000, callback=DivergenceGuard())
-        # DivergenceError: train/critic_loss became inf at step 102 (update 1, also non-finite:
+        # DivergenceError: train/critic_loss became inf at step 102 (update 2, also non-finite:
         # train/actor_loss=nan): the learning rate (1e+10, train/learning_rate) may be too high
 
     The guard only reads: it draws no random numbers and changes nothing, so a run with it trains exactly as the

@@ -52,6 +52,10 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'sb3_robust.zoo' has no attribute {name!r}")
 
 
+class UsageError(ValueError):
+    """A bad command-line argument: the ``sb3-robust`` CLI prints the message on one line and exits with status 2."""
+
+
 def config_path(algo: str) -> Path:
     """
     Path of the shipped rl-zoo config ``zoo_configs/<algo>.yml``.
@@ -86,4 +90,4 @@ def register_zoo() -> None:
     rl_zoo3.train.ExperimentManager = RobustExperimentManager
 
 
-__all__ = ["ALGOS", "ALGO_CLASSES", "config_path", "register_zoo"]  # ALGOS: served by the module __getattr__
+__all__ = ["ALGOS", "ALGO_CLASSES", "UsageError", "config_path", "register_zoo"]  # ALGOS: served by the module __getattr__

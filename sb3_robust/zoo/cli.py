@@ -182,7 +182,7 @@ def _resume_argv(argv: list[str], run: str) -> list[str]:
     :raises UsageError: for a folder with no checkpoint, a checkpoint of another algorithm, or ``-i`` given too
     """
     from sb3_robust.common.checkpoints import MODEL_FILE, latest_checkpoint, read_checkpoint_state
-    from sb3_robust.zoo.tuning import UsageError
+    from sb3_robust.zoo import UsageError
 
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("--algo", default="ppo")
@@ -317,7 +317,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         parser.error(f"unknown command {command!r} (choose from {', '.join(COMMANDS)})")
     # Importing sb3_robust (done above, for its version) registers its Gymnasium environments (DoubleIntegrator-v0)
     os.environ.setdefault("MPLBACKEND", "Agg")
-    from sb3_robust.zoo.tuning import UsageError
+    from sb3_robust.zoo import UsageError
 
     try:
         if command == "train":
@@ -338,8 +338,8 @@ def _train(argv: list[str]) -> None:
 
     :param argv: the arguments
     """
+    from sb3_robust.zoo import UsageError
     from sb3_robust.zoo.experiment import RunOptions, run_options
-    from sb3_robust.zoo.tuning import UsageError
 
     ours, rest = _train_options(argv)
     if ours.keep_checkpoints < 1:

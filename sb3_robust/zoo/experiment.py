@@ -128,6 +128,10 @@ class AtomicEvalCallback(EvalCallback):
     """
     SB3's ``EvalCallback`` whose ``best_model.zip`` is written atomically, whatever the algorithm (SB3's zoo
     algorithms write theirs in place).
+
+    :param args: SB3's ``EvalCallback`` arguments
+    :param best_model_save_path: the folder of ``best_model.zip`` (``None``: not saved)
+    :param kwargs: SB3's ``EvalCallback`` keyword arguments
     """
 
     def __init__(self, *args: Any, best_model_save_path: str | None = None, **kwargs: Any) -> None:
@@ -442,16 +446,24 @@ class RobustExperimentManager(ExperimentManager):
         print(f"Resuming from {self.checkpoint} at step {model.num_timesteps}: {max(remaining, 0)} steps to go")
         if remaining <= 0:
             return
-        original = model.learn
-
-        def learn(total_timesteps: int, **kwargs: Any) -> BaseAlgorithm:
-            return original(remaining, reset_num_timesteps=False, **kwargs)
-
-        model.learn = learn  # type: ignore[method-assign]
+        # rl_zoo3's learn() (rl_zoo3/exp_manager.py, 2.9.2) with the budget left and reset_num_timesteps=False
+        kwargs: dict[str, Any] = {}
+        if self.log_interval > -1:
+            kwargs["log_interval"] = self.log_interval
+        elif self.log_interval < -1:
+            kwargs["log_interval"] = None
+        if self.callbacks:
+            kwargs["callback"] = self.callbacks
         try:
-            super().learn(model)
+            model.learn(remaining, reset_num_timesteps=False, **kwargs)
+        except KeyboardInterrupt:
+            pass  # as rl_zoo3: the model is saved
         finally:
-            del model.learn
+            if self.callbacks:
+                self.callbacks[0].on_training_end()
+            assert model.env is not None
+            with contextlib.suppress(EOFError):
+                model.env.close()
 
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: Any) -> BaseAlgorithm:
         model = super()._load_pretrained_agent(hyperparams, env)

@@ -37,6 +37,8 @@ from optuna.storages._heartbeat import BaseHeartbeat
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import FrozenTrial, TrialState
 
+from sb3_robust.zoo import UsageError
+
 #: trial system attribute holding the worker's heartbeat (see :class:`JournalHeartbeatStorage`)
 HEARTBEAT_ATTR = "sb3_robust:heartbeat"
 #: trial user attributes set by a worker
@@ -46,10 +48,6 @@ SURPLUS_ATTR = "surplus"
 DIVERGED_ATTR = "diverged"
 #: trial states that count towards the study total
 FINISHED_STATES = (TrialState.COMPLETE, TrialState.PRUNED)
-
-
-class UsageError(ValueError):
-    """A bad command-line argument: the CLI prints the message on one line and exits with status 2."""
 
 
 @dataclass

@@ -6,16 +6,16 @@ set -euo pipefail
 USER_NAME=sb3_robust
 DB_NAME=sb3_robust
 if ! command -v pg_lsclusters > /dev/null; then
-    apt-get update -q
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -q postgresql > /dev/null
+    apt-get update -q >&2
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q postgresql >&2
 fi
 read -r VERSION CLUSTER <<< "$(pg_lsclusters --no-header | awk 'NR == 1 {print $1, $2}')"
 if [ -z "${VERSION:-}" ]; then
     VERSION="$(ls /usr/lib/postgresql | sort -V | tail -n 1)"
     CLUSTER=main
-    pg_createcluster "$VERSION" "$CLUSTER" > /dev/null
+    pg_createcluster "$VERSION" "$CLUSTER" >&2
 fi
-pg_ctlcluster "$VERSION" "$CLUSTER" start 2> /dev/null || true
+pg_ctlcluster "$VERSION" "$CLUSTER" start >&2 2> /dev/null || true
 for _ in $(seq 60); do
     pg_isready -q -h 127.0.0.1 -p 5432 && break
     sleep 0.5

@@ -15,25 +15,25 @@ from typing import Any
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """
-        A temporary path in the folder of ``path`` to write to; on success it replaces ``path`` in one step
-        (``os.replace``), on an exception it is removed and ``path`` is left as it was.
+    A temporary path in the folder of ``path`` to write to; on success it replaces ``path`` in one step
+    (``os.replace``), on an exception it is removed and ``path`` is left as it was.
 
-        Example:
-            >>> from pathlib import Path
-            >>> import tempfile
-    import warnings
-            >>> target = Path(tempfile.mkdtemp()) / "table.csv"
-            >>> with atomic_path(target) as tmp:
-            ...     _ = tmp.write_text("a,b\\n1,2\\n")
-            >>> target.read_text()
-            'a,b\\n1,2\\n'
+    Example:
+        >>> from pathlib import Path
+        >>> import tempfile
+        >>> target = Path(tempfile.mkdtemp()) / "table.csv"
+        >>> with atomic_path(target) as tmp:
+        ...     _ = tmp.write_text("a,b\\n1,2\\n")
+        >>> target.read_text()
+        'a,b\\n1,2\\n'
 
-        The file gets the permissions a plain ``open(path, "w")`` would give it (``0o666`` less the umask), not
-        ``mkstemp``'s owner-only ``0o600``.
+    The file gets the permissions a plain ``open(path, "w")`` would give it (``0o666`` less the umask), not
+    ``mkstemp``'s owner-only ``0o600``.
 
-        :param path: the file to write
-        :return: a context manager yielding the temporary path (same folder, same suffix, so writers that infer the
-            format from the suffix, like matplotlib's ``savefig``, keep working)
+    :param path: the file to write
+    :return: a context manager yielding the temporary path, a hidden file ``.<name>-XXXX<suffix>`` (same folder,
+        same suffix, none for a target without one, so writers that infer the
+        format from the suffix, like matplotlib's ``savefig``, keep working)
     """
     target = Path(path)
     # ".name-XXXX.suffix": a hidden file whose suffix is the target's (none for a target without one)

@@ -241,3 +241,49 @@ def test_best_model_is_saved_atomically(tmp_path, monkeypatch):
         model.learn(50, callback=callback, reset_num_timesteps=False)
     assert best.read_bytes() == saved
     assert sorted(p.name for p in tmp_path.iterdir()) == ["best_model.zip"]
+
+
+def test_cli_train_stops_on_divergence(tmp_path):
+    """``sb3-robust train`` with an exploding learning rate: one line naming the loss, status 1, no model saved."""
+    from helpers import run_cli
+
+    argv = [
+        "train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "400", "--eval-freq", "-1", "-f", "logs",
+        "--seed", "0", "-params", "policy_kwargs:dict(net_arch=[16])", "learning_starts:100", "learning_rate:1e10",
+    ]  # fmt: skip
+    result = run_cli(argv, tmp_path)
+    assert result.returncode == 1, explain(result)
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("sb3-robust train: stopped, the run diverged: train/"), explain(result)
+    assert "became" in last and "learning rate" in last, last
+    assert not (tmp_path / "logs" / "ar_ddpg" / "Pendulum-v1_1" / "Pendulum-v1.zip").exists()
+    # without the guard it trains on to the end, on NaN weights
+    result = run_cli([*argv, "--no-divergence-guard"], tmp_path)
+    assert result.returncode == 0, explain(result)
+    from sb3_robust import ActionRobustDDPG
+
+    weights = ActionRobustDDPG.load(tmp_path / "logs" / "ar_ddpg" / "Pendulum-v1_2" / "Pendulum-v1.zip").policy.parameters()
+    assert not all(th.isfinite(p).all() for p in weights)
+
+
+def test_diverging_trial_is_pruned(tmp_path, monkeypatch):
+    """In a trial, a DivergenceError prunes the trial with its message, and the guard was among the callbacks."""
+    import optuna
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    from sb3_robust.common.callbacks import DivergenceError
+
+    seen = []
+
+    def diverging(self, trial):
+        seen.append(list(self.specified_callbacks))
+        raise DivergenceError("train/critic_loss became nan at step 9", "train/critic_loss", float("nan"), 9)
+
+    monkeypatch.setattr(ExperimentManager, "objective", diverging)
+    manager = _manager(tmp_path, optimize_hyperparameters=True)
+    trial = optuna.create_study().ask()
+    with pytest.raises(optuna.TrialPruned, match="critic_loss became nan"):
+        manager.objective(trial)
+    assert seen == [["sb3_robust.common.callbacks.DivergenceGuard"]]
+    assert trial.user_attrs["diverged"].startswith("train/critic_loss became nan")
+    assert manager.specified_callbacks == []  # restored

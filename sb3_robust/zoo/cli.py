@@ -347,7 +347,14 @@ def _train(argv: list[str]) -> None:
     if ours.resume is not None:
         rest = _resume_argv(rest, ours.resume)
     run_options(RunOptions(divergence_guard=not ours.no_divergence_guard, keep_checkpoints=ours.keep_checkpoints))
-    _run_zoo("train", _with_default_config(rest))
+    from sb3_robust.common.callbacks import DivergenceError
+
+    try:
+        _run_zoo("train", _with_default_config(rest))
+    except DivergenceError as error:
+        # The run stops and saves no model: the last --save-freq checkpoint is the last good state
+        print(f"{PROG} train: stopped, the run diverged: {error}", file=sys.stderr)
+        sys.exit(1)
 
 
 def _tune(argv: list[str]) -> None:

@@ -196,6 +196,10 @@ def test_resumable_checkpoint_frequency_and_keep(tmp_path):
         ResumableCheckpoint(save_freq=0, save_path=tmp_path)
     with pytest.raises(ValueError, match="keep"):
         save_checkpoint(model, tmp_path, keep=0)
+    with pytest.raises(TypeError, match="save_path must be a path, got None"):
+        ResumableCheckpoint(save_freq=10, save_path=None)
+    with pytest.raises(TypeError, match="save_freq"):
+        ResumableCheckpoint(save_freq="10", save_path=tmp_path)
 
 
 def _manager(tmp_path: Path, **kwargs) -> RobustExperimentManager:

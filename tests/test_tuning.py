@@ -362,3 +362,16 @@ def test_cli_tune_with_two_workers_survives_a_killed_worker(tmp_path):
     assert rerun.returncode == 0, explain(rerun)
     assert "3 of 3 trials finished" in rerun.stdout, explain(rerun)
     assert len(_study(make_storage(str(journal), journal, TuningOptions()), "a2c_CartPole-v1").trials) == len(trials)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"heartbeat_interval": 0}, ValueError, "heartbeat_interval"),
+        ({"heartbeat_interval": 1.5}, TypeError, "heartbeat_interval"),
+        ({"heartbeat_interval": 5, "grace_period": 5}, ValueError, "grace_period"),
+    ],
+)
+def test_journal_storage_checks_its_arguments(tmp_path, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        JournalHeartbeatStorage(tmp_path / "s.log", **kwargs)

@@ -204,6 +204,8 @@ class ResumableCheckpoint(BaseCallback):
     ) -> None:
         super().__init__(verbose=verbose)
         self.save_freq = check_int("save_freq", save_freq, low=1)
+        if not isinstance(save_path, (str, os.PathLike)):
+            raise TypeError(f"save_path must be a path, got {save_path!r}")
         self.save_path = Path(save_path)
         self.env_name = check_str("env_name", env_name)
         self.keep = check_int("keep", keep, low=1)

@@ -37,6 +37,7 @@ from optuna.storages._heartbeat import BaseHeartbeat
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import FrozenTrial, TrialState
 
+from sb3_robust.common.checks import check_int
 from sb3_robust.zoo import UsageError
 
 #: trial system attribute holding the worker's heartbeat (see :class:`JournalHeartbeatStorage`)
@@ -173,6 +174,9 @@ class JournalHeartbeatStorage(JournalStorage, BaseHeartbeat):
         grace_period: int | None = None,
         heartbeat_stale_trial_callback: Callable[[optuna.Study, FrozenTrial], None] | None = None,
     ) -> None:
+        check_int("heartbeat_interval", heartbeat_interval, low=1)
+        if grace_period is not None:
+            check_int("grace_period", grace_period, low=heartbeat_interval + 1)
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         super().__init__(JournalFileBackend(str(path)))
         self.path = Path(path)

@@ -28,7 +28,7 @@ from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import ALGOS
 from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from sb3_robust.common.callbacks import DivergenceError, DivergenceGuard
 from sb3_robust.common.checkpoints import STATE_FILE, ResumableCheckpoint, read_checkpoint_state
@@ -40,6 +40,7 @@ from sb3_robust.zoo.tuning import (
     completed_trial,
     load_existing_study,
     make_storage,
+    mask_url,
     n_finished,
     run_study,
     safe_name,
@@ -254,8 +255,6 @@ class RobustExperimentManager(ExperimentManager):
 
     def _storage_label(self) -> str:
         """The storage as messages name it."""
-        from sb3_robust.zoo.tuning import mask_url
-
         if self.storage_given is None:
             return str(Path(self.log_folder) / self.algo / "optuna.log")
         return mask_url(self.storage_given)
@@ -415,7 +414,6 @@ class RobustExperimentManager(ExperimentManager):
             )
         if self.options.divergence_guard and not self.optimize_hyperparameters:
             self.callbacks.append(DivergenceGuard())
-        assert not any(type(callback) is CheckpointCallback for callback in self.callbacks)
 
     def _atomic_eval_callback(self, callback: EvalCallback) -> AtomicEvalCallback:
         """The same evaluation, saving its best model and statistics atomically."""

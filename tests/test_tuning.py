@@ -146,12 +146,13 @@ def test_postgres_kill_one_of_two_workers(tmp_path, postgres_url):
     name = f"kill-{uuid.uuid4().hex[:8]}"
     markers = tmp_path / "markers"
     markers.mkdir()
-    a = _worker(postgres_url, name, 6, markers, grace=3)
-    b = _worker(postgres_url, name, 6, markers, grace=3)
+    # heartbeat 1 s, grace 6 s: a live worker slowed by a loaded machine is not taken for dead
+    a = _worker(postgres_url, name, 6, markers, grace=6)
+    b = _worker(postgres_url, name, 6, markers, grace=6)
     try:
         killed = _kill_in_trial(a, markers, n_started=2)
         _finish(b)
-        storage = make_storage(postgres_url, "unused.log", TuningOptions(heartbeat_interval=1, grace_period=3))
+        storage = make_storage(postgres_url, "unused.log", TuningOptions(heartbeat_interval=1, grace_period=6))
         _check_after_kill(_study(storage, name), 6, killed, a.pid)
     finally:
         optuna.delete_study(study_name=name, storage=postgres_url)
@@ -183,6 +184,36 @@ def test_journal_heartbeat_records_the_worker(tmp_path):
     # a heartbeat copied from another trial (a retry not yet beating) is not this trial's
     storage.set_trial_system_attr(trial._trial_id, HEARTBEAT_ATTR, {**beat, "pid": 2**22 + 1, "trial_id": -5})
     assert storage._get_stale_trial_ids(study._study_id) == []
+
+
+@pytest.mark.parametrize("queued", [False, True], ids=["new", "queued retry"])
+def test_a_trial_beats_before_its_objective_runs(tmp_path, queued):
+    """A worker killed right after it takes a trial (before optuna's heartbeat thread beats) leaves a trial that
+    is stale at once, not only a grace period (3 minutes by default) after its start."""
+    path = tmp_path / "s.log"
+    storage = JournalHeartbeatStorage(path)
+    study = optuna.create_study(storage=storage, study_name="early")
+    if queued:
+        study.enqueue_trial({"x": 1.0})
+    child = (
+        "import os, sys, warnings, optuna\n"
+        "from sb3_robust.zoo.tuning import JournalHeartbeatStorage\n"
+        "warnings.simplefilter('ignore')\n"
+        "study = optuna.load_study(study_name='early', storage=JournalHeartbeatStorage(sys.argv[1]))\n"
+        "study.ask()\n"
+        "print(os.getpid(), flush=True)\n"
+        "os._exit(0)  # dies holding the trial, before any heartbeat thread\n"
+    )
+    done = subprocess.run([sys.executable, "-c", child, str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    (trial,) = study.get_trials(states=(TrialState.RUNNING,))
+    beat = trial.system_attrs[HEARTBEAT_ATTR]
+    assert (beat["trial_id"], beat["pid"]) == (trial._trial_id, int(done.stdout))
+    assert storage._get_stale_trial_ids(study._study_id) == [trial._trial_id]
+    # a trial added in another state (a finished one, or one queued for later) gets no heartbeat
+    study.add_trial(optuna.trial.create_trial(value=1.0))
+    study.enqueue_trial({"x": 2.0})
+    assert [HEARTBEAT_ATTR in t.system_attrs for t in study.trials[-2:]] == [False, False]
 
 
 def test_process_liveness():

@@ -154,11 +154,12 @@ class JournalHeartbeatStorage(JournalStorage, BaseHeartbeat):
 
     Every ``heartbeat_interval`` seconds, optuna's heartbeat thread of a running trial calls
     :meth:`record_heartbeat`, which stores the worker (this host, the process id and its start time) and the time
-    in the trial's system attribute ``sb3_robust:heartbeat``. A RUNNING trial is stale when its worker ran on this
-    host and is gone, or its last heartbeat is older than ``grace_period``; a trial that has not yet beaten is
-    judged by its start time. Before each trial every worker runs optuna's ``fail_stale_trials``, which marks the
-    stale trials FAIL (one worker wins; the journal rejects the others' update) and passes each to
-    ``heartbeat_stale_trial_callback``.
+    in the trial's system attribute ``sb3_robust:heartbeat``. The first heartbeat is recorded as soon as this
+    process creates the trial or takes it from the queue, before the objective runs. A RUNNING trial is stale when
+    its worker ran on this host and is gone, or its last heartbeat is older than ``grace_period``; a trial with no
+    heartbeat of its own (a plain optuna worker's) is judged by its start time. Before each trial every worker runs
+    optuna's ``fail_stale_trials``, which marks the stale trials FAIL (one worker wins; the journal rejects the
+    others' update) and passes each to ``heartbeat_stale_trial_callback``.
 
     :param path: the journal file (its folder is created)
     :param heartbeat_interval: seconds between heartbeats (each is a line in the journal)
@@ -193,6 +194,36 @@ class JournalHeartbeatStorage(JournalStorage, BaseHeartbeat):
         """
         beat = {"host": HOST, "pid": os.getpid(), "start": self._start, "time": time.time(), "trial_id": trial_id}
         self.set_trial_system_attr(trial_id, HEARTBEAT_ATTR, beat)
+
+    def create_new_trial(self, study_id: int, template_trial: FrozenTrial | None = None) -> int:
+        """
+        Create a trial; a RUNNING one gets its first heartbeat at once, before the objective runs.
+
+        Optuna's heartbeat thread beats concurrently with the objective, so a worker killed early in a trial could
+        leave a RUNNING trial with no heartbeat, stale only ``grace_period`` after its start.
+
+        :param study_id: the study's storage id
+        :param template_trial: the trial to copy (``None``: a new RUNNING trial)
+        :return: the trial's storage id
+        """
+        trial_id = super().create_new_trial(study_id, template_trial)
+        if template_trial is None or template_trial.state == TrialState.RUNNING:
+            self.record_heartbeat(trial_id)
+        return trial_id
+
+    def set_trial_state_values(self, trial_id: int, state: TrialState, values: Sequence[float] | None = None) -> bool:
+        """
+        Set a trial's state (and values); a trial this process takes to RUNNING (a queued retry) beats at once.
+
+        :param trial_id: the trial's storage id
+        :param state: the new state
+        :param values: the objective values of a finished trial
+        :return: whether the state was set (``False``: another worker took the trial first)
+        """
+        changed = super().set_trial_state_values(trial_id, state, values)
+        if changed and state == TrialState.RUNNING:
+            self.record_heartbeat(trial_id)
+        return changed
 
     def _get_stale_trial_ids(self, study_id: int) -> list[int]:
         now = time.time()

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import optuna
 import pytest
-from optuna.trial import TrialState
+from optuna.trial import FrozenTrial, TrialState
 
 from sb3_robust.zoo import cli
 from sb3_robust.zoo.tuning import (
@@ -186,34 +186,98 @@ def test_journal_heartbeat_records_the_worker(tmp_path):
     assert storage._get_stale_trial_ids(study._study_id) == []
 
 
+_DIE_AFTER_ASK = (
+    "import os, sys, warnings, optuna\n"
+    "from sb3_robust.zoo.tuning import TuningOptions, make_storage\n"
+    "warnings.simplefilter('ignore')\n"
+    "storage = make_storage(sys.argv[1], sys.argv[1], TuningOptions(heartbeat_interval=1, grace_period=2))\n"
+    "optuna.load_study(study_name=sys.argv[2], storage=storage).ask()\n"
+    "print(os.getpid(), flush=True)\n"
+    "os._exit(0)  # dies holding the trial, before any heartbeat thread\n"
+)
+
+
+def _die_after_ask(storage: str, study: optuna.Study, queued: bool) -> tuple[FrozenTrial, int]:
+    """A process takes a trial of ``study`` (a new one, or the queued one) and dies at once; return the trial, pid."""
+    if queued:
+        study.enqueue_trial({"x": 1.0})
+    done = subprocess.run(
+        [sys.executable, "-c", _DIE_AFTER_ASK, storage, study.study_name], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    (trial,) = study.get_trials(states=(TrialState.RUNNING,))
+    assert trial.system_attrs.get("fixed_params", {}) == ({"x": 1.0} if queued else {})
+    return trial, int(done.stdout)
+
+
 @pytest.mark.parametrize("queued", [False, True], ids=["new", "queued retry"])
 def test_a_trial_beats_before_its_objective_runs(tmp_path, queued):
     """A worker killed right after it takes a trial (before optuna's heartbeat thread beats) leaves a trial that
     is stale at once, not only a grace period (3 minutes by default) after its start."""
-    path = tmp_path / "s.log"
+    path = str(tmp_path / "s.log")
     storage = JournalHeartbeatStorage(path)
     study = optuna.create_study(storage=storage, study_name="early")
-    if queued:
-        study.enqueue_trial({"x": 1.0})
-    child = (
-        "import os, sys, warnings, optuna\n"
-        "from sb3_robust.zoo.tuning import JournalHeartbeatStorage\n"
-        "warnings.simplefilter('ignore')\n"
-        "study = optuna.load_study(study_name='early', storage=JournalHeartbeatStorage(sys.argv[1]))\n"
-        "study.ask()\n"
-        "print(os.getpid(), flush=True)\n"
-        "os._exit(0)  # dies holding the trial, before any heartbeat thread\n"
-    )
-    done = subprocess.run([sys.executable, "-c", child, str(path)], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    (trial,) = study.get_trials(states=(TrialState.RUNNING,))
+    trial, pid = _die_after_ask(path, study, queued)
     beat = trial.system_attrs[HEARTBEAT_ATTR]
-    assert (beat["trial_id"], beat["pid"]) == (trial._trial_id, int(done.stdout))
+    assert (beat["trial_id"], beat["pid"]) == (trial._trial_id, pid)
     assert storage._get_stale_trial_ids(study._study_id) == [trial._trial_id]
     # a trial added in another state (a finished one, or one queued for later) gets no heartbeat
     study.add_trial(optuna.trial.create_trial(value=1.0))
     study.enqueue_trial({"x": 2.0})
     assert [HEARTBEAT_ATTR in t.system_attrs for t in study.trials[-2:]] == [False, False]
+
+
+@pytest.mark.parametrize("queued", [False, True], ids=["new", "queued retry"])
+def test_a_postgres_trial_beats_before_its_objective_runs(postgres_url, queued):
+    """On PostgreSQL a trial with no heartbeat is never stale: a worker killed right after it takes a trial must
+    still leave one that goes stale after the grace period."""
+    options = TuningOptions(heartbeat_interval=1, grace_period=2)
+    storage = make_storage(postgres_url, "unused.log", options)
+    name = f"early-{uuid.uuid4().hex[:8]}"
+    study = optuna.create_study(storage=storage, study_name=name)
+    try:
+        trial, _ = _die_after_ask(postgres_url, study, queued)
+        deadline = time.monotonic() + 30
+        while storage._get_stale_trial_ids(study._study_id) != [trial._trial_id]:
+            assert time.monotonic() < deadline, "the dead worker's trial never went stale"
+            time.sleep(0.5)
+    finally:
+        optuna.delete_study(study_name=name, storage=storage)
+
+
+_HOLD_THE_LOCK = (
+    "import os, signal, sys, time, warnings, optuna\n"
+    "from sb3_robust.zoo.tuning import JournalHeartbeatStorage\n"
+    "warnings.simplefilter('ignore')\n"
+    "storage = JournalHeartbeatStorage('logs/a2c/optuna.log', lock_grace_period=3)  # relative, as the CLI's\n"
+    "if sys.argv[1] == 'die':\n"
+    "    optuna.create_study(storage=storage, study_name='s')\n"
+    "    storage._backend._lock.acquire()  # as in the middle of an append\n"
+    "    os.kill(os.getpid(), signal.SIGKILL)\n"
+    "start = time.monotonic()\n"
+    "optuna.load_study(study_name='s', storage=storage).add_trial(optuna.trial.create_trial(value=1.0))\n"
+    "print(time.monotonic() - start)\n"
+)
+
+
+def test_a_lock_left_by_a_killed_worker_is_broken(tmp_path):
+    """A worker killed while it appends to the journal leaves optuna's lock file behind. With the journal named by a
+    relative path (the CLI's default ``logs/<algo>/optuna.log``), the others must break it after the lock grace
+    period, not wait forever."""
+
+    def run(mode: str) -> subprocess.CompletedProcess:
+        command = [sys.executable, "-c", _HOLD_THE_LOCK, mode]
+        return subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=90)
+
+    died = run("die")
+    assert died.returncode == -signal.SIGKILL, died.stderr
+    assert (tmp_path / "logs" / "a2c" / "optuna.log.lock").is_symlink()
+    went_on = run("write")
+    assert went_on.returncode == 0, went_on.stderr
+    assert 3.0 <= float(went_on.stdout) < 30.0, went_on.stdout
+    assert not (tmp_path / "logs" / "a2c" / "optuna.log.lock").exists()
+    storage = JournalHeartbeatStorage(tmp_path / "logs" / "a2c" / "optuna.log")
+    assert [t.value for t in optuna.load_study(study_name="s", storage=storage).trials] == [1.0]
 
 
 def test_process_liveness():
@@ -322,18 +386,22 @@ def test_storage_that_is_a_folder(tmp_path):
 
 
 def _running_trial_of_a_worker(journal: Path, study_name: str, timeout: float = 120.0) -> tuple[int, int]:
-    """Wait for a RUNNING trial that a worker has claimed; return (trial number, worker pid)."""
+    """Wait for a RUNNING trial that a worker has claimed and that is training (its parameters sampled: the same
+    ones on two polls 1 s apart); return (trial number, worker pid)."""
     deadline = time.monotonic() + timeout
+    seen: dict[int, dict] = {}
     while time.monotonic() < deadline:
         if journal.is_file():
             try:
                 study = optuna.load_study(study_name=study_name, storage=make_storage(str(journal), journal, TuningOptions()))
             except KeyError:
                 study = None
-            for trial in study.get_trials(states=(TrialState.RUNNING,)) if study else []:
-                if WORKER_ATTR in trial.user_attrs:
+            running = study.get_trials(states=(TrialState.RUNNING,)) if study else []
+            for trial in running:
+                if WORKER_ATTR in trial.user_attrs and trial.params and seen.get(trial.number) == trial.params:
                     return trial.number, int(trial.user_attrs[WORKER_ATTR].rsplit(":", 1)[1])
-        time.sleep(0.2)
+            seen = {trial.number: trial.params for trial in running}
+        time.sleep(1.0)
     raise AssertionError("no worker started a trial in time")
 
 
@@ -362,13 +430,32 @@ def test_cli_tune_with_two_workers_survives_a_killed_worker(tmp_path):
         "logs",
     ]
     env = dict(os.environ, MPLBACKEND="Agg", OMP_NUM_THREADS="1")
-    launcher = subprocess.Popen(
-        [*_cli(), *argv, "--n-workers", "2"], cwd=tmp_path, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE
-    )
+    # the output goes to files, not pipes: nothing reads a pipe while the test waits, and a full pipe would stall
+    # the workers that write to it
+    out_path, err_path = tmp_path / "launcher.out", tmp_path / "launcher.err"
+    with open(out_path, "w") as out_file, open(err_path, "w") as err_file:
+        launcher = subprocess.Popen(
+            [*_cli(), *argv, "--n-workers", "2"],
+            cwd=tmp_path,
+            env=env,
+            stdout=out_file,
+            stderr=err_file,
+            start_new_session=True,
+        )
     journal = tmp_path / "logs" / "a2c" / "optuna.log"
-    killed, pid = _running_trial_of_a_worker(journal, "a2c_CartPole-v1")
-    os.kill(pid, signal.SIGKILL)
-    out, err = launcher.communicate(timeout=300)
+    try:
+        killed, pid = _running_trial_of_a_worker(journal, "a2c_CartPole-v1")
+        os.kill(pid, signal.SIGKILL)
+        launcher.wait(timeout=300)
+    finally:
+        if launcher.poll() is None:  # a hang: stop the launcher and its workers, then say where they were
+            os.killpg(launcher.pid, signal.SIGKILL)
+            launcher.wait()
+            states = [
+                t.state.name for t in _study(make_storage(str(journal), journal, TuningOptions()), "a2c_CartPole-v1").trials
+            ]
+            pytest.fail(f"the launcher did not finish; trials {states}\n{err_path.read_text()[-4000:]}")
+    out, err = out_path.read_text(), err_path.read_text()
     assert launcher.returncode == 1, f"{out[-3000:]}\n{err[-3000:]}"
     assert "was killed by SIGKILL; rerun the same command to finish the study" in err
     study = _study(make_storage(str(journal), journal, TuningOptions()), "a2c_CartPole-v1")
@@ -401,6 +488,7 @@ def test_cli_tune_with_two_workers_survives_a_killed_worker(tmp_path):
         ({"heartbeat_interval": 0}, ValueError, "heartbeat_interval"),
         ({"heartbeat_interval": 1.5}, TypeError, "heartbeat_interval"),
         ({"heartbeat_interval": 5, "grace_period": 5}, ValueError, "grace_period"),
+        ({"lock_grace_period": 0}, ValueError, "lock_grace_period"),
     ],
 )
 def test_journal_storage_checks_its_arguments(tmp_path, kwargs, error, match):

@@ -34,7 +34,7 @@ import numpy as np
 import optuna
 from optuna.storages import BaseStorage, JournalStorage, RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.storages._heartbeat import BaseHeartbeat
-from optuna.storages.journal import JournalFileBackend
+from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_robust.common.checks import check_int
@@ -147,7 +147,33 @@ def process_alive(pid: int, start: int | None) -> bool:
     return state[state.rindex(")") + 2] != "Z"
 
 
-class JournalHeartbeatStorage(JournalStorage, BaseHeartbeat):
+class FirstHeartbeatMixin:
+    """
+    Mixin for optuna storages with a heartbeat: a trial gets its first heartbeat as soon as this process creates it
+    RUNNING or takes it from the queue (``set_trial_state_values`` to RUNNING), before the objective runs.
+
+    Optuna's heartbeat thread starts with the trial and beats concurrently with the objective, so a worker killed
+    early in a trial could leave a RUNNING trial with no heartbeat: on the journal file it would be stale only a
+    grace period after its start, and ``RDBStorage`` never takes a trial with no heartbeat for stale, so it would
+    stay RUNNING forever.
+    """
+
+    def set_trial_state_values(self, trial_id: int, state: TrialState, values: Sequence[float] | None = None) -> bool:
+        """
+        Set a trial's state (and values); a trial this process takes to RUNNING (a queued retry) beats at once.
+
+        :param trial_id: the trial's storage id
+        :param state: the new state
+        :param values: the objective values of a finished trial
+        :return: whether the state was set (``False``: another worker took the trial first)
+        """
+        changed = super().set_trial_state_values(trial_id, state, values)  # type: ignore[misc]
+        if changed and state == TrialState.RUNNING:
+            self.record_heartbeat(trial_id)  # type: ignore[attr-defined]
+        return changed
+
+
+class JournalHeartbeatStorage(FirstHeartbeatMixin, JournalStorage, BaseHeartbeat):
     """
     Optuna's ``JournalStorage`` on a file, with a heartbeat, so that a worker killed mid-trial does not leave its
     trial RUNNING forever.
@@ -161,11 +187,18 @@ class JournalHeartbeatStorage(JournalStorage, BaseHeartbeat):
     optuna's ``fail_stale_trials``, which marks the stale trials FAIL (one worker wins; the journal rejects the
     others' update) and passes each to ``heartbeat_stale_trial_callback``.
 
+    The journal's lock is optuna's ``JournalFileSymlinkLock`` (so plain optuna workers can share the file), on the
+    file's absolute path: the lock is a symbolic link to the journal, and optuna's check of a lock left by a killed
+    worker follows it. With a relative path the link dangles from the journal's folder, so that check never sees
+    the lock's age: the other workers then wait forever, spinning.
+
     :param path: the journal file (its folder is created)
     :param heartbeat_interval: seconds between heartbeats (each is a line in the journal)
     :param grace_period: seconds without a heartbeat after which a trial of another host is stale
     :param heartbeat_stale_trial_callback: called with each trial failed as stale (e.g.
         ``RetryHeartbeatStaleTrialCallback``)
+    :param lock_grace_period: seconds after which a lock file left by a worker killed while it wrote to the journal
+        is broken (optuna's default: 30)
     """
 
     def __init__(
@@ -174,13 +207,17 @@ class JournalHeartbeatStorage(JournalStorage, BaseHeartbeat):
         heartbeat_interval: int = 60,
         grace_period: int | None = None,
         heartbeat_stale_trial_callback: Callable[[optuna.Study, FrozenTrial], None] | None = None,
+        lock_grace_period: int = 30,
     ) -> None:
         check_int("heartbeat_interval", heartbeat_interval, low=1)
         if grace_period is not None:
             check_int("grace_period", grace_period, low=heartbeat_interval + 1)
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        super().__init__(JournalFileBackend(str(path)))
-        self.path = Path(path)
+        check_int("lock_grace_period", lock_grace_period, low=1)
+        self.path = Path(path).absolute()
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        lock = JournalFileSymlinkLock(str(self.path), grace_period=lock_grace_period)
+        super().__init__(JournalFileBackend(str(self.path), lock_obj=lock))
+        self.lock_grace_period = lock_grace_period
         self.heartbeat_interval = heartbeat_interval
         self.grace_period = grace_period if grace_period is not None else 3 * heartbeat_interval
         self.heartbeat_stale_trial_callback = heartbeat_stale_trial_callback
@@ -197,10 +234,7 @@ class JournalHeartbeatStorage(JournalStorage, BaseHeartbeat):
 
     def create_new_trial(self, study_id: int, template_trial: FrozenTrial | None = None) -> int:
         """
-        Create a trial; a RUNNING one gets its first heartbeat at once, before the objective runs.
-
-        Optuna's heartbeat thread beats concurrently with the objective, so a worker killed early in a trial could
-        leave a RUNNING trial with no heartbeat, stale only ``grace_period`` after its start.
+        Create a trial; a RUNNING one gets its first heartbeat at once (:class:`FirstHeartbeatMixin`).
 
         :param study_id: the study's storage id
         :param template_trial: the trial to copy (``None``: a new RUNNING trial)
@@ -210,20 +244,6 @@ class JournalHeartbeatStorage(JournalStorage, BaseHeartbeat):
         if template_trial is None or template_trial.state == TrialState.RUNNING:
             self.record_heartbeat(trial_id)
         return trial_id
-
-    def set_trial_state_values(self, trial_id: int, state: TrialState, values: Sequence[float] | None = None) -> bool:
-        """
-        Set a trial's state (and values); a trial this process takes to RUNNING (a queued retry) beats at once.
-
-        :param trial_id: the trial's storage id
-        :param state: the new state
-        :param values: the objective values of a finished trial
-        :return: whether the state was set (``False``: another worker took the trial first)
-        """
-        changed = super().set_trial_state_values(trial_id, state, values)
-        if changed and state == TrialState.RUNNING:
-            self.record_heartbeat(trial_id)
-        return changed
 
     def _get_stale_trial_ids(self, study_id: int) -> list[int]:
         now = time.time()
@@ -253,8 +273,28 @@ class JournalHeartbeatStorage(JournalStorage, BaseHeartbeat):
         # pickled with the study (rl_zoo3 and users pickle studies): rebuilt from its settings
         return (
             type(self),
-            (self.path, self.heartbeat_interval, self.grace_period, self.heartbeat_stale_trial_callback),
+            (
+                self.path,
+                self.heartbeat_interval,
+                self.grace_period,
+                self.heartbeat_stale_trial_callback,
+                self.lock_grace_period,
+            ),
         )
+
+
+class HeartbeatRDBStorage(FirstHeartbeatMixin, RDBStorage):
+    """
+    Optuna's ``RDBStorage`` (PostgreSQL across machines) whose trials beat as soon as they run
+    (:class:`FirstHeartbeatMixin`): ``RDBStorage`` takes a RUNNING trial with no heartbeat for alive forever.
+    """
+
+    def _create_new_trial(self, study_id: int, template_trial: FrozenTrial | None = None) -> FrozenTrial:
+        # ``create_new_trial`` and optuna's ``_CachedStorage`` (which wraps every RDBStorage in a study) both call it
+        trial = super()._create_new_trial(study_id, template_trial)
+        if trial.state == TrialState.RUNNING:
+            self.record_heartbeat(trial._trial_id)
+        return trial
 
 
 def mask_url(url: str) -> str:
@@ -313,7 +353,7 @@ def make_storage(storage: str | None, default_path: str | os.PathLike, options: 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         try:
-            return RDBStorage(
+            return HeartbeatRDBStorage(
                 storage,
                 engine_kwargs={"pool_pre_ping": True},
                 heartbeat_interval=options.heartbeat_interval,
@@ -574,6 +614,8 @@ __all__ = [
     "SAMPLER_SEED_ATTR",
     "SURPLUS_ATTR",
     "WORKER_ATTR",
+    "FirstHeartbeatMixin",
+    "HeartbeatRDBStorage",
     "JournalHeartbeatStorage",
     "StudyTotal",
     "SurplusTrial",

@@ -24,6 +24,7 @@ from sb3_robust.zoo.tuning import (
     HEARTBEAT_ATTR,
     SURPLUS_ATTR,
     WORKER_ATTR,
+    HeartbeatRDBStorage,
     JournalHeartbeatStorage,
     StudyTotal,
     TuningOptions,
@@ -160,8 +161,12 @@ def test_postgres_kill_one_of_two_workers(tmp_path, postgres_url):
 
 def test_postgres_storage_has_a_heartbeat_and_retries(postgres_url):
     storage = make_storage(postgres_url, "unused.log", TuningOptions(heartbeat_interval=2, grace_period=7))
-    assert isinstance(storage, optuna.storages.RDBStorage)
+    assert isinstance(storage, HeartbeatRDBStorage) and isinstance(storage, optuna.storages.RDBStorage)
     assert storage.get_heartbeat_interval() == 2
+    import pickle
+
+    again = pickle.loads(pickle.dumps(storage))  # rl_zoo3 pickles the study, storage included
+    assert isinstance(again, HeartbeatRDBStorage) and again.get_heartbeat_interval() == 2
     assert isinstance(storage.get_heartbeat_stale_trial_callback(), optuna.storages.RetryHeartbeatStaleTrialCallback)
 
 

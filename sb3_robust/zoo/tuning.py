@@ -168,7 +168,7 @@ class FirstHeartbeatMixin:
         :return: whether the state was set (``False``: another worker took the trial first)
         """
         changed = super().set_trial_state_values(trial_id, state, values)  # type: ignore[misc]
-        if changed and state == TrialState.RUNNING:
+        if changed and state == TrialState.RUNNING and self.get_heartbeat_interval() is not None:  # type: ignore[attr-defined]
             self.record_heartbeat(trial_id)  # type: ignore[attr-defined]
         return changed
 
@@ -292,7 +292,7 @@ class HeartbeatRDBStorage(FirstHeartbeatMixin, RDBStorage):
     def _create_new_trial(self, study_id: int, template_trial: FrozenTrial | None = None) -> FrozenTrial:
         # ``create_new_trial`` and optuna's ``_CachedStorage`` (which wraps every RDBStorage in a study) both call it
         trial = super()._create_new_trial(study_id, template_trial)
-        if trial.state == TrialState.RUNNING:
+        if trial.state == TrialState.RUNNING and self.get_heartbeat_interval() is not None:
             self.record_heartbeat(trial._trial_id)
         return trial
 

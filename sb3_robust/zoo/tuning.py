@@ -189,8 +189,8 @@ class JournalHeartbeatStorage(FirstHeartbeatMixin, JournalStorage, BaseHeartbeat
 
     The journal's lock is optuna's ``JournalFileSymlinkLock`` (so plain optuna workers can share the file), on the
     file's absolute path: the lock is a symbolic link to the journal, and optuna's check of a lock left by a killed
-    worker follows it. With a relative path the link dangles from the journal's folder, so that check never sees
-    the lock's age: the other workers then wait forever, spinning.
+    worker follows it. With a relative path such as ``logs/a2c/optuna.log`` the link dangles from the journal's
+    folder, so that check never sees the lock's age: the other workers then wait forever, spinning.
 
     :param path: the journal file (its folder is created)
     :param heartbeat_interval: seconds between heartbeats (each is a line in the journal)

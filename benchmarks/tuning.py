@@ -11,8 +11,9 @@ Two measurements:
   block each other on it. Timed from the first trial's start to the last one's end (the processes' start-up, about
   2 s each, is not the storage's).
 - ``study``: a small real study through the command line, ``sb3-robust tune --algo a2c --env CartPole-v1 -n 1000
-  --n-trials T --n-workers W``: trials per hour of wall time, start-up and the report included. On this 2-core
-  machine the trials are CPU-bound, so the gain stops at 2 workers.
+  --n-trials T --n-workers W``: trials per hour of wall time, start-up and the report included, and the mean
+  length of the finished trials (each row samples different trials). The trials are CPU-bound and short next to a
+  process's start-up, so on a 2-core machine more workers do not finish sooner.
 
 Usage::
 
@@ -39,7 +40,7 @@ from pathlib import Path
 import optuna
 
 from sb3_robust.common.files import atomic_path
-from sb3_robust.zoo.tuning import TuningOptions, make_storage, n_finished, run_study, worker_seed
+from sb3_robust.zoo.tuning import FINISHED_STATES, TuningOptions, make_storage, n_finished, run_study, worker_seed
 
 
 def storage_worker(storage_arg: str, study_name: str, total: int, sleep: float, index: int) -> None:
@@ -120,7 +121,7 @@ def measure_storage(workers: list[int], trials: int, sleep: float, postgres: str
 
 def measure_study(workers: list[int], trials: int, postgres: str | None) -> list[str]:
     """The ``study`` table."""
-    rows = ["| storage | workers | trials | wall s | trials/hour |", "|---|---|---|---|---|"]
+    rows = ["| storage | workers | trials | mean trial s | wall s | trials/hour |", "|---|---|---|---|---|---|"]
     cli = [sys.executable, "-m", "sb3_robust.zoo.cli"]
     base = ["tune", "--algo", "a2c", "--env", "CartPole-v1", "-n", "1000", "--n-trials", str(trials)]
     base += ["--eval-episodes", "2", "--n-evaluations", "1", "--seed", "0", "--verbose", "0"]
@@ -141,7 +142,10 @@ def measure_study(workers: list[int], trials: int, postgres: str | None) -> list
             where = storage if label == "postgresql" else str(folder / "logs" / "a2c" / "optuna.log")
             study = optuna.load_study(study_name=name, storage=make_storage(where, where, TuningOptions()))
             done = n_finished(study)
-            rows.append(f"| {label} | {count} | {done} | {wall:.1f} | {3600 * done / wall:.0f} |")
+            # the sampled trials differ between rows (each worker its own seed): their mean length tells the rows apart
+            finished = study.get_trials(states=FINISHED_STATES)
+            mean = sum((t.datetime_complete - t.datetime_start).total_seconds() for t in finished) / max(len(finished), 1)
+            rows.append(f"| {label} | {count} | {done} | {mean:.1f} | {wall:.1f} | {3600 * done / wall:.0f} |")
             print(rows[-1], flush=True)
             if label == "postgresql":
                 optuna.delete_study(study_name=name, storage=storage)

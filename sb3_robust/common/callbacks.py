@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 
 from sb3_robust.common.checks import check_bool, check_int
 
@@ -379,4 +379,45 @@ def _is_scalar(value: Any) -> bool:
     return isinstance(value, (float, int, np.floating, np.integer)) and not isinstance(value, bool)
 
 
-__all__ = ["UNCHECKED_KEYS", "DivergenceError", "DivergenceGuard"]
+def _contains_guard(callback: Any) -> bool:
+    """Whether a callback (a list, a ``CallbackList``, an ``EveryNTimesteps``, ...) holds a DivergenceGuard."""
+    if isinstance(callback, DivergenceGuard):
+        return True
+    if isinstance(callback, (list, tuple)):
+        return any(_contains_guard(item) for item in callback)
+    if isinstance(callback, CallbackList):
+        return _contains_guard(callback.callbacks)
+    inner = getattr(callback, "callback", None) if isinstance(callback, BaseCallback) else None
+    return inner is not None and inner is not callback and _contains_guard(inner)
+
+
+class DivergenceGuardMixin:
+    """
+    Mixin for sb3_robust's algorithms: every ``learn()`` runs a :class:`DivergenceGuard` with its default settings
+    (inputs every step, ``train/`` losses after every update, parameters every 1 000 steps), so a NaN reward or
+    observation, or a diverging update, stops training with a one-line :class:`DivergenceError` instead of training
+    every weight to NaN. A :class:`DivergenceGuard` among the callbacks given to ``learn()`` replaces the default
+    one (to change its settings); ``model.divergence_guard = False`` trains without any (the setting is saved with
+    the model).
+
+    It overrides ``BaseAlgorithm._init_callback`` (stable_baselines3/common/base_class.py, SB3 2.x), which
+    ``_setup_learn`` calls with ``learn()``'s callback; ``tests/test_divergence_guard.py`` fails if a new SB3 stops
+    calling it there.
+    """
+
+    #: run a :class:`DivergenceGuard` in every ``learn()`` (set ``False`` on a model to train without one)
+    divergence_guard: bool = True
+
+    def _init_callback(self, callback: Any, progress_bar: bool = False) -> BaseCallback:
+        if check_bool("divergence_guard", self.divergence_guard) and not _contains_guard(callback):
+            if callback is None:
+                callbacks = []
+            elif isinstance(callback, list):
+                callbacks = list(callback)
+            else:
+                callbacks = [callback if isinstance(callback, BaseCallback) else ConvertCallback(callback)]
+            callback = [*callbacks, DivergenceGuard()]
+        return super()._init_callback(callback, progress_bar)  # type: ignore[misc]
+
+
+__all__ = ["UNCHECKED_KEYS", "DivergenceError", "DivergenceGuard", "DivergenceGuardMixin"]

@@ -399,6 +399,34 @@ OFF_POLICY_ARGUMENTS = (
 )
 
 
+def _check_layers(name: str, layers: Any) -> list[int]:
+    if isinstance(layers, (str, bytes, Mapping)) or not isinstance(layers, Sequence):
+        raise TypeError(f"{name} must be a list of layer widths, got {layers!r}")
+    return [check_int(f"{name}[{index}]", width, 1) for index, width in enumerate(layers)]
+
+
+def check_policy_kwargs(policy_kwargs: Any) -> dict[str, Any]:
+    """
+    ``policy_kwargs`` of any algorithm: a mapping (or ``None``) whose ``net_arch``, where given, is a list of
+    positive layer widths (``[64, 64]``; ``[]`` is no hidden layer) or a dict of such lists (``dict(pi=[64],
+    qf=[64])``). A width of 0 builds a layer with no units, whose network then outputs a constant: SB3 accepts it
+    and trains nothing.
+
+    :param policy_kwargs: the policy keyword arguments
+    :return: the mapping as a dict (empty for ``None``)
+    :raises TypeError: if it is not a mapping, or ``net_arch`` is not a list or dict of lists of ints
+    :raises ValueError: for a layer width below 1
+    """
+    checked = check_mapping("policy_kwargs", policy_kwargs)
+    net_arch = checked.get("net_arch")
+    if isinstance(net_arch, Mapping):
+        for key, layers in net_arch.items():
+            _check_layers(f"policy_kwargs['net_arch'][{key!r}]", layers)
+    elif net_arch is not None:
+        _check_layers("policy_kwargs['net_arch']", net_arch)
+    return checked
+
+
 def check_off_policy_args(args: Mapping[str, Any]) -> dict[str, Any]:
     """
     The arguments every SB3 off-policy algorithm shares (DDPG/TD3/SAC/DQN), checked where SB3 itself would train on
@@ -438,7 +466,7 @@ def check_off_policy_args(args: Mapping[str, Any]) -> dict[str, Any]:
     if args.get("action_noise") is not None and not isinstance(args["action_noise"], ActionNoise):
         raise TypeError(f"action_noise must be an SB3 ActionNoise or None, got {args['action_noise']!r}")
     if "policy_kwargs" in args:
-        policy_kwargs = check_mapping("policy_kwargs", args["policy_kwargs"])
+        policy_kwargs = check_policy_kwargs(args["policy_kwargs"])
         if "n_critics" in policy_kwargs:
             check_int("policy_kwargs['n_critics']", policy_kwargs["n_critics"], 1)
     buffer_class = args.get("replay_buffer_class")
@@ -586,7 +614,9 @@ class WarmUpWarningMixin:
 class CheckedLoadMixin:
     """
     Mixin for SB3 algorithms: ``load(path, **overrides)`` rejects an override that is not a constructor argument
-    (:func:`check_load_overrides`) before SB3 reads the file. The values are checked again by the algorithm's
+    (:func:`check_load_overrides`) and a file that is not a model of this algorithm
+    (:func:`~sb3_robust.common.files.check_model_file`: another algorithm's, plain SB3's, damaged) before SB3
+    reads the file. The values are checked again by the algorithm's
     ``_setup_model``, which ``load()`` calls after applying the saved values and the overrides.
 
     It wraps ``BaseAlgorithm.load`` (stable_baselines3/common/base_class.py, SB3 2.x: ``cls(...,
@@ -609,9 +639,14 @@ class CheckedLoadMixin:
             ``print_system_info`` and ``force_reset``
         :return: new model instance with loaded parameters
         :raises TypeError: for an override that is not a constructor argument
+        :raises ~sb3_robust.common.files.ModelFileError: (a ``ValueError``) for a file that is not a model of this
+            algorithm, naming the file and what it is
         """
+        from sb3_robust.common.files import check_model_file
+
         own = {key: kwargs.pop(key) for key in ("print_system_info", "force_reset") if key in kwargs}
         check_load_overrides(cls, kwargs)
+        check_model_file(path, cls, custom_objects)
         return super().load(path, env=env, device=device, custom_objects=custom_objects, **own, **kwargs)  # type: ignore[misc]
 
 
@@ -633,6 +668,7 @@ __all__ = [
     "check_mapping",
     "check_off_policy_args",
     "check_output_dir",
+    "check_policy_kwargs",
     "check_probability",
     "check_seed",
     "check_str",

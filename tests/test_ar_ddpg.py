@@ -33,38 +33,35 @@ def _ddpg_and_ar(mixture: str, **ar_kwargs: Any) -> tuple[DDPG, ActionRobustDDPG
     return ddpg, ar
 
 
+@pytest.mark.parametrize("flip_schedule", [False, True])
 @pytest.mark.parametrize("mixture", ["probabilistic", "noisy"])
-def test_alpha_zero_reduces_to_ddpg_on_actor_steps(mixture: str) -> None:
-    ddpg, ar = _ddpg_and_ar(mixture, n_actor_steps=3)
+def test_alpha_zero_reduces_to_ddpg_update_by_update(mixture: str, flip_schedule: bool) -> None:
+    """α = 0: every gradient step, the adversary's turns of the N:1 schedule included, is SB3 DDPG's."""
+    ddpg, ar = _ddpg_and_ar(mixture, flip_schedule=flip_schedule)
     adversary_before = _state(ar.policy.adversary)
-    for _ in range(3):  # three actor steps of the 3:1 schedule
+    n_steps = 2 * (ar.n_actor_steps + 1) + 1  # two full rounds of the default schedule (N = 10 PR, 1 NR) and one
+    for _ in range(n_steps):
         ddpg.train(gradient_steps=1, batch_size=32)
         ar.train(gradient_steps=1, batch_size=32)
         for name in ("critic", "critic_target", "actor", "actor_target"):
             _assert_close(_state(getattr(ddpg.policy, name)), _state(getattr(ar.policy, name)))
-    # the adversary was not touched on actor steps
+    assert not any(ar.is_adversary_step(k) for k in range(1, n_steps + 1))
+    # the adversary (zero gradient at α = 0) never took a step
     _assert_close(adversary_before, _state(ar.policy.adversary), atol=0)
+    assert ar.adversary.optimizer.state_dict()["state"] == {}
 
 
 @pytest.mark.parametrize("mixture", ["probabilistic", "noisy"])
-def test_alpha_zero_adversary_step_gets_no_gradient(mixture: str) -> None:
-    ddpg, ar = _ddpg_and_ar(mixture, n_actor_steps=1)
-    ddpg.train(gradient_steps=1, batch_size=32)
-    ar.train(gradient_steps=1, batch_size=32)  # step 1: actor
-    actor_before = _state(ar.policy.actor)
-    adversary_before = _state(ar.policy.adversary)
-    ddpg.train(gradient_steps=1, batch_size=32)
-    ar.train(gradient_steps=1, batch_size=32)  # step 2: adversary
-    assert ar.is_adversary_step(2)
-    # the critic and its target still follow DDPG's on every step
-    for name in ("critic", "critic_target"):
-        _assert_close(_state(getattr(ddpg.policy, name)), _state(getattr(ar.policy, name)))
-    # α = 0: the adversary's loss has zero gradient, so it does not move; the actor is not trained on this step
-    for param in ar.policy.adversary.parameters():
-        assert param.grad is not None
-        assert th.count_nonzero(param.grad) == 0
-    _assert_close(adversary_before, _state(ar.policy.adversary), atol=0)
-    _assert_close(actor_before, _state(ar.policy.actor), atol=0)
+def test_alpha_zero_learns_as_ddpg(mixture: str) -> None:
+    """Same seed, same noise, learn(): α = 0 ends with SB3 DDPG's weights (collection and 150 gradient steps)."""
+    models = []
+    for algo, extra in ((DDPG, {}), (ActionRobustDDPG, dict(mixture=mixture, alpha=0.0))):
+        noise = NormalActionNoise(np.zeros(1), 0.3 * np.ones(1))
+        model = algo("MlpPolicy", ENV_ID, seed=3, action_noise=noise, **{**TINY, "learning_starts": 50}, **extra)
+        models.append(model.learn(200))
+    assert models[1]._n_updates == models[0]._n_updates == 150
+    for name in ("critic", "actor", "actor_target"):
+        _assert_close(_state(getattr(models[0].policy, name)), _state(getattr(models[1].policy, name)))
 
 
 @pytest.mark.parametrize("mixture", ["probabilistic", "noisy"])

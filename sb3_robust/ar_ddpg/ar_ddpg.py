@@ -13,6 +13,7 @@ from torch.nn import functional as F
 
 from sb3_robust.ar_ddpg.mixing import MIXTURES, mix_behaviour_actions, robust_next_q
 from sb3_robust.ar_ddpg.policies import ActionRobustPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy
+from sb3_robust.common.callbacks import DivergenceGuardMixin
 from sb3_robust.common.checks import (
     OFF_POLICY_ARGUMENTS,
     CheckedLoadMixin,
@@ -56,7 +57,9 @@ _CHECKED_ARGUMENTS = (
 DEFAULT_N_ACTOR_STEPS = {"probabilistic": 10, "noisy": 1}
 
 
-class ActionRobustDDPG(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, TD3):
+class ActionRobustDDPG(
+    AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, DivergenceGuardMixin, SpaceCheckMixin, TD3
+):
     """
     Action-Robust Deep Deterministic Policy Gradient (AR-DDPG): DDPG on the probabilistic (PR-MDP) or noisy
     (NR-MDP) action-robust MDP, an actor μ_θ (maximises) against an adversary μ̄_φ (minimises) with a critic Q
@@ -94,9 +97,12 @@ class ActionRobustDDPG(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMi
     :param n_steps: When n_step > 1, uses n-step return (with the NStepReplayBuffer) when updating the Q-value network.
     :param mixture: ``"probabilistic"`` (PR-MDP: with probability α the adversary's action is played) or
         ``"noisy"`` (NR-MDP: the played action is (1 − α)·a + α·ā)
-    :param alpha: α ∈ [0, 1], the adversary's probability (PR) or weight (NR); α = 0 is DDPG
+    :param alpha: α ∈ [0, 1], the adversary's probability (PR) or weight (NR). α = 0 is DDPG exactly: the
+        adversary (whose losses have zero gradient then) takes no gradient step and the actor steps on every one,
+        so for a given seed the weights follow SB3's DDPG update by update
     :param n_actor_steps: N ≥ 1 actor gradient steps per adversary gradient step (the critic is updated on every
-        step). ``None`` takes the original code's default: 10 for PR-MDP, 1 for NR-MDP
+        step; with α = 0 every step is the actor's). ``None`` takes the original code's default: 10 for PR-MDP,
+        1 for NR-MDP
     :param flip_schedule: if True, N adversary steps per actor step instead
     :param other_player: which network of the *other* player the NR-MDP policy losses use:
         ``"target"`` (the original code) or ``"online"`` (the paper's Algorithm 5). PR-MDP losses do not involve it
@@ -274,11 +280,14 @@ class ActionRobustDDPG(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMi
         Whether gradient step number ``update_index`` (1-based) updates the adversary instead of the actor.
 
         N actor steps, then one adversary step (``update_index % (N + 1) == 0``, as in the original code);
-        reversed when ``flip_schedule``.
+        reversed when ``flip_schedule``. With α = 0 never: the adversary's losses (PR: α·Q; NR: Q of a mixture with
+        weight α on it) have zero gradient, and giving its steps to the actor makes the update sequence DDPG's.
 
         :param update_index: the 1-based index of the gradient step (``self._n_updates``)
         :return: True on an adversary step
         """
+        if self.alpha == 0.0:
+            return False
         minority_step = update_index % (self.n_actor_steps + 1) == 0
         return minority_step != self.flip_schedule
 

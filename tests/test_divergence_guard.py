@@ -21,10 +21,20 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import A2C, DQN, PPO, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EveryNTimesteps
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_robust import ActionRobustDDPG, CVaRReinforce, DivergenceError, DivergenceGuard, RobustDQN
+from sb3_robust import (
+    AEAP,
+    ActionRobustDDPG,
+    CVaRActorCritic,
+    CVaRReinforce,
+    DivergenceError,
+    DivergenceGuard,
+    GamidTD3,
+    RobustDQN,
+)
+from sb3_robust.common.callbacks import DivergenceGuardMixin
 
 NAN, INF = float("nan"), float("inf")
 #: tiny off-policy settings (tests/test_algorithms.py's TINY_OFF_POLICY, an earlier warm-up: faults come after training)
@@ -40,7 +50,12 @@ ALGOS: dict[str, tuple[type[BaseAlgorithm], str, dict[str, Any]]] = {
     "robust_dqn": (RobustDQN, "CartPole-v1", dict(loss_alpha=1.0, **TINY_OFF_POLICY)),
     "ppo": (PPO, "CartPole-v1", dict(n_steps=32, batch_size=32, n_epochs=2, policy_kwargs=dict(net_arch=[16]))),
     "cvar_reinforce": (CVaRReinforce, "CartPole-v1", CVAR_KWARGS),
+    "gamid_td3": (GamidTD3, "Pendulum-v1", TINY_OFF_POLICY),
+    "aeap": (AEAP, "Pendulum-v1", TINY_OFF_POLICY),
+    "cvar_actor_critic": (CVaRActorCritic, "CartPole-v1", dict(threshold=-30.0, n_steps=8, policy_kwargs=dict(net_arch=[16]))),
 }
+#: the algorithms of sb3_robust, whose learn() runs a guard by default
+OURS = ["ar_ddpg", "robust_dqn", "cvar_reinforce", "gamid_td3", "aeap", "cvar_actor_critic"]
 
 
 # ------------------------------------------------------------------------------------------------------ wrappers
@@ -318,8 +333,9 @@ def test_parameter_scan_at_the_start_and_off():
 
 
 def _train(algo: str, steps: int, callback: BaseCallback | None, dict_obs: bool) -> tuple[dict, dict[str, th.Tensor]]:
-    """The seeded model's initial and trained policy state."""
+    """The seeded model's initial and trained policy state (no guard at all when ``callback`` is None)."""
     model = _model(algo, _vec_env(ALGOS[algo][1], DictPendulum if dict_obs else None))
+    model.divergence_guard = False  # sb3_robust's algorithms run one by default
     initial = {key: value.clone() for key, value in model.policy.state_dict().items()}
     model.learn(steps, callback=callback)
     return initial, model.policy.state_dict()
@@ -373,3 +389,56 @@ def test_numpy_arguments_are_accepted():
     guard = DivergenceGuard(check_inputs=np.bool_(False), param_check_freq=np.int64(10))
     assert (guard.check_inputs, guard.param_check_freq) == (False, 10)
     assert type(guard.check_inputs) is bool and type(guard.param_check_freq) is int
+
+
+# ------------------------------------------------------------------------------------------- on by default
+
+
+@pytest.mark.parametrize("algo", OURS)
+def test_guard_is_on_by_default(algo):
+    """Plain ``learn()``, no callback: every sb3_robust algorithm stops on the NaN reward, naming it."""
+    model = _model(algo, _vec_env(ALGOS[algo][1], lambda env: BadReward(env, at=70)))
+    assert isinstance(model, DivergenceGuardMixin) and model.divergence_guard is True
+    with pytest.raises(DivergenceError, match=r"^reward from env 0 at step 70 is nan: the environment"):
+        model.learn(200)
+    assert model.num_timesteps == 70
+
+
+@pytest.mark.parametrize("algo", ["ar_ddpg", "robust_dqn"])
+def test_guard_off_trains_on_nan_and_the_setting_is_saved(algo, tmp_path):
+    """``model.divergence_guard = False``: SB3's behaviour (the NaN reaches the weights); save/load keeps the setting."""
+    model = _model(algo, _vec_env(ALGOS[algo][1], lambda env: BadReward(env, at=60)))
+    model.divergence_guard = False
+    model.learn(100)
+    assert model.num_timesteps == 100
+    assert not all(th.isfinite(p).all() for p in model.policy.parameters())
+    model.save(tmp_path / "model.zip")
+    assert type(model).load(tmp_path / "model.zip").divergence_guard is False
+
+
+def test_a_given_guard_replaces_the_default():
+    """A guard among the callbacks (here one that checks nothing, inside EveryNTimesteps) is the only guard."""
+    model = _model("ar_ddpg", _vec_env("Pendulum-v1", lambda env: BadReward(env, at=60)))
+    quiet = DivergenceGuard(check_inputs=False, check_losses=False, param_check_freq=0)
+    model.learn(100, callback=[EveryNTimesteps(1, quiet)])
+    assert model.num_timesteps == 100  # the default guard would have stopped at step 60
+
+
+@pytest.mark.parametrize(
+    "callback",
+    [None, [], lambda locals_, globals_: True, CallbackList([]), [AtStep(5, lambda model: None)]],
+    ids=["none", "empty list", "function", "callback list", "list"],
+)
+def test_default_guard_joins_any_callback(callback):
+    model = _model("gamid_td3", _vec_env("Pendulum-v1"))
+    built = model._init_callback(callback)
+    assert isinstance(built, CallbackList)
+    assert sum(isinstance(item, DivergenceGuard) for item in built.callbacks) == 1
+
+
+def test_bad_divergence_guard_setting_is_refused_before_training(monkeypatch):
+    model = _model("ar_ddpg", _vec_env("Pendulum-v1"))
+    monkeypatch.setattr(type(model), "collect_rollouts", lambda *args, **kwargs: pytest.fail("training started"))
+    model.divergence_guard = "off"
+    with pytest.raises(TypeError, match=r"divergence_guard must be a bool, got 'off'"):
+        model.learn(100)

@@ -95,8 +95,9 @@ def save_checkpoint(model: BaseAlgorithm, folder: str | os.PathLike, env_name: s
         if vec_normalize is not None:
             (tmp / env_name).mkdir()
             vec_normalize.save(str(tmp / env_name / VECNORMALIZE_FILE))
-        # state.json last: a folder holding it is complete
-        (tmp / STATE_FILE).write_text(json.dumps({**checkpoint_state(model), "env_name": env_name}, indent=2))
+        # state.json last: a folder holding it is complete; it lists the parts a resumed run needs
+        state = {**checkpoint_state(model), "env_name": env_name, "vec_normalize": vec_normalize is not None}
+        (tmp / STATE_FILE).write_text(json.dumps(state, indent=2))
         os.chmod(tmp, 0o777 & ~_umask())
         if target.exists():  # the same step saved twice (a resumed run's first checkpoint): replace it
             shutil.rmtree(target)
@@ -149,14 +150,50 @@ def latest_checkpoint(folder: str | os.PathLike) -> Path:
     )
 
 
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be resumed from: a part it needs is missing, or its ``state.json`` is unreadable."""
+
+
 def read_checkpoint_state(checkpoint: str | os.PathLike) -> dict[str, Any]:
     """
     The counters saved with a checkpoint (:func:`checkpoint_state`).
 
     :param checkpoint: the checkpoint folder
     :return: the state
+    :raises CheckpointError: for a ``state.json`` that is missing or not a JSON object
     """
-    return json.loads((Path(checkpoint) / STATE_FILE).read_text())
+    path = Path(checkpoint) / STATE_FILE
+    try:
+        state = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise CheckpointError(f"checkpoint {str(checkpoint)!r} has no {STATE_FILE}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise CheckpointError(f"checkpoint {str(checkpoint)!r}: {STATE_FILE} is unreadable ({error})") from None
+    if not isinstance(state, dict) or not isinstance(state.get("num_timesteps"), int):
+        raise CheckpointError(f"checkpoint {str(checkpoint)!r}: {STATE_FILE} holds no step count (num_timesteps)")
+    return state
+
+
+def check_checkpoint(checkpoint: str | os.PathLike) -> dict[str, Any]:
+    """
+    Check that a checkpoint holds every part a resumed run needs: the model, the replay buffer of an off-policy
+    algorithm (``state.json`` records its fill) and the ``VecNormalize`` statistics of a run that normalises
+    (recorded since ``state.json`` lists them). Resuming without one of them would go on silently from an empty
+    buffer or fresh statistics.
+
+    :param checkpoint: the checkpoint folder
+    :return: its state (:func:`read_checkpoint_state`)
+    :raises CheckpointError: naming the checkpoint and the missing part
+    """
+    checkpoint = Path(checkpoint)
+    state = read_checkpoint_state(checkpoint)
+    parts = [(MODEL_FILE, "the model", True), (REPLAY_BUFFER_FILE, "the replay buffer", "buffer_pos" in state)]
+    stats = f"{state.get('env_name', 'env')}/{VECNORMALIZE_FILE}"
+    parts.append((stats, "the VecNormalize statistics", bool(state.get("vec_normalize", False))))
+    for name, part, needed in parts:
+        if needed and not (checkpoint / name).is_file():
+            raise CheckpointError(f"checkpoint {str(checkpoint)!r} lacks {part} ({name}), which resuming it needs")
+    return state
 
 
 def load_checkpoint(
@@ -171,9 +208,10 @@ def load_checkpoint(
     :param env: the environment to continue on (``None``: prediction only)
     :param kwargs: passed to ``algorithm.load``
     :return: the model, with ``num_timesteps`` and the other counters of the checkpoint
+    :raises CheckpointError: for a checkpoint missing a part it needs (:func:`check_checkpoint`)
     """
     checkpoint = Path(checkpoint)
-    state = read_checkpoint_state(checkpoint)
+    state = check_checkpoint(checkpoint)
     stats = checkpoint / state.get("env_name", "env") / VECNORMALIZE_FILE
     if env is not None and stats.is_file() and not isinstance(env, VecNormalize):
         env = VecNormalize.load(str(stats), env)
@@ -228,7 +266,9 @@ class ResumableCheckpoint(BaseCallback):
 
 
 __all__ = [
+    "CheckpointError",
     "ResumableCheckpoint",
+    "check_checkpoint",
     "checkpoint_state",
     "latest_checkpoint",
     "load_checkpoint",

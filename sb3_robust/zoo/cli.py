@@ -25,6 +25,7 @@ import sys
 import types
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any, NoReturn
 
 PROG = "sb3-robust"
@@ -172,6 +173,124 @@ _OWN_OPTIONS: dict[str, list[tuple[tuple[str, ...], dict[str, Any]]]] = {
 }
 
 
+def _peek(argv: list[str], *options: tuple[tuple[str, ...], dict[str, Any]]) -> argparse.Namespace:
+    """
+    Read a few rl_zoo3 options from ``argv`` without consuming them (rl_zoo3's parser reads them again).
+
+    :param argv: the arguments
+    :param options: ``(flags, settings)`` of each option, as ``add_argument`` takes them
+    :return: their values
+    """
+    parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    for flags, settings in options:
+        parser.add_argument(*flags, **settings)
+    known, _ = parser.parse_known_args(argv)
+    return known
+
+
+_ALGO = (("--algo",), {"default": "ppo"})
+_ENV = (("--env",), {"default": "CartPole-v1"})
+
+
+def _env_name(env_id: str) -> str:
+    """The name rl_zoo3 gives an env's files and run folders (``/`` replaced by ``-``)."""
+    from huggingface_sb3 import EnvironmentName
+
+    return str(EnvironmentName(env_id))
+
+
+def _check_budget(argv: list[str]) -> None:
+    """
+    ``-n`` must be at least 1: rl_zoo3 reads ``-n`` <= 0 as "not given" and trains the config's whole budget.
+
+    :param argv: the ``train``/``tune`` arguments
+    :raises UsageError: for ``-n`` <= 0
+    """
+    from sb3_robust.zoo import UsageError
+
+    value = _peek(argv, (("-n", "--n-timesteps"), {"default": None})).n_timesteps
+    try:
+        number = int(value) if value is not None else None
+    except ValueError:
+        return  # rl_zoo3's parser reports it
+    if number is not None and number < 1:
+        raise UsageError(f"argument -n/--n-timesteps: must be >= 1, got {number}")
+
+
+def _check_params(argv: list[str]) -> None:
+    """
+    Check that every ``-params`` item is ``KEY:VALUE`` with a value that evaluates (rl_zoo3 evaluates it while it
+    parses the arguments, where an error is a traceback).
+
+    :param argv: the ``train``/``tune`` arguments
+    :raises UsageError: naming the item
+    """
+    from sb3_robust.zoo import UsageError
+
+    items = _peek(argv, (("-params", "--hyperparams"), {"nargs": "+", "default": None})).hyperparams
+    if not items:
+        return
+    import rl_zoo3.utils
+
+    for item in items:
+        key, colon, value = item.partition(":")
+        if not colon or not key.isidentifier():
+            raise UsageError(f"argument -params: expected KEY:VALUE (e.g. alpha:0.1), got {item!r}")
+        try:
+            # the same evaluation as rl_zoo3's StoreDict (rl_zoo3/utils.py, 2.9.2), in the same namespace
+            eval(value, dict(vars(rl_zoo3.utils)))
+        except Exception as error:
+            raise UsageError(
+                f"argument -params: {key}: the value {value!r} is not a Python value ({type(error).__name__}: {error})"
+            ) from None
+
+
+def _check_model_file(path: str, algo: str, flag: str) -> None:
+    """
+    Check a model file given to ``train`` (``-i``, or the model of a ``--resume`` checkpoint) before rl_zoo3 loads it.
+
+    :param path: the file
+    :param algo: ``--algo``
+    :param flag: the argument, for the message
+    :raises UsageError: for a missing file, a file that is not a model, or a model of another algorithm
+    """
+    from sb3_robust.common.files import check_model_file
+    from sb3_robust.zoo import UsageError, register_zoo
+
+    if not os.path.isfile(path):
+        raise UsageError(f"argument {flag}: no file {path!r}")
+    if not path.endswith(".zip"):
+        raise UsageError(f"argument {flag}: expected a model .zip file, got {path!r}")
+    register_zoo()
+    from rl_zoo3.utils import ALGOS
+
+    if algo not in ALGOS:
+        return  # rl_zoo3's parser reports --algo
+    try:
+        check_model_file(path, ALGOS[algo])
+    except ValueError as error:  # ModelFileError
+        raise UsageError(f"argument {flag}: {error}") from None
+
+
+def _finished_run(argv: list[str], run: str) -> Path | None:
+    """
+    The final model of the run in folder ``run`` (or of the run whose checkpoint ``run`` is), if it has finished.
+
+    :param argv: the other ``train`` arguments (for ``--env``)
+    :param run: ``--resume``
+    :return: the final model, ``None`` while the run has not finished
+    """
+    from sb3_robust.common.checkpoints import STATE_FILE
+
+    folder = Path(run)
+    if (folder / STATE_FILE).is_file() and folder.parent.name == "checkpoints":
+        folder = folder.parent.parent  # a checkpoint: its run folder
+    elif folder.name == "checkpoints":
+        folder = folder.parent
+    final = folder / f"{_env_name(_peek(argv, _ENV).env)}.zip"
+    return final if final.is_file() else None
+
+
 def _resume_argv(argv: list[str], run: str) -> list[str]:
     """
     The ``train`` arguments that resume the run in folder ``run``: ``-i`` its newest checkpoint's model.
@@ -179,22 +298,20 @@ def _resume_argv(argv: list[str], run: str) -> list[str]:
     :param argv: the other ``train`` arguments
     :param run: ``--resume``
     :return: the arguments for rl_zoo3
-    :raises UsageError: for a folder with no checkpoint, a checkpoint of another algorithm, or ``-i`` given too
+    :raises UsageError: for a folder with no checkpoint, a checkpoint of another algorithm or missing a part it
+        needs (the model, the replay buffer, the VecNormalize statistics), or ``-i`` given too
     """
-    from sb3_robust.common.checkpoints import MODEL_FILE, latest_checkpoint, read_checkpoint_state
+    from sb3_robust.common.checkpoints import MODEL_FILE, check_checkpoint, latest_checkpoint, read_checkpoint_state
     from sb3_robust.zoo import UsageError
 
-    parser = argparse.ArgumentParser(add_help=False)
-    parser.add_argument("--algo", default="ppo")
-    parser.add_argument("-i", "--trained-agent", default="")
-    known, _ = parser.parse_known_args(argv)
+    known = _peek(argv, _ALGO, (("-i", "--trained-agent"), {"default": ""}))
     if known.trained_agent:
         raise UsageError("argument --resume: it cannot be used with -i/--trained-agent (it sets it)")
     try:
         checkpoint = latest_checkpoint(run)
-    except FileNotFoundError as error:
+        state = read_checkpoint_state(checkpoint)
+    except (FileNotFoundError, ValueError) as error:
         raise UsageError(f"argument --resume: {error}") from None
-    state = read_checkpoint_state(checkpoint)
     from sb3_robust.zoo import register_zoo
 
     register_zoo()
@@ -207,6 +324,11 @@ def _resume_argv(argv: list[str], run: str) -> list[str]:
             f"argument --resume: the checkpoint {str(checkpoint)!r} is of {saved.rsplit('.', 1)[-1]}, not of "
             f"--algo {known.algo} ({algo.__qualname__})"
         )
+    try:
+        check_checkpoint(checkpoint)
+    except ValueError as error:
+        raise UsageError(f"argument --resume: {error}") from None
+    _check_model_file(str(checkpoint / MODEL_FILE), known.algo, "--resume")
     return [*argv, "-i", str(checkpoint / MODEL_FILE)]
 
 
@@ -344,8 +466,19 @@ def _train(argv: list[str]) -> None:
     ours, rest = _train_options(argv)
     if ours.keep_checkpoints < 1:
         raise UsageError(f"argument --keep-checkpoints: must be >= 1, got {ours.keep_checkpoints}")
+    _check_budget(rest)
+    _check_params(rest)
     if ours.resume is not None:
+        final = _finished_run(rest, ours.resume)
+        if final is not None:
+            # its final model is there: retraining from the last checkpoint would replace it
+            print(f"{PROG} train: the run in {ours.resume!r} has finished ({str(final)!r}): nothing to resume")
+            return
         rest = _resume_argv(rest, ours.resume)
+    else:
+        trained = _peek(rest, _ALGO, (("-i", "--trained-agent"), {"default": ""}))
+        if trained.trained_agent:
+            _check_model_file(trained.trained_agent, trained.algo, "-i/--trained-agent")
     run_options(RunOptions(divergence_guard=not ours.no_divergence_guard, keep_checkpoints=ours.keep_checkpoints))
     from sb3_robust.common.callbacks import DivergenceError
 
@@ -370,6 +503,8 @@ def _tune(argv: list[str]) -> None:
     from sb3_robust.zoo.tuning import TuningOptions, describe_exit, run_workers
 
     ours, rest = _tune_options(argv)
+    _check_budget(rest)
+    _check_params(rest)
     tuning = TuningOptions(
         n_workers=ours.n_workers,
         worker_index=ours.worker_index,
@@ -410,9 +545,77 @@ def _other(command: str, argv: list[str]) -> None:
     :param argv: its arguments
     """
     if command == "enjoy":
-        _run_zoo("enjoy", argv)
+        _run_zoo("enjoy", argv if "-h" in argv or "--help" in argv else _enjoy_argv(argv))
     else:
         robustness(argv)
+
+
+#: rl_zoo3's default ``enjoy -f``: a missing model there is downloaded from the Hugging Face hub
+_HUB_FOLDER = "rl-trained-agents"
+
+
+def _enjoy_argv(argv: list[str]) -> list[str]:
+    """
+    The ``enjoy`` arguments with the run to replay: with ``--exp-id 0`` (the default) rl_zoo3 takes the run folder
+    with the highest number, which tuning (or a run that failed before its first save) may have left without a
+    model; this picks the latest run folder that holds the model asked for, and checks a given ``--exp-id``.
+
+    :param argv: the ``enjoy`` arguments
+    :return: the arguments for rl_zoo3 (``--exp-id N`` added where it was 0)
+    :raises UsageError: naming the folder to pass, when the run folder given (or every one) holds no such model
+    """
+    from sb3_robust.zoo import UsageError
+
+    known = _peek(
+        argv, _ALGO, _ENV,
+        (("-f", "--folder"), {"default": _HUB_FOLDER}),
+        (("--exp-id",), {"default": "0"}),
+        (("--load-best",), {"action": "store_true"}),
+        (("--load-checkpoint",), {"default": None}),
+        (("--load-last-checkpoint",), {"action": "store_true"}),
+    )  # fmt: skip
+    try:
+        exp_id = int(known.exp_id)
+    except ValueError:
+        return argv  # rl_zoo3's parser reports it
+    env_name = _env_name(known.env)
+    if known.load_best:
+        pattern = "best_model.zip"
+    elif known.load_checkpoint is not None:
+        pattern = f"rl_model_{known.load_checkpoint}_steps.zip"
+    elif known.load_last_checkpoint:
+        pattern = "rl_model_*_steps.zip"
+    else:
+        pattern = f"{env_name}.zip"
+    algo_folder = Path(known.folder) / known.algo
+    runs = {}
+    for path in algo_folder.glob(f"{env_name}_*"):
+        number = path.name[len(env_name) + 1 :]
+        if path.is_dir() and number.isdigit():
+            runs[int(number)] = path
+    holding = sorted(number for number, path in runs.items() if any(path.glob(pattern)))
+    with_model = f"runs with one: --exp-id {', '.join(map(str, holding))}" if holding else "no run holds one"
+    if exp_id > 0:
+        run = algo_folder / f"{env_name}_{exp_id}"
+        if exp_id not in holding:
+            what = "holds no model" if run.is_dir() else "does not exist"
+            raise UsageError(f"argument --exp-id: the run folder {str(run)!r} {what} ({pattern}; {with_model})")
+        return argv
+    if exp_id < 0 or (not runs and known.folder == _HUB_FOLDER):
+        return argv  # a model directly in <folder>/<algo>, or one rl_zoo3 downloads
+    if not holding:
+        if runs:
+            folders = ", ".join(path.name for _, path in sorted(runs.items()))
+            found = f"none of its run folders ({folders}) holds {pattern}"
+        else:
+            found = f"it has no run folder {env_name}_<N>"
+        raise UsageError(
+            f"argument -f/--folder: no trained {known.algo} model for {known.env} in {str(algo_folder)!r}: {found}; "
+            "pass -f with the log folder of a finished training run"
+        )
+    if holding[-1] != max(runs):
+        print(f"Run folder {runs[max(runs)]} holds no {pattern}: loading run {holding[-1]} ({runs[holding[-1]]})")
+    return [*argv, "--exp-id", str(holding[-1])]
 
 
 if __name__ == "__main__":

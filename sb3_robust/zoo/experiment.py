@@ -13,6 +13,7 @@ import contextlib
 import inspect
 import numbers
 import os
+import re
 import sys
 import warnings
 from collections.abc import Callable
@@ -31,7 +32,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from sb3_robust.common.callbacks import DivergenceError, DivergenceGuard
-from sb3_robust.common.checkpoints import STATE_FILE, ResumableCheckpoint, read_checkpoint_state
+from sb3_robust.common.checkpoints import STATE_FILE, ResumableCheckpoint, check_checkpoint, read_checkpoint_state
 from sb3_robust.common.files import atomic_save
 from sb3_robust.zoo.tuning import (
     DIVERGED_ATTR,
@@ -85,6 +86,21 @@ def trial_id_zero_is_ignored(version: str) -> bool:
 
 #: The installed rl_zoo3 needs the ``--trial-id 0`` workaround
 TRIAL_ID_WORKAROUND = trial_id_zero_is_ignored(rl_zoo3.__version__)
+
+
+_MISSING = object()
+
+
+def _set_divergence_guard(model: BaseAlgorithm, on: bool) -> None:
+    """
+    Turn the guard that sb3_robust's algorithms add in ``learn()`` (``DivergenceGuardMixin``) on or off; other
+    algorithms (the zoo's ``td3``, ...) have none and are left as they are.
+
+    :param model: the model
+    :param on: the setting
+    """
+    if type(model).__module__.startswith("sb3_robust.") or hasattr(model, "divergence_guard"):
+        model.divergence_guard = on
 
 
 class _TrialId(int):
@@ -206,10 +222,18 @@ class RobustExperimentManager(ExperimentManager):
             self.tuning_storage()  # a bad --storage is reported before anything runs
             # rl_zoo3 loads --trial-id only when self.storage is set: the embedded default counts
             self.storage = self.storage_given or str(Path(self.log_folder) / self.algo / "optuna.log")
+        # rl_zoo3 reads -n <= 0 as "not given" and trains the config's budget: -n is checked for every run
+        # (-1, rl_zoo3's "not given", is caught by the CLI, which sees whether -n was given)
+        if self.n_timesteps != -1 and self.n_timesteps < 1:
+            raise UsageError(f"argument -n/--n-timesteps: must be >= 1, got {self.n_timesteps}")
         # A checkpoint of ours (-i .../checkpoints/step_N/model.zip): continue that run, in its folder
         self.checkpoint: Path | None = None
         if self.continue_training and (Path(self.trained_agent).parent / STATE_FILE).is_file():
             self.checkpoint = Path(self.trained_agent).parent
+            try:
+                check_checkpoint(self.checkpoint)
+            except ValueError as error:
+                raise UsageError(f"argument -i/--trained-agent: {error}") from None
             run_dir = self.checkpoint.parent.parent if self.checkpoint.parent.name == "checkpoints" else None
             if run_dir is not None:
                 self.save_path = str(run_dir)
@@ -234,8 +258,6 @@ class RobustExperimentManager(ExperimentManager):
         for flag, value, low in checks:
             if value < low:
                 raise UsageError(f"argument {flag}: must be >= {low}, got {value}")
-        if self.n_timesteps != -1 and self.n_timesteps < 1:
-            raise UsageError(f"argument -n/--n-timesteps: must be >= 1, got {self.n_timesteps}")
         if self.study_name is not None and not self.study_name.strip():
             raise UsageError("argument --study-name: must not be empty")
         if self.optimize_hyperparameters and self.trial_id is not None:
@@ -285,15 +307,27 @@ class RobustExperimentManager(ExperimentManager):
 
     def objective(self, trial: optuna.Trial) -> float:
         """
-        rl_zoo3's objective with a divergence guard, and a diverging trial pruned.
+        rl_zoo3's objective with a divergence guard, and a diverging trial pruned; with ``--no-divergence-guard``
+        the trial's model trains without any guard (``model.divergence_guard = False`` on sb3_robust's algorithms,
+        whose ``learn()`` would add one).
 
         :param trial: the trial
         :return: the trial's last mean evaluation reward
         """
         specified = self.specified_callbacks
+        algo_class = ALGOS[self.algo]
         if self.options.divergence_guard:
             listed = specified if isinstance(specified, list) else ([] if specified is None else [specified])
             self.specified_callbacks = [*listed, "sb3_robust.common.callbacks.DivergenceGuard"]
+        else:
+            # ExperimentManager.objective (rl_zoo3/exp_manager.py, 2.9.2) builds the trial's model inline as
+            # ALGOS[self.algo](...): for the duration of the trial that entry builds it with the guard off
+            def unguarded(*args: Any, **kwargs: Any) -> BaseAlgorithm:
+                model = algo_class(*args, **kwargs)
+                _set_divergence_guard(model, False)
+                return model
+
+            ALGOS[self.algo] = unguarded  # type: ignore[assignment]
         try:
             return super().objective(trial)
         except DivergenceError as error:
@@ -302,6 +336,7 @@ class RobustExperimentManager(ExperimentManager):
             raise optuna.TrialPruned(str(error)) from error
         finally:
             self.specified_callbacks = specified
+            ALGOS[self.algo] = algo_class
 
     def hyperparameters_optimization(self) -> None:
         """
@@ -363,7 +398,7 @@ class RobustExperimentManager(ExperimentManager):
         :param study: the study (default: loaded from the run's storage)
         :return: the files written
         """
-        from sb3_robust.zoo.tuning_report import write_tuning_report
+        from sb3_robust.zoo.tuning_report import SURPLUS_STATE, trial_counts, write_tuning_report
 
         if study is None:
             assert self.study_name is not None
@@ -376,6 +411,10 @@ class RobustExperimentManager(ExperimentManager):
         paths = write_tuning_report(study, self.report_dir(), command)
         finished = n_finished(study)
         print(f"Finished trials: {finished} of {self._study_total or finished}")
+        counts = trial_counts(study)
+        print("Trials: " + ", ".join(f"{count} {state}" for state, count in counts.items()))
+        if SURPLUS_STATE in counts:
+            print(f"{counts[SURPLUS_STATE]} {SURPLUS_STATE}: not run, the study total was reached by other trials")
         complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
         if complete:
             best = study.best_trial
@@ -388,6 +427,78 @@ class RobustExperimentManager(ExperimentManager):
         return paths
 
     # --------------------------------------------------------------------------------------- training runs
+
+    def setup_experiment(self) -> tuple[BaseAlgorithm, dict[str, Any]] | None:
+        """
+        rl_zoo3's set-up (config, env, model), with every bad hyperparameter a :class:`UsageError` before training:
+        a value that the algorithm refuses while the model is built or loaded (``-params alpha:1.5``, a wrong type)
+        names ``-params`` where the value came from there. Tuning checks the config and ``-params`` the same way,
+        on a model built without networks, before the first trial. With ``--no-divergence-guard`` the model
+        trains without a guard (``model.divergence_guard = False`` on sb3_robust's algorithms).
+
+        :return: the model and the saved hyperparameters (``None`` when tuning)
+        """
+        self._building_model = False
+        try:
+            result = super().setup_experiment()
+            if result is None and self.options.tuning.mode != "report":
+                self._check_trial_arguments()
+        except UsageError:
+            raise
+        except (ValueError, TypeError) as error:
+            if not self._building_model:
+                raise
+            raise self._hyperparameter_error(error) from error
+        if result is not None:
+            self._guard_saved = vars(result[0]).get("divergence_guard", _MISSING)
+            if not self.options.divergence_guard:
+                _set_divergence_guard(result[0], False)
+        return result
+
+    def _check_trial_arguments(self) -> None:
+        """Build the model of the config and ``-params`` without its networks (the algorithm's checks run)."""
+        algo = ALGOS[self.algo]
+        if "_init_setup_model" not in inspect.signature(algo).parameters:
+            return
+        self._building_model = True
+        env = self.create_envs(1, no_log=True)
+        try:
+            algo(env=env, seed=None, device="cpu", _init_setup_model=False, **self._hyperparams)
+        finally:
+            env.close()
+
+    def _hyperparameter_error(self, error: Exception) -> UsageError:
+        """
+        A one-line error for a hyperparameter refused while the model is built: ``argument -params: ...`` where
+        the message names a ``-params`` key, else naming the config (or ``-i``, for a model file it refuses).
+
+        :param error: the algorithm's error
+        :return: the error to raise
+        """
+        text = str(error).strip()
+        message = text.splitlines()[0] if text else type(error).__name__
+        given = [key for key in self.custom_hyperparams or {} if re.search(rf"\b{re.escape(str(key))}\b", message)]
+        if given:
+            return UsageError(f"argument -params: {message}")
+        if self.continue_training and not isinstance(error, TypeError) and self.trained_agent in message:
+            return UsageError(f"argument -i/--trained-agent: {message}")
+        return UsageError(f"the hyperparameters of {self.algo} for {self.env_name.gym_id} (from {self.config}): {message}")
+
+    def _preprocess_action_noise(
+        self, hyperparams: dict[str, Any], saved_hyperparams: dict[str, Any], env: Any
+    ) -> dict[str, Any]:
+        # ExperimentManager.setup_experiment (rl_zoo3/exp_manager.py, 2.9.2) calls it right before it builds or
+        # loads the model: from here on a ValueError or TypeError is a hyperparameter the algorithm refuses
+        self._building_model = True
+        return super()._preprocess_action_noise(hyperparams, saved_hyperparams, env)
+
+    def create_log_folder(self) -> None:
+        """
+        Create the run folder, except when tuning: a tuning run writes nothing there, and an empty run folder
+        would be the latest run that ``enjoy`` and ``--exp-id 0`` pick.
+        """
+        if not self.optimize_hyperparameters:
+            super().create_log_folder()
 
     def create_callbacks(self) -> None:
         """
@@ -482,6 +593,13 @@ class RobustExperimentManager(ExperimentManager):
         :param model: the model
         """
         print(f"Saving to {self.save_path}")
+        # the saved model keeps its own guard setting (not --no-divergence-guard of this run)
+        saved = getattr(self, "_guard_saved", _MISSING)
+        if "divergence_guard" in vars(model) or saved is not _MISSING:
+            if saved is _MISSING:
+                del model.divergence_guard
+            else:
+                model.divergence_guard = saved
         atomic_save(model.save, f"{self.save_path}/{self.env_name}", "zip")
         if hasattr(model, "save_replay_buffer") and self.save_replay_buffer:
             print("Saving replay buffer")
@@ -519,8 +637,27 @@ class RobustExperimentManager(ExperimentManager):
             key: tuple(value) if key in ("info_keywords", "reset_keywords") and isinstance(value, list) else value
             for key, value in self.monitor_kwargs.items()
         }
+        self._check_keys(processed[0])
         self._fit_warm_up(processed[0])
         return processed
+
+    def _check_keys(self, hyperparams: dict[str, Any]) -> None:
+        """
+        Refuse a constructor argument that the algorithm does not have, before anything is built.
+
+        :param hyperparams: the constructor arguments
+        :raises UsageError: naming ``-params`` (or the config) and the key
+        """
+        algo = ALGOS.get(self.algo)
+        if algo is None:
+            return
+        parameters = inspect.signature(algo).parameters
+        if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
+            return
+        for key in hyperparams:
+            if key not in parameters:
+                where = "argument -params" if key in (self.custom_hyperparams or {}) else f"the config {self.config}"
+                raise UsageError(f"{where}: unknown key {key!r}: {algo.__name__} has no argument {key!r}")
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         """

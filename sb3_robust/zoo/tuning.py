@@ -19,6 +19,7 @@ retries.
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 import socket
@@ -516,9 +517,13 @@ def run_study(
     :param sampler_seed: this worker's sampler seed, recorded with each trial
     """
 
+    quiet = _SurplusLogFilter()
+
     def run(trial: optuna.Trial) -> float:
         if is_surplus(study, trial, total):
             trial.set_user_attr(SURPLUS_ATTR, True)
+            quiet.numbers.add(trial.number)
+            print(f"Trial {trial.number} is surplus (not run): the study's {total} trials are finished or running")
             raise SurplusTrial(f"trial {trial.number} is beyond the study total of {total} trials")
         trial.set_user_attr(WORKER_ATTR, f"{socket.gethostname()}:{os.getpid()}")
         trial.set_user_attr(SAMPLER_SEED_ATTR, sampler_seed)
@@ -526,9 +531,42 @@ def run_study(
 
     if n_finished(study) >= total:
         return
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", ".*beyond the study total.*")
-        study.optimize(run, n_jobs=n_jobs, callbacks=[StudyTotal(total)], catch=(SurplusTrial,), gc_after_trial=True)
+    logger = logging.getLogger(_OPTIMIZE_LOGGER)
+    logger.addFilter(quiet)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", ".*beyond the study total.*")
+            callbacks = [StudyTotal(total)]
+            study.optimize(run, n_jobs=n_jobs, callbacks=callbacks, catch=(SurplusTrial,), gc_after_trial=True)
+    finally:
+        logger.removeFilter(quiet)
+
+
+#: the logger of optuna's ``study.optimize`` loop (optuna/study/_optimize.py), which logs a failed trial with its
+#: traceback
+_OPTIMIZE_LOGGER = "optuna.study._optimize"
+
+
+class _SurplusLogFilter(logging.Filter):
+    """
+    Drop optuna's warnings on a surplus trial (``Trial N failed with parameters ... because of the following
+    error: SurplusTrial(...)`` with its traceback, and ``Trial N failed with value None``): it did not fail, it
+    was not run, and :func:`run_study` says so in one line.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.numbers: set[int] = set()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        """
+        Keep every record but optuna's warnings on a surplus trial.
+
+        :param record: the log record
+        :return: whether to log it
+        """
+        match = re.match(r"Trial (\d+) failed", record.getMessage())
+        return match is None or int(match.group(1)) not in self.numbers
 
 
 def worker_seed(seed: int, worker_index: int, n_existing: int) -> int:

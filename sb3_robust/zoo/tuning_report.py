@@ -19,10 +19,40 @@ from optuna.trial import TrialState
 from sb3_robust.common.files import atomic_path
 from sb3_robust.zoo.tuning import DIVERGED_ATTR, SURPLUS_ATTR, WORKER_ATTR
 
+#: the state a report gives a trial that was not run because the study total was reached (optuna's FAIL)
+SURPLUS_STATE = "SURPLUS"
+
+
+def trial_state(trial: optuna.trial.FrozenTrial) -> str:
+    """
+    A trial's state as the report names it: optuna's, except ``SURPLUS`` for a trial beyond the study total,
+    which optuna records as FAIL though it was never run (:func:`~sb3_robust.zoo.tuning.run_study`).
+
+    :param trial: the trial
+    :return: the state's name
+    """
+    if trial.state == TrialState.FAIL and trial.user_attrs.get(SURPLUS_ATTR):
+        return SURPLUS_STATE
+    return trial.state.name
+
+
+def trial_counts(study: optuna.Study) -> dict[str, int]:
+    """
+    How many trials are in each state (:func:`trial_state`), the states with none left out.
+
+    :param study: the study
+    :return: state name → count, in optuna's order of states, ``SURPLUS`` after ``FAIL``
+    """
+    counts = {name: 0 for name in [state.name for state in TrialState] + [SURPLUS_STATE]}
+    for trial in study.get_trials(deepcopy=False):
+        counts[trial_state(trial)] += 1
+    return {name: count for name, count in counts.items() if count}
+
 
 def trials_table(study: optuna.Study) -> pd.DataFrame:
     """
-    One row per trial: number, state, value, start, duration, parameters (``params_<name>``), the worker that
+    One row per trial: number, state (``SURPLUS`` for a trial not run because the study total was reached),
+    value, start, duration, parameters (``params_<name>``), the worker that
     ran it, and which trial it retries (``retry_of``, for a trial queued again after its worker died).
 
     :param study: the study
@@ -37,7 +67,7 @@ def trials_table(study: optuna.Study) -> pd.DataFrame:
         )
         row: dict[str, Any] = {
             "number": trial.number,
-            "state": trial.state.name,
+            "state": trial_state(trial),
             "value": trial.value,
             "datetime_start": trial.datetime_start,
             "duration_s": duration,
@@ -94,11 +124,9 @@ def write_tuning_report(study: optuna.Study, out_dir: str | os.PathLike, train_c
     with atomic_path(paths["trials_csv"]) as tmp:
         table.to_csv(tmp, index=False)
 
-    counts = {state.name: 0 for state in TrialState}
-    for trial in study.get_trials(deepcopy=False):
-        counts[trial.state.name] += 1
+    counts = trial_counts(study)
     best = _best(study)
-    best_entry: dict[str, Any] = {"study": study.study_name, "trials": {k: v for k, v in counts.items() if v}}
+    best_entry: dict[str, Any] = {"study": study.study_name, "trials": counts}
     if best is not None:
         best_entry.update({"number": best.number, "value": float(best.value), "params": dict(best.params)})
     paths["best_trial_yml"] = out / "best_trial.yml"
@@ -122,7 +150,9 @@ def write_tuning_report(study: optuna.Study, out_dir: str | os.PathLike, train_c
             _save_figure(importances, paths["importances_png"])
 
     lines = [f"# Tuning study {study.study_name}", ""]
-    lines.append("Trials: " + ", ".join(f"{count} {state}" for state, count in counts.items() if count) + ".")
+    lines.append("Trials: " + ", ".join(f"{count} {state}" for state, count in counts.items()) + ".")
+    if SURPLUS_STATE in counts:
+        lines.append(f"{counts[SURPLUS_STATE]} {SURPLUS_STATE}: not run, the study total was reached by other trials.")
     retried = table["retry_of"].notna().sum() if "retry_of" in table else 0
     if retried:
         lines.append(f"{retried} trial(s) retried after their worker died.")
@@ -158,4 +188,4 @@ def _markdown(frame: pd.DataFrame) -> str:
     return "\n".join([header, rule, *body])
 
 
-__all__ = ["trials_table", "write_tuning_report"]
+__all__ = ["SURPLUS_STATE", "trial_counts", "trial_state", "trials_table", "write_tuning_report"]

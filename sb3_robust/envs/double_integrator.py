@@ -11,13 +11,24 @@ import scipy.linalg
 from gymnasium import spaces
 
 from sb3_robust.common.checks import check_float, check_float_sequence, check_int
+from sb3_robust.envs.actions import check_action
 
 LinearPolicy = Callable[[np.ndarray, int], np.ndarray]  # policy(x, t) -> u
 
+#: Largest time step ``dt``
+MAX_DT = 1.0
+#: Largest magnitude of ``action_limit``, of the cost weights and of the corners of the initial box. With ``dt <=
+#: MAX_DT`` and these bounds, any action sequence keeps the float32 observation and reward finite for at least
+#: 10^4 steps from the initial box (``|dq| <= 1e6 + t 1e6``, ``|q| <= 1e6 + t^2 1e6``, reward ``<= 1e6 |x|^2 +
+#: 1e6 u_max^2 < 1e35`` at ``t = 10^4``): the registered episode has 200.
+MAX_MAGNITUDE = 1e6
 
-def _as_vector(name: str, value: float | np.ndarray, size: int, low: float | None = None) -> np.ndarray:
-    """Broadcast a scalar or per-joint value (finite numbers, each >= ``low`` if given) to a float64 vector of ``size``."""
-    values = check_float_sequence(name, value, low=low, allow_scalar=True)
+
+def _as_vector(
+    name: str, value: float | np.ndarray, size: int, low: float | None = None, high: float | None = None
+) -> np.ndarray:
+    """Broadcast a scalar or per-joint value (finite numbers in ``[low, high]`` if given) to a float64 vector of ``size``."""
+    values = check_float_sequence(name, value, low=low, high=high, allow_scalar=True)
     if len(values) not in (1, size):
         raise ValueError(f"{name} must be a scalar or have shape ({size},), got {value!r}")
     return np.broadcast_to(np.asarray(values, dtype=np.float64), (size,)).copy()
@@ -31,8 +42,9 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     dynamics are linear and the cost quadratic, the discrete-time LQR gives the optimal policy and its
     exact expected return, against which a learned policy can be scored.
 
-    State ``x = (q, dq)`` in R^{2n}, action ``u`` in R^n (torques, clipped to ``[-action_limit, action_limit]``).
-    Semi-implicit (symplectic) Euler:
+    State ``x = (q, dq)`` in R^{2n}, action ``u`` in R^n (torques, clipped to ``[-action_limit, action_limit]``;
+    an action of another shape than ``(n,)``, with a NaN or infinite entry, or of booleans is an error naming it,
+    and the state is left as it was). Semi-implicit (symplectic) Euler:
 
     .. code-block:: text
 
@@ -54,6 +66,11 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     clipping never binds on the optimal path from any initial state (``u_t`` is linear in ``x_0``, so its
     maximum over the box is attained at a corner) and the LQR oracle is exact for the clipped environment.
 
+    ``A`` and ``B`` are derived from ``dt`` (:meth:`update_dynamics`): a
+    :class:`~sb3_robust.wrappers.ParameterRandomizationWrapper` offers the fields ``dt`` (``A`` and ``B``
+    recomputed), ``Q``, ``R`` (read at every step) and ``action_limit`` (the clipping; the action space keeps
+    its bounds, as for Pendulum's ``max_torque``), and refuses the others (``gamma`` is the oracle's only).
+
     ``truncate_state_norm`` is a training aid for off-policy learners. The positions are unbounded, so an early,
     random or destabilising policy drives ``||x||`` to ~1e3 within one episode (step costs ~1e6); those
     transitions stay in the replay buffer and the critic, fitting values from ~1 to ~1e8, is wrong by three orders
@@ -69,13 +86,13 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     accruing cost, so it would under-count a bad policy.
 
     :param n_dof: Number of joints ``n`` (the state has dimension ``2n``, the action ``n``)
-    :param dt: Integration time step
-    :param q_weight: State-cost weight on the joint positions (scalar or one per joint)
-    :param dq_weight: State-cost weight on the joint velocities (scalar or one per joint)
-    :param r_weight: Action-cost weight: ``R = r_weight * I``
-    :param action_limit: Torque limit ``u_max``: the action space is ``Box(-u_max, u_max)``
-    :param init_low: Lower corner of the uniform initial-state box (scalar or shape ``(2n,)``)
-    :param init_high: Upper corner of the uniform initial-state box (scalar or shape ``(2n,)``)
+    :param dt: Integration time step, in ``(0, MAX_DT]`` (``MAX_DT`` = 1)
+    :param q_weight: State-cost weight on the joint positions (scalar or one per joint), in ``[0, 1e6]``
+    :param dq_weight: State-cost weight on the joint velocities (scalar or one per joint), in ``[0, 1e6]``
+    :param r_weight: Action-cost weight: ``R = r_weight * I``, in ``(0, 1e6]``
+    :param action_limit: Torque limit ``u_max``: the action space is ``Box(-u_max, u_max)``, in ``(0, 1e6]``
+    :param init_low: Lower corner of the uniform initial-state box (scalar or shape ``(2n,)``), in ``[-1e6, 1e6]``
+    :param init_high: Upper corner of the uniform initial-state box (scalar or shape ``(2n,)``), in ``[-1e6, 1e6]``
     :param gamma: Discount factor used by the LQR oracle by default
     :param horizon: Horizon used by the LQR oracle by default (match the ``TimeLimit``, 200 when registered)
     :param max_state_norm: If not None, terminate when ``||x'|| > max_state_norm`` (e.g. 1e3)
@@ -86,9 +103,11 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     :raises TypeError: If ``n_dof`` or ``horizon`` is not an integer (``2.5``, ``2.0`` and booleans included; numpy
         integers are integers), a real-valued parameter is not a real number (strings and booleans included; numpy
         scalars are numbers), or ``render_mode`` is not None or ``"rgb_array"``
-    :raises ValueError: If a parameter is out of its domain (``n_dof``, ``horizon`` >= 1; ``dt``, ``r_weight``,
-        ``action_limit``, ``max_state_norm``, ``truncate_state_norm`` > 0; ``gamma`` in ``(0, 1]``; weights >= 0;
-        ``init_low <= init_high``), is NaN or infinite, or a per-joint value has the wrong length
+    :raises ValueError: If a parameter is out of its domain (``n_dof``, ``horizon`` >= 1; ``dt`` in ``(0, 1]``;
+        ``r_weight``, ``action_limit`` in ``(0, 1e6]``; ``max_state_norm``, ``truncate_state_norm`` > 0; ``gamma`` in
+        ``(0, 1]``; weights in ``[0, 1e6]``; ``init_low <= init_high``, both in ``[-1e6, 1e6]``), is NaN or infinite,
+        or a per-joint value has the wrong length. The bounds (``MAX_DT``, ``MAX_MAGNITUDE``) keep the float32
+        observation and reward finite for at least 10^4 steps of any action sequence
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -110,9 +129,9 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
     ) -> None:
         n = self.n_dof = check_int("n_dof", n_dof, 1)
-        dt = check_float("dt", dt, 0.0, low_open=True)
-        r_weight = check_float("r_weight", r_weight, 0.0, low_open=True)
-        action_limit = check_float("action_limit", action_limit, 0.0, low_open=True)
+        dt = check_float("dt", dt, 0.0, MAX_DT, low_open=True)
+        r_weight = check_float("r_weight", r_weight, 0.0, MAX_MAGNITUDE, low_open=True)
+        action_limit = check_float("action_limit", action_limit, 0.0, MAX_MAGNITUDE, low_open=True)
         gamma = check_float("gamma", gamma, 0.0, 1.0, low_open=True)
         horizon = check_int("horizon", horizon, 1)
         if max_state_norm is not None:
@@ -121,9 +140,10 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
             truncate_state_norm = check_float("truncate_state_norm", truncate_state_norm, 0.0, low_open=True)
         if render_mode not in (None, "rgb_array"):
             raise TypeError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        q_w, dq_w = _as_vector("q_weight", q_weight, n, low=0.0), _as_vector("dq_weight", dq_weight, n, low=0.0)
-        self.init_low = _as_vector("init_low", init_low, 2 * n)
-        self.init_high = _as_vector("init_high", init_high, 2 * n)
+        q_w = _as_vector("q_weight", q_weight, n, 0.0, MAX_MAGNITUDE)
+        dq_w = _as_vector("dq_weight", dq_weight, n, 0.0, MAX_MAGNITUDE)
+        self.init_low = _as_vector("init_low", init_low, 2 * n, -MAX_MAGNITUDE, MAX_MAGNITUDE)
+        self.init_high = _as_vector("init_high", init_high, 2 * n, -MAX_MAGNITUDE, MAX_MAGNITUDE)
         if np.any(self.init_low > self.init_high):
             raise ValueError(f"init_low must be <= init_high, got {init_low} and {init_high}")
 
@@ -131,15 +151,29 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_limit, self.max_state_norm = action_limit, max_state_norm
         self.truncate_state_norm = truncate_state_norm
         self.render_mode = render_mode
-        eye, zero = np.eye(n), np.zeros((n, n))
-        self.A = np.block([[eye, self.dt * eye], [zero, eye]])
-        self.B = np.vstack([self.dt**2 * eye, self.dt * eye])
+        self.update_dynamics()  # A and B from dt
         self.Q = np.diag(np.concatenate([q_w, dq_w]))
-        self.R = r_weight * eye
+        self.R = r_weight * np.eye(n)
 
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(2 * n,), dtype=np.float32)
         self.action_space = spaces.Box(-self.action_limit, self.action_limit, shape=(n,), dtype=np.float32)
         self.state = np.zeros(2 * n)
+
+    def update_dynamics(self) -> None:
+        """
+        (Re)compute ``A = [[I, dt I], [0, I]]`` and ``B = [[dt^2 I], [dt I]]`` from :attr:`dt`.
+
+        The constructor calls it; call it again after changing ``dt`` on a built env (
+        :class:`~sb3_robust.wrappers.ParameterRandomizationWrapper` does, after every change of ``dt``): ``step``
+        and the LQR oracle read ``A`` and ``B``, not ``dt``.
+
+        :raises TypeError: If ``dt`` is not a real number
+        :raises ValueError: If ``dt`` is not in ``(0, MAX_DT]``
+        """
+        dt = check_float("dt", self.dt, 0.0, MAX_DT, low_open=True)
+        eye, zero = np.eye(self.n_dof), np.zeros((self.n_dof, self.n_dof))
+        self.A = np.block([[eye, dt * eye], [zero, eye]])
+        self.B = np.vstack([dt**2 * eye, dt * eye])
 
     # ----------------------------------------------------------------------------------------- MDP
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -166,11 +200,15 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         """
         Apply the clipped torque for one time step.
 
-        :param action: Torques of shape ``(n,)``
+        :param action: Torques of shape ``(n,)``, finite (clipped to ``[-action_limit, action_limit]``)
         :return: observation, reward ``-(x^T Q x + u^T R u)``, terminated (``||x'|| > max_state_norm``), truncated
             (``||x'|| > truncate_state_norm`` and not terminated; the ``TimeLimit`` wrapper adds the time limit), info
+        :raises TypeError: If the action is boolean or not made of real numbers
+        :raises ValueError: If the action does not have shape ``(n,)`` (the message names both shapes) or has a NaN
+            or infinite entry (the state is left as it was)
         """
-        u = np.clip(np.asarray(action, dtype=np.float64).reshape(self.n_dof), -self.action_limit, self.action_limit)
+        u = check_action(self.action_space, action)
+        u = np.clip(u, -self.action_limit, self.action_limit)
         x = self.state
         reward = -float(x @ self.Q @ x + u @ self.R @ u)
         self.state = self.A @ x + self.B @ u  # dq' = dq + dt u, q' = q + dt dq'

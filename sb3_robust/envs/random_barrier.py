@@ -18,11 +18,18 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_robust.common.checks import check_bool, check_choice, check_float, check_float_sequence, check_probability
+from sb3_robust.envs.actions import check_action
 
 #: Velocity change of one discrete action (and of a full-scale continuous action), in absolute units per step
 SPEED_INCREMENT = 0.5
 #: Largest speed along each axis, in absolute units per step
 MAX_SPEED = 1.0
+#: Bounds of ``room_size`` (the robot moves at most ``MAX_SPEED`` per step: a larger room is out of reach)
+MIN_ROOM_SIZE, MAX_ROOM_SIZE = 2.0, 1e6
+#: Largest magnitude of a barrier's half-widths and centre coordinates (they stay finite in a float32 observation)
+MAX_EXTENT = 1e6
+#: Largest magnitude of the rewards: a reward, and a return over the 100-step episode, stay far inside float32
+MAX_REWARD = 1e6
 
 #: When the red wall comes: "episode" (on the floor from the start with probability wall_prob, unseen until hit),
 #: "step" (appears at each step with probability wall_prob while absent, in sight from then on)
@@ -46,17 +53,17 @@ class Barrier:
     fixed ``center`` it always appears there; without one, :meth:`try_appear` takes the centre from a ``place``
     function (a random draw), which may decline (return None): then no barrier appears on that draw.
 
-    :param half_size: Half-widths ``(hx, hy)`` of the rectangle, finite numbers > 0
-    :param center: Fixed centre ``(cx, cy)``, or None to place the barrier anew each time it appears
+    :param half_size: Half-widths ``(hx, hy)`` of the rectangle, numbers in ``(0, MAX_EXTENT]`` (1e6)
+    :param center: Fixed centre ``(cx, cy)``, or None to place the barrier anew each time it appears; coordinates
+        in ``[-MAX_EXTENT, MAX_EXTENT]``
     :raises TypeError: If ``half_size`` or ``center`` is not a pair of real numbers
-    :raises ValueError: If they do not have two entries, or a half-width is <= 0, NaN or infinite
+    :raises ValueError: If they do not have two entries, or a number is out of its bounds, NaN or infinite
     """
 
     def __init__(self, half_size: Sequence[float], center: Sequence[float] | None = None) -> None:
-        self.half_size = _pair("half_size", half_size, positive=True)
-        self._fixed_center = None if center is None else _pair("center", center)
-        self.center: np.ndarray | None = None if center is None else self._fixed_center.copy()
+        self.center: np.ndarray | None = None
         self.present = False
+        self.place(half_size, center)
 
     @property
     def low(self) -> np.ndarray | None:
@@ -122,6 +129,22 @@ class Barrier:
         self.present = True
         return True
 
+    def place(self, half_size: Sequence[float], center: Sequence[float] | None = None) -> None:
+        """
+        Change the rectangle: its half-widths and its fixed centre (None: placed anew at each appearance).
+
+        A present barrier stays present, at the new fixed centre if there is one.
+
+        :param half_size: Half-widths ``(hx, hy)``, numbers in ``(0, MAX_EXTENT]``
+        :param center: Fixed centre ``(cx, cy)`` (coordinates in ``[-MAX_EXTENT, MAX_EXTENT]``), or None
+        :raises TypeError: If ``half_size`` or ``center`` is not a pair of real numbers
+        :raises ValueError: If they do not have two entries, or a number is out of its bounds, NaN or infinite
+        """
+        self.half_size = _pair("half_size", half_size, positive=True)
+        self._fixed_center = None if center is None else _pair("center", center)
+        if self._fixed_center is not None:
+            self.center = self._fixed_center.copy()
+
     def remove(self) -> None:
         """Remove the barrier (it is absent at the start of every episode)."""
         self.present = False
@@ -129,8 +152,12 @@ class Barrier:
 
 
 def _pair(name: str, value: Any, positive: bool = False) -> np.ndarray:
-    """A pair of finite numbers (a scalar counts for both when ``positive``), each > 0 if ``positive``."""
-    values = check_float_sequence(name, value, low=0.0 if positive else None, low_open=positive, allow_scalar=positive)
+    """
+    A pair of finite numbers of magnitude <= ``MAX_EXTENT`` (a scalar counts for both when ``positive``), each > 0 if
+    ``positive``.
+    """
+    low = 0.0 if positive else -MAX_EXTENT
+    values = check_float_sequence(name, value, low=low, high=MAX_EXTENT, low_open=positive, allow_scalar=positive)
     if len(values) not in ((1, 2) if positive else (2,)):
         raise ValueError(f"{name} must be {'a number or ' if positive else ''}a pair (x, y), got {value!r}")
     return np.broadcast_to(np.asarray(values, dtype=np.float64), (2,)).copy()
@@ -183,7 +210,9 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
     (moving the opposite way) ``v = 0`` (stop), else ``v = clip(v + d SPEED_INCREMENT, -MAX_SPEED, MAX_SPEED)``
     (``SPEED_INCREMENT`` = 0.5); the other component is unchanged. Continuous actions (``continuous=True``,
     ``Box(-1, 1, (2,))``) are accelerations: ``v = clip(v + SPEED_INCREMENT clip(a, -1, 1), -MAX_SPEED, MAX_SPEED)``
-    componentwise (no stop rule). One step:
+    componentwise (no stop rule). An action outside the space is an error naming it: a boolean (``True`` is not
+    action 1) a TypeError; ``4``, ``1.0``, a continuous action of another shape than ``(2,)`` or with a NaN or
+    infinite entry a ValueError (before any random draw). One step:
 
     1. ``"step"`` mode only: while the red wall is absent, it appears with probability ``wall_prob`` (one draw of
        ``np_random``);
@@ -206,24 +235,29 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
     (at this step; always False in ``"episode"`` mode); after ``reset()`` only ``"barrier_present"`` (True only
     in ``"episode"`` mode). :meth:`render` draws the red wall whenever it is present, seen by the robot or not.
 
+    The layout follows ``room_size`` (:meth:`update_geometry`): a
+    :class:`~sb3_robust.wrappers.ParameterRandomizationWrapper` scaling ``room_size`` moves the start, the goal and
+    the red wall with it, one scaling ``wall_prob`` must keep it in ``[0, 1]``, and the rewards can be scaled too.
+
     Registered as ``sb3_robust/RandomBarrier-v0`` (discrete) and ``sb3_robust/RandomBarrierContinuous-v0``
     (``continuous=True``), with a 100-step time limit and the default ``wall_mode="episode"`` (pass
     ``wall_mode="step"`` to ``gym.make`` for the other mode).
 
-    :param room_size: Side length ``L`` of the square room, a finite number >= 2
+    :param room_size: Side length ``L`` of the square room, a number in ``[2, 1e6]``
     :param wall_prob: Probability, in ``[0, 1]``, that the red wall lies on the floor in an episode
         (``"episode"`` mode), or that it appears at a step while it is absent (``"step"`` mode)
     :param continuous: Use the continuous action space ``Box(-1, 1, (2,))`` instead of ``Discrete(4)``
-    :param goal_reward: Reward on reaching the goal (a finite number)
-    :param step_reward: Reward of every other step that does not crash (a finite number)
-    :param crash_reward: Reward of a crash into a side wall or the red wall (a finite number)
+    :param goal_reward: Reward on reaching the goal (a number in ``[-1e6, 1e6]``, ``MAX_REWARD``)
+    :param step_reward: Reward of every other step that does not crash (a number in ``[-1e6, 1e6]``)
+    :param crash_reward: Reward of a crash into a side wall or the red wall (a number in ``[-1e6, 1e6]``)
     :param wall_mode: When the red wall is drawn and when the robot sees it, one of ``WALL_MODES``: ``"episode"``
         (once per episode at ``reset()``, unseen until run into) or ``"step"`` (at each step while absent, seen
         from its appearance on)
     :param render_mode: None or ``"rgb_array"`` (a 200 x 200 image drawn with numpy)
     :raises TypeError: If a number is not a real number (strings and booleans included; numpy scalars are
         numbers) or ``continuous`` is not a bool
-    :raises ValueError: If ``room_size`` < 2, ``wall_prob`` is not in ``[0, 1]``, a number is NaN or infinite,
+    :raises ValueError: If ``room_size`` is not in ``[2, 1e6]``, ``wall_prob`` is not in ``[0, 1]``, a reward is
+        not in ``[-1e6, 1e6]``, a number is NaN or infinite,
         ``wall_mode`` is not ``"episode"`` or ``"step"`` (None and non-strings included), or ``render_mode`` is
         not None or ``"rgb_array"``
     """
@@ -244,18 +278,17 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
         wall_mode: str = "episode",
         render_mode: str | None = None,
     ) -> None:
-        self.room_size = size = check_float("room_size", room_size, 2.0)
+        self.room_size = check_float("room_size", room_size, MIN_ROOM_SIZE, MAX_ROOM_SIZE)
         self.wall_prob = check_probability("wall_prob", wall_prob)
         self.continuous = check_bool("continuous", continuous)
-        self.goal_reward = check_float("goal_reward", goal_reward)
-        self.step_reward = check_float("step_reward", step_reward)
-        self.crash_reward = check_float("crash_reward", crash_reward)
+        self.goal_reward = check_float("goal_reward", goal_reward, -MAX_REWARD, MAX_REWARD)
+        self.step_reward = check_float("step_reward", step_reward, -MAX_REWARD, MAX_REWARD)
+        self.crash_reward = check_float("crash_reward", crash_reward, -MAX_REWARD, MAX_REWARD)
         self.wall_mode = check_choice("wall_mode", wall_mode, WALL_MODES)
         self.render_mode = check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
 
-        self._start = np.array([0.5 * size, 0.1 * size])
-        self._goal_center, self._goal_half_width = np.array([0.5 * size, 0.85 * size]), 0.1 * size
-        self._barrier = Barrier(half_size=(0.35 * size, 0.05 * size), center=(0.5 * size, 0.5 * size))
+        self._barrier = Barrier(half_size=(1.0, 1.0), center=(0.0, 0.0))  # placed by update_geometry()
+        self.update_geometry()
 
         self.observation_space = spaces.Box(
             low=np.array([0.0, 0.0, -1.0, -1.0, 0.0], dtype=np.float32),
@@ -271,6 +304,22 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
         self._barrier_seen = False
 
     # ---------------------------------------------------------------------------------------- geometry
+    def update_geometry(self) -> None:
+        """
+        (Re)place the start, the goal and the red wall from :attr:`room_size` (they are proportional to ``L``).
+
+        The constructor calls it; call it again after changing ``room_size`` on a built env
+        (:class:`~sb3_robust.wrappers.ParameterRandomizationWrapper` does, after every change of ``room_size``). The
+        robot's position is not moved (``reset()`` puts it at the new start), and a present red wall stays present.
+
+        :raises TypeError: If ``room_size`` is not a real number
+        :raises ValueError: If ``room_size`` is not in ``[MIN_ROOM_SIZE, MAX_ROOM_SIZE]`` (``[2, 1e6]``)
+        """
+        size = check_float("room_size", self.room_size, MIN_ROOM_SIZE, MAX_ROOM_SIZE)
+        self._start = np.array([0.5 * size, 0.1 * size])
+        self._goal_center, self._goal_half_width = np.array([0.5 * size, 0.85 * size]), 0.1 * size
+        self._barrier.place(half_size=(0.35 * size, 0.05 * size), center=(0.5 * size, 0.5 * size))
+
     @property
     def start(self) -> np.ndarray:
         """Start position ``(0.5 L, 0.1 L)`` (a copy)."""
@@ -352,13 +401,11 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
     def _new_velocity(self, action: np.ndarray | int) -> np.ndarray:
         velocity = self._velocity.copy()
         if self.continuous:
-            acceleration = np.asarray(action, dtype=np.float64)
-            if acceleration.shape != (2,) or not np.all(np.isfinite(acceleration)):
-                raise ValueError(f"action must be 2 finite numbers, got {action!r}")
+            acceleration = check_action(self.action_space, action)  # shape (2,), finite, not booleans
             return np.clip(velocity + SPEED_INCREMENT * np.clip(acceleration, -1.0, 1.0), -MAX_SPEED, MAX_SPEED)
-        if not (type(action) is int and 0 <= action < len(ACTIONS)) and not self.action_space.contains(action):
-            raise ValueError(f"action must be in {self.action_space} (0 up, 1 down, 2 left, 3 right), got {action!r}")
-        axis, direction = ACTIONS[int(action)]
+        if not (type(action) is int and 0 <= action < len(ACTIONS)):  # the fast path: a Python int of the space
+            action = check_action(self.action_space, action)  # an integer 0..3, not a boolean (True is not 1)
+        axis, direction = ACTIONS[action]
         if velocity[axis] * direction < 0:
             velocity[axis] = 0.0  # the opposite direction stops the robot on that axis
         else:
@@ -372,7 +419,10 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
         :param action: ``0..3`` (up, down, left, right), or two accelerations in ``[-1, 1]`` if ``continuous``
         :return: observation, reward (``goal_reward``, ``crash_reward`` or ``step_reward``), terminated (goal or
             crash), truncated (always False: the ``TimeLimit`` of the registration truncates), info
-        :raises ValueError: If the action is not one of ``0..3``, or not 2 finite numbers when ``continuous``
+        :raises TypeError: If the action is a boolean (``True`` is not action 1) or, when ``continuous``, not made
+            of real numbers
+        :raises ValueError: If the action is not one of ``0..3`` (``1.0`` included), or, when ``continuous``, does
+            not have shape ``(2,)`` (the message names both shapes) or has a NaN or infinite entry
         """
         velocity = self._new_velocity(action)  # check the action before drawing anything
         appeared = self.wall_mode == "step" and self._barrier.try_appear(self.np_random, self.wall_prob)

@@ -28,6 +28,9 @@ PRESETS = {"conservative": Preset(3, 1.0), "aggressive": Preset(7, 1.5)}
 #: ``pruning``: which of the two tests run (the paper's ablation: none, +P, +R, +PR)
 PRUNING_MODES = {"both": (True, True), "performance": (True, False), "redundancy": (False, True), "none": (False, False)}
 TARGET_ACTORS = ("random", "max", "acting")
+#: The largest ``distance_coef`` c: ζ = c·√dim(A) = 2·√dim(A) is the diagonal of SB3's [-1, 1] action box, within
+#: which every pair of members lies (a larger c prunes the same members, and 1e308 would make ζ infinite)
+DISTANCE_COEF_MAX = 2.0
 RESAMPLE_MODES = ("episode", "step")
 
 
@@ -79,14 +82,16 @@ class AEAP(EnsembleTD3):
     :param n_actors: N, the initial number of actors (the policy argument ``n_actors``; None: ``policy_kwargs``'s,
         else the preset's)
     :param preset: ``"conservative"`` (N = 3, c = 1.0) or ``"aggressive"`` (N = 7, c = 1.5, for sparse rewards);
-        it fills in ``n_actors`` and ``distance_coef`` where they are not given, at construction
+        it fills in ``n_actors`` and ``distance_coef`` where they are not given. A ``load()`` override sets c to the
+        new preset's (unless ``distance_coef`` is given too) and is refused where its N is not the model's
     :param pruning: which tests run: ``"both"`` (the paper), ``"performance"``, ``"redundancy"`` or ``"none"``
     :param performance_threshold: ξ ∈ [0, 1]: a member is pruned when its mean Q falls below ξ of the best
-    :param distance_coef: c ≥ 0, the redundancy threshold ζ = c·√dim(A); None takes the preset's
+    :param distance_coef: c ∈ [0, 2], the redundancy threshold ζ = c·√dim(A) (c = 2: the action box's diagonal);
+        None takes the preset's
     :param prune_interval: κ ≥ 1: pruning runs when the step count reaches a multiple of κ (and some gradient step
         has been made)
-    :param prune_batch_size: the number of replay states the pruning statistics are computed on (None:
-        ``batch_size``)
+    :param prune_batch_size: the number of replay states the pruning statistics are computed on, at most
+        ``buffer_size`` (None: ``batch_size``)
     :param target_actor: which target member acts in s′ in the critic target: ``"random"`` (one active member drawn
         per gradient step, the default), ``"max"`` (argmax_{i ∈ A} min_k Q′_k(s′, μ′_i(s′)) per state) or
         ``"acting"`` (the member acting in the first env)
@@ -164,27 +169,61 @@ class AEAP(EnsembleTD3):
         self._updated_member: int | None = None  # the member updated by the last actor step
         #: one record per pruning round: step count, members kept and pruned, Q̄ and the reference
         self.pruning_history: list[dict[str, Any]] = []
+        # The preset and c that the model's coefficients stand for (set by _setup_model, saved): load() compares a
+        # preset override with them. None: not set up yet (or a file saved before they were recorded)
+        self._preset_applied: str | None = None
+        self._distance_coef_applied: float | None = None
         # The preset's N unless n_actors or policy_kwargs sets it (a bad preset is reported by the checks)
         default_n_actors = PRESETS[preset].n_actors if isinstance(preset, str) and preset in PRESETS else None
         self._init_ensemble(arguments, default_n_actors, _init_setup_model)
 
     def _setup_model(self) -> None:
+        self._apply_preset_override()
         super()._setup_model()
+        self._preset_applied, self._distance_coef_applied = self.preset, self.distance_coef
         # The next multiple of κ after the step count (after load() too: a prune_interval override takes effect)
         self._next_prune = (self.num_timesteps // self.prune_interval + 1) * self.prune_interval
+
+    def _apply_preset_override(self) -> None:
+        """
+        After ``load(path, preset=...)``: c becomes the new preset's (unless ``distance_coef`` was given too); a
+        preset whose N is not the model's is refused, since the networks fix N.
+
+        :raises ValueError: for a preset that stands for another N
+        """
+        saved = self._preset_applied
+        if saved is None:
+            return  # a model being built (its preset is applied by __init__), or a file without the record
+        preset = check_choice("preset", self.preset, PRESETS)
+        if preset == saved:
+            return
+        coefficients = PRESETS[preset]
+        n_actors = self.policy_kwargs.get("n_actors", 1)  # the saved networks' N (load() refuses policy_kwargs)
+        if coefficients.n_actors != n_actors:
+            raise ValueError(
+                f"preset={preset!r} stands for n_actors={coefficients.n_actors} and "
+                f"distance_coef={coefficients.distance_coef}, but this model was trained with {n_actors} "
+                f"actors and N cannot change once the networks exist: keep preset={saved!r} and give "
+                f"distance_coef={coefficients.distance_coef} to change c"
+            )
+        if self.distance_coef == self._distance_coef_applied:  # not given in the same load()
+            self.distance_coef = coefficients.distance_coef
 
     @classmethod
     def _check_own_arguments(cls, args: dict[str, Any]) -> dict[str, Any]:
         preset = check_choice("preset", args["preset"], PRESETS)
         distance_coef = PRESETS[preset].distance_coef if args["distance_coef"] is None else args["distance_coef"]
         prune_batch_size = args["prune_batch_size"]
+        if prune_batch_size is not None:
+            # at most the buffer's capacity (the sample is drawn with replacement: more states add nothing)
+            prune_batch_size = check_int("prune_batch_size", prune_batch_size, 1, int(args["buffer_size"]))
         return dict(
             preset=preset,
             pruning=check_choice("pruning", args["pruning"], PRUNING_MODES),
             performance_threshold=check_probability("performance_threshold", args["performance_threshold"]),
-            distance_coef=check_float("distance_coef", distance_coef, 0.0),
+            distance_coef=check_float("distance_coef", distance_coef, 0.0, DISTANCE_COEF_MAX),
             prune_interval=check_int("prune_interval", args["prune_interval"], 1),
-            prune_batch_size=None if prune_batch_size is None else check_int("prune_batch_size", prune_batch_size, 1),
+            prune_batch_size=prune_batch_size,
             target_actor=check_choice("target_actor", args["target_actor"], TARGET_ACTORS),
             resample_actor=check_choice("resample_actor", args["resample_actor"], RESAMPLE_MODES),
         )
@@ -267,9 +306,15 @@ class AEAP(EnsembleTD3):
         """
         Run one pruning round on the states given and switch the pruned members off (``policy.actor.active``).
 
+        Non-finite states, or non-finite actions or Q values of active members (diverged networks), are an error:
+        a NaN Q̄ compares false with every threshold, so a round on them would keep every member and record a NaN
+        reference.
+
         :param observations: a batch of states (preprocessed), e.g. a replay sample
         :return: the decision
+        :raises ValueError: for non-finite states, actions or Q values (nothing is pruned, nothing recorded)
         """
+        _check_finite_observations(observations)
         performance, redundancy = PRUNING_MODES[self.pruning]
         self.policy.set_training_mode(False)
         with th.no_grad():
@@ -308,4 +353,22 @@ class AEAP(EnsembleTD3):
         return decision
 
 
-__all__ = ["AEAP", "PRESETS", "Preset"]
+def _check_finite_observations(observations: PyTorchObs) -> None:
+    """
+    Refuse states with a NaN or infinite entry.
+
+    :param observations: a batch of states (a tensor, or a dict of tensors)
+    :raises ValueError: naming the first non-finite value (and the key, for dict observations)
+    """
+    items = observations.items() if isinstance(observations, dict) else [(None, observations)]
+    for key, value in items:
+        bad = ~th.isfinite(value.float())
+        if bad.any():
+            where = "observations" if key is None else f"observations[{key!r}]"
+            raise ValueError(
+                f"prune(): {where} must be finite, got {value[bad].flatten()[0].item()} in "
+                f"{int(bad.flatten(1).any(dim=1).sum())} of {len(value)} states"
+            )
+
+
+__all__ = ["AEAP", "DISTANCE_COEF_MAX", "PRESETS", "Preset"]

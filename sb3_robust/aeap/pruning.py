@@ -51,9 +51,19 @@ def prune_members(
     :param performance: apply the performance test
     :param redundancy: apply the redundancy test
     :return: the decision (the new mask has at least one member, and only members of ``active``)
+    :raises ValueError: if an active member's Q values or actions are not finite (a NaN Q̄ passes every
+        comparison as False: the round would keep every member and report a NaN reference)
     """
     keep = active.clone()
     indices = th.nonzero(active, as_tuple=False).flatten()
+    for name, tensor in (("q_values", q_values), ("actions", actions)):
+        # (B, n_active) or (B, n_active, action_dim) → per active member: any non-finite entry on the batch
+        members = (~th.isfinite(tensor[:, indices])).reshape(tensor.shape[0], len(indices), -1).any(dim=2).any(dim=0)
+        if members.any():
+            raise ValueError(
+                f"{name} must be finite for the active members (diverged networks?), got non-finite values for "
+                f"members {indices[members].tolist()}"
+            )
     values = q_values.mean(dim=0)  # Q̄_i, (K,)
     reference = q_values[:, indices].max(dim=1).values.mean()  # R = E_B[max_{j ∈ A} q_j(s)]
     order = indices[th.argsort(values[indices], descending=True)]  # active members, best Q̄ first (stable ties)

@@ -3,19 +3,49 @@ from typing import Any, ClassVar
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.noise import ActionNoise, NormalActionNoise
+from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, VectorizedActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, Schedule
 from stable_baselines3.common.utils import LinearSchedule
 
-from sb3_robust.common.checks import check_float, check_probability
+from sb3_robust.common.checks import check_bool, check_float, check_probability
 from sb3_robust.common.ensemble import ensemble_q_values, mean_pairwise_distance, select_members
 from sb3_robust.common.ensemble_td3 import EnsembleTD3
 from sb3_robust.gamid_td3.policies import CnnPolicy, GamidTD3Policy, MlpPolicy, MultiInputPolicy
 
 #: K when ``policy_kwargs`` does not set ``n_actors`` (the original code's MuJoCo setting)
 DEFAULT_N_ACTORS = 3
+#: The bounds of σ (``mixture_std``), in SB3's [-1, 1] action units. Below the lower one the entropy term's scale
+#: 1/(2σ²) and its gradient ‖μ_i − μ_j‖/σ² approach float32's range (σ = 1e-30 makes 2σ² a float32 0, hence 0/0);
+#: above the upper one every component covers the whole action box many times over (and σ² overflows a float
+#: near 1e154).
+MIXTURE_STD_BOUNDS = (1e-4, 100.0)
+
+
+class MixtureActionNoise(NormalActionNoise):
+    """
+    The mixture components' exploration noise N(0, σ²I), σ = ``mixture_std`` (GamidTD3 with ``mixture_noise=True``).
+
+    A class of its own so that GamidTD3 recognises the noise it built (also inside SB3's ``VectorizedActionNoise``)
+    and builds it again from the current σ after ``load()``, where a user's noise is kept.
+
+    :param mean: the mean of the noise (zeros)
+    :param sigma: the scale of the noise (σ in every action dimension)
+    :param dtype: the type of the noise samples
+    """
+
+
+def is_mixture_noise(action_noise: ActionNoise | None) -> bool:
+    """
+    Whether ``action_noise`` is the noise GamidTD3 built from ``mixture_std`` (alone or vectorised by SB3).
+
+    :param action_noise: the model's action noise
+    :return: True for a :class:`MixtureActionNoise` or a ``VectorizedActionNoise`` of one
+    """
+    if isinstance(action_noise, VectorizedActionNoise):
+        action_noise = action_noise.base_noise
+    return isinstance(action_noise, MixtureActionNoise)
 
 
 def diversity_loss(actions: th.Tensor, std: float) -> th.Tensor:
@@ -32,7 +62,11 @@ def diversity_loss(actions: th.Tensor, std: float) -> th.Tensor:
     """
     # Squared distances, not th.cdist: the gradient of ‖·‖ at 0 (the j = i terms) is NaN, that of ‖·‖² is 0
     squared = (actions.unsqueeze(2) - actions.unsqueeze(1)).pow(2).sum(dim=3)  # (B, K, K)
-    return th.logsumexp(-squared / (2.0 * std**2), dim=2).sum(dim=1)  # (B,): log-sum-exp over j, sum over i
+    # The scale 1/(2σ²) computed in Python's float64 and applied as one factor (never a float32 division by 2σ²,
+    # which is 0 for σ ≲ 1e-23); the log-sum-exp is stable for any finite exponent, and the j = i term (exponent 0)
+    # keeps each logarithm in [0, log K]
+    scale = 0.5 / (std * std)
+    return th.logsumexp(-scale * squared, dim=2).sum(dim=1)  # (B,): log-sum-exp over j, sum over i
 
 
 class GamidTD3(EnsembleTD3):
@@ -46,11 +80,13 @@ class GamidTD3(EnsembleTD3):
     Original implementation: https://github.com/Pi-Star-Lab/gamid-pg
 
     Acting: the member with the highest min_k Q_k(s, μ_i(s)) (with probability ``random_actor_prob`` a uniformly
-    drawn member instead) plus the exploration noise, Gaussian with std ``mixture_std`` by default; evaluation
+    drawn member instead) plus the exploration noise: ``action_noise`` (none by default, as TD3), or with
+    ``mixture_noise=True`` the paper's N(0, σ²I), a sample of the chosen mixture component; evaluation
     (``deterministic=True``) is greedy, with no random member. Critic target: through the greedy *target* member
     i* = argmax_i min_k Q′_k(s′, μ′_i(s′)), with TD3's smoothing. Every ``policy_delay`` steps all K actors minimise
     (1 − τ)·Σ_i −Q_1(s, μ_i(s)) + τ·Σ_i log Σ_j exp(−‖μ_i(s) − μ_j(s)‖²/(2σ²)), τ the temperature on a linear
-    schedule. With K = 1 it is exactly TD3 (see ``docs/modules/gamid_td3.md`` for this and the other choices).
+    schedule. With K = 1 (and the default noise) it is exactly TD3, update and behaviour (see
+    ``docs/modules/gamid_td3.md`` for this and the other choices).
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -69,7 +105,7 @@ class GamidTD3(EnsembleTD3):
         during the rollout.
     :param action_noise: the action noise type (None by default), this can help
         for hard exploration problem. Cf common.noise for the different action noise type.
-        None: Gaussian noise of std ``mixture_std`` (a sample of the chosen mixture component)
+        None: no noise, as TD3 (unless ``mixture_noise``)
     :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
         If ``None``, it will be automatically selected.
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
@@ -88,8 +124,11 @@ class GamidTD3(EnsembleTD3):
         ``temperature_initial`` to ``temperature_final`` (then stays there)
     :param random_actor_prob: ε, the probability that a uniformly drawn member acts instead of the greedy one
         (behaviour only; evaluation is greedy)
-    :param mixture_std: σ > 0, the components' shared standard deviation in SB3's [-1, 1] action units: the scale
-        of the entropy term's distances, and the default exploration noise
+    :param mixture_std: σ ∈ [1e-4, 100], the components' shared standard deviation in SB3's [-1, 1] action units:
+        the scale of the entropy term's distances (and of the exploration noise with ``mixture_noise``)
+    :param mixture_noise: explore with the paper's Gaussian noise N(0, σ²I), σ = ``mixture_std`` (a sample of the
+        chosen mixture component), built again from the current σ after ``load()``; exclusive with
+        ``action_noise``. False (the default): ``action_noise``, as TD3
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
@@ -113,6 +152,7 @@ class GamidTD3(EnsembleTD3):
         "temperature_fraction",
         "random_actor_prob",
         "mixture_std",
+        "mixture_noise",
     )
     policy: GamidTD3Policy
 
@@ -142,6 +182,7 @@ class GamidTD3(EnsembleTD3):
         temperature_fraction: float = 0.3,
         random_actor_prob: float = 0.05,
         mixture_std: float = 0.1,
+        mixture_noise: bool = False,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -151,7 +192,6 @@ class GamidTD3(EnsembleTD3):
         _init_setup_model: bool = True,
     ):
         arguments = locals()
-        self._default_noise = action_noise is None
         self._diversity: float | None = None
         self._init_ensemble(arguments, DEFAULT_N_ACTORS, _init_setup_model)
 
@@ -163,18 +203,42 @@ class GamidTD3(EnsembleTD3):
             temperature_final=check_float("temperature_final", args["temperature_final"], 0.0, 1.0, high_open=True),
             temperature_fraction=check_float("temperature_fraction", args["temperature_fraction"], 0.0, 1.0, low_open=True),
             random_actor_prob=check_probability("random_actor_prob", args["random_actor_prob"]),
-            mixture_std=check_float("mixture_std", args["mixture_std"], 0.0, low_open=True),
+            mixture_std=check_float("mixture_std", args["mixture_std"], *MIXTURE_STD_BOUNDS),
+            mixture_noise=cls._check_mixture_noise(args["mixture_noise"], args["action_noise"]),
         )
+
+    @staticmethod
+    def _check_mixture_noise(mixture_noise: Any, action_noise: ActionNoise | None) -> bool:
+        """
+        ``mixture_noise`` as a bool, refused beside a user's ``action_noise`` (the model's own mixture noise is not one).
+
+        :param mixture_noise: the value given
+        :param action_noise: the action noise given (or the model's, after ``load()``)
+        :return: the flag
+        :raises TypeError: if it is not a bool
+        :raises ValueError: if an ``action_noise`` is given too
+        """
+        flag = check_bool("mixture_noise", mixture_noise)
+        if flag and action_noise is not None and not is_mixture_noise(action_noise):
+            raise ValueError(
+                f"mixture_noise=True builds the exploration noise from mixture_std: give it or action_noise, "
+                f"got action_noise={action_noise!r}"
+            )
+        return flag
 
     def _setup_model(self) -> None:
         super()._setup_model()
         # τ: linear from temperature_initial to temperature_final over the first temperature_fraction of training
         self.temperature_schedule = LinearSchedule(self.temperature_initial, self.temperature_final, self.temperature_fraction)
         self.temperature = self.temperature_schedule(self._current_progress_remaining)
-        if self.action_noise is None and self._default_noise:
+        # After load() the saved mixture noise has the saved σ: build it again from the current mixture_std (a
+        # load(path, mixture_std=...) override), or drop it (mixture_noise=False); a user's action_noise stays
+        if is_mixture_noise(self.action_noise):
+            self.action_noise = None
+        if self.mixture_noise:
             # The mixture's components N(μ_i(s), σ²I): the behaviour adds Gaussian noise of std σ to the member's mean
             action_dim = get_action_dim(self.action_space)
-            self.action_noise = NormalActionNoise(np.zeros(action_dim), self.mixture_std * np.ones(action_dim))
+            self.action_noise = MixtureActionNoise(np.zeros(action_dim), self.mixture_std * np.ones(action_dim))
 
     def _configure_policy(self) -> None:
         self.policy.random_member_prob = self.random_actor_prob
@@ -212,4 +276,4 @@ class GamidTD3(EnsembleTD3):
             self.logger.record("train/diversity", self._diversity)
 
 
-__all__ = ["GamidTD3", "diversity_loss"]
+__all__ = ["MIXTURE_STD_BOUNDS", "GamidTD3", "MixtureActionNoise", "diversity_loss", "is_mixture_noise"]

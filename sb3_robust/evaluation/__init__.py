@@ -4,12 +4,22 @@ and its workers (:mod:`.grid`), the worst-case search (:mod:`.search`), observat
 statistics with bootstrap intervals (:mod:`.statistics`), plots (:mod:`.plots`) and the report files (:mod:`.report`).
 """
 
-from sb3_robust.evaluation.attacks import ATTACK_KINDS, GRADIENT_ATTACKS, ObservationAttack, attacked_value, check_attack
+from sb3_robust.evaluation.attacks import (
+    ATTACK_KINDS,
+    GRADIENT_ATTACKS,
+    MAX_ATTACK_STEPS,
+    STEP_SIZE_RANGE,
+    ObservationAttack,
+    attacked_value,
+    check_attack,
+)
 from sb3_robust.evaluation.episodes import LEADING_COLUMNS, NOISE_MODES, TRAILING_COLUMNS, Axis, make_plan, parse_axis
 from sb3_robust.evaluation.grid import (
     ATTACK_SCALES,
     DEFAULT_MASS_SCALES,
     DEFAULT_NOISE_PROBS,
+    EPS_RANGE,
+    FACTOR_RANGE,
     OBS_ATTACKS,
     SEARCH_SAMPLERS,
     episode_columns,
@@ -17,8 +27,16 @@ from sb3_robust.evaluation.grid import (
     parse_grid,
 )
 from sb3_robust.evaluation.plots import plot_attack_curves, plot_heatmap, plot_parameter_curves
-from sb3_robust.evaluation.report import package_versions, source_commit, write_report
+from sb3_robust.evaluation.report import (
+    ReportExistsError,
+    existing_report,
+    free_report_dir,
+    package_versions,
+    source_commit,
+    write_report,
+)
 from sb3_robust.evaluation.statistics import (
+    NO_INTERVAL,
     attack_summary,
     bootstrap_ci,
     compare,
@@ -36,14 +54,20 @@ __all__ = [
     "ATTACK_SCALES",
     "DEFAULT_MASS_SCALES",
     "DEFAULT_NOISE_PROBS",
+    "EPS_RANGE",
+    "FACTOR_RANGE",
     "GRADIENT_ATTACKS",
     "LEADING_COLUMNS",
+    "MAX_ATTACK_STEPS",
     "NOISE_MODES",
+    "NO_INTERVAL",
     "OBS_ATTACKS",
     "SEARCH_SAMPLERS",
+    "STEP_SIZE_RANGE",
     "TRAILING_COLUMNS",
     "Axis",
     "ObservationAttack",
+    "ReportExistsError",
     "attack_summary",
     "attacked_value",
     "bootstrap_ci",
@@ -53,7 +77,9 @@ __all__ = [
     "cvar",
     "episode_columns",
     "evaluate_robustness",
+    "existing_report",
     "format_table",
+    "free_report_dir",
     "iqm",
     "make_plan",
     "member_summary",

@@ -91,6 +91,18 @@ GRADIENT_ATTACKS: tuple[str, ...] = ("fgsm", "pgd", "mad")
 #: The attacks that lower a Q critic's value (they need one).
 CRITIC_ATTACKS: tuple[str, ...] = ("fgsm", "pgd")
 
+#: The most gradient steps of ``"pgd"`` and ``"mad"`` (per observation, hence per env step): the default step size
+#: 2.5 / ``n_steps`` stays >= 2.5e-4, above :data:`STEP_SIZE_RANGE`'s floor.
+MAX_ATTACK_STEPS = 10_000
+#: The range of ``step_size`` (a fraction of the bound ε): below 1e-4 the step α = ``step_size``·ε of a small budget
+#: vanishes in float32 and the attack silently does nothing; above 10 every step already lands on the box's faces
+#: (the box is 2ε wide), so a larger value changes nothing but overflows α.
+STEP_SIZE_RANGE: tuple[float, float] = (1e-4, 10.0)
+#: The largest per-dimension bound :meth:`ObservationAttack.perturb` takes, in the model's input units (ε / σ with
+#: VecNormalize statistics: :data:`~sb3_robust.evaluation.grid.EPS_RANGE`'s 1e3 over the smallest σ, 1e-4): a
+#: larger one leaves nothing of the observation in float32 and drives the network towards overflow.
+MAX_BOUND = 1e7
+
 #: A per-sample objective: observations (n, *shape) → (n,)
 _Objective = Callable[[th.Tensor], th.Tensor]
 
@@ -321,15 +333,15 @@ def _as_observation(name: str, obs: Any, space: spaces.Box) -> tuple[np.ndarray,
 def _as_bound(bound: Any, shape: tuple[int, ...]) -> np.ndarray:
     """The per-dimension budget as a float64 array of ``shape``."""
     if isinstance(bound, numbers.Real) and not isinstance(bound, (bool, np.bool_)):
-        return np.full(shape, check_float("bound", bound, 0.0), dtype=np.float64)
+        return np.full(shape, check_float("bound", bound, 0.0, MAX_BOUND), dtype=np.float64)
     array = np.asarray(bound)
     if array.dtype.kind not in "iuf":
         raise TypeError(f"bound must be a number or an array of numbers, got {bound!r}")
     array = array.astype(np.float64)
     if not np.all(np.isfinite(array)):
         raise ValueError(f"bound must be finite, got {bound!r}")
-    if np.any(array < 0):
-        raise ValueError(f"bound must be >= 0, got {bound!r}")
+    if np.any(array < 0) or np.any(array > MAX_BOUND):
+        raise ValueError(f"bound must be in [0, {MAX_BOUND:g}] (MAX_BOUND), got {bound!r}")
     try:
         broadcast = np.broadcast_shapes(array.shape, shape)
     except ValueError:
@@ -411,9 +423,9 @@ class ObservationAttack:
         (one signed-gradient step of size ε on the critic objective), ``"pgd"`` (``n_steps`` projected
         signed-gradient steps on the critic objective from δ = 0, best iterate) or ``"mad"`` (the same steps on the
         action difference from a uniform random start, best iterate)
-    :param n_steps: number of gradient steps of ``"pgd"`` and ``"mad"`` (>= 1)
-    :param step_size: the step of ``"pgd"`` and ``"mad"`` as a fraction of the bound, > 0 (None: 2.5 / ``n_steps``,
-        Madry et al.)
+    :param n_steps: number of gradient steps of ``"pgd"`` and ``"mad"``, in ``[1, MAX_ATTACK_STEPS]`` (10 000)
+    :param step_size: the step of ``"pgd"`` and ``"mad"`` as a fraction of the bound, in :data:`STEP_SIZE_RANGE`
+        (``[1e-4, 10]``; None: 2.5 / ``n_steps``, Madry et al.)
     :raises TypeError: for an argument of the wrong type, or a ``model`` that is not an SB3 algorithm or policy
     :raises ValueError: for an argument out of range, or a model ``kind`` cannot attack (see :func:`check_attack`)
     """
@@ -422,8 +434,8 @@ class ObservationAttack:
         self.policy, self._surrogate = _resolve(model, kind)
         self.model = model
         self.kind = kind
-        self.n_steps = check_int("n_steps", n_steps, 1)
-        self.step_size = 2.5 / self.n_steps if step_size is None else check_float("step_size", step_size, 0.0, low_open=True)
+        self.n_steps = check_int("n_steps", n_steps, 1, MAX_ATTACK_STEPS)
+        self.step_size = 2.5 / self.n_steps if step_size is None else check_float("step_size", step_size, *STEP_SIZE_RANGE)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(kind={self.kind!r}, n_steps={self.n_steps}, step_size={self.step_size:g})"
@@ -434,12 +446,13 @@ class ObservationAttack:
 
         :param obs: the observation as ``model.predict`` would receive it (already normalised where the model uses
             VecNormalize), of the observation space's shape or batched, ``(n, *shape)``; a float array
-        :param bound: the per-dimension L∞ budget ε, >= 0: a number or an array that broadcasts to ``obs.shape``
+        :param bound: the per-dimension L∞ budget ε, in ``[0, MAX_BOUND]`` (1e7): a number or an array that
+            broadcasts to ``obs.shape``
         :param rng: the source of every random draw (noise, MAD's random start)
         :return: a new array of the shape and dtype of ``obs``; where ``bound_i = 0`` it equals ``obs`` bit for bit
         :raises TypeError: for an ``obs``, ``bound`` or ``rng`` of the wrong type
-        :raises ValueError: for an ``obs`` of the wrong shape or not finite, a negative, non-finite or
-            non-broadcastable ``bound``
+        :raises ValueError: for an ``obs`` of the wrong shape or not finite, a ``bound`` that is negative, above
+            :data:`MAX_BOUND`, non-finite or non-broadcastable
         """
         if self.policy is None:  # a random kind on a predictor without an SB3 policy: no space to check against
             if not isinstance(obs, np.ndarray) or not np.issubdtype(obs.dtype, np.floating):
@@ -530,4 +543,14 @@ def attacked_value(model: Any, obs_clean: np.ndarray, obs_seen: np.ndarray) -> n
     return values_np if batched else values_np.reshape(())
 
 
-__all__ = ["ATTACK_KINDS", "CRITIC_ATTACKS", "GRADIENT_ATTACKS", "ObservationAttack", "attacked_value", "check_attack"]
+__all__ = [
+    "ATTACK_KINDS",
+    "CRITIC_ATTACKS",
+    "GRADIENT_ATTACKS",
+    "MAX_ATTACK_STEPS",
+    "MAX_BOUND",
+    "STEP_SIZE_RANGE",
+    "ObservationAttack",
+    "attacked_value",
+    "check_attack",
+]

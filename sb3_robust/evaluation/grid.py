@@ -72,6 +72,15 @@ OBS_ATTACKS: tuple[str, ...] = ("uniform", "gaussian", "fgsm", "pgd", "mad")
 ATTACK_SCALES: tuple[str, ...] = ("raw", "normalized")
 #: Samplers of the worst-case search (``"auto"``: CMA-ES with two or more searched axes, TPE with one).
 SEARCH_SAMPLERS: tuple[str, ...] = ("auto", "cmaes", "tpe", "random")
+#: The range of a parameter factor: three orders of magnitude either way of the nominal value. Beyond it a physical
+#: parameter is no longer a perturbation of the env, and a simulation fed e.g. a mass x 1e300 turns non-finite (or
+#: is silently reset by MuJoCo) instead of measuring robustness.
+FACTOR_RANGE: tuple[float, float] = (1e-3, 1e3)
+#: The range of an attack budget ε (per dimension, in observation units or VecNormalize standard deviations): below
+#: 1e-6 a float32 observation of magnitude 10 does not move at all (its spacing is ~1e-6), so the attack would
+#: silently be none; above 1e3 the "perturbation" dwarfs every observation and, through the network, drives the
+#: float32 activations towards overflow.
+EPS_RANGE: tuple[float, float] = (1e-6, 1e3)
 
 
 def episode_columns(axes: Sequence[str]) -> list[str]:
@@ -96,8 +105,8 @@ def parse_grid(text: Any) -> tuple[float, ...]:
     :param text: the values
     :return: the factors, in the order given
     :raises TypeError: if ``text`` is not a string
-    :raises ValueError: for a malformed text, ``N`` < 1, ``N`` = 1 with ``LOW`` != ``HIGH``, or a value that is not a
-        finite number > 0, or duplicates
+    :raises ValueError: for a malformed text, ``N`` < 1, ``N`` = 1 with ``LOW`` != ``HIGH``, a value outside
+        :data:`FACTOR_RANGE` (``[0.001, 1000]``), or duplicates
     """
     text = check_str("a parameter grid", text).strip()
     form = f"a parameter grid must be LOW:HIGH:N, A,B,C or one number, got {text!r}"
@@ -123,11 +132,11 @@ def parse_grid(text: Any) -> tuple[float, ...]:
         values = np.linspace(low, high, count).tolist() if count > 1 else [low]
     else:
         values = [number(item) for item in text.split(",")]
-    return check_float_sequence(f"parameter grid {text!r}", values, low=0.0, low_open=True, unique=True)
+    return check_float_sequence(f"parameter grid {text!r}", values, *FACTOR_RANGE, unique=True)
 
 
 def _check_params(params: Any) -> dict[Axis, tuple[float, ...]]:
-    """Axes and their factors; names parsed, values finite > 0 without duplicates."""
+    """Axes and their factors; names parsed, values in :data:`FACTOR_RANGE` without duplicates."""
     params = check_mapping("params", params)
     result: dict[Axis, tuple[float, ...]] = {}
     for name, values in params.items():
@@ -136,9 +145,7 @@ def _check_params(params: Any) -> dict[Axis, tuple[float, ...]]:
             raise ValueError(f"params: the axis {axis.name!r} is a column of the per-episode table; give it another name")
         if any(other.name == axis.name for other in result):
             raise ValueError(f"params names the axis {axis.name!r} twice")
-        result[axis] = check_float_sequence(
-            f"params[{name!r}]", values, low=0.0, low_open=True, allow_scalar=True, unique=True
-        )
+        result[axis] = check_float_sequence(f"params[{name!r}]", values, *FACTOR_RANGE, allow_scalar=True, unique=True)
     return result
 
 
@@ -205,7 +212,7 @@ def _check_attacks(obs_attacks: Any, eps: Any) -> tuple[tuple[str, ...], tuple[f
     kinds = tuple(dict.fromkeys("uniform" if kind == "random" else kind for kind in kinds))
     for kind in kinds:
         check_choice("obs_attacks", kind, (*OBS_ATTACKS, "random"))
-    budgets = () if empty(eps) else check_float_sequence("eps", eps, low=0.0, low_open=True, allow_scalar=True, unique=True)
+    budgets = () if empty(eps) else check_float_sequence("eps", eps, *EPS_RANGE, allow_scalar=True, unique=True)
     if kinds and not budgets:
         raise ValueError(f"obs_attacks {list(kinds)} need at least one budget: give eps (e.g. eps=[0.01, 0.05, 0.1])")
     if budgets and not kinds:
@@ -252,8 +259,11 @@ def evaluate_robustness(
     - **attack** (``source="attack"``): at the nominal parameters (every factor 1.0), each observation attack of
       ``obs_attacks`` at each budget of ``eps``, ``attack_n_episodes`` episodes per cell
       (:class:`~sb3_robust.evaluation.attacks.ObservationAttack`: ``"uniform"``/``"random"``, ``"gaussian"``,
-      ``"fgsm"``, ``"pgd"``, ``"mad"``). The budget is per dimension, in the env's observation units
-      (``attack_scale="raw"``) or in units of the model's VecNormalize standard deviation (``"normalized"``).
+      ``"fgsm"``, ``"pgd"``, ``"mad"``), and one unattacked reference cell (``attack="none"``, ``eps=0``) on the same
+      ``attack_n_episodes`` episodes, hence the same seeds: every attack is compared with exactly its own episodes
+      unattacked (:func:`~sb3_robust.evaluation.statistics.attack_summary`'s ``ε = 0``), never with the grid's
+      ``n_episodes``. The budget is per dimension, in the env's observation units (``attack_scale="raw"``) or in
+      units of the model's VecNormalize standard deviation (``"normalized"``).
     - **search** (``worst_case_search=True``): for every trained run, an optuna study minimises the mean return over
       the box spanned by the axes' grids (``[min, max]`` of each axis), ``search_trials`` trials of
       ``search_episodes`` episodes (rows ``source="search_trial"``, column ``trial``), starting from the run's worst
@@ -290,16 +300,18 @@ def evaluate_robustness(
     :param params: the parameter axes, ``{axis: factors}``: an axis is a field (``"body_mass"``, ``"geom_friction"``,
         ``"dof_damping"``, ``"actuator_gear"``, ``"opt.gravity"`` for MuJoCo; ``"masspole"``, ``"length"``, ``"m"``,
         ... for classic control) optionally restricted to rows (``"body_mass[torso,thigh]"``); the factors multiply the
-        nominal value (each finite and > 0, no duplicates; a single number is a grid of one). ``None``: the nominal env.
+        nominal value (each in :data:`FACTOR_RANGE`, ``[0.001, 1000]``, no duplicates; a single number is a grid of
+        one). ``None``: the nominal env.
     :param noise_probs: action-perturbation levels p in [0, 1] (the default ``(0.0,)``: none).
     :param noise_mode: ``"pr"`` (replacement with probability p) or ``"nr"`` (mixing with weight p).
     :param obs_attacks: observation attacks, names from :data:`OBS_ATTACKS` (or ``"random"``).
-    :param eps: the attack budgets ε, each > 0 (required with ``obs_attacks``).
+    :param eps: the attack budgets ε, each in :data:`EPS_RANGE` (``[1e-6, 1000]``; required with ``obs_attacks``).
     :param n_episodes: episodes per grid cell without action noise (and of the search's re-evaluation), >= 1.
     :param noise_n_episodes: episodes per grid cell with action noise, >= 1.
-    :param attack_n_episodes: episodes per attack cell, >= 1.
+    :param attack_n_episodes: episodes per attack cell (and of the unattacked reference cell), >= 1.
     :param attack_scale: ``"raw"`` or ``"normalized"`` (see above).
-    :param attack_steps: gradient steps of PGD and MAD, >= 1.
+    :param attack_steps: gradient steps of PGD and MAD, in ``[1, 10000]``
+        (:data:`~sb3_robust.evaluation.attacks.MAX_ATTACK_STEPS`).
     :param worst_case_search: run the adversarial search over the parameter box.
     :param search_trials: trials of the search per run, >= 1.
     :param search_episodes: episodes per trial, >= 1.
@@ -332,12 +344,14 @@ def evaluate_robustness(
             ("n_episodes", n_episodes),
             ("noise_n_episodes", noise_n_episodes),
             ("attack_n_episodes", attack_n_episodes),
-            ("attack_steps", attack_steps),
             ("search_trials", search_trials),
             ("search_episodes", search_episodes),
             ("n_jobs", n_jobs),
         )
     }
+    from sb3_robust.evaluation.attacks import MAX_ATTACK_STEPS
+
+    counts["attack_steps"] = check_int("attack_steps", attack_steps, low=1, high=MAX_ATTACK_STEPS)
     attack_scale = check_choice("attack_scale", attack_scale, ATTACK_SCALES)
     worst_case_search = check_bool("worst_case_search", worst_case_search)
     search_sampler = check_choice("search_sampler", search_sampler, SEARCH_SAMPLERS)
@@ -394,6 +408,9 @@ def evaluate_robustness(
         for kind in attacks
         for budget in budgets
     ]
+    if attacks:
+        # the attacks' reference: the same episodes (seeds seed .. seed + attack_n_episodes - 1) unattacked
+        cells.append(Cell(nominal, noise_mode, source="attack", n_episodes=counts["attack_n_episodes"]))
     settings = EpisodeSettings(seed, deterministic, attack_scale, counts["attack_steps"])
     # with workers, each run's cell is shared out in chunks of episodes (each episode's seeds are its own: the table
     # does not depend on the split)

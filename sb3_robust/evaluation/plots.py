@@ -299,8 +299,8 @@ def plot_noise_heatmap(df: pd.DataFrame, path: str | Path, x: str | None = None,
 def plot_attack_curves(df: pd.DataFrame, path: str | Path, env_id: str | None = None) -> Path:
     """
     The return against the observation-attack budget ``ε``: one panel per attack kind, then one for the strongest
-    attack per run and budget (:func:`~sb3_robust.evaluation.statistics.attack_summary`); ``ε = 0`` is the nominal
-    grid cell, when the grid has it.
+    attack per run and budget (:func:`~sb3_robust.evaluation.statistics.attack_summary`); ``ε = 0`` is the
+    unattacked return on the attacks' own episodes (the same seeds).
 
     A line per model is the median across its members of the member's mean return; the band spans the lowest to
     the highest member. The band is the min-max range rather than a bootstrap interval because a contender has

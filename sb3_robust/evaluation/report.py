@@ -6,6 +6,12 @@ folder, with names that say what each file holds.
 An evaluation can run for hours and the report is written at its end: callers (the CLI, the demo) should check the
 folder with :func:`sb3_robust.common.checks.check_output_dir` before the evaluation starts, e.g.
 ``check_output_dir("out", path)``. :func:`write_report` checks it again at its start, before it writes anything.
+
+An earlier report is never replaced silently: :func:`write_report` refuses a folder that already holds a report with
+the same prefix (:class:`ReportExistsError`, naming the folder and the files) unless ``overwrite=True``, which
+replaces the earlier report whole (its files this report does not write are removed, so no file of the earlier run
+is left to be mistaken for this one's). :func:`free_report_dir` gives the folder itself when it holds no report, else
+the first numbered sibling that holds none (``robustness_2``, ``robustness_3``, ...): the CLI writes there and says so.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ from __future__ import annotations
 import datetime
 import json
 import math
+import os
 import platform
 import subprocess
 import sys
@@ -23,10 +30,11 @@ from typing import Any
 
 import pandas as pd
 
-from sb3_robust.common.checks import check_float, check_int, check_mapping, check_output_dir, check_str
+from sb3_robust.common.checks import check_bool, check_float, check_int, check_mapping, check_output_dir, check_str
 from sb3_robust.common.files import atomic_path
 from sb3_robust.evaluation.plots import plot_attack_curves, plot_heatmap, plot_parameter_curves
 from sb3_robust.evaluation.statistics import (
+    NO_INTERVAL,
     attack_summary,
     compare,
     contender_summary,
@@ -51,6 +59,60 @@ VERSIONED_PACKAGES: tuple[str, ...] = (
     "cmaes",
     "rl_zoo3",
 )
+
+
+#: The file of each key of :func:`write_report`'s result, after ``{prefix}_``.
+REPORT_FILES: dict[str, str] = {
+    "episodes": "episodes.csv",
+    "per_cell": "per_cell.csv",
+    "per_member": "per_member.csv",
+    "contenders": "contenders.csv",
+    "comparison": "comparison.csv",
+    "attacks": "attacks.csv",
+    "parameter_curves": "parameter_curves.png",
+    "heatmap": "heatmap.png",
+    "noise_heatmap": "noise_heatmap.png",
+    "attacks_plot": "attacks.png",
+    "summary_json": "summary.json",
+    "summary_md": "summary.md",
+}
+
+
+class ReportExistsError(ValueError):
+    """The output folder already holds a report with this prefix (and ``overwrite`` is off)."""
+
+
+def existing_report(out_dir: str | os.PathLike, prefix: str = "robustness") -> list[Path]:
+    """
+    The files of a report with this prefix already in ``out_dir`` (the names of :data:`REPORT_FILES`).
+
+    :param out_dir: the folder (missing: no report)
+    :param prefix: the report's file-name prefix
+    :return: the report files found, in :data:`REPORT_FILES` order (empty: no report there)
+    """
+    folder = Path(out_dir)
+    return [folder / f"{prefix}_{name}" for name in REPORT_FILES.values() if (folder / f"{prefix}_{name}").exists()]
+
+
+def free_report_dir(out_dir: str | os.PathLike, prefix: str = "robustness") -> Path:
+    """
+    A folder for a new report that replaces none: ``out_dir`` itself when it holds no report with this prefix, else
+    the first of ``<out_dir>_2``, ``<out_dir>_3``, ... that holds none (nothing is created).
+
+    :param out_dir: the folder asked for
+    :param prefix: the report's file-name prefix
+    :return: the folder to write the report into
+    :raises TypeError: if ``out_dir`` is not a path or ``prefix`` not a string
+    """
+    if not isinstance(out_dir, (str, os.PathLike)):
+        raise TypeError(f"out_dir must be a folder path, got {out_dir!r}")
+    prefix = check_str("prefix", prefix)
+    folder = Path(out_dir)
+    candidate, number = folder, 1
+    while existing_report(candidate, prefix) or (candidate.exists() and not candidate.is_dir()):
+        number += 1
+        candidate = folder.with_name(f"{folder.name}_{number}")
+    return candidate
 
 
 def package_versions() -> dict[str, str | None]:
@@ -95,6 +157,8 @@ def _markdown(table: pd.DataFrame, precision: int = 1) -> str:
     """A DataFrame as a Markdown table (without pandas' optional ``tabulate`` dependency)."""
 
     def cell(value: Any) -> str:
+        if value is pd.NA or value is None:
+            return ""
         if isinstance(value, float):
             return "" if math.isnan(value) else f"{value:.{precision}f}"
         return str(value)
@@ -111,6 +175,8 @@ def _json_safe(value: Any) -> Any:
         return {str(key): _json_safe(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
         return [_json_safe(item) for item in value]
+    if value is pd.NA:
+        return None
     if hasattr(value, "item") and not isinstance(value, (str, bytes)):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
@@ -127,9 +193,11 @@ def write_report(
     confidence: float = 0.95,
     n_resamples: int = 2000,
     seed: int = 0,
+    overwrite: bool = False,
 ) -> dict[str, Path]:
     """
-    Write the evaluation's files to ``out_dir`` (created if needed), each ``{prefix}_<key>.<ext>``:
+    Write the evaluation's files to ``out_dir`` (created if needed), each ``{prefix}_<key>.<ext>``
+    (:data:`REPORT_FILES`):
 
     - ``episodes.csv``: the per-episode table;
     - ``per_cell.csv``: :func:`~sb3_robust.evaluation.statistics.summarize` (per model and cell: mean, std,
@@ -150,6 +218,11 @@ def write_report(
 
     Everything is computed before the first file is written, and each file is written atomically.
 
+    A folder that already holds a report with this ``prefix`` (any file of :data:`REPORT_FILES`) is refused before
+    anything is computed, unless ``overwrite=True``: then the earlier report is replaced whole, and its files this
+    one does not write (e.g. ``comparison.csv`` of an earlier two-model report) are removed. Use
+    :func:`free_report_dir` for a folder that replaces nothing.
+
     :param df: the per-episode table of :func:`~sb3_robust.evaluation.grid.evaluate_robustness`.
     :param out_dir: output folder; created if missing, and must be writable.
     :param prefix: file-name prefix (no folders in it).
@@ -158,9 +231,12 @@ def write_report(
     :param confidence: level of the bootstrap intervals, in (0, 1).
     :param n_resamples: bootstrap resamples, >= 100.
     :param seed: seed of the bootstrap.
+    :param overwrite: replace an earlier report with this ``prefix`` in ``out_dir`` (default: refuse it).
     :return: mapping from the keys above (``"episodes"``, ``"per_cell"``, ..., ``"summary_md"``, ``"summary_json"``)
         to the written paths.
     :raises TypeError: for arguments of the wrong type
+    :raises ReportExistsError: (a ``ValueError``) if ``out_dir`` holds an earlier report with this ``prefix`` and
+        ``overwrite`` is False
     :raises ValueError: if ``out_dir`` is a file, cannot be created or is not writable, ``prefix`` names a folder, or
         the table lacks columns
     """
@@ -176,6 +252,9 @@ def write_report(
     confidence = check_float("confidence", confidence, 0.0, 1.0, low_open=True, high_open=True)
     n_resamples = check_int("n_resamples", n_resamples, low=100)
     seed = check_int("seed", seed, low=0)
+    overwrite = check_bool("overwrite", overwrite)
+    if not overwrite:
+        _refuse_earlier_report(out_dir, prefix)
     stats = dict(confidence=confidence, n_resamples=n_resamples, seed=seed)
     settings["bootstrap"] = stats
     tables: dict[str, pd.DataFrame] = {"episodes": df, "per_cell": summarize(df, **stats)}
@@ -234,7 +313,31 @@ def write_report(
         tmp.write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
     with atomic_path(paths["summary_md"]) as tmp:
         tmp.write_text(_summary_markdown(summary, tables))
+    # overwrite: the earlier report's files this one did not write go, so the folder holds one report
+    if overwrite:
+        _remove_others(out_dir, prefix, paths.values())
     return paths
+
+
+def _remove_others(out_dir: Path, prefix: str, written: Any) -> None:
+    """Remove an earlier report's files this one did not write, so that the folder holds one report."""
+    names = {path.name for path in written}
+    for path in existing_report(out_dir, prefix):
+        if path.name not in names:
+            path.unlink(missing_ok=True)
+
+
+def _refuse_earlier_report(out_dir: Any, prefix: str) -> None:
+    """Raise :class:`ReportExistsError` if ``out_dir`` holds a report with this prefix."""
+    if not isinstance(out_dir, (str, os.PathLike)):
+        return  # check_output_dir names the wrong type
+    earlier = existing_report(out_dir, prefix)
+    if earlier:
+        names = ", ".join(path.name for path in earlier[:3]) + (", ..." if len(earlier) > 3 else "")
+        raise ReportExistsError(
+            f"out_dir {str(out_dir)!r} already holds a report ({names}): pass overwrite=True to replace it, or another "
+            f"folder (free_report_dir gives {str(free_report_dir(out_dir, prefix))!r})"
+        )
 
 
 def _summary_markdown(summary: Mapping[str, Any], tables: Mapping[str, pd.DataFrame]) -> str:
@@ -260,10 +363,25 @@ def _summary_markdown(summary: Mapping[str, Any], tables: Mapping[str, pd.DataFr
     if "contenders" in tables:
         lines += ["", "## Contenders (across runs: median and interquartile mean with bootstrap intervals)", ""]
         lines.append(_markdown(tables["contenders"]))
+    if "contenders" in tables and (tables["contenders"]["n_members"] < 2).any():
+        lines += [
+            f"A contender with one run has no interval across runs ({NO_INTERVAL}) and no comparison verdict: train "
+            "and evaluate several seeds to compare contenders.",
+            "",
+        ]
     if "comparison" in tables:
         lines += ["## Comparison (IQM intervals: overlapping or not)", "", _markdown(tables["comparison"])]
     lines += ["## Files", ""] + [f"- `{name}`" for name in summary["files"].values()]
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["VERSIONED_PACKAGES", "package_versions", "source_commit", "write_report"]
+__all__ = [
+    "REPORT_FILES",
+    "VERSIONED_PACKAGES",
+    "ReportExistsError",
+    "existing_report",
+    "free_report_dir",
+    "package_versions",
+    "source_commit",
+    "write_report",
+]

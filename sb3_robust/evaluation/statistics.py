@@ -69,7 +69,11 @@ CONTENDER_COLUMNS: tuple[str, ...] = (
     "iqm_ci_high",
     "min",
     "max",
+    "note",
 )
+#: The ``note`` of a :func:`contender_summary` row (and the ``verdict`` of a :func:`compare` row) where a contender
+#: has a single run: one run gives no interval across runs, and no comparison can be read from it.
+NO_INTERVAL = "n=1: no interval"
 #: Columns of :func:`attack_summary`.
 ATTACK_COLUMNS: tuple[str, ...] = ("model", "member", "eps", "attack", "mean_return", "n_episodes")
 #: Columns of :func:`compare`.
@@ -496,9 +500,14 @@ def attack_summary(df: pd.DataFrame) -> pd.DataFrame:
     is its return under the attack that hurts it most).
 
     Reads the rows with ``source == "attack"`` (nominal parameters, no action noise), one group per
-    ``(model, member, eps, attack)``. The ``ε = 0`` point comes from the run's nominal grid cell (every axis at
-    1.0, no noise, attack ``"none"``), when the grid has it. The pseudo-attack ``"strongest"`` is, at every
-    ``eps``, the attack with the lowest mean return (at ``ε = 0``: the nominal cell).
+    ``(model, member, eps, attack)``. The ``ε = 0`` point (attack ``"none"``) is the run's unattacked return on
+    exactly the episodes (seeds) its attacks played: an attack is only ever compared with the same initial states
+    unattacked. It comes from the unattacked reference episodes :func:`~sb3_robust.evaluation.grid.evaluate_robustness`
+    plays beside the attacks (``source == "attack"``, ``attack == "none"``), or, in a table without them, from the
+    run's nominal grid cell (every axis at 1.0, no noise) restricted to the attack's seeds. A run whose attack seeds
+    are not all among those episodes gets no ``ε = 0`` row (a reference over other episodes would not be one). The
+    pseudo-attack ``"strongest"`` is, at every ``eps``, the attack with the lowest mean return (at ``ε = 0``: the
+    reference).
 
     :param df: Per-episode table from :func:`~sb3_robust.evaluation.grid.evaluate_robustness`.
     :return: Columns :data:`ATTACK_COLUMNS`: ``model``, ``member``, ``eps``, ``attack`` (the attack kinds,
@@ -508,20 +517,30 @@ def attack_summary(df: pd.DataFrame) -> pd.DataFrame:
     :raises TypeError: if ``df`` is not a DataFrame or a column has the wrong type
     :raises ValueError: if ``df`` is empty, lacks a column or has no attack episode
     """
-    _check_episode_frame(df, ("model", "member", *CONDITION_COLUMNS, "return"))
+    _check_episode_frame(df, ("model", "member", *CONDITION_COLUMNS, "seed", "return"))
     axes = parameter_columns(df)
-    attacked = df[df["source"] == "attack"]
+    attack_rows = df[df["source"] == "attack"]
+    attacked = attack_rows[attack_rows["attack"] != "none"]
     if len(attacked) == 0:
         raise ValueError(f"df has no attack episode (source 'attack'), got sources {sorted(set(df['source']))}")
     keys = ["model", "member", "eps", "attack"]
     table = attacked.groupby(keys, sort=False)["return"].agg(mean_return="mean", n_episodes="size").reset_index()
-    runs = set(zip(table["model"], table["member"], strict=True))
+    references = attack_rows[attack_rows["attack"] == "none"]
     nominal = _at_nominal(_nominal_grid_rows(df), axes)
-    nominal = nominal.groupby(["model", "member"], sort=False)["return"].agg(mean_return="mean", n_episodes="size")
-    nominal = nominal.reset_index().assign(eps=0.0, attack="none")
-    nominal = nominal[[run in runs for run in zip(nominal["model"], nominal["member"], strict=True)]]
-    if len(nominal):
-        table = pd.concat([table, nominal[[*keys, "mean_return", "n_episodes"]]], ignore_index=True)
+    records = []
+    for (name, member), own in attacked.groupby(["model", "member"], sort=False):
+        seeds = set(own["seed"].tolist())
+        for candidates in (references, nominal):
+            rows = candidates[(candidates["model"] == name).to_numpy() & (candidates["member"] == member).to_numpy()]
+            rows = rows[rows["seed"].isin(seeds)]
+            if set(rows["seed"].tolist()) == seeds:
+                # one value per seed (a hand-made table may pool two noise modes at p = 0), then their mean
+                per_seed = rows.groupby("seed")["return"].mean()
+                records.append((name, member, 0.0, "none", float(per_seed.mean()), len(per_seed)))
+                break
+    if records:
+        reference = pd.DataFrame.from_records(records, columns=[*keys, "mean_return", "n_episodes"])
+        table = pd.concat([table, reference], ignore_index=True)
     strongest = table.loc[table.groupby(["model", "member", "eps"], sort=False)["mean_return"].idxmin()]
     table = pd.concat([table, strongest.assign(attack=STRONGEST)], ignore_index=True)
     kinds = ["none", *(kind for kind in pd.unique(attacked["attack"]) if kind != "none"), STRONGEST]
@@ -571,8 +590,9 @@ def contender_summary(
     ``ε > 0`` (:func:`attack_summary`'s ``"strongest"``). A member whose value is NaN (e.g. no nominal point on the
     grid) does not count; a metric no member of a model has gets no row for that model.
 
-    With one member, the statistics are that run's value and the intervals have width 0: one run gives no
-    interval across seeds (:func:`summarize` has the interval over its episodes).
+    With one member, the statistics are that run's value, the interval columns are NaN and ``note`` says
+    :data:`NO_INTERVAL` (``"n=1: no interval"``): one run gives no interval across seeds, and a zero-width one would
+    claim a certainty it does not have (:func:`summarize` has the interval over the run's episodes).
 
     :param df: Per-episode table from :func:`~sb3_robust.evaluation.grid.evaluate_robustness`.
     :param alpha: Tail fraction of ``cvar_return``, in (0, 1].
@@ -580,8 +600,9 @@ def contender_summary(
     :param n_resamples: Bootstrap resamples per interval.
     :param seed: Seed of the bootstrap.
     :return: Columns :data:`CONTENDER_COLUMNS`: ``model``, ``metric``, ``n_members``, ``median``,
-        ``median_ci_low``, ``median_ci_high``, ``iqm``, ``iqm_ci_low``, ``iqm_ci_high``, ``min``, ``max``; sorted
-        by model (in order of first appearance), then metric in the order above.
+        ``median_ci_low``, ``median_ci_high``, ``iqm``, ``iqm_ci_low``, ``iqm_ci_high`` (NaN with one member),
+        ``min``, ``max``, ``note`` (:data:`NO_INTERVAL` with one member, else empty); sorted by model (in order of
+        first appearance), then metric in the order above.
     :raises TypeError: if ``df`` is not a DataFrame or an argument has the wrong type
     :raises ValueError: as :func:`member_summary`, or for an out-of-range argument
     """
@@ -595,8 +616,11 @@ def contender_summary(
             values = own.loc[own["metric"] == metric, "value"].to_numpy(dtype=float)
             if values.size == 0:
                 continue
-            median_low, median_high = bootstrap_ci(values, "median", confidence, n_resamples, seed)
-            iqm_low, iqm_high = bootstrap_ci(values, "iqm", confidence, n_resamples, seed)
+            if values.size >= 2:
+                median_low, median_high = bootstrap_ci(values, "median", confidence, n_resamples, seed)
+                iqm_low, iqm_high = bootstrap_ci(values, "iqm", confidence, n_resamples, seed)
+            else:  # one run: no interval across runs (not a zero-width one)
+                median_low = median_high = iqm_low = iqm_high = float("nan")
             records.append(
                 {
                     "model": name,
@@ -610,6 +634,7 @@ def contender_summary(
                     "iqm_ci_high": iqm_high,
                     "min": float(values.min()),
                     "max": float(values.max()),
+                    "note": NO_INTERVAL if values.size < 2 else "",
                 }
             )
     return pd.DataFrame.from_records(records, columns=list(CONTENDER_COLUMNS))
@@ -622,12 +647,14 @@ def compare(contenders_table: pd.DataFrame) -> pd.DataFrame:
     intervals intersect, and a verdict. Every metric is a return: higher is better.
 
     The verdict is ``"overlap"`` when the intervals intersect (no claim), else the model whose interval lies
-    higher (``"a"`` or ``"b"``). Disjoint percentile intervals are a conservative, not an exact, test. With one
-    member per model the intervals have width 0, so any difference gives a verdict: read it with ``n_members``.
+    higher (``"a"`` or ``"b"``). Disjoint percentile intervals are a conservative, not an exact, test. Where either
+    model has no interval (one run: ``n_members`` < 2, or NaN bounds) there is no verdict: ``verdict`` is
+    :data:`NO_INTERVAL` and ``overlap`` is missing (``pd.NA``), since a single seed cannot support a comparison.
 
     :param contenders_table: The output of :func:`contender_summary`.
     :return: Columns :data:`COMPARE_COLUMNS`: ``model_a``, ``model_b``, ``metric``, ``a_iqm``, ``a_ci_low``,
-        ``a_ci_high``, ``b_iqm``, ``b_ci_low``, ``b_ci_high``, ``overlap`` (bool) and ``verdict``; one row per
+        ``a_ci_high``, ``b_iqm``, ``b_ci_low``, ``b_ci_high``, ``overlap`` (a nullable boolean, NA without an
+        interval) and ``verdict``; one row per
         pair and metric, pairs in model order, metrics in the table's order (empty with a single model).
     :raises TypeError: if ``contenders_table`` is not a DataFrame or its IQM columns do not hold numbers
     :raises ValueError: if it is empty or lacks a column
@@ -645,8 +672,12 @@ def compare(contenders_table: pd.DataFrame) -> pd.DataFrame:
             if (model_a, metric) not in indexed.index or (model_b, metric) not in indexed.index:
                 continue
             a, b = indexed.loc[(model_a, metric)], indexed.loc[(model_b, metric)]
-            overlap = bool(a["iqm_ci_low"] <= b["iqm_ci_high"] and b["iqm_ci_low"] <= a["iqm_ci_high"])
-            verdict = "overlap" if overlap else ("a" if a["iqm_ci_low"] > b["iqm_ci_high"] else "b")
+            overlap: bool | Any
+            if _has_interval(a) and _has_interval(b):
+                overlap = bool(a["iqm_ci_low"] <= b["iqm_ci_high"] and b["iqm_ci_low"] <= a["iqm_ci_high"])
+                verdict = "overlap" if overlap else ("a" if a["iqm_ci_low"] > b["iqm_ci_high"] else "b")
+            else:  # a single run on either side: no interval, no verdict
+                overlap, verdict = pd.NA, NO_INTERVAL
             records.append(
                 {
                     "model_a": model_a,
@@ -662,7 +693,14 @@ def compare(contenders_table: pd.DataFrame) -> pd.DataFrame:
                     "verdict": verdict,
                 }
             )
-    return pd.DataFrame.from_records(records, columns=list(COMPARE_COLUMNS)).astype({"overlap": bool})
+    return pd.DataFrame.from_records(records, columns=list(COMPARE_COLUMNS)).astype({"overlap": "boolean"})
+
+
+def _has_interval(row: pd.Series) -> bool:
+    """Whether a contender row has an interval across runs: two runs or more and finite bounds."""
+    if "n_members" in row.index and not pd.isna(row["n_members"]) and int(row["n_members"]) < 2:
+        return False
+    return bool(np.isfinite(float(row["iqm_ci_low"])) and np.isfinite(float(row["iqm_ci_high"])))
 
 
 def format_table(summary_df: pd.DataFrame, precision: int = 2) -> str:
@@ -688,6 +726,7 @@ __all__ = [
     "COMPARE_COLUMNS",
     "CONDITION_COLUMNS",
     "CONTENDER_COLUMNS",
+    "NO_INTERVAL",
     "STRONGEST",
     "SUMMARIZED_SOURCES",
     "attack_summary",

@@ -10,9 +10,14 @@ Examples::
     sb3-robust robustness --env CartPole-v1 --model dqn=dqn.zip --param masspole=0.5:3:6 --param length=0.5:2:4
     sb3-robust robustness --env Hopper-v5 --model "td3=runs/td3_seed*/"   # a group: one member per matching path
 
-Every argument is checked (the grids, the models' paths, the env and its parameter fields, the output folder, the
-attacks against the loaded models) before any episode runs: a mistake is a one-line error, not a traceback after a
-long run. Nothing heavy is imported before the arguments are parsed (``--help`` answers at once).
+Every argument is checked (the grids, the models' paths, the env and its parameter fields, the output folder, each
+model file against its algorithm, the attacks against the loaded models) before any episode runs: a mistake is a
+one-line error, not a traceback after a long run. Nothing heavy is imported before the arguments are parsed
+(``--help`` answers at once).
+
+An earlier report is never replaced: when ``--out`` already holds one, the report goes to the first free numbered
+folder beside it (``robustness_2``, ``robustness_3``, ...) and the command says which; ``--overwrite`` replaces the
+report in ``--out`` instead.
 """
 
 from __future__ import annotations
@@ -108,14 +113,23 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--search-sampler", choices=["auto", "cmaes", "tpe", "random"], default="auto", help="optuna sampler")
     parser.add_argument("--n-jobs", type=int, default=1, help="worker processes playing the episodes")
     parser.add_argument("--seed", type=int, default=0, help="seed of episode 0 (episode i uses seed + i)")
-    parser.add_argument("--out", type=str, default="robustness", help="output folder of the report")
+    parser.add_argument(
+        "--out",
+        type=str,
+        default="robustness",
+        help="output folder of the report; if it already holds a report, the first free numbered folder beside it "
+        "(OUT_2, OUT_3, ...) is used, and the command says which",
+    )
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace an earlier report in --out instead of writing beside it"
+    )
     return parser
 
 
 def _check_numbers(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
     """The grids, attacks and counts as evaluate_robustness's arguments; a bad value is a one-line parser error."""
     from sb3_robust.common.checks import check_float_sequence, check_int, check_seed
-    from sb3_robust.evaluation import OBS_ATTACKS, parse_grid
+    from sb3_robust.evaluation import EPS_RANGE, MAX_ATTACK_STEPS, OBS_ATTACKS, parse_grid
 
     try:
         params: dict[str, tuple[float, ...]] = {}
@@ -136,7 +150,7 @@ def _check_numbers(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
                 raise ValueError(f"--obs-attack must be among {['random', *OBS_ATTACKS]}, got {kind!r}")
         eps = [_float("--eps", v) for v in _split(args.eps)]
         if eps:
-            eps = list(check_float_sequence("--eps", eps, low=0.0, low_open=True, unique=True))
+            eps = list(check_float_sequence("--eps", eps, *EPS_RANGE, unique=True))
         if attacks and not eps:
             raise ValueError("--obs-attack needs budgets: give --eps (e.g. --eps 0.01,0.05,0.1)")
         if eps and not attacks:
@@ -153,6 +167,7 @@ def _check_numbers(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
                 "--n-jobs",
             )
         }
+        check_int("--attack-steps", args.attack_steps, low=1, high=MAX_ATTACK_STEPS)
         check_seed("--seed", args.seed)
         if args.worst_case == "search" and not any(min(v) < max(v) for v in params.values()):
             raise ValueError("--worst-case search needs a --param axis with two values or more (the box it searches)")
@@ -257,6 +272,24 @@ def _check_env(parser: argparse.ArgumentParser, env_id: str, env_kwargs: dict[st
         parser.error(f"--env {env_id}/--param: {_one_line(error)}")
 
 
+def _check_model_files(parser: argparse.ArgumentParser, specs: dict[str, tuple[str, list[tuple[Path, Path | None]]]]) -> None:
+    """
+    Check every model file against its algorithm before anything loads or runs
+    (:func:`sb3_robust.common.files.check_model_file`): a truncated, empty or corrupt file, or one saved by another
+    algorithm (an sb3_robust file given as a stock SB3 class included), is a one-line parser error naming the file.
+    """
+    import rl_zoo3.utils
+
+    from sb3_robust.common.files import check_model_file
+
+    for name, (algo, members) in specs.items():
+        for model_file, _ in members:
+            try:
+                check_model_file(model_file, rl_zoo3.utils.ALGOS[algo])
+            except ValueError as error:
+                parser.error(f"--model {name}={model_file}: {_one_line(error)}")
+
+
 def robustness(argv: Sequence[str]) -> None:
     """
     Run ``sb3-robust robustness`` (see the module's docstring and ``--help``).
@@ -285,11 +318,17 @@ def robustness(argv: Sequence[str]) -> None:
     _check_env(parser, args.env, env_kwargs, list(settings["params"]))
 
     from sb3_robust.common.checks import check_output_dir
+    from sb3_robust.evaluation.report import free_report_dir
 
     try:
         out = check_output_dir("--out", args.out)
+        if not args.overwrite:
+            out = check_output_dir("--out", free_report_dir(out))
     except (TypeError, ValueError) as error:
         parser.error(_one_line(error))
+    if out != Path(args.out):
+        print(f"--out {args.out} already holds a report: this one goes to {out} (--overwrite replaces it instead)")
+    _check_model_files(parser, specs)
 
     import gymnasium as gym
     import rl_zoo3.utils
@@ -303,7 +342,11 @@ def robustness(argv: Sequence[str]) -> None:
     for name, (algo, members) in specs.items():
         models[name], stats[name], files[name] = [], [], []
         for model_file, stats_file in members:
-            models[name].append(rl_zoo3.utils.ALGOS[algo].load(model_file, device="cpu"))
+            try:
+                models[name].append(rl_zoo3.utils.ALGOS[algo].load(model_file, device="cpu"))
+            except Exception as error:  # the file passed its check: still one line, naming the file
+                reason = f"{type(error).__name__}: {_one_line(error)}"
+                parser.error(f"--model {name}: cannot load {model_file} as {algo} ({reason})")
             files[name].append(str(model_file))
             vec_normalize = None
             if stats_file is not None:
@@ -324,9 +367,17 @@ def robustness(argv: Sequence[str]) -> None:
             parser.error(_one_line(error).replace("obs_attacks", "--obs-attack").replace("attack_scale", "--attack-scale"))
         raise
     print(format_table(contender_summary(df)))
-    paths = write_report(df, out, env_id=args.env, metadata={"model_files": files})
+    from sb3_robust.evaluation.report import ReportExistsError
+
+    while True:
+        try:
+            paths = write_report(df, out, env_id=args.env, metadata={"model_files": files}, overwrite=args.overwrite)
+            break
+        except ReportExistsError:  # another run wrote a report there meanwhile: take the next free folder
+            out = check_output_dir("--out", free_report_dir(args.out))
     for kind, file in paths.items():
         print(f"{kind}: {file}")
+    print(f"report written to {out}")
 
 
 __all__ = ["build_parser", "find_model", "parse_models", "robustness"]

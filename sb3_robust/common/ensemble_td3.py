@@ -6,6 +6,7 @@ algorithm fills in: the target action ``_target_actions`` (which member's target
 loss ``_actor_loss`` (which members learn, with which objective). Everything else is TD3's.
 """
 
+from collections import deque
 from typing import Any, ClassVar
 
 import numpy as np
@@ -15,6 +16,7 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.td3.td3 import TD3
 from torch.nn import functional as F
 
+from sb3_robust.common.callbacks import DivergenceGuardMixin
 from sb3_robust.common.checks import (
     ATTRIBUTE_NAMES,
     OFF_POLICY_ARGUMENTS,
@@ -33,6 +35,10 @@ from sb3_robust.common.files import AtomicReplayBufferMixin, AtomicSaveMixin
 BASE_ARGUMENTS = (*OFF_POLICY_ARGUMENTS, "policy_delay", "target_policy_noise", "target_noise_clip", "stats_window_size")
 #: TD3's arguments checked but passed on unchanged
 PASSED_ARGUMENTS = ("action_noise", "replay_buffer_class", "replay_buffer_kwargs", "policy_kwargs", "tensorboard_log")
+#: The upper bound of ``target_policy_noise`` and ``target_noise_clip``, in SB3's [-1, 1] action units: beyond it
+#: the smoothed target action is ±1 whatever the value, and torch cannot draw or clip with a std or bound beyond
+#: float32's range (1e300 raises in ``normal_`` and ``clamp``)
+TARGET_NOISE_MAX = 10.0
 
 
 def check_td3_args(args: dict[str, Any]) -> dict[str, Any]:
@@ -48,8 +54,8 @@ def check_td3_args(args: dict[str, Any]) -> dict[str, Any]:
     checked = check_off_policy_args(args)
     checked["optimize_memory_usage"] = check_bool("optimize_memory_usage", args["optimize_memory_usage"])
     checked["policy_delay"] = check_int("policy_delay", args["policy_delay"], 1)
-    checked["target_policy_noise"] = check_float("target_policy_noise", args["target_policy_noise"], 0.0)
-    checked["target_noise_clip"] = check_float("target_noise_clip", args["target_noise_clip"], 0.0)
+    checked["target_policy_noise"] = check_float("target_policy_noise", args["target_policy_noise"], 0.0, TARGET_NOISE_MAX)
+    checked["target_noise_clip"] = check_float("target_noise_clip", args["target_noise_clip"], 0.0, TARGET_NOISE_MAX)
     checked["stats_window_size"] = check_int("stats_window_size", args["stats_window_size"], 1)
     policy_kwargs = args["policy_kwargs"] or {}
     if "n_actors" in policy_kwargs:
@@ -57,7 +63,9 @@ def check_td3_args(args: dict[str, Any]) -> dict[str, Any]:
     return checked
 
 
-class EnsembleTD3(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, TD3):
+class EnsembleTD3(
+    AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, DivergenceGuardMixin, SpaceCheckMixin, TD3
+):
     """
     TD3 with an :class:`~sb3_robust.common.ensemble.ActorEnsemble` in place of the actor (base class only).
 
@@ -175,6 +183,12 @@ class EnsembleTD3(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, 
         member_rng = self._member_rng
         super()._setup_model()
         self._member_rng = member_rng
+        # A load(path, stats_window_size=...) override: SB3 keeps the saved episode deques (and their length) when
+        # learning goes on with reset_num_timesteps=False
+        for name in ("ep_info_buffer", "ep_success_buffer"):
+            buffer = getattr(self, name, None)
+            if isinstance(buffer, deque) and buffer.maxlen != self._stats_window_size:
+                setattr(self, name, deque(buffer, maxlen=self._stats_window_size))
         if not isinstance(self.policy, EnsembleTD3Policy):
             raise TypeError(f"policy must be an EnsembleTD3Policy (or subclass), got {type(self.policy).__name__}")
         # n_actors is fixed by the networks: load(path, n_actors=...) cannot change it
@@ -187,6 +201,28 @@ class EnsembleTD3(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, 
 
     def _configure_policy(self) -> None:
         """Set the policy's behaviour (``random_member_prob``, ``acting_members``) from the hyperparameters."""
+
+    @classmethod
+    def load(cls, path: Any, env: Any = None, device: Any = "auto", custom_objects: Any = None, **kwargs: Any) -> Any:
+        """
+        Load the model from a zip file (SB3's ``load``, with the checks of the hyperparameters and overrides).
+
+        A ``seed`` override seeds the member draws too, as it seeds SB3's streams (``_setup_model`` keeps the saved
+        member stream otherwise).
+
+        :param path: path to the file (or a file-like) where to load the agent from
+        :param env: the new environment to run the loaded model on (can be None if you only need prediction
+            from a trained model); it has priority over any saved environment
+        :param device: device on which the code should run
+        :param custom_objects: dictionary of objects to replace upon loading, as in SB3
+        :param kwargs: extra arguments to change the model when loading (constructor arguments only), and SB3's
+            ``print_system_info`` and ``force_reset``
+        :return: new model instance with loaded parameters
+        """
+        model = super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+        if kwargs.get("seed") is not None:
+            model._member_rng = np.random.default_rng(model.seed)
+        return model
 
     def set_random_seed(self, seed: int | None = None) -> None:
         """
@@ -287,4 +323,4 @@ class EnsembleTD3(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, 
         self._record_train_stats()
 
 
-__all__ = ["BASE_ARGUMENTS", "PASSED_ARGUMENTS", "EnsembleTD3", "check_td3_args"]
+__all__ = ["BASE_ARGUMENTS", "PASSED_ARGUMENTS", "TARGET_NOISE_MAX", "EnsembleTD3", "check_td3_args"]

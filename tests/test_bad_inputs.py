@@ -49,6 +49,10 @@ SHARED_CASES = [
     (dict(n_steps=0), ValueError, "n_steps"),
     (dict(policy_kwargs=dict(n_critics=0)), ValueError, "n_critics"),
     (dict(policy_kwargs="dict(net_arch=[8])"), TypeError, "policy_kwargs"),
+    (dict(policy_kwargs=dict(net_arch=[0])), ValueError, r"net_arch'\]\[0\] must be in \[1, inf\), got 0"),
+    (dict(policy_kwargs=dict(net_arch=dict(pi=[8], qf=[8, -1]))), ValueError, r"\['qf'\]\[1\]"),
+    (dict(policy_kwargs=dict(net_arch="64,64")), TypeError, "net_arch"),
+    (dict(policy_kwargs=dict(net_arch=[8.5])), TypeError, "net_arch"),
     (dict(verbose=-1), ValueError, "verbose"),
     (dict(seed=-1), ValueError, "seed"),
     (dict(seed=1.5), TypeError, "seed"),
@@ -131,6 +135,7 @@ CVAR_CASES = [
     (dict(verbose=-1), ValueError, "verbose"),
     (dict(seed=1.5), TypeError, "seed"),
     (dict(policy_kwargs="dict(net_arch=[8])"), TypeError, "policy_kwargs"),
+    (dict(policy_kwargs=dict(net_arch=[0])), ValueError, r"net_arch'\]\[0\]"),
     (dict(tensorboard_log=3), TypeError, "tensorboard_log"),
     (dict(stats_window_size=0), ValueError, "stats_window_size"),
     (dict(n_episodes_per_update=0), ValueError, "n_episodes_per_update"),
@@ -409,3 +414,170 @@ def test_demo_command_line(argv: list[str], flag: str, tmp_path, capsys, monkeyp
         demo.main(argv)
     assert error.value.code == 2
     assert flag in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------------------- model files
+#
+# Every sb3_robust algorithm records what it is when it saves; load() refuses another algorithm's file (or a plain
+# SB3 one, or a damaged one) with one line naming the file and both algorithms, before SB3 reads the networks.
+
+
+def _cvar_ac() -> Any:
+    from sb3_robust import CVaRActorCritic
+
+    return CVaRActorCritic
+
+
+def _robust_dqn() -> Any:
+    from sb3_robust import RobustDQN
+
+    return RobustDQN
+
+
+#: file name → (class, env id, kwargs) of a tiny saved model of every kind a user may hold
+MODEL_FILES: dict[str, tuple[Any, str, dict[str, Any]]] = {
+    "ar_ddpg": (ActionRobustDDPG, ENV_ID, TINY),
+    "gamid_td3": (GamidTD3, ENV_ID, TINY),
+    "aeap": (AEAP, ENV_ID, TINY),
+    "cvar_reinforce": (CVaRReinforce, ENV_ID, SAVED_KWARGS[CVaRReinforce]),
+    "cvar_actor_critic": (_cvar_ac, "CartPole-v1", dict(threshold=-30.0, policy_kwargs=dict(net_arch=[8]))),
+    "robust_dqn": (_robust_dqn, "CartPole-v1", TINY),
+    "td3": ("TD3", ENV_ID, TINY),
+    "dqn": ("DQN", "CartPole-v1", TINY),
+}
+
+
+def _model_class(spec: Any) -> type:
+    import stable_baselines3
+
+    if isinstance(spec, str):
+        return getattr(stable_baselines3, spec)
+    return spec if isinstance(spec, type) else spec()
+
+
+@pytest.fixture(scope="module")
+def model_files(tmp_path_factory) -> dict[str, Any]:
+    folder = tmp_path_factory.mktemp("model_files")
+    paths = {}
+    for name, (spec, env_id, kwargs) in MODEL_FILES.items():
+        paths[name] = folder / f"{name}.zip"
+        _model_class(spec)("MlpPolicy", env_id, seed=0, **kwargs).save(paths[name])
+    return paths
+
+
+@pytest.mark.parametrize("loader", [name for name in MODEL_FILES if name not in ("dqn",)])
+def test_load_refuses_another_algorithms_file(loader: str, model_files: dict[str, Any], monkeypatch) -> None:
+    """Each class against every other kind of file: refused naming the file and both; its own file loads."""
+    from sb3_robust.common.files import ModelFileError, algorithm_name, check_model_file
+
+    cls = _model_class(MODEL_FILES[loader][0])
+    for name, path in model_files.items():
+        saved_cls = _model_class(MODEL_FILES[name][0])
+        if name == loader or (algorithm_name(cls) is None and algorithm_name(saved_cls) is None):
+            continue  # its own file; or SB3 class against SB3 file (SB3's own business)
+        monkeypatch.setattr(saved_cls, "_setup_model", lambda *args, **kwargs: pytest.fail("the file was loaded"))
+        with pytest.raises(ModelFileError) as error:
+            if algorithm_name(cls) is None:
+                check_model_file(path, cls)  # what the CLI runs before SB3's own load()
+            else:
+                cls.load(path)
+        message = str(error.value)
+        assert str(path) in message and "\n" not in message
+        if algorithm_name(saved_cls) is not None:  # an sb3_robust file names what it is and what can load it
+            assert f"model of {saved_cls.__name__}" in message or f"model of sb3_robust's {saved_cls.__name__}" in message
+            assert f"{saved_cls.__name__}.load()" in message
+        assert (algorithm_name(cls) or cls.__name__) in message
+        monkeypatch.undo()
+    check_model_file(model_files[loader], cls)
+    assert getattr(cls.load(model_files[loader]), "sb3_robust_algorithm", None) == algorithm_name(cls)
+
+
+def _damage(kind: str, good: Any, path: Any) -> None:
+    import io
+    import zipfile
+
+    data = good.read_bytes()
+    if kind == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    elif kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "not a zip":
+        path.write_text("policy weights, honest")
+    elif kind == "bad json":
+        with zipfile.ZipFile(io.BytesIO(data)) as source, zipfile.ZipFile(path, "w") as target:
+            for item in source.namelist():
+                target.writestr(item, b"{not json" if item == "data" else source.read(item))
+    elif kind == "zip without data":
+        with zipfile.ZipFile(path, "w") as target:
+            target.writestr("notes.txt", "hello")
+
+
+@pytest.mark.parametrize(
+    "kind, match",
+    [
+        ("truncated", r"is truncated or not an SB3 model"),
+        ("empty", r"is empty"),
+        ("not a zip", r"not an SB3 model file: not a readable zip archive"),
+        ("bad json", r"is damaged: its 'data' entry is not valid JSON"),
+        ("zip without data", r"no 'data' entry"),
+        ("missing", r"does not exist"),
+    ],
+)
+def test_load_of_a_damaged_file_is_one_line(kind: str, match: str, model_files: dict[str, Any], tmp_path) -> None:
+    from sb3_robust.common.files import ModelFileError
+
+    path = tmp_path / "model.zip"
+    _damage(kind, model_files["gamid_td3"], path)
+    with pytest.raises(ModelFileError, match=match) as error:
+        GamidTD3.load(path)
+    assert str(path) in str(error.value) and "\n" not in str(error.value)
+    if kind == "missing":
+        assert isinstance(error.value, FileNotFoundError)  # as SB3 raises
+
+
+def test_a_file_object_is_checked_and_left_where_it_was(model_files: dict[str, Any]) -> None:
+    from sb3_robust.common.files import ModelFileError
+
+    with open(model_files["aeap"], "rb") as file:
+        with pytest.raises(ModelFileError, match="model of AEAP, not of GamidTD3"):
+            GamidTD3.load(file)
+        assert file.tell() == 0
+        assert AEAP.load(file).sb3_robust_algorithm == "AEAP"
+
+
+def test_a_file_without_the_record(model_files: dict[str, Any], tmp_path) -> None:
+    """A file of sb3_robust 0.1 (no record) loads with a warning where its policy is the class's own, and a user
+    may say what a file is through custom_objects; a user's subclass loads the files of the class it extends."""
+    import io
+    import json
+    import warnings
+    import zipfile
+
+    from sb3_robust.common.files import ALGORITHM_KEY, ModelFileError
+
+    def without_record(name: str) -> Any:
+        path = tmp_path / f"old_{name}.zip"
+        with zipfile.ZipFile(model_files[name]) as source, zipfile.ZipFile(path, "w") as target:
+            for item in source.namelist():
+                content = source.read(item)
+                if item == "data":
+                    data = json.loads(content)
+                    del data[ALGORITHM_KEY]
+                    content = json.dumps(data).encode()
+                target.writestr(item, content)
+        return path
+
+    with pytest.warns(UserWarning, match="records no sb3_robust algorithm"):
+        assert ActionRobustDDPG.load(without_record("ar_ddpg")).alpha == 0.1
+    with pytest.raises(ModelFileError, match="not a model of ActionRobustDDPG"):
+        ActionRobustDDPG.load(without_record("gamid_td3"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # said by the user: no warning
+        assert isinstance(GamidTD3.load(without_record("gamid_td3"), custom_objects={ALGORITHM_KEY: "GamidTD3"}), GamidTD3)
+    with pytest.raises(ModelFileError, match="model of AEAP"):
+        GamidTD3.load(io.BytesIO(without_record("aeap").read_bytes()), custom_objects={ALGORITHM_KEY: "AEAP"})
+
+    class MyGamid(GamidTD3):
+        pass
+
+    assert MyGamid.load(model_files["gamid_td3"]).sb3_robust_algorithm == "GamidTD3"

@@ -13,9 +13,11 @@ from helpers import fixed_batch as _batch
 from helpers import state as _state
 from helpers import use_fixed_batch as _fixed_batch
 from stable_baselines3 import DDPG
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
 from sb3_robust import ActionRobustDDPG
+from sb3_robust.common.callbacks import DivergenceError
 
 ENV_ID = "Pendulum-v1"
 TINY = dict(learning_starts=100, batch_size=32, policy_kwargs=dict(net_arch=[16]))
@@ -341,6 +343,27 @@ def test_coin_flip_stream_survives_load(tmp_path) -> None:
     assert loaded._mixture_rng.bit_generator.state == state
     loaded.set_random_seed(11)
     assert loaded._mixture_rng.bit_generator.state == np.random.default_rng(11).bit_generator.state
+    # a seed given to load() reseeds them too, like SB3's generators
+    reseeded = ActionRobustDDPG.load(tmp_path / "model.zip", seed=11)
+    assert reseeded._mixture_rng.bit_generator.state == np.random.default_rng(11).bit_generator.state
+
+
+@pytest.mark.parametrize(
+    ("saved_n_steps", "overrides", "buffer_class", "n_steps", "gamma"),
+    [
+        (1, dict(n_steps=3), NStepReplayBuffer, 3, 0.99),
+        (3, dict(n_steps=1), ReplayBuffer, None, None),
+        (3, dict(gamma=0.5), NStepReplayBuffer, 3, 0.5),
+    ],
+)
+def test_load_n_steps_and_gamma_reach_the_buffer(tmp_path, saved_n_steps, overrides, buffer_class, n_steps, gamma) -> None:
+    """SB3 saves the buffer class it picked (and the n-step buffer's n and γ): load() overrides pick it again."""
+    ActionRobustDDPG("MlpPolicy", ENV_ID, n_steps=saved_n_steps, buffer_size=500, **TINY).save(tmp_path / "model.zip")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # SB3's "n_steps is ignored because a custom replay_buffer_class"
+        model = ActionRobustDDPG.load(tmp_path / "model.zip", env=gym.make(ENV_ID), **overrides)
+    assert type(model.replay_buffer) is buffer_class
+    assert (getattr(model.replay_buffer, "n_steps", None), getattr(model.replay_buffer, "gamma", None)) == (n_steps, gamma)
 
 
 def test_budget_below_warm_up_warns() -> None:
@@ -352,6 +375,33 @@ def test_budget_below_warm_up_warns() -> None:
         warnings.simplefilter("error")
         model.learn(450, reset_num_timesteps=False)  # ends at 550: past the warm-up
     assert model._n_updates > 0
+
+
+def test_zero_width_layer_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"net_arch.*got 0"):
+        ActionRobustDDPG("MlpPolicy", "NoSuchEnv-v0", policy_kwargs=dict(net_arch=[0]))
+
+
+class _NaNRewardAt(gym.Wrapper):
+    """A NaN reward at the env's ``at``-th step."""
+
+    def __init__(self, env: gym.Env, at: int) -> None:
+        super().__init__(env)
+        self.at, self.steps = at, 0
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        return obs, float("nan") if self.steps == self.at else reward, terminated, truncated, info
+
+
+def test_nan_reward_stops_learn_without_asking() -> None:
+    """The divergence guard is on by default: a NaN reward stops learn() (no callback given) before it is trained on."""
+    model = ActionRobustDDPG("MlpPolicy", _NaNRewardAt(gym.make(ENV_ID), at=150), alpha=0.3, seed=0, **TINY)
+    with pytest.raises(DivergenceError, match=r"reward .* is nan") as info:
+        model.learn(300)
+    assert info.value.quantity == "reward" and model._n_updates > 0
+    assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 
 def test_policy_kwargs_of_the_caller_are_not_changed() -> None:

@@ -3,7 +3,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
@@ -55,6 +55,27 @@ _CHECKED_ARGUMENTS = (
 
 #: Default number of actor steps per adversary step, from the original code: 10 for PR-MDP, 1 for NR-MDP.
 DEFAULT_N_ACTOR_STEPS = {"probabilistic": 10, "noisy": 1}
+#: The replay buffers SB3's OffPolicyAlgorithm._setup_model picks when ``replay_buffer_class`` is None
+_AUTO_BUFFERS = (ReplayBuffer, DictReplayBuffer, NStepReplayBuffer)
+
+
+def reselect_replay_buffer(model: Any) -> None:
+    """
+    Let SB3 choose the replay buffer again from the model's current ``n_steps`` and ``gamma`` where it chose it
+    (``replay_buffer_class=None``): SB3 saves the class it picked, and for n-step returns the ``n_steps`` and
+    ``gamma`` it gave the buffer, so without this ``load(path, n_steps=3)`` or ``load(path, gamma=0.9)`` would keep
+    the saved buffer's (1-step, or the old n and γ: SB3 only warns that ``n_steps`` is ignored).
+
+    :param model: an off-policy model, before ``OffPolicyAlgorithm._setup_model`` builds its buffer; its
+        ``_auto_replay_buffer`` says whether the buffer was chosen by SB3 (models saved without it: assumed when
+        the class is one SB3 picks)
+    """
+    if getattr(model, "_auto_replay_buffer", True) and model.replay_buffer_class in _AUTO_BUFFERS:
+        model.replay_buffer_class = None
+        # a copy: SB3 keeps (and updates) the caller's dict itself
+        model.replay_buffer_kwargs = {
+            key: value for key, value in model.replay_buffer_kwargs.items() if key not in ("n_steps", "gamma")
+        }
 
 
 class ActionRobustDDPG(
@@ -190,6 +211,8 @@ class ActionRobustDDPG(
         self._mixture_rng = np.random.default_rng(self.seed)
         self._n_adversary_actions = 0
         self._n_policy_actions = 0
+        # Whether SB3 picks the replay buffer (from n_steps): it is picked again after load() (see _setup_model)
+        self._auto_replay_buffer = replay_buffer_class is None
         # Use only one critic (DDPG); on a copy: the caller's dict (often shared between models) stays as given
         if "n_critics" not in self.policy_kwargs:
             self.policy_kwargs = {**self.policy_kwargs, "n_critics": 1}
@@ -250,6 +273,7 @@ class ActionRobustDDPG(
         # lose the saved stream: keep the generator this model has (built in __init__ or loaded with the model).
         # tests/test_ar_ddpg.py::test_coin_flip_stream_survives_load fails if that stops holding.
         mixture_rng = self._mixture_rng
+        reselect_replay_buffer(self)
         super()._setup_model()
         self._mixture_rng = mixture_rng
         lr = self.learning_rate if self.actor_learning_rate is None else self.actor_learning_rate
@@ -263,6 +287,28 @@ class ActionRobustDDPG(
         super()._create_aliases()
         self.adversary = self.policy.adversary
         self.adversary_target = self.policy.adversary_target
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls, path: Any, env: GymEnv | None = None, device: th.device | str = "auto", custom_objects: Any = None, **kwargs: Any
+    ) -> "ActionRobustDDPG":
+        """
+        Load the model from a zip file (SB3's ``load``); ``seed=N`` reseeds the PR coin flips too, as
+        ``set_random_seed(N)`` does (without it they continue the stream saved with the model).
+
+        :param path: path to the file (or a file-like) where to load the agent from
+        :param env: the new environment to run the loaded model on (can be None if you only need prediction
+            from a trained model); it has priority over any saved environment
+        :param device: device on which the code should run
+        :param custom_objects: dictionary of objects to replace upon loading, as in SB3
+        :param kwargs: constructor arguments that change the model (each takes effect or is refused), and SB3's
+            ``print_system_info`` and ``force_reset``
+        :return: new model instance with loaded parameters
+        """
+        model = super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+        if kwargs.get("seed") is not None:
+            model._mixture_rng = np.random.default_rng(model.seed)
+        return model
 
     def set_random_seed(self, seed: int | None = None) -> None:
         """

@@ -39,10 +39,18 @@ def randomized_random_barrier(scale_ranges: Mapping[str, tuple[float, float]] | 
     """
     The Random Barrier world with a per-episode random wall probability (``sb3_robust/RandomizedRandomBarrier-v0``).
 
-    :param scale_ranges: ``{attribute: (low, high)}`` factor ranges (default :data:`RANDOM_BARRIER_SCALE_RANGES`)
+    The drawn probability ``wall_prob * factor`` must stay in ``[0, 1]``: a range whose upper end takes it above 1
+    is refused (with the default factors U[0.5, 4], a nominal ``wall_prob`` up to 0.25), rather than clipped, which
+    would pile the draws up at 1 and change the distribution without a word.
+
+    :param scale_ranges: ``{attribute: (low, high)}`` factor ranges (default :data:`RANDOM_BARRIER_SCALE_RANGES`);
+        the Random Barrier's attributes are ``room_size`` (the layout follows it), ``wall_prob``, ``goal_reward``,
+        ``step_reward`` and ``crash_reward``
     :param kwargs: :class:`~sb3_robust.envs.random_barrier.RandomBarrierEnv`'s arguments (``wall_prob`` is the
         nominal probability the factors multiply)
     :return: the wrapped env
+    :raises ValueError: If a range would take an attribute out of the env's bounds (``wall_prob * high > 1``,
+        the message names ``scale_ranges['wall_prob']`` and the probability it would give)
     """
     ranges = RANDOM_BARRIER_SCALE_RANGES if scale_ranges is None else scale_ranges
     from sb3_robust.wrappers import ParameterRandomizationWrapper

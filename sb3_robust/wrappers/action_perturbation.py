@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_robust.common.checks import check_choice, check_probability
+from sb3_robust.envs.actions import check_action
 
 #: ``"probabilistic"``: with probability p a uniform random action replaces the agent's (PR-MDP style);
 #: ``"noisy"``: the executed action is (1 − p)·a + p·u with u uniform (NR-MDP style).
@@ -28,6 +29,11 @@ class ActionPerturbationWrapper(gym.ActionWrapper, gym.utils.RecordConstructorAr
       and the agent's action otherwise. ``info["action_perturbed"]`` says which happened.
     - ``mode="noisy"`` (NR-MDP): the executed action is ``(1 − p)·a + p·u`` with ``u ~ U[low, high]``
       (``Box`` spaces only); ``info["action_perturbed"]`` is ``p > 0``.
+
+    The agent's action is checked whatever ``p`` (``p = 0`` included) and whether or not it is replaced: a ``Box``
+    action of another shape than the space's, or with a NaN or infinite entry, is a ValueError naming both shapes
+    (or the action), a boolean action a TypeError, a ``Discrete`` action outside the space a ValueError. An
+    in-shape ``Box`` action outside the bounds is passed on (the environment clips, as SB3 does before stepping).
 
     The coin and the random action come from the wrapper's own generator, seeded by ``reset(seed=...)``
     (independently of the environment's generator); one coin and one random action are drawn per step whatever
@@ -91,8 +97,12 @@ class ActionPerturbationWrapper(gym.ActionWrapper, gym.utils.RecordConstructorAr
 
         :param action: The agent's action
         :return: The action to execute
+        :raises TypeError: If the action is a boolean or not made of numbers
+        :raises ValueError: If the action does not have the space's shape (the message names both shapes), has a NaN
+            or infinite entry, or is not an integer of a ``Discrete`` space
         """
         space = self.action_space
+        checked = check_action(space, action)  # whatever p: a (5,) action for a (1,) space is an error
         coin = self._rng.random()
         if isinstance(space, spaces.Discrete):
             random_action: Any = space.start + int(self._rng.integers(space.n))
@@ -100,7 +110,7 @@ class ActionPerturbationWrapper(gym.ActionWrapper, gym.utils.RecordConstructorAr
             random_action = self._rng.uniform(space.low, space.high).astype(space.dtype)
         if self.mode == "noisy":
             self._perturbed = self.p > 0.0
-            mixed = (1.0 - self.p) * np.asarray(action, dtype=np.float64) + self.p * random_action
+            mixed = (1.0 - self.p) * checked + self.p * random_action  # (1 - p) a + p u, shape space.shape
             return mixed.astype(space.dtype)
         self._perturbed = bool(coin < self.p)
         if self._perturbed:

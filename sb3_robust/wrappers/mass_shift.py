@@ -18,6 +18,12 @@ A *field* is a physical parameter the simulation reads at every step; which fiel
   ``power``), with the quantities derived from them recomputed after every change (CartPole's ``total_mass`` and
   ``polemass_length``). A limit that also bounds a space (Pendulum's ``max_speed``, ``max_torque``, Acrobot's
   ``MAX_VEL_1/2``) changes the dynamics only: the observation and action spaces keep their bounds.
+- Our envs: :class:`~sb3_robust.envs.double_integrator.DoubleIntegratorEnv`'s ``dt`` (``A`` and ``B`` recomputed),
+  ``Q``, ``R`` and ``action_limit`` (the clipping only: the action space keeps its bounds);
+  :class:`~sb3_robust.envs.random_barrier.RandomBarrierEnv`'s ``room_size`` (the start, goal and red wall moved with
+  it), ``wall_prob``, ``goal_reward``, ``step_reward`` and ``crash_reward``. Their values must stay within the env's
+  own bounds (``wall_prob`` in ``[0, 1]``, ``dt`` in ``(0, 1]``, ``room_size`` in ``[2, 1e6]``, ...): a factor
+  that would leave them is refused, at construction or (stacked random factors) at ``reset()``.
 - Any other env: a fallback on the public attributes of ``env.unwrapped`` that are Python floats (not bools or
   ints) or non-empty float arrays; nothing derived from them is recomputed there (an env that caches a product
   of its parameters at construction will not see the change in it).
@@ -34,6 +40,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -54,8 +61,16 @@ from sb3_robust.common.checks import (
     check_str,
     check_str_sequence,
 )
+from sb3_robust.envs.double_integrator import MAX_DT, MAX_MAGNITUDE, DoubleIntegratorEnv
+from sb3_robust.envs.random_barrier import MAX_REWARD, MAX_ROOM_SIZE, MIN_ROOM_SIZE, RandomBarrierEnv
 
 EffectiveFactor = float | np.ndarray  # one float if every scaled row shares it, else one factor per row
+
+#: Bounds of every factor (of ``scales``, of both ends of a ``scale_ranges`` pair, of ``MassShiftWrapper``'s
+#: ``scale``): a factor that passes cannot overflow float32 by itself (``1e6`` times a float32-sized value)
+FACTOR_BOUNDS: tuple[float, float] = (1e-6, 1e6)
+
+Bounds = tuple[float, float, bool]  # (low, high, low_open): the closed (or left-open) interval a field must stay in
 
 
 def _mujoco_model(env: gym.Env, wrapper: str) -> Any:
@@ -103,6 +118,11 @@ class _Field:
         """The value the simulation uses now (for a MuJoCo array, a view)."""
         return getattr(self._holder(), self._attr)
 
+    @property
+    def pristine(self) -> Any:
+        """The value before any layer scaled the field (None until :meth:`capture`)."""
+        return self._pristine
+
     def capture(self) -> None:
         """Remember the pristine value (before any layer scales the field)."""
         holder, value = self._holder(), self.current()
@@ -144,12 +164,23 @@ class _Physics:
     fields: tuple[str, ...]
     derived: tuple[str, ...] = ()
     derive: Callable[[Any], None] | None = None
+    bounds: Mapping[str, Bounds] = dataclass_field(default_factory=dict)  # field -> the interval its values must stay in
 
 
 def _derive_cartpole(env: Any) -> None:
     # CartPoleEnv.__init__ computes these once and step() reads them, not the masses and the length
     env.total_mass = env.masspole + env.masscart
     env.polemass_length = env.masspole * env.length
+
+
+def _derive_double_integrator(env: Any) -> None:
+    # A = [[I, dt I], [0, I]] and B = [[dt^2 I], [dt I]] are built from dt; step() and the oracle read A and B
+    env.update_dynamics()
+
+
+def _derive_random_barrier(env: Any) -> None:
+    # the start (0.5 L, 0.1 L), the goal and the red wall are placed from L = room_size; step() reads those
+    env.update_geometry()
 
 
 # The physical parameters of Gymnasium's classic-control envs (matched by isinstance on env.unwrapped): the
@@ -179,6 +210,29 @@ _CLASSIC_CONTROL: dict[type, _Physics] = {
     ),
     MountainCarEnv: _Physics(("force", "gravity")),
     Continuous_MountainCarEnv: _Physics(("power",)),
+    # Our envs. DoubleIntegrator: gamma and horizon are the oracle's only, the initial box and the state are not
+    # physics; action_limit bounds the action space too (changes the clipping only, like Pendulum's max_torque).
+    DoubleIntegratorEnv: _Physics(
+        ("dt", "Q", "R", "action_limit"),
+        derived=("A", "B"),
+        derive=_derive_double_integrator,
+        bounds={
+            "dt": (0.0, MAX_DT, True),
+            "Q": (0.0, MAX_MAGNITUDE, False),
+            "R": (0.0, MAX_MAGNITUDE, False),
+            "action_limit": (0.0, MAX_MAGNITUDE, True),
+        },
+    ),
+    # Random Barrier: the layout follows room_size (recomputed); wall_prob is a probability
+    RandomBarrierEnv: _Physics(
+        ("room_size", "wall_prob", "goal_reward", "step_reward", "crash_reward"),
+        derive=_derive_random_barrier,
+        bounds={
+            "room_size": (MIN_ROOM_SIZE, MAX_ROOM_SIZE, False),
+            "wall_prob": (0.0, 1.0, False),
+            **{name: (-MAX_REWARD, MAX_REWARD, False) for name in ("goal_reward", "step_reward", "crash_reward")},
+        },
+    ),
 }
 
 # The MuJoCo fields listed first in error messages (those the model has); parameter_fields(env) lists all
@@ -299,6 +353,10 @@ class _Parameters:
     def derive(self) -> None:
         """Recompute the quantities the dynamics derive from the fields (after every write)."""
 
+    def bounds(self, path: str) -> Bounds | None:
+        """The interval ``(low, high, low_open)`` the values of field ``path`` must stay in, or None (any value)."""
+        return None
+
     def snapshot(self) -> dict[str, Any]:
         """The derived quantities as they are before any layer (restored exactly once no layer is left)."""
         return {}
@@ -409,10 +467,16 @@ class _AttributeParameters(_Parameters):
         if self.physics is not None and self.physics.derive is not None:
             self.physics.derive(self.env)
 
+    def bounds(self, path: str) -> Bounds | None:
+        return None if self.physics is None else self.physics.bounds.get(path)
+
     def snapshot(self) -> dict[str, Any]:
         return {name: getattr(self.env, name) for name in self.derived}
 
     def restore(self, snapshot: Mapping[str, Any]) -> None:
+        # recompute from the pristine fields (what derive() computes without a name: the Random Barrier's layout),
+        # then put the named derived quantities back exactly as they were
+        self.derive()
         for name, value in snapshot.items():
             setattr(self.env, name, value)
 
@@ -516,6 +580,24 @@ def resolve_rows(env: gym.Env, field: str, rows: Sequence[int | str]) -> list[in
     return parameters.rows("rows", parameters.field("field", field), rows)
 
 
+def _outside(value: Any, bounds: Bounds) -> bool:
+    """Whether some entry of ``value`` (a number or an array) leaves the interval ``bounds``."""
+    low, high, low_open = bounds
+    values = np.asarray(value, dtype=np.float64)
+    return bool(np.any((values <= low) if low_open else (values < low)) or np.any(values > high))
+
+
+def _show(value: Any) -> Any:
+    """A value for a message: a Python float, or a nested list."""
+    values = np.asarray(value, dtype=np.float64)
+    return float(values) if values.ndim == 0 else values.tolist()
+
+
+def _interval_text(bounds: Bounds) -> str:
+    low, high, low_open = bounds
+    return f"{'(' if low_open else '['}{low:g}, {high:g}]"
+
+
 # ----------------------------------------------------------------------------------------------- shared state
 class _Layer:
     """The factors of one wrapper: per field, one factor per row (1.0 off ``rows``) and the mask of its rows."""
@@ -587,7 +669,24 @@ class _ParameterLayers:
         return factor
 
     def apply(self, fields: Iterable[str]) -> None:
-        """Write ``pristine * product of factors`` into the simulation, then recompute the derived quantities."""
+        """
+        Write ``pristine * product of factors`` into the simulation, then recompute the derived quantities.
+
+        :raises ValueError: If a value would leave the bounds of its field (checked before anything is written)
+        """
+        fields = list(fields)
+        for field in fields:
+            bounds = self.parameters.bounds(field)
+            if bounds is None:
+                continue
+            factor = self.total(field)[0]
+            pristine = self.fields[field].pristine
+            value = pristine * factor.reshape(-1, *([1] * (np.ndim(pristine) - 1))) if np.ndim(pristine) else pristine * factor
+            if _outside(value, bounds):
+                raise ValueError(
+                    f"the stacked factors on {field} (product {self.effective(field)!r}) would set {field} of "
+                    f"{self.parameters.env_name} outside {_interval_text(bounds)}, got {field} = {_show(value)!r}"
+                )
         for field in fields:
             self.fields[field].write(self.total(field)[0])
         self.parameters.derive()
@@ -634,6 +733,9 @@ class ParameterRandomizationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs
     - Gymnasium's classic-control envs: the attributes their dynamics read (see :mod:`sb3_robust.wrappers.mass_shift`:
       CartPole's ``masspole``, ``length``, ``force_mag``, ..., Pendulum's ``m``, ``l``, ``g``, ...); the quantities
       derived from them (CartPole's ``total_mass`` and ``polemass_length``) are recomputed after every change.
+    - Our envs: DoubleIntegrator's ``dt`` (``A``, ``B`` recomputed), ``Q``, ``R``, ``action_limit``; Random
+      Barrier's ``room_size`` (layout recomputed), ``wall_prob``, rewards; a factor that would take one out of
+      the env's bounds (``wall_prob`` > 1, ``dt`` > 1, ...) is a ValueError naming the field and the value.
     - Any other env: the public attributes of ``env.unwrapped`` that are Python floats or non-empty float arrays
       (a fallback: nothing derived from them is recomputed). Scalars and arrays are written back with ``setattr``.
 
@@ -677,16 +779,19 @@ class ParameterRandomizationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs
         v0.1.0 - Initially added
 
     :param env: A Gymnasium environment (MuJoCo, classic control, or any other: see above)
-    :param scales: Fixed factors, ``{field: factor}`` with finite factors > 0 (e.g. ``{"body_mass": 1.5}``)
-    :param scale_ranges: Per-episode uniform factor ranges, ``{field: (low, high)}`` with ``0 < low <= high``
-        (e.g. ``{"body_mass": (0.5, 1.5), "geom_friction": (0.8, 1.2)}``)
+    :param scales: Fixed factors, ``{field: factor}`` with factors in ``FACTOR_BOUNDS`` = ``[1e-6, 1e6]`` (e.g.
+        ``{"body_mass": 1.5}``)
+    :param scale_ranges: Per-episode uniform factor ranges, ``{field: (low, high)}`` with ``low <= high``, both in
+        ``[1e-6, 1e6]`` (e.g. ``{"body_mass": (0.5, 1.5), "geom_friction": (0.8, 1.2)}``)
     :param indices: Optional ``{field: rows}`` restricting a field's scaling to these rows (first axis); each is a
         non-empty sequence of row indices (ints) and, on a MuJoCo env, names (strings), as :func:`resolve_rows`
     :raises TypeError: If ``env`` is not a Gymnasium environment, ``scales``, ``scale_ranges`` or ``indices`` is
         not a mapping (or None), a field name is not a string, a factor is not a number (booleans and strings
         included), a range is not a pair of numbers, or a row is neither an integer nor a string
     :raises ValueError: If nothing would be scaled, a field is unknown (the message names the env's fields) or
-        given twice, a factor is <= 0, NaN or infinite, a range is invalid, an index list is empty or out of
+        given twice, a factor is not in ``[1e-6, 1e6]`` (NaN and infinite included), a range is invalid, a factor
+        (or either end of a range) would take a field of our envs out of its bounds (``wall_prob`` out of
+        ``[0, 1]``, ``dt`` out of ``(0, 1]``, ...: the message names the field and the value), an index list is empty or out of
         bounds, a row name is unknown (the message lists the names of its kind) or given where rows have no
         names (a non-MuJoCo env), ``indices`` selects rows of a scalar, or names a field that is not scaled
     """
@@ -723,8 +828,8 @@ class ParameterRandomizationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs
         both = sorted(set(scales) & set(scale_ranges))
         if both:
             raise ValueError(f"fields must be in either scales or scale_ranges, not both, got {both}")
-        fixed = {field: check_float(f"scales[{field!r}]", factor, 0.0, low_open=True) for field, factor in scales.items()}
-        ranges = {f: check_interval(f"scale_ranges[{f!r}]", r, 0.0, low_open=True) for f, r in scale_ranges.items()}
+        fixed = {field: check_float(f"scales[{field!r}]", factor, *FACTOR_BOUNDS) for field, factor in scales.items()}
+        ranges = {f: check_interval(f"scale_ranges[{f!r}]", r, *FACTOR_BOUNDS) for f, r in scale_ranges.items()}
         names = [*fixed, *ranges]
         if not names:
             raise ValueError(
@@ -742,7 +847,34 @@ class ParameterRandomizationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs
                 mask[:] = False
                 mask[parameters.rows(f"indices[{name!r}]", field, indices[name])] = True
             masks[name] = mask
+            self._check_bounds(parameters, field, mask, fixed.get(name), ranges.get(name))
         return fixed, ranges, fields, masks
+
+    @staticmethod
+    def _check_bounds(
+        parameters: _Parameters,
+        field: _Field,
+        mask: np.ndarray,
+        factor: float | None,
+        factor_range: tuple[float, float] | None,
+    ) -> None:
+        """Refuse a factor (or either end of a range) that would take the field out of its bounds (a probability > 1)."""
+        bounds = parameters.bounds(field.path)
+        if bounds is None:
+            return
+        current = np.array(field.current(), dtype=np.float64)  # with the factors of the wrappers already there
+        for extreme in (factor,) if factor is not None else factor_range:
+            value = (
+                current * extreme
+                if field.scalar
+                else np.where(mask.reshape(-1, *[1] * (current.ndim - 1)), current * extreme, current)
+            )
+            if _outside(value, bounds):
+                given = f"scales[{field.path!r}]" if factor is not None else f"scale_ranges[{field.path!r}]"
+                raise ValueError(
+                    f"{given} must keep {field.path} of {parameters.env_name} in {_interval_text(bounds)}, got "
+                    f"{factor if factor is not None else factor_range!r}, which gives {field.path} = {_show(value)!r}"
+                )
 
     @property
     def model_scales(self) -> dict[str, EffectiveFactor]:
@@ -838,13 +970,16 @@ class MassShiftWrapper(ParameterRandomizationWrapper):
         v0.1.0 - Initially added
 
     :param env: A MuJoCo environment (``env.unwrapped.model`` is a ``mujoco.MjModel``)
-    :param scale: Fixed mass factor, a finite number > 0 (default 1.0 when ``scale_range`` is None too)
-    :param scale_range: ``(low, high)`` with ``0 < low <= high``: draw the factor uniformly per episode instead
+    :param scale: Fixed mass factor, a number in ``FACTOR_BOUNDS`` = ``[1e-6, 1e6]`` (default 1.0 when
+        ``scale_range`` is None too)
+    :param scale_range: ``(low, high)`` with ``low <= high``, both in ``[1e-6, 1e6]``: draw the factor uniformly per
+        episode instead
     :param body_names: Names of the bodies to scale, a non-empty sequence of strings or one string
         (default: all bodies)
     :raises TypeError: If the environment is not a MuJoCo environment, ``scale`` is not a number (booleans and
         strings included), ``scale_range`` is not a pair of numbers, or ``body_names`` is not a sequence of strings
-    :raises ValueError: If both ``scale`` and ``scale_range`` are given, ``scale`` is <= 0, NaN or infinite,
+    :raises ValueError: If both ``scale`` and ``scale_range`` are given, ``scale`` is not in ``[1e-6, 1e6]`` (NaN
+        and infinite included),
         the range is invalid, ``body_names`` is empty, or a body name is unknown
     """
 
@@ -861,9 +996,9 @@ class MassShiftWrapper(ParameterRandomizationWrapper):
             raise ValueError(f"give either scale or scale_range, not both, got scale={scale!r}, scale_range={scale_range!r}")
         scales = ranges = indices = None
         if scale_range is not None:
-            ranges = {"body_mass": check_interval("scale_range", scale_range, 0.0, low_open=True)}
+            ranges = {"body_mass": check_interval("scale_range", scale_range, *FACTOR_BOUNDS)}
         else:
-            scales = {"body_mass": check_float("scale", 1.0 if scale is None else scale, 0.0, low_open=True)}
+            scales = {"body_mass": check_float("scale", 1.0 if scale is None else scale, *FACTOR_BOUNDS)}
         if body_names is not None:
             names = check_str_sequence("body_names", body_names, allow_single=True)
             indices = {"body_mass": [self._body_id(model, name) for name in names]}

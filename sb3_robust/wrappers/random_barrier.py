@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_robust.common.checks import check_float, check_float_sequence, check_probability
-from sb3_robust.envs.random_barrier import Barrier
+from sb3_robust.envs.random_barrier import MAX_EXTENT, MAX_REWARD, Barrier
 
 #: How many centres are drawn, at most, for one appearance before giving up (each one covering the agent)
 PLACEMENT_TRIES = 20
@@ -53,7 +53,9 @@ def _check_region(region: Any) -> np.ndarray:
         raise TypeError(f"region must be a pair of points ((low_x, low_y), (high_x, high_y)), got {region!r}")
     if len(region) != 2:
         raise ValueError(f"region must be a pair of points ((low_x, low_y), (high_x, high_y)), got {region!r}")
-    low, high = (check_float_sequence(f"region[{i}]", point) for i, point in enumerate(region))
+    low, high = (
+        check_float_sequence(f"region[{i}]", point, -MAX_EXTENT, MAX_EXTENT) for i, point in enumerate(region)
+    )  # bounded: the centre is shown in a float32 observation
     if len(low) != 2 or len(high) != 2:
         raise ValueError(f"region must be a pair of points ((low_x, low_y), (high_x, high_y)), got {region!r}")
     if not (low[0] < high[0] and low[1] < high[1]):
@@ -112,19 +114,20 @@ class RandomBarrierWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     :param env: A planar navigation environment with a ``Box`` or ``Dict`` observation
     :param barrier_prob: Probability that the barrier appears at a step while it is absent, in ``[0, 1]``
-    :param half_size: Half-widths ``(hx, hy)`` of the barrier, or one number for a square; finite numbers > 0
+    :param half_size: Half-widths ``(hx, hy)`` of the barrier, or one number for a square; numbers in ``(0, 1e6]``
     :param region: ``((low_x, low_y), (high_x, high_y))``, the box the barrier's centre is drawn in, with
-        ``low < high`` on both axes; default for a gymnasium-robotics maze: the extent of its free cells
-        (:func:`maze_region`), required for other environments
-    :param crash_penalty: Reward of the step that touches the barrier (a finite number)
+        ``low < high`` on both axes and coordinates in ``[-1e6, 1e6]`` (``MAX_EXTENT``); default for a
+        gymnasium-robotics maze: the extent of its free cells (:func:`maze_region`), required for other environments
+    :param crash_penalty: Reward of the step that touches the barrier (a number in ``[-1e6, 1e6]``)
     :param position_fn: ``position_fn(obs) -> (x, y)``, the agent's position in the environment's observation;
         default: ``obs["achieved_goal"][:2]`` for a ``Dict`` observation with ``"achieved_goal"`` (PointMaze: the
         ball's position), ``obs[:2]`` for a ``Box`` observation
     :raises TypeError: If a number is not a real number (strings and booleans included), ``half_size`` or
         ``region`` is not a pair, ``position_fn`` is not callable, or the observation space is neither a 1-D
         float ``Box`` nor a ``Dict``
-    :raises ValueError: If ``barrier_prob`` is not in ``[0, 1]``, a half-width is <= 0, a number is NaN or
-        infinite, ``region`` does not have ``low < high`` or is missing for an environment that is not a maze,
+    :raises ValueError: If ``barrier_prob`` is not in ``[0, 1]``, a half-width is not in ``(0, 1e6]``, a region
+        coordinate or ``crash_penalty`` is not in ``[-1e6, 1e6]``, a number is NaN or infinite, ``region`` does not
+        have ``low < high`` or is missing for an environment that is not a maze,
         ``position_fn`` is missing for a ``Dict`` observation without ``"achieved_goal"``, or the ``Dict``
         observation already has a ``"barrier"`` key
     """
@@ -149,7 +152,7 @@ class RandomBarrierWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.Wrapper.__init__(self, env)
         self.barrier_prob = check_probability("barrier_prob", barrier_prob)
         self._barrier = Barrier(half_size)
-        self.crash_penalty = check_float("crash_penalty", crash_penalty)
+        self.crash_penalty = check_float("crash_penalty", crash_penalty, -MAX_REWARD, MAX_REWARD)
         if position_fn is not None and not callable(position_fn):
             raise TypeError(f"position_fn must be a callable obs -> (x, y) or None, got {position_fn!r}")
         if region is None:

@@ -10,6 +10,7 @@ import pytest
 from sb3_robust.common import files
 from sb3_robust.common.files import atomic_path
 from sb3_robust.evaluation import write_report
+from sb3_robust.evaluation.report import ReportExistsError
 
 
 def test_doctest() -> None:
@@ -43,7 +44,7 @@ def test_sigkill_mid_write_keeps_the_previous_file(tmp_path) -> None:
 
 
 def test_write_report_replaces_its_files(tmp_path) -> None:
-    """A second report over the first one replaces every file, with no temporary file left behind."""
+    """A second report over the first one (``overwrite=True``) replaces every file, with no temporary file left."""
     df = pd.DataFrame(
         {
             "model": ["a"] * 4,
@@ -62,7 +63,9 @@ def test_write_report_replaces_its_files(tmp_path) -> None:
         }
     )
     first = write_report(df, tmp_path, env_id="Test-v0")
-    second = write_report(df.assign(**{"return": df["return"] * 10}), tmp_path, env_id="Test-v0")
+    with pytest.raises(ReportExistsError, match="already holds a report"):
+        write_report(df, tmp_path, env_id="Test-v0")  # never replaced without asking
+    second = write_report(df.assign(**{"return": df["return"] * 10}), tmp_path, env_id="Test-v0", overwrite=True)
     assert first == second
     assert pd.read_csv(second["episodes"])["return"].tolist() == [10.0, 20.0, 30.0, 40.0]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(path.name for path in second.values())
@@ -84,3 +87,54 @@ def test_atomic_path_gives_the_usual_permissions(tmp_path) -> None:
         os.umask(umask)
     mode = stat.S_IMODE((tmp_path / "report.csv").stat().st_mode)
     assert mode == stat.S_IMODE((tmp_path / "plain.csv").stat().st_mode) == 0o644
+
+
+def _killed_mid_write(target) -> None:
+    """A forked child that dies (SIGKILL) inside ``atomic_path(target)``, leaving its temporary file."""
+    import multiprocessing
+    import os
+    import signal
+
+    def child() -> None:
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    process = multiprocessing.get_context("fork").Process(target=child)
+    process.start()
+    process.join(60)
+    assert process.exitcode == -signal.SIGKILL
+
+
+def test_a_later_write_removes_what_killed_writes_left(tmp_path) -> None:
+    """Killed saves leave model-sized temporary files; the next write of the same target removes them, and only
+    those: another target's, a running writer's and another machine's stay."""
+    import os
+
+    target = tmp_path / "model.zip"
+    target.write_text("good\n")
+    for _ in range(3):  # each killed write removes what the one before it left
+        _killed_mid_write(target)
+    left = [p.name for p in tmp_path.iterdir() if p != target]
+    assert len(left) == 1 and left[0].startswith(".model.zip-") and left[0].endswith(".zip")
+    other_target = tmp_path / ".other.zip-host-1-abcd.zip"
+    running = tmp_path / f".model.zip-{files._host()}-{os.getppid()}-abcd.zip"  # pytest's parent: alive
+    other_host = tmp_path / ".model.zip-elsewhere-999999-abcd.zip"
+    for path in (other_target, running, other_host):
+        path.write_text("keep")
+    with atomic_path(target) as tmp:
+        tmp.write_text("new\n")
+    assert target.read_text() == "new\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["model.zip", other_target.name, running.name, other_host.name])
+
+
+def test_a_model_save_removes_what_a_killed_save_left(tmp_path) -> None:
+    from sb3_robust import AEAP
+
+    model = AEAP("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]))
+    target = tmp_path / "aeap.zip"
+    model.save(target)
+    _killed_mid_write(target)
+    assert len(list(tmp_path.iterdir())) == 2
+    model.save(target)
+    assert [p.name for p in tmp_path.iterdir()] == ["aeap.zip"]

@@ -264,6 +264,15 @@ NAN, INF = float("nan"), float("inf")
         ({"init_high": [1.0, 1.0, 1.0]}, ValueError, "init_high"),
         ({"init_low": 1.0, "init_high": -1.0}, ValueError, "init_low"),
         ({"render_mode": "human"}, TypeError, "render_mode"),
+        # float32-safe bounds (MAX_DT, MAX_MAGNITUDE): values that pass cannot overflow the observation or reward
+        ({"dt": 1.5}, ValueError, "dt"),
+        ({"dt": 1e300}, ValueError, "dt"),
+        ({"action_limit": 1e7}, ValueError, "action_limit"),
+        ({"r_weight": 1e7}, ValueError, "r_weight"),
+        ({"q_weight": 1e7}, ValueError, "q_weight"),
+        ({"dq_weight": [1e300]}, ValueError, "dq_weight"),
+        ({"init_high": 1e7}, ValueError, "init_high"),
+        ({"init_low": -1e30, "init_high": 1.0}, ValueError, "init_low"),
     ],
 )
 def test_invalid_args(kwargs, error, name) -> None:
@@ -296,6 +305,101 @@ def test_invalid_method_args(call, error, name) -> None:
     with pytest.raises(error, match=name) as raised:
         call(DoubleIntegratorEnv())
     assert type(raised.value) is error
+
+
+@pytest.mark.parametrize(
+    "action, error, shown",
+    [
+        (np.array([np.nan], dtype=np.float32), ValueError, "nan"),
+        (np.array([np.inf]), ValueError, "inf"),
+        (np.array([-np.inf], dtype=np.float32), ValueError, "inf"),
+        (np.zeros(5, dtype=np.float32), ValueError, r"shape \(1,\), got shape \(5,\)"),
+        (np.zeros((1, 1)), ValueError, r"shape \(1,\), got shape \(1, 1\)"),
+        (0.5, ValueError, r"shape \(1,\), got shape \(\)"),
+        (np.array([True]), TypeError, "True"),
+        (True, TypeError, "True"),
+        ("0.5", TypeError, "'0.5'"),
+    ],
+)
+def test_invalid_actions_are_errors_naming_the_action(action, error, shown) -> None:
+    """A NaN action used to make the state NaN for ever; a (5,) or (1, 1) action was reshaped, a bool taken as 1."""
+    env = DoubleIntegratorEnv()
+    env.reset(options={"state": [0.5, -0.25]})
+    with pytest.raises(error, match="action") as raised:
+        env.step(action)
+    assert type(raised.value) is error and re.search(shown, str(raised.value)), raised.value
+    np.testing.assert_array_equal(env.state, [0.5, -0.25])  # refused before the state changed
+    _, reward, *_ = env.step(np.array([1.0], dtype=np.float32))
+    assert np.all(np.isfinite(env.state)) and np.isfinite(reward)
+
+
+def test_dt_through_the_parameter_wrapper_changes_the_next_state() -> None:
+    """``dt`` x 10 under ParameterRandomizationWrapper: A and B are recomputed, the transition is that of dt = 1."""
+    from sb3_robust.wrappers import ParameterRandomizationWrapper, parameter_fields, read_parameter
+
+    x0, u = [0.5, -0.25], np.array([2.0], dtype=np.float32)
+    env = DoubleIntegratorEnv()
+    a, b = env.A.copy(), env.B.copy()
+    wrapped = ParameterRandomizationWrapper(env, scales={"dt": 10.0})
+    reference = DoubleIntegratorEnv(dt=1.0)
+    for e in (wrapped, reference):
+        e.reset(options={"state": x0})
+    obs, reward, *_ = wrapped.step(u)
+    expected_obs, expected_reward, *_ = reference.step(u)
+    np.testing.assert_array_equal(obs, expected_obs)  # dq' = dq + dt u, q' = q + dt dq' with dt = 1
+    np.testing.assert_array_equal(env.A, reference.A)
+    np.testing.assert_array_equal(env.B, reference.B)
+    assert reward == expected_reward and read_parameter(wrapped, "dt") == 1.0
+    np.testing.assert_array_equal(read_parameter(wrapped, "B"), reference.B)  # a derived quantity, readable
+    nominal = DoubleIntegratorEnv()
+    nominal.reset(options={"state": x0})
+    assert not np.array_equal(nominal.step(u)[0], obs)  # a different next state from the same state and action
+    assert parameter_fields(env) == ["dt", "Q", "R", "action_limit"]
+    wrapped.close()
+    assert env.dt == 0.1 and np.array_equal(env.A, a) and np.array_equal(env.B, b)  # restored exactly
+
+
+@pytest.mark.parametrize(
+    "scales, names",
+    [
+        ({"gamma": 0.5}, ["scales", "'gamma'", "dt"]),  # the oracle's discount: not the dynamics
+        ({"A": 2.0}, ["scales", "derived", "dt"]),  # derived from dt: recomputed, so scaling it would do nothing
+        ({"state": 2.0}, ["scales", "'state'"]),  # the state: reset() overwrites it
+        ({"init_high": 2.0}, ["scales", "'init_high'"]),
+        ({"dt": 20.0}, ["scales['dt']", "dt", "(0, 1]"]),  # dt = 2 > MAX_DT
+        ({"action_limit": 1e6}, ["scales['action_limit']", "action_limit"]),  # 1e7 > MAX_MAGNITUDE
+    ],
+)
+def test_parameter_wrapper_refuses_fields_that_do_nothing_or_overflow(scales, names) -> None:
+    from sb3_robust.wrappers import ParameterRandomizationWrapper
+
+    env = DoubleIntegratorEnv()
+    with pytest.raises(ValueError) as raised:
+        ParameterRandomizationWrapper(env, scales=scales)
+    message = str(raised.value)
+    assert all(name in message for name in names) and "got" in message, message
+    assert env.dt == 0.1 and not hasattr(env, "_sb3_robust_parameter_layers")
+
+
+def test_float32_bounds_keep_observations_and_rewards_finite() -> None:
+    """At the largest dt, torque, weights and initial box, 10^4 steps of full torque stay finite in float32."""
+    from sb3_robust.envs.double_integrator import MAX_DT, MAX_MAGNITUDE
+
+    env = DoubleIntegratorEnv(
+        dt=MAX_DT,
+        action_limit=MAX_MAGNITUDE,
+        q_weight=MAX_MAGNITUDE,
+        dq_weight=MAX_MAGNITUDE,
+        r_weight=MAX_MAGNITUDE,
+        init_low=MAX_MAGNITUDE,
+        init_high=MAX_MAGNITUDE,
+    )
+    env.reset(seed=0)
+    u = np.array([MAX_MAGNITUDE], dtype=np.float32)
+    for _ in range(10_000):
+        obs, reward, *_ = env.step(u)
+    assert np.all(np.isfinite(obs)) and np.isfinite(np.float32(reward)), (obs, reward)
+    assert abs(reward) > 1e30  # the bound is not loose by orders of magnitude
 
 
 def test_numpy_scalars_accepted() -> None:

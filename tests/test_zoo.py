@@ -1036,3 +1036,129 @@ def test_wheel_ships_the_zoo_configs(tmp_path):
     assert modules - set(names) == set()
     after = {path.name for path in repo.iterdir() if path.name in ("build", "dist") or path.suffix == ".egg-info"}
     assert after == build_artifacts, f"the build wrote {sorted(after - build_artifacts)} into {repo}"
+
+
+# ---------------------------------------------------------------------------------------------
+# CLI: every error is one line, before training
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def bad_files(tmp_path_factory) -> Path:
+    """Model files and checkpoints that ``train -i`` / ``--resume`` must refuse, and the empty run folders that
+    tuning used to leave behind (for ``enjoy``)."""
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_robust.common.checkpoints import save_checkpoint
+
+    root = tmp_path_factory.mktemp("bad_files")
+    TD3("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, buffer_size=100).save(root / "td3.zip")
+    model = ActionRobustDDPG("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, buffer_size=100)
+    model.save(root / "ar_ddpg.zip")
+    data = (root / "ar_ddpg.zip").read_bytes()
+    (root / "truncated.zip").write_bytes(data[: len(data) // 2])
+    (root / "text.zip").write_text("not a zip")
+    for name, part in [("no_buffer", "replay_buffer.pkl"), ("no_model", "model.zip"), ("bad_state", None)]:
+        checkpoint = save_checkpoint(model, root / name / "checkpoints", env_name="Pendulum-v1")
+        if part is not None:
+            (checkpoint / part).unlink()
+        else:
+            (checkpoint / "state.json").write_text("{not json")
+    normalized = ActionRobustDDPG(
+        "MlpPolicy", VecNormalize(make_vec_env("Pendulum-v1")), policy_kwargs={"net_arch": [8]}, buffer_size=100
+    )
+    checkpoint = save_checkpoint(normalized, root / "no_stats" / "checkpoints", env_name="Pendulum-v1")
+    (checkpoint / "Pendulum-v1" / "vecnormalize.pkl").unlink()
+    for run in (1, 2):
+        (root / "tuned" / "ar_ddpg" / f"Pendulum-v1_{run}").mkdir(parents=True)
+    return root
+
+
+_TRAIN = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "--eval-freq", "-1", "-f", "{root}/logs"]
+_TUNE = ["tune", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "--storage", "{root}/study.log", "-f", "{root}/logs"]
+_ENJOY = ["enjoy", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "--no-render", "-n", "5"]
+_N = ["-n", "20000"]  # above the config's warm-up: no warning on stderr
+
+CLI_ERRORS = [
+    # -n <= 0: rl_zoo3 reads it as "not given" and trains the config's whole budget
+    ([*_TRAIN, "-n", "0"], "argument -n/--n-timesteps: must be >= 1, got 0"),
+    ([*_TRAIN, "-n", "-5"], "argument -n/--n-timesteps: must be >= 1, got -5"),
+    ([*_TRAIN, "--n-timesteps=-1"], "argument -n/--n-timesteps: must be >= 1, got -1"),
+    ([*_TUNE, "-n", "-1"], "argument -n/--n-timesteps: must be >= 1, got -1"),
+    # -params: out of range, wrong type, unknown key, unparseable; train and tune
+    ([*_TRAIN, *_N, "-params", "alpha:1.5"], "argument -params: alpha must be in [0, 1], got 1.5"),
+    ([*_TRAIN, *_N, "-params", "n_actor_steps:0"], "argument -params: n_actor_steps must be in [1, inf), got 0"),
+    ([*_TRAIN, *_N, "-params", "alpha:'x'"], "argument -params: alpha must be a number, got 'x'"),
+    ([*_TRAIN, *_N, "-params", "bogus:1"], "argument -params: unknown key 'bogus': ActionRobustDDPG has no argument"),
+    ([*_TRAIN, *_N, "-params", "alpha:foo"], "argument -params: alpha: the value 'foo' is not a Python value"),
+    ([*_TRAIN, *_N, "-params", "alpha:(1,"], "argument -params: alpha: the value '(1,' is not a Python value"),
+    ([*_TRAIN, *_N, "-params", "alpha"], "argument -params: expected KEY:VALUE (e.g. alpha:0.1), got 'alpha'"),
+    ([*_TUNE, *_N, "-params", "alpha:1.5"], "argument -params: alpha must be in [0, 1], got 1.5"),
+    ([*_TUNE, *_N, "-params", "bogus:1"], "argument -params: unknown key 'bogus'"),
+    ([*_TUNE, *_N, "-params", "alpha:foo"], "argument -params: alpha: the value 'foo' is not a Python value"),
+    # -i: a missing file, not a zip, another algorithm's model, a damaged one
+    ([*_TRAIN, *_N, "-i", "{root}/none.zip"], "argument -i/--trained-agent: no file '{root}/none.zip'"),
+    ([*_TRAIN, *_N, "-i", "{root}/no_model"], "argument -i/--trained-agent: no file '{root}/no_model'"),
+    ([*_TRAIN, *_N, "-i", "{root}/td3.zip"], "-i/--trained-agent: '{root}/td3.zip' is not a model of ActionRobustDDPG"),
+    ([*_TRAIN, *_N, "-i", "{root}/truncated.zip"], "argument -i/--trained-agent: '{root}/truncated.zip' is truncated"),
+    ([*_TRAIN, *_N, "-i", "{root}/text.zip"], "argument -i/--trained-agent: '{root}/text.zip' is not an SB3 model"),
+    # --resume: a checkpoint missing a part it needs, or unreadable
+    ([*_TRAIN, *_N, "--resume", "{root}/no_buffer"], "lacks the replay buffer (replay_buffer.pkl)"),
+    ([*_TRAIN, *_N, "--resume", "{root}/no_model"], "lacks the model (model.zip)"),
+    ([*_TRAIN, *_N, "--resume", "{root}/no_stats"], "lacks the VecNormalize statistics (Pendulum-v1/vecnormalize.pkl)"),
+    ([*_TRAIN, *_N, "--resume", "{root}/bad_state"], "argument --resume: checkpoint '{root}/bad_state/checkpoints/step_"),
+    ([*_TRAIN, *_N, "--resume", "{root}/none"], "argument --resume: no checkpoint in '{root}/none'"),
+    ([*_TRAIN, *_N, "--keep-checkpoints", "0"], "argument --keep-checkpoints: must be >= 1, got 0"),
+    # enjoy after tune: only empty run folders
+    ([*_ENJOY, "-f", "{root}/tuned"], "argument -f/--folder: no trained ar_ddpg model for Pendulum-v1 in '{root}/tuned/"),
+    ([*_ENJOY, "-f", "{root}/tuned", "--exp-id", "2"], "argument --exp-id: the run folder '{root}/tuned/ar_ddpg/Pendulum"),
+    ([*_ENJOY, "-f", "{root}/tuned", "--exp-id", "7"], "Pendulum-v1_7' does not exist (Pendulum-v1.zip; no run holds one)"),
+    ([*_ENJOY, "-f", "{root}/logs"], "no trained ar_ddpg model for Pendulum-v1 in '{root}/logs/ar_ddpg': it has no run"),
+    # argparse's own errors
+    ([*_TRAIN, "--algo", "nope"], "argument --algo: invalid choice: 'nope'"),
+    ([*_ENJOY, "--exp-id", "x"], "argument --exp-id: invalid int value: 'x'"),
+]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"), CLI_ERRORS, ids=[" ".join(row[0][:1] + row[0][8:]).replace("{root}/", "") for row in CLI_ERRORS]
+)
+def test_cli_errors_are_one_line(bad_files, argv, message, monkeypatch, capsys):
+    """Each bad argument ends in one line ``sb3-robust COMMAND: error: ...`` naming it, status 2, before training."""
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    def no_training(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the run reached training")
+
+    for name in ("learn", "objective"):
+        monkeypatch.setattr(ExperimentManager, name, no_training)
+    monkeypatch.setattr(RobustExperimentManager, "learn", no_training)
+    root = str(bad_files)
+    argv = [arg.format(root=root) for arg in argv]
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert exit_info.value.code == 2, err
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"sb3-robust {argv[0]}: error: "), err
+    assert message.format(root=root) in lines[0], err
+    # nothing was created for the run
+    assert not list(Path(root, "logs").glob("ar_ddpg/Pendulum-v1_*"))
+
+
+def test_cli_enjoy_takes_the_latest_run_with_a_model(tmp_path, capsys):
+    """After ``tune`` (run folders without a model above the trained one), ``enjoy`` replays the trained run."""
+    run = tmp_path / "logs" / "ar_ddpg" / "Pendulum-v1_1"
+    run.mkdir(parents=True)
+    ActionRobustDDPG("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, buffer_size=100).save(
+        run / "Pendulum-v1.zip"
+    )
+    for empty in (2, 3):
+        (tmp_path / "logs" / "ar_ddpg" / f"Pendulum-v1_{empty}").mkdir()
+    cli.main(["enjoy", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-f", str(tmp_path / "logs"), "-n", "5", "--no-render"])
+    out = capsys.readouterr().out
+    assert f"Loading {run / 'Pendulum-v1.zip'}" in out
+    assert "holds no Pendulum-v1.zip: loading run 1" in out

@@ -14,6 +14,7 @@ import inspect
 import numbers
 import os
 import re
+import shutil
 import sys
 import warnings
 from collections.abc import Callable
@@ -439,14 +440,18 @@ class RobustExperimentManager(ExperimentManager):
         :return: the model and the saved hyperparameters (``None`` when tuning)
         """
         self._building_model = False
+        existed = os.path.isdir(self.save_path)
         try:
             result = super().setup_experiment()
             if result is None and self.options.tuning.mode != "report":
                 self._check_trial_arguments()
-        except UsageError:
-            raise
         except (ValueError, TypeError) as error:
             if not self._building_model:
+                raise
+            if not existed:
+                # the run folder this call created (its monitor file only): not to be taken for a run later
+                shutil.rmtree(self.save_path, ignore_errors=True)
+            if isinstance(error, UsageError):
                 raise
             raise self._hyperparameter_error(error) from error
         if result is not None:
@@ -489,8 +494,11 @@ class RobustExperimentManager(ExperimentManager):
     ) -> dict[str, Any]:
         # ExperimentManager.setup_experiment (rl_zoo3/exp_manager.py, 2.9.2) calls it right before it builds or
         # loads the model: from here on a ValueError or TypeError is a hyperparameter the algorithm refuses
+        # (the noise keys, noise_type and noise_std, are gone from the constructor arguments it returns)
         self._building_model = True
-        return super()._preprocess_action_noise(hyperparams, saved_hyperparams, env)
+        hyperparams = super()._preprocess_action_noise(hyperparams, saved_hyperparams, env)
+        self._check_keys(hyperparams)
+        return hyperparams
 
     def create_log_folder(self) -> None:
         """
@@ -637,7 +645,6 @@ class RobustExperimentManager(ExperimentManager):
             key: tuple(value) if key in ("info_keywords", "reset_keywords") and isinstance(value, list) else value
             for key, value in self.monitor_kwargs.items()
         }
-        self._check_keys(processed[0])
         self._fit_warm_up(processed[0])
         return processed
 

@@ -402,11 +402,15 @@ def test_recurrent_policies_get_the_random_kinds_only() -> None:
         (dict(kind="fgsm2"), ValueError, r"kind must be one of .*, got 'fgsm2'"),
         (dict(kind=""), ValueError, r"kind must be a non-empty string, got ''"),
         (dict(kind=3), TypeError, r"kind must be a string, got 3"),
-        (dict(kind="pgd", n_steps=0), ValueError, r"n_steps must be in \[1, inf\), got 0"),
+        (dict(kind="pgd", n_steps=0), ValueError, r"n_steps must be in \[1, 10000\], got 0"),
+        (dict(kind="pgd", n_steps=10**9), ValueError, r"n_steps must be in \[1, 10000\], got 1000000000"),
         (dict(kind="pgd", n_steps=1.5), TypeError, r"n_steps must be an int, got 1.5"),
         (dict(kind="pgd", n_steps=True), TypeError, r"n_steps must be an int, got True"),
-        (dict(kind="pgd", step_size=0.0), ValueError, r"step_size must be in \(0, inf\), got 0.0"),
-        (dict(kind="mad", step_size=-1.0), ValueError, r"step_size must be in \(0, inf\), got -1.0"),
+        (dict(kind="pgd", step_size=0.0), ValueError, r"step_size must be in \[0.0001, 10\], got 0.0"),
+        (dict(kind="mad", step_size=-1.0), ValueError, r"step_size must be in \[0.0001, 10\], got -1.0"),
+        # float32-unsafe values that passed "> 0": α = step_size·ε overflows, or vanishes and the attack does nothing
+        (dict(kind="pgd", step_size=1e300), ValueError, r"step_size must be in \[0.0001, 10\], got 1e\+300"),
+        (dict(kind="mad", step_size=1e-30), ValueError, r"step_size must be in \[0.0001, 10\], got 1e-30"),
         (dict(kind="mad", step_size=float("nan")), ValueError, r"step_size must be a finite number, got nan"),
         (dict(kind="pgd", step_size="big"), TypeError, r"step_size must be a number, got 'big'"),
     ],
@@ -427,10 +431,15 @@ def test_bad_model() -> None:
 @pytest.mark.parametrize(
     ("bound", "error", "match"),
     [
-        (-0.1, ValueError, r"bound must be in \[0, inf\), got -0.1"),
+        (-0.1, ValueError, r"bound must be in \[0, 1e\+07\], got -0.1"),
+        (1e30, ValueError, r"bound must be in \[0, 1e\+07\], got 1e\+30"),  # obs + δ would lose the observation
         (float("nan"), ValueError, r"bound must be a finite number, got nan"),
         (float("inf"), ValueError, r"bound must be a finite number, got inf"),
-        (np.array([0.1, -0.1, 0.0]), ValueError, r"bound must be >= 0, got array\(\[ 0.1, -0.1,  0. \]\)"),
+        (
+            np.array([0.1, -0.1, 0.0]),
+            ValueError,
+            r"bound must be in \[0, 1e\+07\] \(MAX_BOUND\), got array\(\[ 0.1, -0.1,  0. \]\)",
+        ),
         (np.array([0.1, np.inf, 0.0]), ValueError, r"bound must be finite"),
         (np.array([0.1, 0.2]), ValueError, r"bound must broadcast to the observation's shape \(64, 3\), got shape \(2,\)"),
         (np.full((2, 64, 3), 0.1), ValueError, r"bound must broadcast to the observation's shape"),

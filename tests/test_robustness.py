@@ -28,6 +28,9 @@ from sb3_robust.evaluation import (
     parse_grid,
     write_report,
 )
+from sb3_robust.evaluation.attacks import ObservationAttack
+from sb3_robust.evaluation.report import ReportExistsError, existing_report, free_report_dir
+from sb3_robust.evaluation.statistics import attack_summary
 from sb3_robust.wrappers import read_parameter
 
 ENV_ID = "InvertedPendulum-v5"
@@ -169,7 +172,8 @@ def test_parse_grid_contains_its_endpoints() -> None:
         ("a:b:3", "LOW:HIGH:N"),
         ("1:2:0", "N >= 1"),
         ("1:2:1", "LOW == HIGH"),
-        ("0:1:3", r"must be in \(0, "),
+        ("0:1:3", r"must be in \[0.001, 1000\]"),
+        ("0.5,1e300", r"must be in \[0.001, 1000\], got 1e\+300"),  # a mass x 1e300 overflows the simulation
         ("1,1", "duplicates"),
         ("1,x", "LOW:HIGH:N"),
         ("inf", "finite"),
@@ -349,7 +353,8 @@ def test_random_attack_stays_in_its_ball() -> None:
     evaluate_robustness(clean, ENV_ID, n_episodes=1)
     df = evaluate_robustness(attacked, ENV_ID, obs_attacks="random", eps=0.05, n_episodes=1, attack_n_episodes=1)
     clean_obs = np.stack(clean.observations)
-    attacked_obs = np.stack(attacked.observations[len(clean_obs) :])  # the first episode is the nominal grid cell
+    # the first episode is the nominal grid cell, the second the attack's, the third its unattacked reference
+    attacked_obs = np.stack(attacked.observations[len(clean_obs) : 2 * len(clean_obs)])
     assert attacked_obs.shape == clean_obs.shape  # a constant action: the same trajectory, other observations
     delta = np.abs(attacked_obs - clean_obs)
     assert delta.max() <= 0.05 and delta.max() > 0.01
@@ -365,7 +370,7 @@ def test_raw_budget_is_divided_by_the_normalisation_scale() -> None:
         attacked, ENV_ID, obs_attacks="uniform", eps=0.1, n_episodes=1, attack_n_episodes=1, vec_normalize=venv
     )
     n = len(clean.observations)
-    delta = np.abs(np.stack(attacked.observations[n:]) - np.stack(clean.observations)).max(axis=0)
+    delta = np.abs(np.stack(attacked.observations[n : 2 * n]) - np.stack(clean.observations)).max(axis=0)
     bound = 0.1 / np.sqrt(venv.obs_rms.var + venv.epsilon)
     assert np.all(delta <= bound * (1 + 1e-6)) and np.all(delta > 0.5 * bound)
     with pytest.raises(ValueError, match="attack_scale='normalized' needs VecNormalize"):
@@ -380,8 +385,24 @@ def test_gradient_attacks_lower_the_return_table(model: TD3) -> None:
     attacks = df[df["source"] == "attack"]
     assert set(zip(attacks["attack"], attacks["eps"], strict=True)) == {
         (k, e) for k in ("fgsm", "pgd", "mad") for e in (0.05, 0.2)
-    }
+    } | {("none", 0.0)}  # the unattacked reference on the attacks' episodes
     assert (attacks.groupby(["attack", "eps"]).size() == 2).all()
+
+
+def test_attack_is_compared_with_its_own_episodes_unattacked(model: TD3, monkeypatch) -> None:
+    """The ε = 0 reference is the unattacked return on exactly the attack's seeds: an attack that does nothing
+    gives the reference's returns episode by episode, however many episodes the grid plays."""
+    monkeypatch.setattr(ObservationAttack, "perturb", lambda self, obs, bound, rng: obs.copy())  # a no-op attack
+    df = evaluate_robustness({"td3": model}, ENV_ID, obs_attacks=["fgsm"], eps=[0.05], n_episodes=4, attack_n_episodes=2)
+    attacks = df[df["source"] == "attack"]
+    attacked, reference = attacks[attacks["attack"] == "fgsm"], attacks[attacks["attack"] == "none"]
+    assert reference["seed"].tolist() == attacked["seed"].tolist() == [0, 1]
+    assert reference["eps"].tolist() == [0.0, 0.0]
+    np.testing.assert_array_equal(reference["return"].to_numpy(), attacked["return"].to_numpy())
+    table = attack_summary(df)
+    none = table[(table["attack"] == "none") & (table["eps"] == 0.0)].iloc[0]
+    fgsm = table[table["attack"] == "fgsm"].iloc[0]
+    assert none["n_episodes"] == fgsm["n_episodes"] == 2 and none["mean_return"] == fgsm["mean_return"]
 
 
 def test_gradient_attack_needs_a_critic() -> None:
@@ -479,6 +500,12 @@ def test_search_needs_a_box() -> None:
         (dict(params={"body_mass": [1.0, 0.0]}), ValueError, "params"),
         (dict(params={"body_mass": [1.0, 1.0]}), ValueError, "duplicates"),
         (dict(params={"body_mass": [1.0, float("nan")]}), ValueError, "params"),
+        # factors, budgets and steps that passed "> 0" and overflow (or vanish) in float32
+        (dict(params={"body_mass": [1.0, 1e300]}), ValueError, r"params\['body_mass'\]\[1\] must be in \[0.001, 1000\]"),
+        (dict(params={"body_mass": [1e-300]}), ValueError, r"must be in \[0.001, 1000\], got 1e-300"),
+        (dict(obs_attacks=["uniform"], eps=[1e30]), ValueError, r"eps\[0\] must be in \[1e-06, 1000\], got 1e\+30"),
+        (dict(obs_attacks=["uniform"], eps=[1e-30]), ValueError, r"eps\[0\] must be in \[1e-06, 1000\]"),
+        (dict(attack_steps=10**9), ValueError, r"attack_steps must be in \[1, 10000\]"),
         (dict(params={"body_mass": "12"}), TypeError, "params"),
         (dict(params={"body_mass": [True, 2.0]}), TypeError, "params"),
         (dict(params={"body mass": [1.0]}), ValueError, "axis"),
@@ -603,6 +630,28 @@ def test_write_report(tmp_path, model: TD3) -> None:
     # a rerun with the same seeds reproduces the per-episode table exactly
     again = evaluate_robustness({"td3": model, "c": ConstantPolicy(0.1)}, ENV_ID, **setting)
     pd.testing.assert_frame_equal(pd.read_csv(paths["episodes"]), again, check_dtype=False)
+
+
+def test_write_report_never_replaces_an_earlier_report(tmp_path, grid_df: pd.DataFrame) -> None:
+    two = pd.concat([grid_df, grid_df.assign(model="other")], ignore_index=True)  # a two-model report: comparison.csv
+    first = write_report(two, tmp_path / "r", n_resamples=100)
+    before = {path.name: path.read_bytes() for path in (tmp_path / "r").iterdir()}
+    assert "robustness_comparison.csv" in before and existing_report(tmp_path / "r") != []
+    with pytest.raises(ReportExistsError, match=r"already holds a report \(robustness_episodes.csv.*overwrite=True") as error:
+        write_report(grid_df, tmp_path / "r", n_resamples=100)
+    assert isinstance(error.value, ValueError) and "r_2" in str(error.value)
+    assert {path.name: path.read_bytes() for path in (tmp_path / "r").iterdir()} == before  # untouched
+    # a new folder beside it, for a report that replaces nothing; another prefix is another report
+    assert free_report_dir(tmp_path / "r") == tmp_path / "r_2"
+    assert free_report_dir(tmp_path / "r", prefix="other") == tmp_path / "r"
+    write_report(grid_df, free_report_dir(tmp_path / "r"), n_resamples=100)
+    assert free_report_dir(tmp_path / "r") == tmp_path / "r_3"
+    # overwrite=True replaces the report whole: the earlier comparison.csv (two models) does not survive
+    paths = write_report(grid_df, tmp_path / "r", n_resamples=100, overwrite=True)
+    assert "comparison" not in paths and not first["comparison"].exists()
+    assert pd.read_csv(paths["episodes"])["model"].unique().tolist() == ["td3"]
+    with pytest.raises(TypeError, match="overwrite"):
+        write_report(grid_df, tmp_path / "r", overwrite="yes")
 
 
 def test_write_report_checks_its_arguments(tmp_path, grid_df: pd.DataFrame) -> None:

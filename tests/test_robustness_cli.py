@@ -103,7 +103,8 @@ def test_cli_robustness_end_to_end(robustness_models):
     assert len(grid) == 4 * 3 * 2 * 2
     assert sorted(grid["body_mass"].unique()) == [0.5, 1.25, 2.0]
     assert set(episodes["noise_mode"]) == {"nr"}
-    assert len(episodes[episodes["source"] == "attack"]) == 4 * 2 * 2
+    # 4 runs x (2 attacks x 2 budgets + the unattacked reference) x 1 episode
+    assert len(episodes[episodes["source"] == "attack"]) == 4 * (2 * 2 + 1)
     assert (episodes[episodes["source"] == "search_trial"].groupby(["model", "member"])["trial"].nunique() == 2).all()
     assert episodes["seed"].min() == 3
     # the run folder holds the same model as ar_ddpg.zip, and every model sees the same seeds: same returns
@@ -162,7 +163,7 @@ def _args(model: str, tmp_path, *extra: str) -> list[str]:
     [
         (["--param", "body_mass"], "--param must be AXIS=VALUES"),
         (["--param", "body_mass=1:2"], "LOW:HIGH:N"),
-        (["--param", "body_mass=0:2:3"], "must be in (0, "),
+        (["--param", "body_mass=0:2:3"], "must be in [0.001, 1000], got 0.0"),
         (["--param", "body_mass=1:2:1"], "LOW == HIGH"),
         (["--param", "body_mass=1,1"], "duplicates"),
         (["--param", "body_mass=2"], "names the axis 'body_mass' twice"),
@@ -175,7 +176,10 @@ def _args(model: str, tmp_path, *extra: str) -> list[str]:
         (["--obs-attack", "nope", "--eps", "0.1"], "--obs-attack must be among"),
         (["--obs-attack", "pgd"], "--obs-attack needs budgets"),
         (["--eps", "0.1"], "--eps is given without --obs-attack"),
-        (["--obs-attack", "pgd", "--eps", "0"], "--eps[0] must be in (0, "),
+        (["--obs-attack", "pgd", "--eps", "0"], "--eps[0] must be in [1e-06, 1000]"),
+        (["--obs-attack", "pgd", "--eps", "1e30"], "--eps[0] must be in [1e-06, 1000], got 1e+30"),
+        (["--obs-attack", "pgd", "--eps", "0.1", "--attack-steps", "100000"], "--attack-steps must be in [1, 10000]"),
+        (["--param", "body_mass=1e-300,1"], "must be in [0.001, 1000]"),
         (["--obs-attack", "pgd", "--eps", "0.1,0.1"], "duplicates"),
         (["--attack-scale", "pixels"], "invalid choice"),
         (["--attack-steps", "0"], "--attack-steps must be in [1, "),
@@ -263,3 +267,97 @@ def test_cli_robustness_help_shows_defaults(capsys):
     for default in ("(default: 100)", "(default: 10)", "(default: robustness)", "(default: grid)", "(default: 1)"):
         assert default in out
     assert "(default: None)" not in out
+
+
+# ---------------------------------------------------------------------------------------------------------- no data loss
+def test_cli_robustness_never_replaces_a_report(tmp_path, capsys):
+    """Two runs with the same --out: the second writes beside the first and says where; --overwrite replaces."""
+    from stable_baselines3 import DQN
+
+    DQN("MlpPolicy", "CartPole-v1", policy_kwargs={"net_arch": [8]}).save(tmp_path / "dqn.zip")
+    out = tmp_path / "robustness"
+    args = ["--env", "CartPole-v1", "--model", f"dqn={tmp_path / 'dqn.zip'}", "--episodes", "1", "--out", str(out)]
+    cli.robustness(args)
+    assert f"report written to {out}" in capsys.readouterr().out
+    first = {path.name: path.read_bytes() for path in out.iterdir()}
+    cli.robustness([*args, "--seed", "5"])
+    stdout = capsys.readouterr().out
+    second = tmp_path / "robustness_2"
+    assert f"--out {out} already holds a report: this one goes to {second}" in stdout
+    assert f"report written to {second}" in stdout
+    assert {path.name: path.read_bytes() for path in out.iterdir()} == first  # the earlier report is untouched
+    assert json.loads((second / "robustness_summary.json").read_text())["settings"]["seed"] == 5
+    cli.robustness([*args, "--seed", "6", "--overwrite"])
+    assert f"report written to {out}" in capsys.readouterr().out
+    assert json.loads((out / "robustness_summary.json").read_text())["settings"]["seed"] == 6
+    assert not (tmp_path / "robustness_3").exists()
+
+
+def test_cli_robustness_attack_reference_is_on_the_attack_episodes(robustness_models, tmp_path):
+    """--episodes 3, --attack-episodes 2: the ε = 0 reference is the 2 attacked seeds unattacked, not the grid's 3."""
+    root, _ = robustness_models
+    args = ["--env", ROBUST_ENV, "--model", f"td3={root / 'td3_seed0' / 'best_model.zip'}", "--obs-attack", "random"]
+    cli.robustness([*args, "--eps", "0.01", "--episodes", "3", "--attack-episodes", "2", "--out", str(tmp_path / "out")])
+    episodes = pd.read_csv(tmp_path / "out" / "robustness_episodes.csv")
+    attacks = episodes[episodes["source"] == "attack"]
+    reference, attacked = attacks[attacks["attack"] == "none"], attacks[attacks["attack"] == "uniform"]
+    assert reference["seed"].tolist() == attacked["seed"].tolist() == [0, 1]
+    table = pd.read_csv(tmp_path / "out" / "robustness_attacks.csv")
+    none = table[table["attack"] == "none"].iloc[0]
+    assert none["eps"] == 0.0 and none["n_episodes"] == 2
+    assert none["mean_return"] == pytest.approx(reference["return"].mean())
+
+
+# ---------------------------------------------------------------------------------------------------------- model files
+@pytest.fixture(scope="module")
+def model_files(tmp_path_factory):
+    """A tiny TD3 zip and a tiny GamidTD3 zip (net_arch [8], 0 steps: constructed and saved), and damaged files."""
+    import zipfile
+
+    from sb3_robust import GamidTD3
+
+    root = tmp_path_factory.mktemp("model_files")
+    TD3("MlpPolicy", ROBUST_ENV, policy_kwargs={"net_arch": [8]}, buffer_size=100).save(root / "td3.zip")
+    GamidTD3("MlpPolicy", ROBUST_ENV, policy_kwargs={"net_arch": [8]}, buffer_size=100).save(root / "gamid_td3.zip")
+    content = (root / "td3.zip").read_bytes()
+    (root / "truncated.zip").write_bytes(content[: len(content) // 2])
+    (root / "empty.zip").write_bytes(b"")
+    (root / "not_a_zip.zip").write_text("not a model\n")
+    with zipfile.ZipFile(root / "td3.zip") as source, zipfile.ZipFile(root / "bad_json.zip", "w") as target:
+        for entry in source.namelist():
+            target.writestr(entry, b"{not json" if entry == "data" else source.read(entry))
+    return root
+
+
+@pytest.mark.parametrize(
+    ("spec", "file", "words"),
+    [
+        ("td3", "truncated.zip", ()),
+        ("td3", "empty.zip", ("empty",)),
+        ("td3", "not_a_zip.zip", ("zip",)),
+        ("td3", "bad_json.zip", ("JSON",)),
+        ("ar_ddpg", "td3.zip", ("ActionRobustDDPG",)),
+        ("td3", "gamid_td3.zip", ("GamidTD3", "TD3")),  # scored as TD3 before: the ensemble is not a TD3
+    ],
+    ids=["truncated", "empty", "not-a-zip", "bad-json", "td3-as-ar_ddpg", "gamid_td3-as-td3"],
+)
+def test_cli_robustness_refuses_a_wrong_model_file(model_files, tmp_path, capsys, monkeypatch, spec, file, words):
+    """Each is one line naming the file and what is wrong, exit status 2, before any model loads or episode runs."""
+    import rl_zoo3.utils
+
+    import sb3_robust.evaluation
+
+    def fail(*args, **kwargs):
+        pytest.fail("the evaluation started before the model files were checked")
+
+    monkeypatch.setattr(sb3_robust.evaluation, "evaluate_robustness", fail)
+    from sb3_robust.zoo import register_zoo
+
+    register_zoo()
+    monkeypatch.setattr(rl_zoo3.utils.ALGOS[spec], "load", classmethod(fail))
+    path = model_files / file
+    args = ["--env", ROBUST_ENV, "--model", f"{spec}={path}", "--episodes", "1", "--out", str(tmp_path / "out")]
+    line = _robustness_error(args, capsys)
+    assert str(path) in line and "--model" in line, line
+    for word in words:
+        assert word in line, line

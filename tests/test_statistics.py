@@ -18,6 +18,7 @@ from sb3_robust.evaluation.statistics import (
     CELL_STAT_COLUMNS,
     COMPARE_COLUMNS,
     CONTENDER_COLUMNS,
+    NO_INTERVAL,
     attack_summary,
     bootstrap_ci,
     compare,
@@ -344,8 +345,11 @@ def test_contender_summary_one_and_five_members() -> None:
     assert strongest["median"] == pytest.approx(70.0 + 10.0)
     single = table[table["model"] == "one"]
     assert (single["n_members"] == 1).all()
-    for low, high, value in (("median_ci_low", "median_ci_high", "median"), ("iqm_ci_low", "iqm_ci_high", "iqm")):
-        assert (single[low] == single[value]).all() and (single[high] == single[value]).all()
+    # one run: no interval across runs (NaN and a note), not a zero-width one
+    for column in ("median_ci_low", "median_ci_high", "iqm_ci_low", "iqm_ci_high"):
+        assert single[column].isna().all(), column
+    assert (single["note"] == NO_INTERVAL).all() and NO_INTERVAL == "n=1: no interval"
+    assert (table.loc[table["model"] == "five", "note"] == "").all()
     assert single.iloc[0]["median"] == pytest.approx(130.0)
     with_search = contender_summary(make_table(search=[{"a": 1.0, "b": 0.9}]), n_resamples=100)
     assert "search_worst_return" in set(with_search["metric"])
@@ -375,10 +379,50 @@ def test_compare_overlap_and_verdict() -> None:
         ("y", "z", "nominal_return"): "a",  # [15, 25] above [9, 13]
         ("y", "z", "worst_case_return"): "b",  # [-4, -2] below the point 0
     }
-    assert result["overlap"].dtype == bool and result["overlap"].tolist() == [False, True, False, False]
+    assert result["overlap"].dtype == "boolean" and result["overlap"].tolist() == [False, True, False, False]
     touching = pd.DataFrame([row("p", "m", 0.0, 1.0), row("q", "m", 2.0, 1.0)])
     assert compare(touching)["verdict"].tolist() == ["overlap"]  # intervals sharing an end point intersect
     assert len(compare(table[table["model"] == "x"])) == 0
+
+
+def test_one_run_per_contender_gives_no_interval_and_no_verdict() -> None:
+    """Two contenders of one seed each, far apart: a zero-width interval would give a verdict; there is none."""
+
+    def apart(model, member, point, p, attack, eps):
+        return linear(model, member, point, p, attack, eps) + (500.0 if model == "good" else 0.0)
+
+    contenders = contender_summary(make_table(apart, models=("plain", "good"), n_members=1), n_resamples=100)
+    assert contenders["iqm_ci_low"].isna().all() and (contenders["note"] == NO_INTERVAL).all()
+    result = compare(contenders)
+    assert len(result) > 0 and (result["verdict"] == NO_INTERVAL).all()
+    assert result["overlap"].isna().all()
+    # one side with several runs is not enough: the single run still has no interval
+    mixed = pd.concat(
+        [make_table(apart, models=("plain",), n_members=3), make_table(apart, models=("good",), n_members=1)],
+        ignore_index=True,
+    )
+    assert (compare(contender_summary(mixed, n_resamples=100))["verdict"] == NO_INTERVAL).all()
+
+
+def test_attack_reference_is_the_attacks_own_episodes() -> None:
+    """ε = 0 is the unattacked return on exactly the attack's seeds, not the grid's other episodes."""
+    df = make_table(attacked, axes={"a": (1.0,)}, attacks={"fgsm": (0.05,)}, n_episodes=4)
+    grid = (df["source"] == "grid").to_numpy()
+    df.loc[grid & (df["episode"] >= 2).to_numpy(), "return"] = -1000.0  # grid episodes the attack did not play
+    attacks = df["source"] == "attack"
+    df = df[~(attacks & (df["episode"] >= 2))].reset_index(drop=True)  # the attack played episodes 0 and 1
+    table = attack_summary(df)
+    reference = table[table["attack"] == "none"].iloc[0]
+    assert reference["n_episodes"] == 2 and reference["mean_return"] == pytest.approx(130.0)  # not (130·2 − 2000) / 4
+    # explicit reference episodes (as evaluate_robustness plays them) win over the grid's
+    explicit = df[df["source"] == "attack"].assign(attack="none", eps=0.0)
+    explicit["return"] = [7.0, 9.0]
+    table = attack_summary(pd.concat([df, explicit], ignore_index=True))
+    assert table.loc[table["attack"] == "none", "mean_return"].item() == pytest.approx(8.0)
+    # no unattacked episode on the attack's seeds: no reference at all rather than one over other episodes
+    shifted = df.copy()
+    shifted.loc[shifted["source"] == "grid", "seed"] += 100
+    assert "none" not in set(attack_summary(shifted)["attack"])
 
 
 def test_compare_of_contender_summary() -> None:

@@ -237,6 +237,54 @@ def test_invalid_actions(continuous, action) -> None:
     np.testing.assert_array_equal(env.position, env.start)
 
 
+@pytest.mark.parametrize(
+    "continuous, action",
+    [(False, True), (False, False), (False, np.True_), (False, np.array(True)), (True, np.array([True, False]))],
+)
+def test_boolean_actions_are_refused(continuous, action) -> None:
+    """``True`` used to be taken as action 1 (down): a boolean is not an action, in either space."""
+    env = RandomBarrierEnv(continuous=continuous, wall_mode="step")
+    env.reset(seed=0)
+    state = env.np_random.bit_generator.state
+    with pytest.raises(TypeError, match="action") as raised:
+        env.step(action)
+    assert "bool" in str(raised.value) and "got" in str(raised.value)
+    assert env.np_random.bit_generator.state == state  # rejected before any draw
+    np.testing.assert_array_equal(env.position, env.start)
+
+
+@pytest.mark.parametrize("action", [[0.0], [0.0, 0.0, 0.0], [[0.0, 0.0]]])
+def test_wrong_shaped_continuous_action_names_both_shapes(action) -> None:
+    env = RandomBarrierEnv(continuous=True)
+    env.reset(seed=0)
+    given = np.array(action, dtype=np.float32)
+    with pytest.raises(ValueError, match=rf"action must have shape \(2,\), got shape {re.escape(str(given.shape))}"):
+        env.step(given)
+
+
+def test_room_size_through_the_parameter_wrapper_moves_the_layout() -> None:
+    """``room_size`` x 3 used to leave the start, the goal and the walls where they were: now the room is L = 30."""
+    from sb3_robust.wrappers import ParameterRandomizationWrapper, parameter_fields
+
+    env = RandomBarrierEnv(wall_prob=1.0)
+    wrapped = ParameterRandomizationWrapper(env, scales={"room_size": 3.0})
+    reference = RandomBarrierEnv(room_size=30.0, wall_prob=1.0)
+    for name in ("start", "goal_center", "goal_low", "goal_high", "barrier_low", "barrier_high"):
+        np.testing.assert_array_equal(getattr(env, name), getattr(reference, name), err_msg=name)
+    actions = [UP] * 11  # straight up from y = 3: into the red wall at y = 13.5 (L = 30), not at 4.5 (L = 10)
+    obs, rewards, terminated, infos = rollout(wrapped, actions)
+    expected_obs, expected_rewards, expected_terminated, _ = rollout(reference, actions)
+    np.testing.assert_array_equal(obs, expected_obs)
+    assert rewards == expected_rewards and terminated == expected_terminated == [False] * 10 + [True]
+    assert infos[-1]["crash_into"] == "barrier" and obs[-1, 1] == np.float32(13.5 / 30)
+    nominal_obs, *_ = rollout(RandomBarrierEnv(wall_prob=1.0), actions[:1])
+    assert not np.array_equal(obs[:2], nominal_obs)  # a different next state from the same state and action
+    assert parameter_fields(env) == ["room_size", "wall_prob", "goal_reward", "step_reward", "crash_reward"]
+    wrapped.close()
+    np.testing.assert_array_equal(env.start, [5.0, 1.0])
+    np.testing.assert_array_equal(env.barrier_low, [1.5, 4.5])  # the layout of L = 10 again
+
+
 def test_numpy_actions_accepted() -> None:
     env = RandomBarrierEnv(wall_prob=0.0)
     env.reset(seed=0)
@@ -475,6 +523,11 @@ NAN, INF = float("nan"), float("inf")
         ({"wall_mode": None}, ValueError, "wall_mode"),
         ({"wall_mode": 1}, ValueError, "wall_mode"),
         ({"wall_mode": "Episode"}, ValueError, "wall_mode"),
+        # float32-safe bounds (MAX_ROOM_SIZE, MAX_REWARD): a reward of 1e39 is inf in SB3's float32 buffers
+        ({"room_size": 1e7}, ValueError, "room_size"),
+        ({"goal_reward": 1e39}, ValueError, "goal_reward"),
+        ({"step_reward": -1e7}, ValueError, "step_reward"),
+        ({"crash_reward": -1e300}, ValueError, "crash_reward"),
     ],
 )
 def test_invalid_env_args(kwargs, error, name) -> None:
@@ -725,6 +778,10 @@ REGION = ((-1, -1), (1, 1))
         (lambda: RandomBarrierWrapper(PlanarToyEnv(), position_fn=3, region=REGION), TypeError, "position_fn"),
         (lambda: RandomBarrierWrapper(DictToyEnv(), region=REGION), ValueError, "position_fn"),
         (lambda: RandomBarrierWrapper(DictToyEnv(("barrier",)), region=REGION, position_fn=abs), ValueError, "barrier"),
+        # float32-safe bounds: the centre is shown in a float32 observation, the penalty is a float32 reward
+        (lambda: RandomBarrierWrapper(PlanarToyEnv(), region=((0, 0), (1e39, 1))), ValueError, "region[1][0]"),
+        (lambda: RandomBarrierWrapper(PlanarToyEnv(), half_size=1e300, region=REGION), ValueError, "half_size[0]"),
+        (lambda: RandomBarrierWrapper(PlanarToyEnv(), crash_penalty=-1e39, region=REGION), ValueError, "crash_penalty"),
     ],
 )
 def test_wrapper_invalid_args(make, error, name) -> None:

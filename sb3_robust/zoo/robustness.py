@@ -287,7 +287,7 @@ def _check_model_files(parser: argparse.ArgumentParser, specs: dict[str, tuple[s
             try:
                 check_model_file(model_file, rl_zoo3.utils.ALGOS[algo])
             except ValueError as error:
-                parser.error(f"--model {name}={model_file}: {_one_line(error)}")
+                parser.error(f"--model {name}: {_one_line(error)}")  # the message names the file
 
 
 def robustness(argv: Sequence[str]) -> None:

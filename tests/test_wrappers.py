@@ -323,6 +323,10 @@ MUJOCO_INVALID = [
     (MassShiftWrapper, {"body_names": 3}, TypeError, "body_names"),
     (MassShiftWrapper, {"body_names": [""]}, ValueError, "body_names"),
     (MassShiftWrapper, {"body_names": ["torso"]}, ValueError, "body_names"),
+    # factors in FACTOR_BOUNDS = [1e-6, 1e6]: 1e300 used to pass and make every mass 1e300 (NaN simulation)
+    (MassShiftWrapper, {"scale": 1e300}, ValueError, "scale"),
+    (MassShiftWrapper, {"scale": 1e-30}, ValueError, "scale"),
+    (MassShiftWrapper, {"scale_range": (0.5, 1e7)}, ValueError, "scale_range"),
     # ParameterRandomizationWrapper
     (PRW, {}, ValueError, "scales"),  # nothing to scale: an error, not an identity
     (PRW, {"scales": {}}, ValueError, "scales"),
@@ -353,6 +357,9 @@ MUJOCO_INVALID = [
     (PRW, {"scales": MASS_1, "indices": {"body_mass": [7]}}, ValueError, "indices"),
     (PRW, {"scales": MASS_1, "indices": {"body_mass": [-1]}}, ValueError, "indices"),
     (PRW, {"scales": MASS_1, "indices": {"dof_damping": [0]}}, ValueError, "indices"),
+    (PRW, {"scales": {"body_mass": 1e7}}, ValueError, "scales"),
+    (PRW, {"scales": {"opt.timestep": 1e-300}}, ValueError, "scales"),
+    (PRW, {"scale_ranges": {"geom_friction": (1e-9, 1.0)}}, ValueError, "scale_ranges"),
 ]
 
 
@@ -423,6 +430,27 @@ def test_action_perturbation_noisy_mixes_with_a_uniform_action() -> None:
 
 
 # ------------------------------------------------------------------------------------------ action perturbation
+@pytest.mark.parametrize("p", [0.0, 1.0])
+@pytest.mark.parametrize(
+    "env_id, action, error, pattern",
+    [
+        ("Pendulum-v1", np.zeros(5, dtype=np.float32), ValueError, r"shape \(1,\), got shape \(5,\)"),
+        ("Pendulum-v1", np.zeros((1, 1), dtype=np.float32), ValueError, r"shape \(1,\), got shape \(1, 1\)"),
+        ("Pendulum-v1", np.array([np.nan], dtype=np.float32), ValueError, "nan"),
+        ("Pendulum-v1", np.array([True]), TypeError, "bool"),
+        ("CartPole-v1", True, TypeError, "bool"),
+        ("CartPole-v1", 2, ValueError, r"Discrete\(2\)"),
+    ],
+)
+def test_action_perturbation_checks_the_agent_action_whatever_p(env_id, action, error, pattern, p) -> None:
+    """``p=0`` used to pass a (5,) action on to a (1,) space (Pendulum then used its first entry)."""
+    env = ActionPerturbationWrapper(gym.make(env_id), p=p)
+    env.reset(seed=0)
+    with pytest.raises(error, match="action") as raised:
+        env.step(action)
+    assert type(raised.value) is error and re.search(pattern, str(raised.value)), raised.value
+
+
 def run_actions(p: float, n_steps: int, seed: int = 0) -> tuple[list[bool], list[np.ndarray]]:
     """Step Pendulum with a fixed agent action, returning the perturbation flags and the executed torques."""
     env = ActionPerturbationWrapper(gym.make("Pendulum-v1"), p=p)

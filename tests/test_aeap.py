@@ -12,7 +12,10 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_robust import AEAP
+from sb3_robust.aeap.aeap import DISTANCE_COEF_MAX
 from sb3_robust.aeap.pruning import prune_members
+from sb3_robust.common.callbacks import DivergenceError
+from sb3_robust.common.ensemble_td3 import TARGET_NOISE_MAX
 
 ENV_ID = "Pendulum-v1"
 TINY = dict(learning_starts=50, batch_size=16)
@@ -228,3 +231,89 @@ def test_presets_and_overrides() -> None:
     explicit = AEAP("MlpPolicy", ENV_ID, preset="aggressive", distance_coef=0.5, policy_kwargs=dict(n_actors=2, **NET))
     assert (explicit.policy.n_actors, explicit.distance_coef) == (2, 0.5)
     assert AEAP("MlpPolicy", ENV_ID, preset="aggressive", n_actors=4, policy_kwargs=NET).policy.n_actors == 4
+
+
+def test_preset_override_on_load_takes_effect_or_is_refused(tmp_path: Any) -> None:
+    # N = 7 with the conservative preset's c = 1.0: the aggressive preset's N, so its c can take effect
+    seven = AEAP("MlpPolicy", ENV_ID, n_actors=7, policy_kwargs=NET, buffer_size=1000, **TINY)
+    seven.save(tmp_path / "seven.zip")
+    loaded = AEAP.load(tmp_path / "seven.zip", preset="aggressive")
+    assert (loaded.preset, loaded.distance_coef, loaded.distance_threshold) == ("aggressive", 1.5, pytest.approx(1.5))
+    loaded.save(tmp_path / "again.zip")
+    assert AEAP.load(tmp_path / "again.zip").distance_coef == 1.5  # the new preset is the saved one now
+    # c given beside the preset wins, as at construction; the saved preset again changes nothing
+    assert AEAP.load(tmp_path / "seven.zip", preset="aggressive", distance_coef=0.7).distance_coef == 0.7
+    assert AEAP.load(tmp_path / "seven.zip", preset="conservative").distance_coef == 1.0
+    # N = 3: the aggressive preset stands for N = 7, which the networks cannot become
+    AEAP("MlpPolicy", ENV_ID, policy_kwargs=NET, buffer_size=1000, **TINY).save(tmp_path / "three.zip")
+    with pytest.raises(ValueError, match=r"preset='aggressive'.*n_actors=7.*3 actors"):
+        AEAP.load(tmp_path / "three.zip", preset="aggressive")
+
+
+def test_prune_refuses_non_finite_states_and_values() -> None:
+    model = AEAP("MlpPolicy", ENV_ID, seed=0, preset="aggressive", policy_kwargs=NET, **TINY)
+    obs = th.randn(8, 3)
+    obs[2, 1] = float("nan")
+    with pytest.raises(ValueError, match="observations must be finite"):
+        model.prune(obs)
+    assert model.pruning_history == [] and model.n_active == 7  # nothing pruned, nothing recorded
+    q_values, actions = th.ones(8, 3), _far_apart_actions(3).clone()
+    q_values[0, 2] = float("nan")
+    with pytest.raises(ValueError, match=r"q_values must be finite .*members \[2\]"):
+        prune_members(q_values, actions, th.ones(3, dtype=th.bool), 0.85, 0.1)
+    # an inactive member's values do not matter
+    assert prune_members(q_values, actions, th.tensor([True, True, False]), 0.85, 0.1).active.tolist() == [True] * 2 + [False]
+    actions[3, 0, 1] = float("inf")
+    with pytest.raises(ValueError, match=r"actions must be finite .*members \[0\]"):
+        prune_members(th.ones(8, 3), actions, th.ones(3, dtype=th.bool), 0.85, 0.1)
+
+
+#: arguments at a bound of their check: each trains (and prunes) a few steps with finite weights
+BOUNDS = [
+    dict(distance_coef=0.0, performance_threshold=0.0, prune_batch_size=1),
+    dict(distance_coef=DISTANCE_COEF_MAX, performance_threshold=1.0, prune_batch_size=300),
+    dict(target_policy_noise=TARGET_NOISE_MAX, target_noise_clip=TARGET_NOISE_MAX, distance_coef=1.0),
+]
+
+
+@pytest.mark.parametrize("kwargs", BOUNDS)
+def test_training_at_the_bounds_stays_finite(kwargs: dict[str, Any]) -> None:
+    model = AEAP(
+        "MlpPolicy", ENV_ID, seed=0, n_actors=3, policy_kwargs=NET, buffer_size=300, prune_interval=40, **kwargs, **TINY
+    )
+    model.learn(120)
+    assert [record["timestep"] for record in model.pruning_history] == [80, 120]
+    assert all(np.isfinite(record["reference"]) for record in model.pruning_history)
+    assert all(th.isfinite(param).all() for param in model.policy.parameters())
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(distance_coef=1e308), "distance_coef"),
+        (dict(distance_coef=DISTANCE_COEF_MAX + 0.1), "distance_coef"),
+        (dict(prune_batch_size=10**12, buffer_size=1000), "prune_batch_size"),
+        (dict(target_policy_noise=1e300), "target_policy_noise"),
+    ],
+)
+def test_beyond_the_bounds_is_refused(kwargs: dict[str, Any], name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        AEAP("MlpPolicy", ENV_ID, policy_kwargs=NET, **kwargs)
+
+
+class _NanReward(gym.Wrapper):
+    def __init__(self) -> None:
+        super().__init__(gym.make(ENV_ID))
+        self.steps = 0
+
+    def step(self, action: Any) -> Any:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        return obs, float("nan") if self.steps >= 60 else reward, terminated, truncated, info
+
+
+def test_nan_reward_stops_learn_by_default() -> None:
+    model = AEAP("MlpPolicy", _NanReward(), seed=0, n_actors=2, policy_kwargs=NET, **TINY)
+    with pytest.raises(DivergenceError, match="reward") as error:
+        model.learn(120)
+    assert error.value.quantity == "reward"

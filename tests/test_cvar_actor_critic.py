@@ -56,9 +56,12 @@ class NoisyCost(gym.Env):
 
 @pytest.mark.parametrize("cost_info_key", [None, "risk"])
 def test_budget_env_is_the_augmented_mdp(cost_info_key: str | None) -> None:
-    """x_0 = ν, x' = (x − c)/γ; the discounted return is −(D + λ(D − ν)⁺/(1 − α)); the next episode restarts x."""
+    """
+    x_0 = ν, x' = (x − c)/γ with c the constraint cost; the reward is the env's (scaled), the objective, plus the
+    terminal cost: the discounted return is −(J + λ(D − ν)⁺/(1 − α)); the next episode restarts x.
+    """
     gamma, alpha, lam, nu, scale = 0.9, 0.8, 2.0, 2.5, 0.5
-    unit = 10.0 if cost_info_key else 1.0
+    unit = 10.0 if cost_info_key else 1.0  # info["risk"] is 10 times the negated reward
     env = BudgetVecEnv(make_vec_env(ThreeSteps, n_envs=1), gamma, alpha, scale, cost_info_key)
     env.nu, env.lagrange_multiplier = nu, lam
     observations = [env.reset()]
@@ -68,19 +71,21 @@ def test_budget_env_is_the_augmented_mdp(cost_info_key: str | None) -> None:
         observations.append(obs)
         rewards.append(float(reward[0]))
         infos.append(info[0])
-    costs = [scale * unit * (t + 1) for t in range(3)]
+    costs = [scale * unit * (t + 1) for t in range(3)]  # the constraint's c_t
+    objective = [scale * (t + 1) for t in range(3)]  # the objective's cost, −c·r_t: kept with cost_info_key
     budgets = [nu]
     for cost in costs:
         budgets.append((budgets[-1] - cost) / gamma)
     cost = sum(gamma**t * c for t, c in enumerate(costs))  # D
+    objective_cost = sum(gamma**t * c for t, c in enumerate(objective))  # J
     np.testing.assert_allclose([o[0, -1] for o in observations[:3]], budgets[:3], rtol=1e-6)
     assert observations[3][0, -1] == pytest.approx(nu)  # the VecEnv reset: the next episode's budget
     np.testing.assert_allclose(infos[2]["terminal_observation"], [0.3, 0.3, budgets[3]], rtol=1e-6)
     assert infos[2]["TimeLimit.truncated"] is False
     terminal = gamma * lam * max(-budgets[3], 0.0) / (1 - alpha)
-    np.testing.assert_allclose(rewards, [-costs[0], -costs[1], -costs[2] - terminal], rtol=1e-6)
+    np.testing.assert_allclose(rewards, [-objective[0], -objective[1], -objective[2] - terminal], rtol=1e-6)
     discounted = sum(gamma**t * r for t, r in enumerate(rewards))
-    assert discounted == pytest.approx(-(cost + lam * max(cost - nu, 0.0) / (1 - alpha)), rel=1e-6)
+    assert discounted == pytest.approx(-(objective_cost + lam * max(cost - nu, 0.0) / (1 - alpha)), rel=1e-6)
     assert env.finished == [pytest.approx((cost, max(cost - nu, 0.0)))]
     assert len(env.initial_observations) == 2  # the two episode starts
 
@@ -98,20 +103,36 @@ def test_budget_env_needs_flat_observations() -> None:
         CVaRActorCritic("MlpPolicy", BitFlippingEnv(n_bits=3), threshold=1.0)
 
 
-def test_zero_multiplier_is_a2c() -> None:
-    """λ ≡ 0 and ν fixed: the same updates as SB3's A2C on (s, ν) from the same seed (step decay switched off)."""
-    kwargs = dict(n_steps=8, gamma=0.95, gae_lambda=0.0, seed=3, **TINY)
-    ours = CVaRActorCritic(
-        "MlpPolicy",
-        "CartPole-v1",
-        threshold=0.0,
-        lagrange_max=0.0,
-        var_init=1.5,
-        var_lr=0.0,
-        var_bounds=(-1e3, 1e3),
-        step_size_offset=1e15,
-        **kwargs,
+class RewardAndCost(gym.Env):
+    """One step: action 1 has reward +10 and cost 1 (``info["cost"]``), action 0 reward 0 and cost 0."""
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return np.ones(1, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        return np.ones(1, dtype=np.float32), 10.0 * int(action), True, False, {"cost": float(int(action))}
+
+
+def test_reward_is_the_objective_with_a_cost_key() -> None:
+    """With cost_info_key the env's reward stays the objective: reward +10 with cost 1 is trained as +10, not −1."""
+    model = CVaRActorCritic(
+        "MlpPolicy", RewardAndCost(), threshold=5.0, cost_info_key="cost", lagrange_init=0.0, n_steps=4, seed=0, **TINY
     )
+    model.learn(8)
+    buffer = model.rollout_buffer
+    actions, rewards = buffer.actions.reshape(-1), buffer.rewards.reshape(-1)
+    np.testing.assert_allclose(rewards, 10.0 * actions)  # λ = 0: no terminal cost
+    assert 0 < actions.sum() < len(actions)  # both actions were tried
+
+
+def test_zero_multiplier_is_a2c() -> None:
+    """λ ≡ 0 with the default rates: the same updates as SB3's A2C on (s, ν_0) from the same init and data."""
+    kwargs = dict(n_steps=8, gamma=0.95, gae_lambda=0.0, seed=3, **TINY)
+    ours = CVaRActorCritic("MlpPolicy", "CartPole-v1", threshold=0.0, lagrange_max=0.0, var_init=1.5, **kwargs)
     ours.learn(160)
     env = BudgetVecEnv(make_vec_env("CartPole-v1", n_envs=1), 0.95, 0.95)
     env.nu = 1.5
@@ -120,14 +141,30 @@ def test_zero_multiplier_is_a2c() -> None:
     assert ours._n_updates == reference._n_updates == 20
     for got, expected in zip(ours.policy.state_dict().values(), reference.policy.state_dict().values(), strict=True):
         th.testing.assert_close(got, expected)
-    assert float(ours.nu) == 1.5 and float(ours.lagrange_multiplier) == 0.0
+    assert float(ours.nu) == 1.5 and float(ours.lagrange_multiplier) == 0.0  # ν is not moved with λ ≡ 0
+
+
+def test_step_sizes_keep_the_timescale_order() -> None:
+    """The paper's decaying steps as the option: the critic keeps A2C's rate, ν's ζ_3 >= θ's ζ_2 >= λ's ζ_1."""
+    model = CVaRActorCritic(
+        "MlpPolicy", "CartPole-v1", threshold=0.0, learning_rate=1e-3, var_lr=1e-3, lagrange_lr=1e-3, n_steps=4,
+        step_size_exponents=(0.65, 0.55, 0.51), seed=0, **TINY,
+    )  # fmt: skip
+    model.learn(40)
+    k = model._n_updates - 1  # the last update's k
+    theta, critic = (group["lr"] for group in model.policy.optimizer.param_groups)
+    assert critic == pytest.approx(1e-3)  # the critic's step does not decay: the fastest
+    assert theta == pytest.approx(1e-3 / (1 + k) ** 0.55)
+    assert critic > model._step_size(2, 1e-3, k) > theta > model._step_size(0, 1e-3, k)  # critic > ν > θ > λ
+    with pytest.raises(ValueError, match="step_size_exponents.*critic >= ν >= θ >= λ"):
+        CVaRActorCritic("MlpPolicy", "CartPole-v1", threshold=0.0, step_size_exponents=(0.5, 0.6, 0.55))
 
 
 def test_nu_step_is_the_critic_finite_difference() -> None:
     """ν ← ν − ζ_3(λ + ∂_ν V_D(s_0, ν)): with a critic V_D(s, x) = (x − 3)², exactly ν − ζ_3(λ + 2(ν − 3))."""
     model = CVaRActorCritic(
         "MlpPolicy", "CartPole-v1", threshold=0.0, lagrange_init=0.5, lagrange_lr=0.0, var_init=1.0, var_lr=0.1,
-        var_bounds=(-100.0, 100.0), n_steps=4, seed=0, **TINY,
+        var_bounds=(-100.0, 100.0), n_steps=4, step_size_exponents=(0.65, 0.55, 0.51), seed=0, **TINY,
     )  # fmt: skip
     model.set_logger(configure(None, [""]))
 
@@ -198,7 +235,14 @@ def test_save_load_and_evaluate(tmp_path) -> None:
         (dict(n_steps=0), ValueError, "n_steps"),
         (dict(vf_coef=-1.0), ValueError, "vf_coef"),
         (dict(confidence=1.0), ValueError, "confidence"),
-        (dict(step_size_exponents=(0.6, 0.6, 0.55)), ValueError, "step_size_exponents"),
+        (dict(step_size_exponents=(0.5, 0.6, 0.55)), ValueError, "step_size_exponents"),
+        (dict(step_size_exponents=(1.5, 0.6, 0.55)), ValueError, "step_size_exponents"),
+        (dict(rms_prop_eps=-5.0), ValueError, "rms_prop_eps"),
+        (dict(policy_kwargs=dict(net_arch=[0])), ValueError, "net_arch"),
+        (dict(reward_scale=1e300), ValueError, "reward_scale"),
+        (dict(lagrange_max=1e308, lagrange_init=0.0), ValueError, "lagrange_max"),
+        (dict(spsa_delta=1e-30), ValueError, "spsa_delta"),
+        (dict(vf_coef=1e30), ValueError, "vf_coef"),
         (dict(use_rms_prop="yes"), TypeError, "use_rms_prop"),
         (dict(normalize_advantage=1), TypeError, "normalize_advantage"),
     ],
@@ -206,3 +250,71 @@ def test_save_load_and_evaluate(tmp_path) -> None:
 def test_bad_arguments(kwargs: dict[str, Any], error: type[Exception], match: str) -> None:
     with pytest.raises(error, match=match):
         CVaRActorCritic("MlpPolicy", "NoSuchEnv-v0", **{"threshold": 1.0, **kwargs})
+
+
+def test_load_optimizer_overrides(tmp_path) -> None:
+    """rms_prop_eps takes effect in the loaded optimizer; use_rms_prop cannot swap the saved optimizer: refused."""
+    model = CVaRActorCritic("MlpPolicy", "CartPole-v1", threshold=0.0, n_steps=4, seed=0, **TINY)
+    model.learn(8)
+    model.save(tmp_path / "ac.zip")
+    loaded = CVaRActorCritic.load(tmp_path / "ac.zip", rms_prop_eps=1e-3)
+    assert [group["eps"] for group in loaded.policy.optimizer.param_groups] == [1e-3, 1e-3]
+    assert CVaRActorCritic.load(tmp_path / "ac.zip", use_rms_prop=True).policy.optimizer.defaults["eps"] == 1e-5
+    with pytest.raises(ValueError, match="use_rms_prop"):
+        CVaRActorCritic.load(tmp_path / "ac.zip", use_rms_prop=False)
+    with pytest.raises(ValueError, match="rms_prop_eps"):
+        CVaRActorCritic.load(tmp_path / "ac.zip", rms_prop_eps=-5)
+    lagrange = CVaRActorCritic.load(tmp_path / "ac.zip", lagrange_max=0.5, lagrange_init=0.25, var_init=3.0)
+    assert (float(lagrange.lagrange_multiplier_max), float(lagrange.lagrange_multiplier), float(lagrange.nu)) == (
+        0.5,
+        0.25,
+        3.0,
+    )
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(reward_scale=1e6),
+        dict(reward_scale=1e-6),
+        dict(lagrange_max=1e6, lagrange_init=1e6, lagrange_lr=1e6),
+        dict(var_lr=1e6, lagrange_init=1.0),
+        dict(spsa_delta=1e6, lagrange_init=1.0),
+        dict(spsa_delta=1e-6, lagrange_init=1.0),
+        dict(ent_coef=1e6, vf_coef=1e6),
+        dict(var_init=1e12, var_bounds=(-1e12, 1e12), threshold=1e12),
+    ],
+    ids=lambda kwargs: ",".join(kwargs),
+)
+def test_bounds_are_float32_safe(kwargs: dict[str, Any]) -> None:
+    """At each bound, a few updates keep every weight, ν and λ finite."""
+    model = CVaRActorCritic("MlpPolicy", "CartPole-v1", **{"threshold": 0.0, "n_steps": 8, "seed": 0, **TINY, **kwargs})
+    model.learn(48)
+    assert all(th.isfinite(parameter).all() for parameter in model.policy.parameters())
+    assert np.isfinite([float(model.nu), float(model.lagrange_multiplier), float(model.lagrange_multiplier_max)]).all()
+
+
+class NaNReward(gym.Env):
+    """Reward NaN at the third step."""
+
+    observation_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(2, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.t += 1
+        return np.zeros(2, dtype=np.float32), float("nan") if self.t == 3 else 1.0, False, self.t >= 10, {}
+
+
+def test_nan_reward_stops_with_the_default_guard() -> None:
+    """The divergence guard is on by default: a NaN reward is a DivergenceError naming the reward, at once."""
+    from sb3_robust.common.callbacks import DivergenceError
+
+    model = CVaRActorCritic("MlpPolicy", NaNReward(), threshold=0.0, n_steps=8, seed=0, **TINY)
+    with pytest.raises(DivergenceError, match="reward"):
+        model.learn(64)
+    assert model.num_timesteps == 3

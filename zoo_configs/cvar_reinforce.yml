@@ -24,7 +24,12 @@ sb3_robust/RandomBarrier-v0: &random-barrier
   lagrange_init: 0.0
   lagrange_max: 10.0
   lagrange_lr: 0.1
-  var_lr: 0.002
+  # ν steps along the Rockafellar-Uryasev subgradient 1 - P(D >= ν)/(1 - α), at a speed independent of λ, with
+  # ζ_3 = 0.2 (20 cost units): ν starts at the first batch's VaR (an untrained policy's, about +60) and must reach
+  # the trained policy's VaR (about -470) while θ learns. With the paper's step (λ times it, λ from 0) and
+  # var_lr 0.002 it ended at 54-58: the slowest timescale instead of the fastest, so λ followed a wrong CVaR.
+  var_step: quantile
+  var_lr: 0.2
 
 # Continuous accelerations in the same world
 sb3_robust/RandomBarrierContinuous-v0:

@@ -19,35 +19,63 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
+from sb3_robust.common.callbacks import DivergenceGuardMixin
 from sb3_robust.common.checks import (
     CheckedLoadMixin,
     SpaceCheckMixin,
     check_bool,
     check_float,
+    check_float_sequence,
     check_int,
     check_off_policy_args,
 )
 from sb3_robust.common.files import AtomicSaveMixin
 from sb3_robust.common.risk import empirical_cvar
 from sb3_robust.cvar_reinforce.cvar_reinforce import step_costs_from_info
-from sb3_robust.cvar_reinforce.lagrangian import RISK_ARGUMENTS, LagrangianMixin, check_risk_arguments
+from sb3_robust.cvar_reinforce.lagrangian import RISK_ARGUMENTS, LagrangianMixin, check_rate, check_risk_arguments
 
 #: how many episode starts s_0 the ν step averages the critic over
 INITIAL_STATES = 256
 #: exponent of the finite-difference width Δ_k = spsa_delta / (1 + k/κ)^p (Spall's recommended 0.101)
 SPSA_DELTA_EXPONENT = 0.101
+#: the bounds of ``spsa_delta`` (float32 safety: ν ± Δ is fed to the critic in float32)
+SPSA_DELTA_BOUNDS = (1e-6, 1e6)
+
+
+def check_actor_critic_exponents(name: str, exponents: Any) -> tuple[float, ...]:
+    """
+    The decay exponents (p_1, p_2, p_3) of λ's, θ's and ν's step sizes in CVaRActorCritic: each in [0, 1] and
+    non-increasing, so that the speeds keep the paper's order critic >= ν >= θ >= λ (the critic's step, A2C's
+    learning rate, never decays: exponent 0). (0, 0, 0), the default, is constant steps: λ ≡ 0 is then A2C.
+
+    :param name: parameter name, used in the message
+    :param exponents: the three exponents, λ's first
+    :return: the exponents as floats
+    :raises TypeError: if not a sequence of three numbers
+    :raises ValueError: if one is outside [0, 1] or they increase
+    """
+    values = check_float_sequence(name, exponents, low=0.0, high=1.0)
+    if len(values) != 3:
+        raise ValueError(f"{name} must hold 3 exponents (λ, θ, ν), got {exponents!r}")
+    if not values[0] >= values[1] >= values[2]:
+        raise ValueError(
+            f"{name} must not increase from λ to ν (the speeds must keep critic >= ν >= θ >= λ), got {exponents!r}"
+        )
+    return tuple(values)
 
 
 class BudgetVecEnv(VecEnvWrapper):
     """
     The augmented MDP of the CVaR actor-critic: every observation gets the remaining cost budget x appended, and the
-    rewards become the augmented MDP's (negated) costs.
+    rewards become the augmented MDP's (negated) costs: the objective's plus the constraint's terminal cost.
 
-    With c_t the step's cost in the scaled units (``reward_scale`` times the negated reward, or times
+    With c_t the step's constraint cost in the scaled units (``reward_scale`` times the negated reward, or times
     ``info[cost_info_key]``): x_0 = ν at each episode start and x_{t+1} = (x_t − c_t)/γ, so that γ^T x_T = ν − D with
-    D = Σ_t γ^t c_t the episode's discounted cost. The reward of step t is −c_t, and the last step of an episode
-    also gets −γ λ (−x_T)⁺/(1 − α), the paper's terminal cost λ(−x_T)⁺/(1 − α) one step later: the discounted
-    return is then −(D + λ(D − ν)⁺/(1 − α)), the negated Lagrangian term of one episode. A time-limit truncation
+    D = Σ_t γ^t c_t the episode's discounted constraint cost. The reward of step t is the objective's, ``reward_scale``
+    times the env's reward r_t (J = −Σ_t γ^t r_t: the reward is kept when the constraint cost comes from an ``info``
+    key), and the last step of an episode also gets −γ λ (−x_T)⁺/(1 − α), the paper's terminal cost
+    λ(−x_T)⁺/(1 − α) one step later: the discounted return is then −(J + λ(D − ν)⁺/(1 − α)), the negated Lagrangian
+    term of one episode. (x grows as γ^−t while the budget is not spent: keep γ^−T times the costs within float32.) A time-limit truncation
     ends the episode like a termination (the cost bound is over the episode as played): ``TimeLimit.truncated`` is
     cleared so that SB3 does not bootstrap it.
 
@@ -121,11 +149,11 @@ class BudgetVecEnv(VecEnvWrapper):
             costs = -np.asarray(rewards, dtype=np.float64)
         else:
             costs = step_costs_from_info(infos, self.cost_info_key)
-        costs = self.reward_scale * costs  # c_t, scaled
+        costs = self.reward_scale * costs  # c_t, the constraint's cost, scaled
         self._cost += self._discount * costs
         self._discount *= self.gamma
         budget = (self.budget - costs) / self.gamma  # x_{t+1} = (x_t − c_t)/γ
-        shaped = -costs
+        shaped = self.reward_scale * np.asarray(rewards, dtype=np.float64)  # −(the objective's cost), scaled
         for env in np.flatnonzero(dones):
             # the terminal cost λ(−x_T)⁺/(1 − α) at T, one step after the last action: γ times it on that step
             excess = max(self._cost[env] - self._start_nu[env], 0.0)  # (D − ν)⁺ = γ^T (−x_T)⁺
@@ -143,7 +171,7 @@ class BudgetVecEnv(VecEnvWrapper):
         return self._augment(observations, self.budget), out_rewards, dones, infos  # type: ignore[arg-type]
 
 
-class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, A2C):
+class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, DivergenceGuardMixin, SpaceCheckMixin, A2C):
     """
     CVaR-constrained actor-critic (CVaR-AC): A2C on the augmented MDP (s, x) of a CVaR constraint, with the VaR
     estimate ν updated by a finite difference of the critic and the Lagrange multiplier λ by the episodes' tail.
@@ -153,52 +181,62 @@ class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceC
 
     Original implementation: not published
 
-    Problem: min_θ E[D] subject to CVaR_α(D) <= β, D = Σ_t γ^t c_t the episode cost (``-reward`` or
-    ``info[cost_info_key]``, times ``reward_scale``). The env is wrapped in :class:`BudgetVecEnv`: the policy and
-    the critic see (s, x), x_0 = ν, x' = (x − c)/γ, and the reward is −c plus, at an episode's end, minus the
-    terminal cost λ(−x_T)⁺/(1 − α). Every rollout of ``n_steps``, with k the update count:
+    Problem: min_θ E[J] subject to CVaR_α(D) <= β, J = −Σ_t γ^t r_t the objective cost and D = Σ_t γ^t c_t the
+    constraint cost (J itself, or the costs ``info[cost_info_key]``), both times ``reward_scale``. The env is wrapped
+    in :class:`BudgetVecEnv`: the policy and the critic see (s, x), x_0 = ν, x' = (x − c)/γ, and the reward is the
+    scaled r plus, at an episode's end, minus the terminal cost λ(−x_T)⁺/(1 − α). Every rollout of ``n_steps``,
+    with k the update count:
 
     - θ and the critic V(s, x): A2C's update on the augmented rewards (TD(``gae_lambda``) advantages: 0 is the
-      paper's TD(0) critic);
+      paper's TD(0) critic), θ's learning rate ζ_2(k) = ``learning_rate``/(1 + k/κ)^{p_2}, the critic's
+      ``learning_rate`` undecayed (the fastest timescale);
     - ν ← Γ_N[ν − ζ_3(k)(λ + (V_D(s_0, ν + Δ_k) − V_D(s_0, ν − Δ_k))/(2Δ_k))], V_D = −V the critic's cost, averaged
       over recent episode starts s_0 (in one dimension SPSA is this central difference); Δ_k = ``spsa_delta``/(1 +
       k/κ)^0.101;
     - λ ← Γ_Λ[λ + ζ_1(k)(ν − β + mean_j (D_j − ν)⁺/(1 − α))] over the episodes that ended in the rollout (the
       paper's per-step form, with the terminal indicator and 1/(1 − γ), estimates the same quantity); λ_max doubles
-      when λ reaches it. ζ_i(k) = c_i/(1 + k/κ)^{p_i} as in :class:`~sb3_robust.cvar_reinforce.CVaRReinforce`.
+      when λ reaches it. ζ_i(k) = c_i/(1 + k/κ)^{p_i} as in :class:`~sb3_robust.cvar_reinforce.CVaRReinforce`,
+      p = ``step_size_exponents`` in [0, 1], non-increasing (speeds critic >= ν >= θ >= λ). The default (0, 0, 0) is
+      constant steps; the paper's decaying steps, e.g. (0.65, 0.55, 0.51), are the option.
 
     Use :meth:`wrap_env` to evaluate the policy: it acts on (s, x), and x must follow the costs. With
-    ``lagrange_max=0`` (λ ≡ 0) and ``var_lr=0`` it is A2C on (s, ν) with the scaled rewards.
+    ``lagrange_max=0`` (λ ≡ 0: ν is not moved) and the default exponents it is A2C on (s, ν_0) with the scaled
+    rewards, update for update.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy is not supported: the state is a flat vector)
     :param env: The environment to learn from (if registered in Gym, can be str); flat Box observations
     :param learning_rate: The learning rate of θ and the critic (A2C's); it can be a function of the current
-        progress remaining (from 1 to 0); it decays further as ζ_2(k)
+        progress remaining (from 1 to 0); θ's decays further as ζ_2(k) when p_2 > 0, the critic's does not
     :param n_steps: The number of steps to run for each environment per update
     :param gamma: Discount factor
     :param gae_lambda: Factor for trade-off of bias vs variance for Generalized Advantage Estimator (0: TD(0), the
         paper's)
-    :param ent_coef: Entropy coefficient for the loss calculation
-    :param vf_coef: Value function coefficient for the loss calculation
+    :param ent_coef: Entropy coefficient for the loss calculation, in [0, 1e6]
+    :param vf_coef: Value function coefficient for the loss calculation, in [0, 1e6]
     :param max_grad_norm: The maximum value for the gradient clipping
-    :param rms_prop_eps: RMSProp epsilon. It stabilizes square root computation in denominator
-        of RMSProp update
-    :param use_rms_prop: Whether to use RMSprop (default) or Adam as optimizer
+    :param rms_prop_eps: RMSProp epsilon (> 0). It stabilizes square root computation in denominator
+        of RMSProp update; ``load(path, rms_prop_eps=...)`` sets it in the loaded optimizer
+    :param use_rms_prop: Whether to use RMSprop (default) or Adam as optimizer; ``load()`` refuses to change it
+        (the saved optimizer state is the other optimizer's)
     :param normalize_advantage: Whether to normalize or not the advantage
     :param confidence: α in (0, 1), the confidence level of the CVaR
     :param threshold: β, the bound on CVaR_α(D), in the env's cost units (required)
     :param cost_info_key: the ``info`` key holding each step's cost (None: the negated reward)
-    :param reward_scale: c > 0: the costs are scaled by c (β, ν's initial value and bounds too)
+    :param reward_scale: c in [1e-6, 1e6]: the rewards and costs are scaled by c (β, ν's initial value and bounds
+        too)
     :param lagrange_init: λ_0 >= 0
-    :param lagrange_max: the initial λ_max >= ``lagrange_init`` (it doubles whenever λ reaches it)
-    :param lagrange_lr: c_1, λ's step size at the first update
-    :param var_init: ν_0 in the env's cost units (None: 0)
-    :param var_lr: c_3, ν's step size at the first update (in the scaled cost units)
-    :param var_bounds: (low, high), ν's projection interval in the env's cost units (None: the range of the
-        episode costs seen so far)
-    :param step_size_exponents: (p_1, p_2, p_3), the decay exponents of λ's, θ's and ν's step sizes
+    :param lagrange_max: the initial λ_max in [``lagrange_init``, 1e6] (it doubles whenever λ reaches it, up to 1e6;
+        0 keeps λ ≡ 0)
+    :param lagrange_lr: c_1 in [0, 1e6], λ's step size at the first update
+    :param var_init: ν_0 in the env's cost units, |ν_0| <= 1e12 (None: 0)
+    :param var_lr: c_3 in [0, 1e6], ν's step size at the first update (in the scaled cost units)
+    :param var_bounds: (low, high), ν's projection interval in the env's cost units, within ±1e12 (None: the range
+        of the episode costs seen so far)
+    :param step_size_exponents: (p_1, p_2, p_3) in [0, 1], non-increasing: the decay exponents of λ's, θ's and ν's
+        step sizes ((0, 0, 0): constant steps, A2C's for θ)
     :param step_size_offset: κ > 0 of the step sizes ζ_i(k) = c_i/(1 + k/κ)^{p_i}
-    :param spsa_delta: Δ_0 > 0, the finite-difference half-width of the ν step at the first update (scaled units)
+    :param spsa_delta: Δ_0 in [1e-6, 1e6], the finite-difference half-width of the ν step at the first update
+        (scaled units)
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
@@ -259,7 +297,7 @@ class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceC
         var_init: float | None = None,
         var_lr: float = 0.1,
         var_bounds: tuple[float, float] | None = None,
-        step_size_exponents: tuple[float, float, float] = (0.65, 0.55, 0.51),
+        step_size_exponents: tuple[float, float, float] = (0.0, 0.0, 0.0),
         step_size_offset: float = 1.0,
         spsa_delta: float = 0.1,
         stats_window_size: int = 100,
@@ -272,6 +310,7 @@ class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceC
     ):
         arguments = locals()
         use_rms_prop = check_bool("use_rms_prop", use_rms_prop)
+        rms_prop_eps = check_float("rms_prop_eps", rms_prop_eps, 0.0, low_open=True)
         # (load() builds the model with the default arguments and no env first, then checks the saved values)
         checked = self._check_arguments({name: arguments[name] for name in self.checked_arguments}, _init_setup_model)
         if env is not None:
@@ -320,13 +359,13 @@ class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceC
         if checked["gamma"] == 0.0:
             raise ValueError("gamma must be in (0, 1] (the budget update divides by it), got 0.0")
         checked["gae_lambda"] = check_float("gae_lambda", args["gae_lambda"], 0.0, 1.0)
-        checked["ent_coef"] = check_float("ent_coef", args["ent_coef"], 0.0)
-        checked["vf_coef"] = check_float("vf_coef", args["vf_coef"], 0.0)
+        checked["ent_coef"] = check_rate("ent_coef", args["ent_coef"])
+        checked["vf_coef"] = check_rate("vf_coef", args["vf_coef"])
         checked["max_grad_norm"] = check_float("max_grad_norm", args["max_grad_norm"], 0.0, low_open=True)
         checked["normalize_advantage"] = check_bool("normalize_advantage", args["normalize_advantage"])
         checked["stats_window_size"] = check_int("stats_window_size", args["stats_window_size"], 1)
-        checked["spsa_delta"] = check_float("spsa_delta", args["spsa_delta"], 0.0, low_open=True)
-        checked.update(check_risk_arguments(args, "cvar", complete))
+        checked["spsa_delta"] = check_float("spsa_delta", args["spsa_delta"], *SPSA_DELTA_BOUNDS)
+        checked.update(check_risk_arguments(args, "cvar", complete, check_actor_critic_exponents))
         return checked
 
     @classmethod
@@ -342,7 +381,25 @@ class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceC
     def _setup_model(self) -> None:
         self._recheck_arguments()  # load() skips __init__: the saved values and the caller's overrides
         super()._setup_model()
+        self._split_optimizer()
         self._init_lagrangian()
+
+    def _split_optimizer(self) -> None:
+        """
+        A2C's optimizer with two parameter groups, θ's (group 0) and the critic's (group 1), so that θ's step can
+        decay (ζ_2) while the critic's does not. The optimizers are element-wise: with equal rates the updates are
+        A2C's, bit for bit.
+        """
+        policy = self.policy
+        critic_modules = [policy.mlp_extractor.value_net, policy.value_net]
+        if not policy.share_features_extractor:
+            critic_modules.append(policy.vf_features_extractor)
+        critic_ids = {id(parameter) for module in critic_modules for parameter in module.parameters()}
+        actor = [parameter for parameter in policy.parameters() if id(parameter) not in critic_ids]
+        critic = [parameter for parameter in policy.parameters() if id(parameter) in critic_ids]
+        policy.optimizer = policy.optimizer_class(
+            [{"params": actor}, {"params": critic}], lr=self.lr_schedule(1), **policy.optimizer_kwargs
+        )
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], ["lagrange_multiplier", "lagrange_multiplier_max", "nu"]
@@ -381,17 +438,45 @@ class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceC
         :param env: the new environment to run the loaded model on (can be None if you only need prediction)
         :param device: device on which the code should run
         :param custom_objects: dictionary of objects to replace upon loading, as in SB3
-        :param kwargs: extra arguments to change the model when loading (constructor arguments only)
+        :param kwargs: extra arguments to change the model when loading (constructor arguments only);
+            ``rms_prop_eps`` is set in the loaded RMSprop optimizer, ``use_rms_prop`` cannot change the optimizer
         :return: new model instance with loaded parameters
+        :raises ValueError: for ``use_rms_prop`` other than the saved optimizer's, or ``rms_prop_eps`` with Adam
         """
-        if env is not None and not isinstance(env, BudgetVecEnv):
+        use_rms_prop = kwargs.pop("use_rms_prop", None)
+        rms_prop_eps = kwargs.pop("rms_prop_eps", None)
+        if use_rms_prop is not None:
+            use_rms_prop = check_bool("use_rms_prop", use_rms_prop)
+        if rms_prop_eps is not None:
+            rms_prop_eps = check_float("rms_prop_eps", rms_prop_eps, 0.0, low_open=True)
+        wrap = env is not None and not isinstance(env, BudgetVecEnv)
+        if wrap or use_rms_prop is not None or rms_prop_eps is not None:
+            from sb3_robust.common.files import check_model_file
+
+            check_model_file(path, cls, custom_objects)  # one line for a damaged or foreign file, before reading it
             data, _, _ = load_from_zip_file(path, device=device, custom_objects=custom_objects, load_data=True)
-            settings = {
-                name: kwargs.get(name, (data or {}).get(name))
-                for name in ("gamma", "confidence", "reward_scale", "cost_info_key")
-            }
-            env = cls._budget_env(env, settings)
-        return super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+            data = data or {}
+            optimizer_class = (data.get("policy_kwargs") or {}).get("optimizer_class", th.optim.Adam)
+            saved_rms_prop = isinstance(optimizer_class, type) and issubclass(optimizer_class, th.optim.RMSprop)
+            if use_rms_prop is not None and use_rms_prop != saved_rms_prop:
+                raise ValueError(
+                    f"use_rms_prop cannot be changed by load() (the saved optimizer state is "
+                    f"{getattr(optimizer_class, '__name__', optimizer_class)}'s), got {use_rms_prop!r}"
+                )
+            if rms_prop_eps is not None and not saved_rms_prop:
+                raise ValueError(f"rms_prop_eps applies to RMSprop, the saved model uses Adam, got {rms_prop_eps!r}")
+            if wrap:
+                settings = {
+                    name: kwargs.get(name, data.get(name)) for name in ("gamma", "confidence", "reward_scale", "cost_info_key")
+                }
+                env = cls._budget_env(env, settings)
+        model = super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+        if rms_prop_eps is not None:  # after the saved optimizer state (and its eps) is restored
+            for group in model.policy.optimizer.param_groups:
+                group["eps"] = rms_prop_eps
+            model.policy.optimizer_kwargs["eps"] = rms_prop_eps
+            model.policy_kwargs.setdefault("optimizer_kwargs", {})["eps"] = rms_prop_eps
+        return model
 
     def collect_rollouts(self, env: VecEnv, callback: Any, rollout_buffer: Any, n_rollout_steps: int) -> bool:  # type: ignore[override]
         """
@@ -417,12 +502,14 @@ class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceC
             self.env.lagrange_multiplier = float(self.lagrange_multiplier)
 
     def _update_learning_rate(self, optimizers: Any) -> None:
-        # A2C's learning rate at the current progress, decayed as ζ_2(k) (θ and the critic share A2C's optimizer)
-        learning_rate = self._step_size(1, self.lr_schedule(self._current_progress_remaining))
+        # A2C's learning rate at the current progress: θ's decayed as ζ_2(k) (group 0), the critic's not (group 1)
+        critic_rate = self.lr_schedule(self._current_progress_remaining)
+        learning_rate = self._step_size(1, critic_rate)
         self.logger.record("train/learning_rate", learning_rate)
+        self.logger.record("train/critic_learning_rate", critic_rate)
         for optimizer in optimizers if isinstance(optimizers, list) else [optimizers]:
-            for group in optimizer.param_groups:
-                group["lr"] = learning_rate
+            for index, group in enumerate(optimizer.param_groups):
+                group["lr"] = critic_rate if index == 1 else learning_rate
 
     def _critic_cost(self, initial: np.ndarray, nu: float) -> float:
         """V_D(s_0, ν) = −V(s_0, x_0 = ν), averaged over the episode starts."""
@@ -446,7 +533,8 @@ class CVaRActorCritic(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceC
                 [low, high] if self._cost_range is None else [min(low, self._cost_range[0]), max(high, self._cost_range[1])]
             )
         bounds = self.var_bounds if self.var_bounds is not None else self._cost_range
-        if env.initial_observations and bounds is not None:
+        # λ ≡ 0 (λ_max = 0): the Lagrangian does not depend on ν, which is not moved (the model is A2C on (s, ν_0))
+        if env.initial_observations and bounds is not None and not self._multiplier_is_zero:
             # ∂_ν L ≈ λ + (V_D(s_0, ν + Δ) − V_D(s_0, ν − Δ))/(2Δ)
             initial = np.stack(env.initial_observations)
             delta = self.spsa_delta / (1.0 + k / self.step_size_offset) ** SPSA_DELTA_EXPONENT

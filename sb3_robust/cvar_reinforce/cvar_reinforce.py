@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import warnings
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -12,6 +13,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import obs_as_tensor, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_robust.common.callbacks import DivergenceGuardMixin
 from sb3_robust.common.checks import (
     CheckedLoadMixin,
     SpaceCheckMixin,
@@ -28,11 +30,13 @@ from sb3_robust.common.risk import (
     rockafellar_uryasev,
 )
 from sb3_robust.cvar_reinforce.buffers import EpisodeBatch, EpisodeBuffer
-from sb3_robust.cvar_reinforce.lagrangian import RISK_ARGUMENTS, LagrangianMixin, check_risk_arguments
+from sb3_robust.cvar_reinforce.lagrangian import RISK_ARGUMENTS, LagrangianMixin, check_rate, check_risk_arguments
 from sb3_robust.cvar_reinforce.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, ReinforcePolicy
 
 #: the values of ``constraint``
 CONSTRAINTS = ("cvar", "var", None)
+#: the values of ``var_step``: ν's step along ∂_ν L (the paper's) or along ∂_ν L / λ
+VAR_STEPS = ("lagrangian", "quantile")
 #: the ``info`` key whose value at an episode's last step says whether it ended in a crash (Random Barrier's)
 CRASH_INFO_KEY = "crash"
 
@@ -139,7 +143,9 @@ def leave_one_out_baseline(weights: th.Tensor) -> th.Tensor:
     return weights - (weights.sum() - weights) / (n - 1)
 
 
-class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceCheckMixin, OnPolicyAlgorithm):
+class CVaRReinforce(
+    AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, DivergenceGuardMixin, SpaceCheckMixin, OnPolicyAlgorithm
+):
     """
     CVaR-constrained policy gradient (CVaR-PG): episodic REINFORCE on the Lagrangian of a CVaR (or VaR) constraint
     on the episode cost, with the VaR estimate ν, the policy θ and the Lagrange multiplier λ updated on three
@@ -156,14 +162,18 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
     episodes, with k the update count:
 
     - θ ← Γ_Θ[θ − ζ_2(k) ∇_θ L],  ν ← Γ_N[ν − ζ_3(k) ∂_ν L],  λ ← Γ_Λ[λ + ζ_1(k) ∇_λ L] (simultaneously, from
-      ν_k, θ_k, λ_k; see :func:`cvar_lagrangian_terms` and :func:`var_lagrangian_terms`);
+      ν_k, θ_k, λ_k; see :func:`cvar_lagrangian_terms` and :func:`var_lagrangian_terms`); with
+      ``var_step="quantile"`` ν steps along ∂_ν L / λ = 1 − P̂(D >= ν)/(1 − α) instead (ours: the same fixed point,
+      the α-quantile of D, at a speed that does not depend on λ);
     - ζ_i(k) = c_i/(1 + k/κ)^{p_i}, c = (``lagrange_lr``, ``learning_rate``, ``var_lr``), p = ``step_size_exponents``,
       p_1 > p_2 > p_3 in (0.5, 1]: λ slowest, ν fastest; κ = ``step_size_offset`` (1: the paper's c_i/(k + 1)^{p_i});
     - Γ_Λ clips λ to [0, λ_max] and λ_max doubles whenever λ reaches it; Γ_N clips ν to ``var_bounds`` (default:
       the range of the costs seen so far); Γ_Θ clips every policy parameter to [−``policy_bound``, ``policy_bound``]
       when given.
 
-    ``constraint=None`` (or ``lagrange_max=0``) is risk-neutral REINFORCE on J: λ ≡ 0 and ν gets no gradient.
+    ``constraint=None`` (or ``lagrange_max=0``) is risk-neutral REINFORCE on J: λ ≡ 0 and ν is not moved.
+    A rollout is the first N episodes to start (an unbiased sample for any number of envs); ``learn()`` stops at
+    ``total_timesteps`` and drops a rollout that is not complete by then (warning when a call made no update).
     θ's step goes through the policy's optimizer (Adam by default; ``policy_kwargs=dict(optimizer_class=th.optim.SGD)``
     for the paper's plain gradient step), whose learning rate is set to ζ_2(k) before each update.
     See ``docs/modules/cvar_reinforce.md`` for the logged values and where we depart from the paper.
@@ -174,8 +184,8 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
         current progress remaining (from 1 to 0), which then multiplies the decay
     :param n_episodes_per_update: N, the complete episodes collected before each update
     :param gamma: Discount factor of the episode cost (the paper's CVaR results assume γ < 1; VaR allows γ = 1)
-    :param ent_coef: Entropy coefficient: θ's loss subtracts ``ent_coef`` times the mean entropy of π_θ over the
-        rollout's steps (0: none, the paper's; a small bonus keeps the policy exploring while λ grows)
+    :param ent_coef: Entropy coefficient in [0, 1e6]: θ's loss subtracts ``ent_coef`` times the mean entropy of π_θ
+        over the rollout's steps (0: none, the paper's; a small bonus keeps the policy exploring while λ grows)
     :param max_grad_norm: The maximum value for the gradient clipping of θ's step (None: no clipping, the paper's)
     :param constraint: ``"cvar"``, ``"var"`` or None (risk-neutral REINFORCE; the string ``"none"`` too)
     :param confidence: α in (0, 1), the confidence level of the VaR / CVaR
@@ -183,20 +193,26 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
         unless ``cost_info_key`` is given); required with a constraint
     :param cost_info_key: the ``info`` key holding each step's constraint cost (None: the cost is the negated reward,
         so D = J)
-    :param reward_scale: c > 0: the updates see rewards c·r and costs c·cost, and β, ν's initial value and bounds are
-        scaled with them (the report behind the Random Barrier world found the multiplier barely moves on unscaled
-        rewards); logged values are in the env's units
+    :param reward_scale: c in [1e-6, 1e6]: the updates see rewards c·r and costs c·cost, and β, ν's initial value
+        and bounds are scaled with them (the report behind the Random Barrier world found the multiplier barely moves
+        on unscaled rewards); logged values are in the env's units
     :param lagrange_init: λ_0 >= 0
-    :param lagrange_max: the initial λ_max >= ``lagrange_init`` (it doubles whenever λ reaches it; 0 keeps λ ≡ 0)
-    :param lagrange_lr: c_1, λ's step size at the first update
-    :param var_init: ν_0 in the env's cost units (None: the first batch's empirical VaR_α of D)
-    :param var_lr: c_3, ν's step size at the first update (in the scaled cost units)
-    :param var_bounds: (low, high), ν's projection interval in the env's cost units (None: the range of D seen so far)
+    :param lagrange_max: the initial λ_max in [``lagrange_init``, 1e6] (it doubles whenever λ reaches it, up to 1e6;
+        0 keeps λ ≡ 0)
+    :param lagrange_lr: c_1 in [0, 1e6], λ's step size at the first update
+    :param var_init: ν_0 in the env's cost units, |ν_0| <= 1e12 (None: the first batch's empirical VaR_α of D)
+    :param var_lr: c_3 in [0, 1e6], ν's step size at the first update (in the scaled cost units)
+    :param var_bounds: (low, high), ν's projection interval in the env's cost units, within ±1e12 (None: the range
+        of D seen so far)
     :param step_size_exponents: (p_1, p_2, p_3), the decay exponents of λ's, θ's and ν's step sizes
     :param step_size_offset: κ > 0: the step sizes are ζ_i(k) = c_i/(1 + k/κ)^{p_i} (κ = 1: the paper's
         c_i/(k + 1)^{p_i}; a larger κ keeps them near c_i for about κ updates, then they decay at the same rates)
     :param policy_bound: Γ_Θ: clip every policy parameter to [−bound, bound] after each step (None: no projection)
     :param baseline: subtract from each episode's weight the mean of the others' (unbiased; lowers the variance)
+    :param var_step: ν's step direction with the CVaR constraint: ``"lagrangian"`` ∂_ν L = λ(1 − P̂(D >= ν)/(1 − α)),
+        the paper's, whose speed grows with λ (and is 0 while λ = 0); ``"quantile"`` ∂_ν L / λ = 1 − P̂(D >= ν)/(1 − α),
+        the Rockafellar–Uryasev subgradient: the same fixed point (the α-quantile of D) at a speed set by ``var_lr``
+        alone, so ν stays the fastest timescale whatever λ does
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
@@ -226,6 +242,7 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
         *RISK_ARGUMENTS,
         "policy_bound",
         "baseline",
+        "var_step",
         "stats_window_size",
         "tensorboard_log",
         "policy_kwargs",
@@ -259,6 +276,7 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
         step_size_offset: float = 1.0,
         policy_bound: float | None = None,
         baseline: bool = False,
+        var_step: str = "lagrangian",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -298,6 +316,7 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
         # whether ν has its initial value yet, the range of the constraint costs seen (Γ_N's default interval)
         self._nu_initialised = var_init is not None
         self._cost_range: list[float] | None = None
+        self._episodes_left = 0  # episodes of the rollout still to end when learn() stopped it (for its warning)
         if _init_setup_model:
             self._setup_model()
 
@@ -315,7 +334,7 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
             {name: args[name] for name in ("learning_rate", "gamma", "verbose", "seed", "policy_kwargs", "tensorboard_log")}
         )
         checked["stats_window_size"] = check_int("stats_window_size", args["stats_window_size"], 1)
-        checked["ent_coef"] = check_float("ent_coef", args["ent_coef"], 0.0)
+        checked["ent_coef"] = check_rate("ent_coef", args["ent_coef"])
         baseline = checked["baseline"] = check_bool("baseline", args["baseline"])
         checked["n_episodes_per_update"] = check_int(
             "n_episodes_per_update", args["n_episodes_per_update"], 2 if baseline else 1
@@ -327,11 +346,14 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
         constraint = checked["constraint"] = check_choice(
             "constraint", None if constraint == "none" else constraint, CONSTRAINTS
         )
+        checked["var_step"] = check_choice("var_step", args["var_step"], VAR_STEPS)
         checked.update(check_risk_arguments(args, constraint, complete))
         return checked
 
     def _setup_model(self) -> None:
         self._recheck_arguments()  # load() skips __init__: the saved values and the caller's overrides
+        if not hasattr(self, "_episodes_left"):  # a file saved before it existed
+            self._episodes_left = 0
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         self.policy = self.policy_class(  # type: ignore[assignment]
@@ -363,18 +385,22 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
         n_rollout_steps: int,
     ) -> bool:
         """
-        Collect ``n_episodes_per_update`` complete episodes with the current policy (OnPolicyAlgorithm's
-        ``collect_rollouts``, whose fixed step count is replaced by a count of whole episodes).
+        Collect the first ``n_episodes_per_update`` episodes to start, all played to their end, with the current
+        policy (OnPolicyAlgorithm's ``collect_rollouts``, whose fixed step count is replaced by a count of whole
+        episodes).
 
-        With several envs the episodes that are still running when the N-th one ends are not used, and every env
-        starts a fresh episode at the next collection: each episode is played by one policy θ_k from its first step.
+        With several envs the episodes that start after the N-th one are played but not used (keeping the first N
+        to *end* instead would over-sample the short ones), and every env starts a fresh episode at the next
+        collection: each episode is played by one policy θ_k from its first step. The collection stops, unused, when
+        ``learn()``'s ``total_timesteps`` is reached first (an env whose episodes never end cannot hang it).
 
         :param env: The training environment
         :param callback: Callback that will be called at each step
             (and at the beginning and end of the rollout)
         :param rollout_buffer: Buffer to fill with episodes
         :param n_rollout_steps: unused (OnPolicyAlgorithm.learn passes ``n_steps``)
-        :return: True if the episodes were collected, False if the callback stopped the rollout
+        :return: True if the episodes were collected, False if the callback stopped the rollout or the budget
+            of ``learn()`` ran out first
         """
         self.policy.set_training_mode(False)
         if self._last_obs is None or rollout_buffer.has_open_steps:
@@ -401,6 +427,10 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
             rollout_buffer.add(self._last_obs, actions, rewards, self._step_costs(rewards, infos), dones, infos)  # type: ignore[arg-type]
             self._last_obs = new_obs  # type: ignore[assignment]
             self._last_episode_starts = dones
+            if self.num_timesteps >= self._total_timesteps and not rollout_buffer.full:
+                # learn()'s budget is spent before the N episodes ended: no update on a partial (biased) batch
+                self._episodes_left = rollout_buffer.n_episodes - len(rollout_buffer.complete)
+                return False
 
         crashed = np.array(rollout_buffer.crashed)
         if not np.isnan(crashed).all():
@@ -439,7 +469,9 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
         self._cost_range = (
             [low, high] if self._cost_range is None else [min(low, self._cost_range[0]), max(high, self._cost_range[1])]
         )
-        if not self._nu_initialised:
+        # ν is used by the CVaR constraint only, and not at all while λ ≡ 0 (no constraint, or λ_max = 0)
+        uses_nu = self.constraint == "cvar" and not self._multiplier_is_zero
+        if uses_nu and not self._nu_initialised:
             # ν_0: the first batch's empirical VaR_α of D [ours: the paper leaves ν_0 free]
             self.nu.fill_(empirical_var(env_costs, alpha))
             self._nu_initialised = True
@@ -469,9 +501,15 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
                 for parameter in self.policy.parameters():
                     parameter.clamp_(-self.policy_bound, self.policy_bound)
 
+        if uses_nu:
+            # ν_{k+1} = Γ_N[ν_k − ζ_3(k) ∂_ν L], from ν_k and λ_k; "quantile": ∂_ν L / λ = 1 − P̂(D >= ν)/(1 − α)
+            nu_gradient = terms.nu_gradient
+            if self.var_step == "quantile":
+                nu_gradient = 1.0 - (constraint_costs >= nu).to(th.float64).mean().item() / (1.0 - alpha)
+            self._update_nu(nu_gradient, self.var_bounds if self.var_bounds is not None else self._cost_range)
+            self.logger.record("train/nu_gradient", nu_gradient)
         if self.constraint is not None:
-            # ν_{k+1} = Γ_N[ν_k − ζ_3(k) ∂_ν L] and λ_{k+1} = Γ_Λ[λ_k + ζ_1(k) ∇_λ L], from ν_k and λ_k
-            self._update_nu(terms.nu_gradient, self.var_bounds if self.var_bounds is not None else self._cost_range)
+            # λ_{k+1} = Γ_Λ[λ_k + ζ_1(k) ∇_λ L], from ν_k
             self._update_lagrange_multiplier(terms.lagrange_gradient)
 
         self._n_updates += 1
@@ -509,8 +547,8 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
         """
         Return a trained model.
 
-        :param total_timesteps: The total number of samples (env steps) to train on (the last collection finishes its
-            episodes, so the count may end past it)
+        :param total_timesteps: The total number of samples (env steps) to train on: a collection still incomplete
+            when it is reached is stopped and not used (a warning says so when this call made no update at all)
         :param callback: callback(s) called at every step with state of the algorithm.
         :param log_interval: The number of updates (of N episodes each) between two logs
         :param tb_log_name: the name of the run for TensorBoard logging
@@ -518,7 +556,9 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
         :param progress_bar: Display a progress bar using tqdm and rich.
         :return: the trained model
         """
-        return super().learn(
+        n_updates = self._n_updates
+        self._episodes_left = 0
+        super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
             log_interval=log_interval,
@@ -526,6 +566,16 @@ class CVaRReinforce(AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, SpaceChe
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+        if self._n_updates == n_updates and self._episodes_left:
+            ended = self.n_episodes_per_update - self._episodes_left
+            warnings.warn(
+                f"{type(self).__name__}.learn(total_timesteps={total_timesteps}) made no update: only {ended} of "
+                f"n_episodes_per_update={self.n_episodes_per_update} episodes ended within the budget (an update "
+                "needs whole episodes; give an env whose episodes never end a time limit, e.g. gymnasium's TimeLimit)",
+                UserWarning,
+                stacklevel=2,
+            )
+        return self
 
 
 __all__ = [

@@ -9,6 +9,8 @@ from typing import Any
 
 import torch as th
 
+from collections.abc import Callable
+
 from sb3_robust.common.checks import ATTRIBUTE_NAMES, check_float, check_interval, check_str
 from sb3_robust.common.risk import check_step_size_exponents, project, step_size
 
@@ -29,22 +31,53 @@ RISK_ARGUMENTS = (
 )
 #: the measure each constraint bounds, for messages
 MEASURES = {"cvar": "CVaR", "var": "VaR"}
+#: float32 safety: the bounds of ``reward_scale`` (c), so that c times a cost of up to 1e12 and the products below
+#: stay far inside float32's range (3.4e38) in the policy's loss and in the augmented observations
+REWARD_SCALE_BOUNDS = (1e-6, 1e6)
+#: the largest λ_max (``lagrange_max``; λ_max doubles whenever λ reaches it, up to this cap)
+LAGRANGE_CAP = 1e6
+#: the largest step-size constant c_i (``lagrange_lr``, ``var_lr``) and coefficient (``ent_coef``, ``vf_coef``)
+RATE_CAP = 1e6
+#: the largest magnitude of a cost level in the env's units (``threshold``, ``var_init``, ``var_bounds``)
+COST_CAP = 1e12
 
 
-def check_risk_arguments(args: dict[str, Any], constraint: str | None, complete: bool = True) -> dict[str, Any]:
+def check_rate(name: str, value: object) -> float:
+    """A non-negative step-size constant or loss coefficient, at most :data:`RATE_CAP` (float32 safety)."""
+    return check_float(name, value, 0.0, RATE_CAP)
+
+
+def check_risk_arguments(
+    args: dict[str, Any],
+    constraint: str | None,
+    complete: bool = True,
+    check_exponents: Callable[[str, Any], tuple[float, ...]] = check_step_size_exponents,
+) -> dict[str, Any]:
     """
     Check the risk constraint's arguments (the names of :data:`RISK_ARGUMENTS`).
+
+    Every scale, budget and step size has float32-safe bounds: ``reward_scale`` in :data:`REWARD_SCALE_BOUNDS`,
+    ``lagrange_max`` <= :data:`LAGRANGE_CAP`, ``lagrange_lr`` and ``var_lr`` <= :data:`RATE_CAP`, and the cost levels
+    (``threshold``, ``var_init``, ``var_bounds``) within ±:data:`COST_CAP`.
 
     :param args: argument name → value
     :param constraint: ``"cvar"``, ``"var"`` or None (already checked)
     :param complete: whether these are the final values (False while ``load()`` builds the model from the
         defaults): then a constraint needs a threshold
+    :param check_exponents: the check of ``step_size_exponents`` (the algorithm's timescale rule)
     :return: the checked values, converted to plain Python types
     :raises TypeError: for a value of the wrong kind
     :raises ValueError: for a value out of range, or a constraint without a threshold
     """
     checked: dict[str, Any] = {}
-    optional = {"var_init": check_float, "var_bounds": check_interval, "cost_info_key": check_str, "threshold": check_float}
+
+    def cost_level(name: str, value: Any) -> float:
+        return check_float(name, value, -COST_CAP, COST_CAP)
+
+    def cost_interval(name: str, value: Any) -> tuple[float, float]:
+        return check_interval(name, value, -COST_CAP, COST_CAP)
+
+    optional = {"var_init": cost_level, "var_bounds": cost_interval, "cost_info_key": check_str, "threshold": cost_level}
     for name, check in optional.items():
         checked[name] = None if args[name] is None else check(name, args[name])
     if complete and constraint is not None and checked["threshold"] is None:
@@ -52,12 +85,12 @@ def check_risk_arguments(args: dict[str, Any], constraint: str | None, complete:
             f"threshold (β, the bound on the {MEASURES[constraint]}) is required with constraint={constraint!r}, got None"
         )
     checked["confidence"] = check_float("confidence", args["confidence"], 0.0, 1.0, low_open=True, high_open=True)
-    checked["reward_scale"] = check_float("reward_scale", args["reward_scale"], 0.0, low_open=True)
-    lagrange_max = checked["lagrange_max"] = check_float("lagrange_max", args["lagrange_max"], 0.0)
+    checked["reward_scale"] = check_float("reward_scale", args["reward_scale"], *REWARD_SCALE_BOUNDS)
+    lagrange_max = checked["lagrange_max"] = check_float("lagrange_max", args["lagrange_max"], 0.0, LAGRANGE_CAP)
     checked["lagrange_init"] = check_float("lagrange_init", args["lagrange_init"], 0.0, lagrange_max)
-    checked["lagrange_lr"] = check_float("lagrange_lr", args["lagrange_lr"], 0.0)
-    checked["var_lr"] = check_float("var_lr", args["var_lr"], 0.0)
-    checked["step_size_exponents"] = check_step_size_exponents("step_size_exponents", args["step_size_exponents"])
+    checked["lagrange_lr"] = check_rate("lagrange_lr", args["lagrange_lr"])
+    checked["var_lr"] = check_rate("var_lr", args["var_lr"])
+    checked["step_size_exponents"] = check_exponents("step_size_exponents", args["step_size_exponents"])
     checked["step_size_offset"] = check_float("step_size_offset", args["step_size_offset"], 0.0, low_open=True)
     var_init, bounds = checked["var_init"], checked["var_bounds"]
     if var_init is not None and bounds is not None and not bounds[0] <= var_init <= bounds[1]:
@@ -113,6 +146,47 @@ class LagrangianMixin:
         self.lagrange_multiplier_max = th.tensor(self.lagrange_max, dtype=th.float64, device=device)  # type: ignore[attr-defined]
         self.nu = th.tensor(0.0 if self.var_init is None else self.var_init, dtype=th.float64, device=device)  # type: ignore[attr-defined]
 
+    @property
+    def _multiplier_is_zero(self) -> bool:
+        """λ ≡ 0: no constraint, or λ_max = 0 (λ_max only doubles from a positive value): ν then gets no step."""
+        return getattr(self, "constraint", "cvar") is None or float(self.lagrange_multiplier_max) == 0.0
+
+    @classmethod
+    def load(cls, path: Any, env: Any = None, device: Any = "auto", custom_objects: Any = None, **kwargs: Any) -> Any:
+        """
+        Load the model from a zip file (SB3's ``load``). An override of ``lagrange_max``, ``lagrange_init``,
+        ``var_init`` or ``var_bounds`` takes effect on the saved λ_max, λ and ν (SB3 would restore the saved tensors
+        over it): λ_max = ``lagrange_max`` (λ clipped to it), λ = ``lagrange_init``, ν = ``var_init`` (None:
+        CVaRReinforce takes the next batch's VaR), ν projected onto ``var_bounds``.
+
+        :param path: path to the file (or a file-like) where to load the agent from
+        :param env: the new environment to run the loaded model on (can be None if you only need prediction)
+        :param device: device on which the code should run
+        :param custom_objects: dictionary of objects to replace upon loading, as in SB3
+        :param kwargs: extra arguments to change the model when loading (constructor arguments only)
+        :return: new model instance with loaded parameters
+        """
+        model = super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)  # type: ignore[misc]
+        model._apply_risk_overrides(kwargs)
+        return model
+
+    def _apply_risk_overrides(self, overrides: dict[str, Any]) -> None:
+        """Set the saved λ_max, λ and ν to the ``load()`` overrides (already checked by ``_setup_model``)."""
+        if "lagrange_max" in overrides:
+            self.lagrange_multiplier_max.fill_(self.lagrange_max)  # type: ignore[attr-defined]
+            self.lagrange_multiplier.clamp_(0.0, self.lagrange_max)  # type: ignore[attr-defined]
+        if "lagrange_init" in overrides:
+            constrained = getattr(self, "constraint", "cvar") is not None
+            self.lagrange_multiplier.fill_(self.lagrange_init if constrained else 0.0)  # type: ignore[attr-defined]
+        if "var_init" in overrides:
+            var_init = self.var_init  # type: ignore[attr-defined]
+            self.nu.fill_(0.0 if var_init is None else var_init)
+            if hasattr(self, "_nu_initialised"):
+                self._nu_initialised = var_init is not None
+        bounds = self.var_bounds  # type: ignore[attr-defined]
+        if "var_bounds" in overrides and bounds is not None:
+            self.nu.fill_(project(float(self.nu), bounds))
+
     def _step_size(self, which: int, scale: float, iteration: int | None = None) -> float:
         """ζ_i(k) = scale / (1 + k/κ)^{p_i}; ``which`` 0: λ, 1: θ, 2: ν; k the update count unless ``iteration``."""
         k = self._n_updates if iteration is None else iteration
@@ -133,7 +207,7 @@ class LagrangianMixin:
     def _update_lagrange_multiplier(self, lagrange_gradient: float, iteration: int | None = None) -> None:
         """
         λ_{k+1} = Γ_Λ[λ_k + ζ_1(k) ∇_λ L], Γ_Λ the clip to [0, λ_max]: λ rises while the constraint is violated
-        (∇_λ L > 0); when λ reaches λ_max, λ_max doubles [seed 002].
+        (∇_λ L > 0); when λ reaches λ_max, λ_max doubles [seed 002], up to :data:`LAGRANGE_CAP` (float32 safety).
 
         :param lagrange_gradient: ∇_λ L, the constraint's estimated violation (in the scaled units)
         :param iteration: k (None: the update count)
@@ -142,8 +216,18 @@ class LagrangianMixin:
         step = self._step_size(0, self.lagrange_lr, iteration)  # type: ignore[attr-defined]
         new_lagrange = project(float(self.lagrange_multiplier) + step * lagrange_gradient, (0.0, lagrange_max))
         if lagrange_max > 0.0 and new_lagrange >= lagrange_max:
-            self.lagrange_multiplier_max.fill_(2.0 * lagrange_max)
+            self.lagrange_multiplier_max.fill_(min(2.0 * lagrange_max, max(LAGRANGE_CAP, lagrange_max)))
         self.lagrange_multiplier.fill_(new_lagrange)
 
 
-__all__ = ["MEASURES", "RISK_ARGUMENTS", "LagrangianMixin", "check_risk_arguments"]
+__all__ = [
+    "COST_CAP",
+    "LAGRANGE_CAP",
+    "MEASURES",
+    "RATE_CAP",
+    "REWARD_SCALE_BOUNDS",
+    "RISK_ARGUMENTS",
+    "LagrangianMixin",
+    "check_rate",
+    "check_risk_arguments",
+]

@@ -15,14 +15,16 @@ import pytest
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import DQN, HerReplayBuffer
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import BitFlippingEnv, FakeImageEnv
 from stable_baselines3.common.logger import configure
 from torch.nn import functional as F
 
 from sb3_robust import RobustDQN
+from sb3_robust.common.callbacks import DivergenceError
 from sb3_robust.robust_dqn import WorstFractionReplayBuffer, adversary_reward
+from sb3_robust.robust_dqn import robust_dqn as robust_dqn_module
 from sb3_robust.robust_dqn.buffers import n_admitted, worst_episodes
 from sb3_robust.robust_dqn.policies import DuelingQNetwork
 from sb3_robust.wrappers import ParameterRandomizationWrapper
@@ -502,9 +504,18 @@ CONSTRUCTOR_CASES = [
     (dict(loss_alpha=NAN), ValueError, "loss_alpha"),
     (dict(loss_alpha="2"), TypeError, "loss_alpha"),
     (dict(loss_alpha=True), TypeError, "loss_alpha"),
+    (dict(loss_alpha=float("inf")), ValueError, r"loss_alpha must be in \[-inf, 2\].*got inf"),
+    (dict(loss_alpha=2.5), ValueError, r"loss_alpha must be in \[-inf, 2\]"),
     (dict(loss_scale=0.0), ValueError, "loss_scale"),
     (dict(loss_scale=-1.0), ValueError, "loss_scale"),
     (dict(loss_scale=float("inf")), ValueError, "loss_scale"),
+    # float32 bounds: each of these used to pass and train to NaN (or overflow)
+    (dict(loss_scale=1e-30), ValueError, r"loss_scale must be in \[0.0001, 10000\], got 1e-30"),
+    (dict(loss_scale=1e30), ValueError, "loss_scale"),
+    (dict(adversary_budget=1e30), ValueError, r"adversary_budget must be in \[0, 1000\], got 1e\+30"),
+    (dict(attenuation=1e300), ValueError, r"attenuation must be in \[0, 1000\], got 1e\+300"),
+    (dict(adversary_temperature=1e-30), ValueError, r"adversary_temperature must be in \[0.001, 1000\]"),
+    (dict(adversary_temperature=1e30), ValueError, "adversary_temperature"),
     (dict(adversary_budget=-0.1), ValueError, "adversary_budget"),
     (dict(adversary_budget=NAN), ValueError, "adversary_budget"),
     (dict(adversary_budget="0.1"), TypeError, "adversary_budget"),
@@ -534,6 +545,7 @@ CONSTRUCTOR_CASES = [
     (dict(policy_kwargs=dict(dueling="yes")), TypeError, "dueling"),
     (dict(policy_kwargs=dict(adversary_net_arch="64")), TypeError, "adversary_net_arch"),
     (dict(policy_kwargs=dict(adversary_net_arch=[0])), ValueError, "adversary_net_arch"),
+    (dict(policy_kwargs=dict(net_arch=[16, 0])), ValueError, r"net_arch.*got 0"),
     (dict(tau=0.0), ValueError, "tau"),
     (dict(batch_size=0), ValueError, "batch_size"),
 ]
@@ -563,6 +575,59 @@ def test_good_values_pass() -> None:
     assert model._n_updates > 0 and type(model.protagonist_steps) is int and model.loss_alpha == -math.inf
 
 
+_BOUNDS = dict(protagonist_steps=1, adversary_steps=1)
+BOUND_CASES = [
+    # the largest gradients: ½·(x/c)² at the smallest c, the largest budget and cost, the sharpest softmax
+    dict(
+        loss_alpha=2.0,
+        loss_scale=robust_dqn_module.LOSS_SCALE_RANGE[0],
+        adversary_budget=robust_dqn_module.ADVERSARY_BUDGET_MAX,
+        attenuation=robust_dqn_module.ATTENUATION_MAX,
+        adversary_temperature=robust_dqn_module.TEMPERATURE_RANGE[0],
+    ),
+    # the other ends: the largest c and T, Welsch's α = −inf
+    dict(
+        loss_alpha=-math.inf,
+        loss_scale=robust_dqn_module.LOSS_SCALE_RANGE[1],
+        adversary_budget=robust_dqn_module.ADVERSARY_BUDGET_MAX,
+        attenuation=0.0,
+        adversary_temperature=robust_dqn_module.TEMPERATURE_RANGE[1],
+    ),
+]
+
+
+@pytest.mark.parametrize("kwargs", BOUND_CASES, ids=["small-scales", "large-scales"])
+def test_trains_finite_at_the_bounds(kwargs: dict[str, Any]) -> None:
+    """Every positive scale at its bound: both players train (the guard is on) and every weight stays finite."""
+    model = RobustDQN("MlpPolicy", "CartPole-v1", seed=0, train_freq=1, **TINY, **_BOUNDS, **kwargs)
+    model.learn(110)
+    assert model._n_updates == 60
+    assert all(th.isfinite(param).all() for param in model.policy.parameters())
+
+
+class _NaNRewardAt(gym.Wrapper):
+    """A NaN reward at the env's ``at``-th step."""
+
+    def __init__(self, env: gym.Env, at: int) -> None:
+        super().__init__(env)
+        self.at, self.steps = at, 0
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        return obs, float("nan") if self.steps == self.at else reward, terminated, truncated, info
+
+
+def test_nan_reward_stops_learn_without_asking() -> None:
+    """The divergence guard is on by default: a NaN reward stops learn() (no callback given) before it is trained on."""
+    env = _NaNRewardAt(gym.make("CartPole-v1"), at=120)
+    model = RobustDQN("MlpPolicy", env, seed=0, train_freq=1, **TINY, **ADVERSARY)
+    with pytest.raises(DivergenceError, match=r"reward .* is nan") as info:
+        model.learn(300)
+    assert info.value.quantity == "reward" and model._n_updates > 0
+    assert all(th.isfinite(param).all() for param in model.policy.parameters())
+
+
 LOAD_CASES = [
     (dict(loss_scale=0.0), ValueError, "loss_scale"),
     (dict(adversary_budget=-1.0), ValueError, "adversary_budget"),
@@ -582,6 +647,8 @@ LOAD_CASES = [
     (dict(exploration_final_eps=2.0), ValueError, "exploration_final_eps"),
     (dict(max_grad_norm="10"), TypeError, "max_grad_norm"),
     (dict(alpah=0.3), TypeError, "alpah"),
+    (dict(loss_scale=1e-30), ValueError, "loss_scale"),
+    (dict(attenuation=1e300), ValueError, "attenuation"),
 ]
 
 
@@ -614,6 +681,19 @@ def test_load_overrides_apply(saved: dict[str, Any]) -> None:
     assert isinstance(model.replay_buffer, WorstFractionReplayBuffer) and model.loss_alpha == 0.0
     back = RobustDQN.load(saved["plain"], env=gym.make("CartPole-v1"), worst_fraction=1.0)
     assert type(back.replay_buffer) is ReplayBuffer
+
+
+def test_load_n_steps_and_gamma_reach_the_buffer(saved: dict[str, Any], tmp_path) -> None:
+    """SB3 saves the buffer class it picked (and the n-step buffer's n and γ): load() overrides pick it again."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # SB3's "n_steps is ignored because a custom replay_buffer_class"
+        model = RobustDQN.load(saved["plain"], env=gym.make("CartPole-v1"), n_steps=3)
+    assert type(model.replay_buffer) is NStepReplayBuffer and model.replay_buffer.n_steps == 3
+    model.save(tmp_path / "n_step.zip")
+    model = RobustDQN.load(tmp_path / "n_step.zip", env=gym.make("CartPole-v1"), gamma=0.5)
+    assert (model.replay_buffer.n_steps, model.replay_buffer.gamma) == (3, 0.5)
+    model = RobustDQN.load(tmp_path / "n_step.zip", env=gym.make("CartPole-v1"), n_steps=1)
+    assert type(model.replay_buffer) is ReplayBuffer
 
 
 # ------------------------------------------------------------------------------------------------- the evaluator

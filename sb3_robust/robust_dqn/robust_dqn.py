@@ -4,13 +4,14 @@ from typing import Any, ClassVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 from stable_baselines3.dqn.dqn import DQN
 from torch.nn import functional as F
 
+from sb3_robust.common.callbacks import DivergenceGuardMixin
 from sb3_robust.common.checks import (
     OFF_POLICY_ARGUMENTS,
     CheckedLoadMixin,
@@ -67,6 +68,16 @@ _CHECKED_ARGUMENTS = (
 )
 
 
+#: Bounds of the positive scales, so that training stays inside float32's range: Barron's z = (x/c)² and its
+#: gradient x/c² (c = loss_scale), the disturbance cost γ_H²·wᵀw (γ_H = attenuation, ‖w‖∞ ≤ ε_w = adversary_budget) and
+#: the softmax logits Q/T (T = adversary_temperature). ``tests/test_robust_dqn.py::test_trains_finite_at_the_bounds``
+#: trains at every bound.
+LOSS_SCALE_RANGE = (1e-4, 1e4)
+ADVERSARY_BUDGET_MAX = 1e3
+ATTENUATION_MAX = 1e3
+TEMPERATURE_RANGE = (1e-3, 1e3)
+
+
 def adversary_reward(reward: th.Tensor, perturbation: th.Tensor, attenuation: float) -> th.Tensor:
     """
     The adversary's reward in the seed's zero-sum bookkeeping: r₂ = −(r₁ + r_w), r_w = γ_H²·wᵀw, so that
@@ -81,7 +92,9 @@ def adversary_reward(reward: th.Tensor, perturbation: th.Tensor, attenuation: fl
     return -(reward + disturbance.reshape(reward.shape))
 
 
-class RobustDQN(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, SpaceCheckMixin, DQN):
+class RobustDQN(
+    AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, DivergenceGuardMixin, SpaceCheckMixin, DQN
+):
     """
     Robust Deep Q-Network (RobustDQN): a dueling double DQN trained with Barron's general robust loss against a
     learned observation adversary (RARL-style alternating phases, H∞ disturbance cost), optionally on the worst
@@ -126,14 +139,15 @@ class RobustDQN(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, Ch
     :param max_grad_norm: The maximum value for the gradient clipping (of each player's update)
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
-    :param loss_alpha: α of Barron's loss ρ(x, α, c) on the TD error: 2 is ½·L2, 1 pseudo-Huber, 0 Cauchy,
-        −2 Geman-McClure, ``-inf`` Welsch
-    :param loss_scale: c > 0 of Barron's loss (the TD error's scale where the loss bends)
-    :param adversary_budget: ε_w ≥ 0, the bound of the observation perturbation (‖w‖∞ ≤ ε_w, in the units of
-        the observations the policy sees); 0 switches the adversary off
-    :param attenuation: γ_H ≥ 0, the H∞ attenuation level: the adversary pays r_w = γ_H²·wᵀw
-    :param adversary_temperature: T > 0 of the softmax over Q(s + w, ·) that makes the protagonist's greedy choice
-        differentiable in the adversary's loss
+    :param loss_alpha: α ∈ [−inf, 2] of Barron's loss ρ(x, α, c) on the TD error: 2 is ½·L2, 1 pseudo-Huber,
+        0 Cauchy, −2 Geman-McClure, ``-inf`` Welsch (above 2 the loss grows faster than L2: refused)
+    :param loss_scale: c ∈ [1e-4, 1e4] of Barron's loss (the TD error's scale where the loss bends; the bounds keep
+        (x/c)² and its gradient x/c² inside float32)
+    :param adversary_budget: ε_w ∈ [0, 1e3], the bound of the observation perturbation (‖w‖∞ ≤ ε_w, in the units
+        of the observations the policy sees); 0 switches the adversary off
+    :param attenuation: γ_H ∈ [0, 1e3], the H∞ attenuation level: the adversary pays r_w = γ_H²·wᵀw
+    :param adversary_temperature: T ∈ [1e-3, 1e3] of the softmax over Q(s + w, ·) that makes the protagonist's
+        greedy choice differentiable in the adversary's loss
     :param protagonist_steps: gradient steps of a protagonist phase (the adversary frozen)
     :param adversary_steps: gradient steps of an adversary phase (the protagonist frozen)
     :param adversary_learning_rate: learning rate (or schedule) of the adversary; ``None`` uses ``learning_rate``
@@ -224,6 +238,8 @@ class RobustDQN(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, Ch
             _init_setup_model=False,
         )
         self.__dict__.update({name: checked[name] for name in _OWN_ARGUMENTS})
+        # Whether the replay buffer is chosen for the user (from n_steps and worst_fraction): chosen again after load()
+        self._auto_replay_buffer = replay_buffer_class is None
         # The adversary network exists when the model is created with a budget (load() keeps the saved choice)
         self.policy_kwargs = {**self.policy_kwargs, "adversary": self.adversary_budget > 0}
         if _init_setup_model:
@@ -255,16 +271,22 @@ class RobustDQN(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, Ch
             stats_window_size=check_int("stats_window_size", args["stats_window_size"], 1),
         )
         loss_alpha = args["loss_alpha"]
-        # α = ±inf are the limits of Barron's family (−inf: Welsch): allowed; NaN and non-numbers are not
+        # α = −inf is the limit of Barron's family (Welsch): allowed; NaN and non-numbers are not. α > 2 grows faster
+        # than ½·(x/c)² (α = +inf as exp(½(x/c)²), which overflows float32 from |x/c| ≈ 13): not a robust TD loss
         if not (isinstance(loss_alpha, (float, np.floating)) and np.isinf(loss_alpha)):
             loss_alpha = check_float("loss_alpha", loss_alpha)
+        if loss_alpha > 2.0:
+            raise ValueError(
+                f"loss_alpha must be in [-inf, 2] (above 2 Barron's loss grows faster than L2 and overflows float32 on "
+                f"large TD errors), got {args['loss_alpha']!r}"
+            )
         worst_fraction, worst_fraction_episodes = check_worst_fraction(args["worst_fraction"], args["worst_fraction_episodes"])
         own = dict(
             loss_alpha=float(loss_alpha),
-            loss_scale=check_float("loss_scale", args["loss_scale"], 0.0, low_open=True),
-            adversary_budget=check_float("adversary_budget", args["adversary_budget"], 0.0),
-            attenuation=check_float("attenuation", args["attenuation"], 0.0),
-            adversary_temperature=check_float("adversary_temperature", args["adversary_temperature"], 0.0, low_open=True),
+            loss_scale=check_float("loss_scale", args["loss_scale"], *LOSS_SCALE_RANGE),
+            adversary_budget=check_float("adversary_budget", args["adversary_budget"], 0.0, ADVERSARY_BUDGET_MAX),
+            attenuation=check_float("attenuation", args["attenuation"], 0.0, ATTENUATION_MAX),
+            adversary_temperature=check_float("adversary_temperature", args["adversary_temperature"], *TEMPERATURE_RANGE),
             protagonist_steps=check_int("protagonist_steps", args["protagonist_steps"], 1),
             adversary_steps=check_int("adversary_steps", args["adversary_steps"], 1),
             adversary_learning_rate=args["adversary_learning_rate"],
@@ -310,6 +332,17 @@ class RobustDQN(AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, Ch
 
     def _select_replay_buffer(self) -> None:
         """``worst_fraction < 1``: the worst-fraction buffer (with ε and N); 1: SB3's choice."""
+        if getattr(self, "_auto_replay_buffer", True) and self.replay_buffer_class in (
+            ReplayBuffer,
+            DictReplayBuffer,
+            NStepReplayBuffer,
+        ):
+            # SB3 saved the buffer class it picked (and the n-step buffer's n and γ): pick again from the current
+            # n_steps and gamma, so that load(path, n_steps=..., gamma=...) reaches the buffer (SB3 alone only warns)
+            self.replay_buffer_class = None
+            self.replay_buffer_kwargs = {
+                key: value for key, value in self.replay_buffer_kwargs.items() if key not in ("n_steps", "gamma")
+            }
         buffer_class = self.replay_buffer_class
         ours = isinstance(buffer_class, type) and issubclass(buffer_class, WorstFractionReplayBuffer)
         if self.worst_fraction < 1.0:

@@ -156,7 +156,7 @@ def test_step_sizes_keep_the_timescale_order() -> None:
     assert critic == pytest.approx(1e-3)  # the critic's step does not decay: the fastest
     assert theta == pytest.approx(1e-3 / (1 + k) ** 0.55)
     assert critic > model._step_size(2, 1e-3, k) > theta > model._step_size(0, 1e-3, k)  # critic > ν > θ > λ
-    with pytest.raises(ValueError, match="step_size_exponents.*critic >= ν >= θ >= λ"):
+    with pytest.raises(ValueError, match=r"step_size_exponents.*critic >= ν >= θ >= λ"):
         CVaRActorCritic("MlpPolicy", "CartPole-v1", threshold=0.0, step_size_exponents=(0.5, 0.6, 0.55))
 
 

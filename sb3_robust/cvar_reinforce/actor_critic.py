@@ -75,9 +75,9 @@ class BudgetVecEnv(VecEnvWrapper):
     times the env's reward r_t (J = −Σ_t γ^t r_t: the reward is kept when the constraint cost comes from an ``info``
     key), and the last step of an episode also gets −γ λ (−x_T)⁺/(1 − α), the paper's terminal cost
     λ(−x_T)⁺/(1 − α) one step later: the discounted return is then −(J + λ(D − ν)⁺/(1 − α)), the negated Lagrangian
-    term of one episode. (x grows as γ^−t while the budget is not spent: keep γ^−T times the costs within float32.) A time-limit truncation
-    ends the episode like a termination (the cost bound is over the episode as played): ``TimeLimit.truncated`` is
-    cleared so that SB3 does not bootstrap it.
+    term of one episode. A time-limit truncation ends the episode like a termination (the cost bound is over the
+    episode as played): ``TimeLimit.truncated`` is cleared so that SB3 does not bootstrap it. (x grows as γ^−t while
+    the budget is not spent: γ^−T times the scaled costs must stay within float32's range.)
 
     With ``shape_rewards=False`` the rewards are left as they are (for evaluation: x still follows the costs).
 

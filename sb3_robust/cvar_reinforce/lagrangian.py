@@ -5,11 +5,10 @@ learned scalars λ, λ_max and ν, and their projected Robbins–Monro steps.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import torch as th
-
-from collections.abc import Callable
 
 from sb3_robust.common.checks import ATTRIBUTE_NAMES, check_float, check_interval, check_str
 from sb3_robust.common.risk import check_step_size_exponents, project, step_size

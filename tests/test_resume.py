@@ -12,6 +12,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
 import torch as th
@@ -291,3 +292,118 @@ def test_diverging_trial_is_pruned(tmp_path, monkeypatch):
     assert seen == [["sb3_robust.common.callbacks.DivergenceGuard"]]
     assert trial.user_attrs["diverged"].startswith("train/critic_loss became nan")
     assert manager.specified_callbacks == []  # restored
+
+
+def _finished_run(tmp_path: Path) -> tuple[Path, Path]:
+    """A run folder as ``train --save-freq`` leaves it when it finished: checkpoints and the final model."""
+    from sb3_robust import ActionRobustDDPG
+
+    run = tmp_path / "logs" / "ar_ddpg" / "Pendulum-v1_1"
+    model = ActionRobustDDPG("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, learning_starts=10, seed=0)
+    model.learn(20)
+    save_checkpoint(model, run / "checkpoints", env_name="Pendulum-v1")
+    model.learn(20, reset_num_timesteps=False)
+    model.save(run / "Pendulum-v1.zip")
+    return run, run / "Pendulum-v1.zip"
+
+
+@pytest.mark.parametrize("where", ["run", "checkpoint"])
+def test_resume_of_a_finished_run_does_nothing(tmp_path, capsys, where):
+    """``--resume`` of a run whose final model is there: one line saying so, status 0, the final model untouched
+    (it used to retrain from the last checkpoint and replace it)."""
+    from sb3_robust.zoo import cli
+
+    run, final = _finished_run(tmp_path)
+    saved = final.read_bytes()
+    target = run if where == "run" else latest_checkpoint(run)
+    argv = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "20", "-f", str(tmp_path / "logs")]
+    cli.main([*argv, "--eval-freq", "-1", "--resume", str(target)])  # no SystemExit: status 0
+    captured = capsys.readouterr()
+    assert captured.out.strip() == (
+        f"sb3-robust train: the run in {str(target)!r} has finished ({str(final)!r}): nothing to resume"
+    )
+    assert final.read_bytes() == saved
+    assert sorted(p.name for p in run.parent.iterdir()) == ["Pendulum-v1_1"]
+
+
+def test_load_checkpoint_refuses_a_missing_part(tmp_path):
+    """The library's ``load_checkpoint`` checks the parts too (the CLI's cases are in tests/test_zoo.py)."""
+    from sb3_robust.common.checkpoints import CheckpointError
+
+    model = TD3("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, learning_starts=10)
+    path = save_checkpoint(model, tmp_path)
+    assert read_checkpoint_state(path)["vec_normalize"] is False
+    (path / "replay_buffer.pkl").unlink()
+    with pytest.raises(CheckpointError, match=r"lacks the replay buffer \(replay_buffer\.pkl\), which resuming"):
+        load_checkpoint(path, TD3)
+
+
+class _NaNReward(gymnasium.Wrapper):
+    """A NaN reward at the 60th step."""
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        self.steps = 0
+
+    def step(self, action: np.ndarray) -> tuple:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        return obs, float("nan") if self.steps == 60 else reward, terminated, truncated, info
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+@pytest.mark.parametrize("guard", [True, False])
+def test_no_divergence_guard_turns_the_algorithms_guard_off(tmp_path, guard):
+    """``--no-divergence-guard`` (RunOptions(divergence_guard=False)): the model the zoo trains has its own guard
+    off too (``model.divergence_guard = False``) and trains through a NaN reward; the saved model keeps the
+    algorithm's default. Without the flag the zoo's guard stops the run, naming the reward."""
+    from sb3_robust.common.callbacks import DivergenceError
+
+    run_options(RunOptions(divergence_guard=guard))
+    try:
+        hyperparams = {"policy_kwargs": {"net_arch": [8]}, "learning_starts": 50}
+        manager = _manager(tmp_path, hyperparams=hyperparams, log_interval=-1)
+        model, _ = manager.setup_experiment()
+    finally:
+        run_options(RunOptions())
+    assert model.divergence_guard is guard
+    assert (DivergenceGuard in [type(c) for c in manager.callbacks]) == guard
+    model.set_env(make_vec_env("Pendulum-v1", wrapper_class=_NaNReward))
+    if guard:
+        with pytest.raises(DivergenceError, match="reward from env 0 at step 60 is nan"):
+            manager.learn(model)
+        return
+    manager.learn(model)
+    assert model.num_timesteps == 300
+    assert not all(th.isfinite(p).all() for p in model.policy.parameters())  # trained on the NaN
+    manager.save_trained_model(model)
+    from sb3_robust import ActionRobustDDPG
+
+    assert ActionRobustDDPG.load(Path(manager.save_path) / "Pendulum-v1.zip").divergence_guard is True
+
+
+def test_no_divergence_guard_in_a_trial(tmp_path, monkeypatch):
+    """``tune --no-divergence-guard``: the trial's model (built by rl_zoo3's objective) has its guard off."""
+    from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.utils import ALGOS
+
+    seen = []
+
+    def objective(self, trial):
+        model = ALGOS[self.algo]("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, buffer_size=100)
+        seen.append(model.divergence_guard)
+        return 0.0
+
+    monkeypatch.setattr(ExperimentManager, "objective", objective)
+    algo_class = ALGOS["ar_ddpg"]
+    import optuna
+
+    for guard in (False, True):
+        run_options(RunOptions(divergence_guard=guard))
+        try:
+            manager = _manager(tmp_path, optimize_hyperparameters=True)
+        finally:
+            run_options(RunOptions())
+        manager.objective(optuna.create_study().ask())
+    assert seen == [False, True]
+    assert ALGOS["ar_ddpg"] is algo_class  # restored

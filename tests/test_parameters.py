@@ -301,6 +301,37 @@ def test_stacked_wrappers_multiply_and_close_restores_exactly() -> None:
     assert {name: getattr(outer.unwrapped, name) for name in pristine} == pristine
 
 
+# ------------------------------------------------------------------------------------- bounds of a field
+def test_randomized_random_barrier_probabilities_stay_in_0_1() -> None:
+    """The default factors U[0.5, 4] on a nominal wall_prob of 0.495 used to draw probabilities up to 1.98."""
+    with pytest.raises(ValueError) as raised:
+        gym.make("sb3_robust/RandomizedRandomBarrier-v0", wall_prob=0.495)
+    assert_names(raised, "scale_ranges['wall_prob']", "wall_prob", "1.98")
+    assert "[0, 1]" in str(raised.value)
+    env = gym.make("sb3_robust/RandomizedRandomBarrier-v0", wall_prob=0.25)  # 0.25 x 4 = 1: the largest allowed
+    draws = []
+    for seed in range(30):
+        env.reset(seed=seed)
+        draws.append(float(read_parameter(env, "wall_prob")))
+    assert min(draws) >= 0.125 and max(draws) <= 1.0 and max(draws) > 0.8
+
+
+def test_stacked_factors_out_of_bounds_are_refused() -> None:
+    """A fixed stack is refused when built; random factors whose product leaves [0, 1] are refused at reset()."""
+    from sb3_robust.envs.random_barrier import RandomBarrierEnv
+
+    inner = PRW(RandomBarrierEnv(wall_prob=0.2), scales={"wall_prob": 3.0})  # 0.6
+    with pytest.raises(ValueError) as raised:
+        PRW(inner, scale_ranges={"wall_prob": (1.0, 2.0)})  # up to 1.2
+    assert_names(raised, "scale_ranges['wall_prob']", "wall_prob")
+    env = RandomBarrierEnv(wall_prob=0.2)
+    outer = PRW(PRW(env, scale_ranges={"wall_prob": (2.4, 3.0)}), scale_ranges={"wall_prob": (2.4, 3.0)})
+    with pytest.raises(ValueError) as raised:
+        outer.reset(seed=0)  # the outer draws first (fine), then the inner: the product >= 5.76, wall_prob >= 1.15
+    assert_names(raised, "wall_prob")
+    assert 0.48 <= env.wall_prob <= 0.6  # only the outer factor was written: never a probability above 1
+
+
 def episode_draws(seed: int, n: int = 6) -> list[float]:
     env = PRW(gym.make("CartPole-v1"), scale_ranges={"masspole": (0.5, 2.0)}, scales={"gravity": 1.1})
     draws = []
@@ -358,6 +389,8 @@ BAD = [
     ("CartPole-v1", {"scales": {"masspole": True}}, TypeError, ["scales['masspole']"]),
     ("CartPole-v1", {"scales": {"masspole": 0.0}}, ValueError, ["scales['masspole']"]),
     ("CartPole-v1", {"scales": {"masspole": -1.0}}, ValueError, ["scales['masspole']"]),
+    ("CartPole-v1", {"scales": {"masspole": 1e300}}, ValueError, ["scales['masspole']"]),  # FACTOR_BOUNDS
+    ("CartPole-v1", {"scale_ranges": {"length": (1.0, 1e7)}}, ValueError, ["scale_ranges['length'][1]"]),
     ("CartPole-v1", {"scale_ranges": {"length": (0.0, 1.0)}}, ValueError, ["scale_ranges['length'][0]"]),
     ("CartPole-v1", {"scales": {"masspole": 2.0}, "indices": {"masspole": [0]}}, ValueError, ["indices['masspole']"]),
     ("Pendulum-v1", {"scales": {"x_threshold": 2.0}}, ValueError, ["scales", "PendulumEnv", "g", "m", "l"]),

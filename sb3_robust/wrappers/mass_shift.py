@@ -893,15 +893,22 @@ class ParameterRandomizationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs
         :param seed: Seeds the environment and, through a derived seed, the wrapper's own generator
         :param options: Passed to the environment
         :return: The first observation and the info dict with the effective factors
+        :raises ValueError: If the factors of the stacked wrappers would take a field out of the env's bounds (a
+            probability above 1): nothing is written, the env keeps its parameters
         """
         self._check_open("reset")
         if seed is not None:
             # derived stream, independent of the env's; stacked wrappers (serial > 0) get streams of their own
             serial = self._layer.serial
             self._rng = np.random.default_rng([seed, 0x5B3] if serial == 0 else [seed, 0x5B3, serial])
+        previous = {field: factors.copy() for field, factors in self._layer.factors.items()}
         for field, (low, high) in self._ranges.items():
             self._layer.set(field, float(self._rng.uniform(low, high)))
-        self._state.apply(self._layer.factors)
+        try:
+            self._state.apply(self._layer.factors)
+        except ValueError:  # stacked factors out of a field's bounds: nothing was written, keep the last factors
+            self._layer.factors = previous
+            raise
         obs, info = self.env.reset(seed=seed, options=options)
         return obs, self._record(info)
 

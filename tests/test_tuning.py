@@ -499,3 +499,47 @@ def test_cli_tune_with_two_workers_survives_a_killed_worker(tmp_path):
 def test_journal_storage_checks_its_arguments(tmp_path, kwargs, error, match):
     with pytest.raises(error, match=match):
         JournalHeartbeatStorage(tmp_path / "s.log", **kwargs)
+
+
+def test_a_surplus_trial_is_reported_as_surplus(tmp_path, capfd):
+    """A trial started while the study's last trials run elsewhere is surplus: one line, no traceback, no FAIL in
+    the printed summary, trials.csv or summary.md."""
+    import threading
+
+    import pandas as pd
+
+    from sb3_robust.zoo.tuning import run_study
+    from sb3_robust.zoo.tuning_report import write_tuning_report
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(direction="maximize")
+    running = [study.ask() for _ in range(2)]  # the study's 2 trials, running in "other workers"
+    finish = threading.Timer(0.5, lambda: [study.tell(trial, 1.0) for trial in running])
+    finish.start()
+    try:
+        run_study(study, lambda trial: pytest.fail("a surplus trial ran its objective"), total=2)
+    finally:
+        finish.join()
+    out, err = capfd.readouterr()
+    assert "Traceback" not in out + err and "SurplusTrial" not in out + err, out + err
+    assert "Trial 2 is surplus (not run): the study's 2 trials are finished or running" in out
+    surplus = study.trials[2]
+    assert surplus.state == TrialState.FAIL and surplus.user_attrs[SURPLUS_ATTR] is True  # optuna's record
+    paths = write_tuning_report(study, tmp_path / "report")
+    assert list(pd.read_csv(paths["trials_csv"])["state"]) == ["COMPLETE", "COMPLETE", "SURPLUS"]
+    summary = paths["summary_md"].read_text()
+    assert "Trials: 2 COMPLETE, 1 SURPLUS." in summary and "FAIL" not in summary
+    # the summary printed at the end of tuning
+    import argparse
+
+    from sb3_robust.zoo import config_path, register_zoo
+    from sb3_robust.zoo.experiment import RobustExperimentManager
+
+    register_zoo()
+    manager = RobustExperimentManager(
+        argparse.Namespace(), "ar_ddpg", "Pendulum-v1", str(tmp_path), n_timesteps=100, optimize_hyperparameters=True,
+        config=str(config_path("ar_ddpg")), study_name="s",
+    )  # fmt: skip
+    manager.write_report(study)
+    out = capfd.readouterr().out
+    assert "Trials: 2 COMPLETE, 1 SURPLUS" in out and "FAIL" not in out, out

@@ -1,6 +1,16 @@
 """
-Hostile input, in one table per entry point: the constructor, ``load()`` overrides, wrappers, envs, the evaluator and
-the CLI. Each row asserts the exception type and that the message names the parameter; none reaches training.
+Hostile input, in one table per entry point: the constructor, ``load()`` overrides, model files, wrappers, envs, the
+evaluator and the CLI. Each row asserts the exception type and that the message names the parameter (or the file);
+none reaches training.
+
+The tables that need an algorithm's or a tool's own fixtures live beside that algorithm's or tool's tests: float32
+bounds trained at each bound and ``load()`` overrides that must take effect (``test_cvar_reinforce.py``,
+``test_cvar_actor_critic.py``, ``test_ar_ddpg.py``, ``test_robust_dqn.py``, ``test_gamid_td3.py``, ``test_aeap.py``,
+``test_losses.py``), actions and parameter axes of the envs and wrappers (``test_double_integrator.py``,
+``test_random_barrier.py``, ``test_wrappers.py``, ``test_parameters.py``), reports and the ``robustness`` command
+(``test_robustness.py``, ``test_robustness_cli.py``), ``train``/``tune``/``enjoy`` errors as one line
+(``test_zoo.py``, ``test_resume.py``, ``test_tuning.py``), NaN caught by default (``test_divergence_guard.py``) and
+what killed saves leave (``test_files.py``).
 """
 
 from __future__ import annotations

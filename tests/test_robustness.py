@@ -29,7 +29,6 @@ from sb3_robust.evaluation import (
     write_report,
 )
 from sb3_robust.evaluation.attacks import ObservationAttack
-from sb3_robust.evaluation.report import ReportExistsError, existing_report, free_report_dir
 from sb3_robust.evaluation.statistics import attack_summary
 from sb3_robust.wrappers import read_parameter
 
@@ -633,10 +632,15 @@ def test_write_report(tmp_path, model: TD3) -> None:
 
 
 def test_write_report_never_replaces_an_earlier_report(tmp_path, grid_df: pd.DataFrame) -> None:
+    from sb3_robust.evaluation.report import ReportExistsError, existing_report, free_report_dir
+
     two = pd.concat([grid_df, grid_df.assign(model="other")], ignore_index=True)  # a two-model report: comparison.csv
     first = write_report(two, tmp_path / "r", n_resamples=100)
     before = {path.name: path.read_bytes() for path in (tmp_path / "r").iterdir()}
     assert "robustness_comparison.csv" in before and existing_report(tmp_path / "r") != []
+    # one run per contender: the report says there is no interval, and gives no verdict
+    assert "n=1: no interval" in first["summary_md"].read_text()
+    assert set(pd.read_csv(first["comparison"])["verdict"]) == {"n=1: no interval"}
     with pytest.raises(ReportExistsError, match=r"already holds a report \(robustness_episodes.csv.*overwrite=True") as error:
         write_report(grid_df, tmp_path / "r", n_resamples=100)
     assert isinstance(error.value, ValueError) and "r_2" in str(error.value)

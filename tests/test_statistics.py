@@ -18,7 +18,6 @@ from sb3_robust.evaluation.statistics import (
     CELL_STAT_COLUMNS,
     COMPARE_COLUMNS,
     CONTENDER_COLUMNS,
-    NO_INTERVAL,
     attack_summary,
     bootstrap_ci,
     compare,
@@ -32,6 +31,7 @@ from sb3_robust.evaluation.statistics import (
 )
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+NO_INTERVAL = "n=1: no interval"  # sb3_robust.evaluation.statistics.NO_INTERVAL
 #: The linear test surface: its trapezoid integral is exact, its box mean is R at the box's centre.
 LINEAR_AXES = {"a": (0.5, 1.0, 2.0), "b": (0.8, 1.0, 1.2)}
 
@@ -348,7 +348,9 @@ def test_contender_summary_one_and_five_members() -> None:
     # one run: no interval across runs (NaN and a note), not a zero-width one
     for column in ("median_ci_low", "median_ci_high", "iqm_ci_low", "iqm_ci_high"):
         assert single[column].isna().all(), column
-    assert (single["note"] == NO_INTERVAL).all() and NO_INTERVAL == "n=1: no interval"
+    from sb3_robust.evaluation.statistics import NO_INTERVAL as NOTE
+
+    assert (single["note"] == NO_INTERVAL).all() and NOTE == NO_INTERVAL
     assert (table.loc[table["model"] == "five", "note"] == "").all()
     assert single.iloc[0]["median"] == pytest.approx(130.0)
     with_search = contender_summary(make_table(search=[{"a": 1.0, "b": 0.9}]), n_resamples=100)

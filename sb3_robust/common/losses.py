@@ -30,6 +30,17 @@ Stable evaluation. With ``L = log1p(z/b)`` (computed as ``log z − log b`` wher
   A tensor α takes a closed form only where the formula is singular (0, 2, ±∞), so that α = 1 or −2 keep their
   gradient in α; at α = 0 the gradient in α is the formula's derivative there, so an adaptive α started at 0 moves.
 
+Range. ρ is finite wherever its value is representable in ``x``'s dtype, although ``z`` may not be:
+
+- float16 and bfloat16 inputs are evaluated in float32 (whose range holds every ``z`` of a half ``x``) and rounded
+  once, so ``x = 300`` at α = 2 gives 45 000, not inf;
+- where ``z = (x/c)²`` overflows (float32 from ``|x/c| ≈ 1.8e19``, float64 from ``1.3e154``), ``z/b + 1`` is ``z/b``
+  to the last bit, and ρ is computed from ``u = |x|/c`` and ``log z = 2·(log|x| − log c)``: ``½ z`` as
+  ``(u·√½)²``, Cauchy as ``log z − log 2``, α = 1 as ``u``, Geman–McClure as 2, Welsch as 1, α < 1 as
+  ``b/α · expm1(α/2 · (log z − log b))``, α >= 1 as ``u · exp(α/2 · (log z − log b) + log(b/α) − log u) − b/α``;
+- the one exception: for α > 2 the sum ``z·exp(t) + b·expm1(t)`` may overflow where ρ, ``α`` times smaller, would
+  not (results above ``max/α``).
+
 Note that ρ is continuous but not differentiable in α at α = 2: ``ρ(2 ± ε) − ½z ≈ ±(zε/4)·log(z/ε)``, so α = 2 ± 1e-4
 differs from L2 by about 4e-4 (relative) at ``|x| = c``. At α = 0, ρ is smooth in α.
 """
@@ -45,6 +56,8 @@ from sb3_robust.common.checks import check_float
 
 #: ``|α|`` from which the α = ±∞ closed form is used (its relative difference from the formula is below 5e-20)
 _ALPHA_INFINITE = 1e25
+_LOG_TWO = math.log(2.0)
+_SQRT_HALF = math.sqrt(0.5)
 
 
 def _describe(value: Any) -> str:
@@ -62,8 +75,14 @@ def _check_x(x: Any) -> th.Tensor:
     return x
 
 
+def _working_dtype(x: th.Tensor) -> th.dtype:
+    """The dtype ρ is computed in: float32 for half-precision ``x`` (float16's range cannot hold ``z``), else ``x``'s."""
+    return th.float32 if x.dtype in (th.float16, th.bfloat16) else x.dtype
+
+
 def _check_tensor(name: str, value: th.Tensor, x: th.Tensor) -> th.Tensor:
-    """A floating tensor parameter that broadcasts to ``x.shape`` without changing it, in ``x``'s dtype and device."""
+    """A floating tensor parameter that broadcasts to ``x.shape`` without changing it, in the working dtype and on
+    ``x``'s device."""
     if not value.is_floating_point():
         raise TypeError(f"{name} must be a number or a floating-point tensor, got a tensor of dtype {value.dtype}")
     try:
@@ -75,7 +94,7 @@ def _check_tensor(name: str, value: th.Tensor, x: th.Tensor) -> th.Tensor:
             f"{name} must be broadcastable to the shape of x without changing it, got {name} of shape "
             f"{tuple(value.shape)} and x of shape {tuple(x.shape)}"
         )
-    return value.to(device=x.device, dtype=x.dtype)
+    return value.to(device=x.device, dtype=_working_dtype(x))
 
 
 def _check_alpha(alpha: Any, x: th.Tensor) -> float | th.Tensor:
@@ -142,6 +161,10 @@ def _exponential(z: th.Tensor) -> th.Tensor:
     return th.expm1(z / 2)
 
 
+def _geman_mcclure(z: th.Tensor) -> th.Tensor:
+    return 2 * (z / (z + 4))  # not 2z/(z + 4): 2z overflows for z above half the dtype's maximum
+
+
 def _float_alpha(z: th.Tensor, alpha: float) -> th.Tensor:
     if alpha == 2.0:
         return z / 2
@@ -150,12 +173,37 @@ def _float_alpha(z: th.Tensor, alpha: float) -> th.Tensor:
     if alpha == 1.0:
         return z / (th.sqrt(z + 1) + 1)
     if alpha == -2.0:
-        return 2 * z / (z + 4)
+        return _geman_mcclure(z)
     if alpha <= -_ALPHA_INFINITE:
         return _welsch(z)
     if alpha >= _ALPHA_INFINITE:
         return _exponential(z)
     return _below_one(z, alpha) if alpha < 1.0 else _from_one(z, alpha)
+
+
+def _float_alpha_large(ratio: th.Tensor, log_z: th.Tensor, alpha: float) -> th.Tensor:
+    """
+    ρ where z overflows, from ``u = |x|/c`` and ``log z`` (``(z/b + 1)^(α/2)`` is ``(z/b)^(α/2)`` there):
+    ``(b/α)·(z/b)^(α/2) = u · exp(α/2·(log z − log b) + log(b/α) − log u)`` for α >= 1, exact at α = 1.
+    """
+    if alpha == 2.0:
+        half = ratio * _SQRT_HALF
+        return half * half  # ½z = (u·√½)²
+    if alpha == 0.0:
+        return log_z - _LOG_TWO
+    if alpha == 1.0:
+        return ratio  # u (the − 1 is below its last bit)
+    if alpha == -2.0:
+        return th.full_like(log_z, 2.0)
+    if alpha <= -_ALPHA_INFINITE:
+        return th.ones_like(log_z)
+    if alpha >= _ALPHA_INFINITE:
+        return th.full_like(log_z, math.inf)
+    b = abs(alpha - 2.0)
+    log_ratio = log_z - math.log(b)  # log(z/b)
+    if alpha < 1.0:
+        return b / alpha * th.expm1(alpha / 2 * log_ratio)
+    return ratio * th.exp(alpha / 2 * log_ratio + math.log(b / alpha) - log_z / 2) - b / alpha
 
 
 def _tensor_alpha(z: th.Tensor, alpha: th.Tensor) -> th.Tensor:
@@ -169,17 +217,61 @@ def _tensor_alpha(z: th.Tensor, alpha: th.Tensor) -> th.Tensor:
     negative, positive = alpha <= -_ALPHA_INFINITE, alpha >= _ALPHA_INFINITE
     generic = ~(is_two | is_zero | negative | positive)
     below, above = generic & (alpha < 1), generic & (alpha >= 1)
-    loss = th.where(below, _below_one(z, th.where(below, alpha, -1.0)), _from_one(z, th.where(above, alpha, 3.0)))
+    # harmless stand-ins: α = −1 (b = 3) and α = 1.5 (t <= 0, so z·exp(t) <= z) where the branch is not taken
+    loss = th.where(below, _below_one(z, th.where(below, alpha, -1.0)), _from_one(z, th.where(above, alpha, 1.5)))
     # α = 0: the Cauchy value with the exact derivative in α, −L/2 + z/(2(z + 2)) + L²/4 (L = log1p(z/2)), so that
     # an adaptive α started at 0 still moves
     log_term = _cauchy(z)
-    slope = -log_term / 2 + z / (2 * (z + 2)) + log_term**2 / 4
+    slope = -log_term / 2 + z / (z + 2) / 2 + log_term**2 / 4
     at_zero = th.where(is_zero, alpha, 0.0)  # α − α.detach() would be NaN at α = ±∞
     cauchy = log_term + (at_zero - at_zero.detach()) * slope
     loss = th.where(is_zero, cauchy, loss)
     loss = th.where(is_two, z / 2, loss)
     loss = th.where(negative, _welsch(z), loss)
     return th.where(positive, _exponential(th.where(positive, z, th.zeros_like(z))), loss)
+
+
+def _tensor_alpha_large(ratio: th.Tensor, log_z: th.Tensor, alpha: th.Tensor) -> th.Tensor:
+    """:func:`_float_alpha_large` for a tensor α, every branch evaluated at a harmless α where it is not taken."""
+    ratio, log_z, alpha = th.broadcast_tensors(ratio, log_z, alpha)
+    is_two, is_zero = alpha == 2, alpha == 0
+    negative, positive = alpha <= -_ALPHA_INFINITE, alpha >= _ALPHA_INFINITE
+    generic = ~(is_two | is_zero | negative | positive)
+    below, above = generic & (alpha < 1), generic & (alpha >= 1)
+    below_alpha, above_alpha = th.where(below, alpha, -1.0), th.where(above, alpha, 1.5)
+    below_b, above_b = 2.0 - below_alpha, (above_alpha - 2.0).abs()
+    # log(z/b), 0 where the branch is not taken
+    below_ratio = th.where(below, log_z - th.log(below_b), 0.0)
+    above_ratio = th.where(above, log_z - th.log(above_b), 0.0)
+    loss = th.where(
+        below,
+        below_b / below_alpha * th.expm1(below_alpha / 2 * below_ratio),
+        ratio * th.exp(above_alpha / 2 * above_ratio + th.log(above_b / above_alpha) - log_z / 2) - above_b / above_alpha,
+    )
+    # α = 0: log z − log 2, with the derivative in α of the formula there, L²/4 − L/2 + 1/2 (L = log z − log 2)
+    log_term = log_z - _LOG_TWO
+    at_zero = th.where(is_zero, alpha, 0.0)
+    loss = th.where(is_zero, log_term + (at_zero - at_zero.detach()) * (log_term**2 / 4 - log_term / 2 + 0.5), loss)
+    half = ratio * _SQRT_HALF
+    loss = th.where(is_two, half * half, loss)
+    loss = th.where(negative, th.ones_like(loss), loss)
+    return th.where(positive, th.full_like(loss, math.inf), loss)
+
+
+def _evaluate(x: th.Tensor, alpha: float | th.Tensor, scale: float | th.Tensor) -> th.Tensor:
+    """ρ in ``x``'s dtype (the working dtype), z = (x/c)² where it fits, ``log z`` where it overflows."""
+    ratio = x / scale
+    z = ratio * ratio  # not ratio**2, whose backward 2·ratio·grad overflows at |ratio| > max/2
+    big = th.isinf(z)  # |x/c| beyond √max; no `if big.any()`: that would wait for the device
+    # every input masked, so that the branch not taken adds no inf or NaN to the backward pass
+    small_z = th.where(big, th.zeros_like(z), z)
+    big_ratio = th.where(big, ratio.abs(), th.zeros_like(z))  # u = |x|/c where z overflows (inf where u does)
+    abs_x = th.where(big, x.abs(), th.ones_like(x))
+    log_scale = math.log(scale) if isinstance(scale, float) else th.log(scale)
+    log_z = th.where(big, 2 * (th.log(abs_x) - log_scale), th.zeros_like(z))  # log z = 2·(log|x| − log c)
+    if isinstance(alpha, th.Tensor):
+        return th.where(big, _tensor_alpha_large(big_ratio, log_z, alpha), _tensor_alpha(small_z, alpha))
+    return th.where(big, _float_alpha_large(big_ratio, log_z, alpha), _float_alpha(small_z, alpha))
 
 
 def barron_loss(x: th.Tensor, alpha: float | th.Tensor, scale: float | th.Tensor) -> th.Tensor:
@@ -192,7 +284,9 @@ def barron_loss(x: th.Tensor, alpha: float | th.Tensor, scale: float | th.Tensor
     Gradients flow to ``x`` and to ``alpha`` and ``scale`` when they are tensors (the paper's adaptive loss). At
     α = 2 exactly the derivative in α is unbounded (ρ behaves like ``½z ± (zε/4)·log(z/ε)`` at α = 2 ± ε) and the
     closed form gives it as 0: start an adaptive α away from 2. A tensor ``alpha`` or ``scale`` is checked for NaN
-    or a bad value, which waits for the device.
+    or a bad value, which waits for the device. The result is finite wherever ρ is representable in ``x``'s dtype
+    (half precision is computed in float32; where ``(x/c)²`` overflows, ρ is computed from its logarithm), except
+    for α > 2 above ``max/α``.
 
     :param x: the residuals, a floating-point tensor of any shape
     :param alpha: the shape α, a number in [-inf, inf] or a floating-point tensor that broadcasts to ``x``'s shape
@@ -206,10 +300,11 @@ def barron_loss(x: th.Tensor, alpha: float | th.Tensor, scale: float | th.Tensor
     x = _check_x(x)
     alpha = _check_alpha(alpha, x)
     scale = _check_scale(scale, x)
-    z = (x / scale) ** 2
-    if isinstance(alpha, th.Tensor):
-        return _tensor_alpha(z, alpha)
-    return _float_alpha(z, alpha)
+    working = _working_dtype(x)
+    if working != x.dtype:
+        # half precision: z = (x/c)² overflows float16 from |x/c| = 256; float32 holds it, one rounding at the end
+        return _evaluate(x.to(working), alpha, scale).to(x.dtype)
+    return _evaluate(x, alpha, scale)
 
 
 __all__ = ["barron_loss"]

@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+import yaml
 from helpers import as_td3_actor, assert_same_update_as_td3, assert_states_close, state
 from stable_baselines3 import TD3
 from stable_baselines3.common.env_util import make_vec_env
@@ -259,3 +260,14 @@ def test_nan_reward_stops_learn_by_default() -> None:
     with pytest.raises(DivergenceError, match="reward") as error:
         model.learn(120)
     assert error.value.quantity == "reward"
+
+
+def test_shipped_configs_give_the_papers_noise_explicitly() -> None:
+    # the default noise is TD3's (none): the shipped recipe must give σ = 0.1 itself
+    from sb3_robust.zoo import config_path
+
+    with open(config_path("gamid_td3")) as file:
+        blocks = yaml.safe_load(file)
+    assert len(blocks) == 12
+    for env_id, block in blocks.items():
+        assert (block.get("noise_type"), block.get("noise_std")) == ("normal", 0.1), env_id

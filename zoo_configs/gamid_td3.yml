@@ -1,7 +1,9 @@
 # GamidTD3 (Gaussian mixture of deterministic actors on TD3) — rl-zoo format, one block per environment id.
-# SB3-TD3-like settings (rl_zoo3's td3.yml) plus the mixture's: K = 3 actors, components' std 0.1 (the Gaussian
-# exploration noise), temperature 0.1 -> 0.01 over the first 30% of training, a random member with probability 0.05
-# (the original code's MuJoCo settings; they are also GamidTD3's defaults).
+# SB3-TD3-like settings (rl_zoo3's td3.yml) plus the mixture's: K = 3 actors, components' std 0.1, temperature
+# 0.1 -> 0.01 over the first 30% of training, a random member with probability 0.05 (the original code's MuJoCo
+# settings; they are also GamidTD3's defaults). The paper's exploration noise, a sample of the chosen component
+# N(mu_i(s), 0.1^2), is given explicitly in every block (noise_type: normal, noise_std: 0.1): GamidTD3's default
+# noise is TD3's (none).
 # Plain YAML mappings only: nothing here is evaluated as Python (replay_buffer_class is a plain name that
 # sb3-robust resolves itself). Every block has learning_starts < n_timesteps (tests/test_zoo.py checks it).
 

@@ -102,14 +102,16 @@ def _reference_policy(model: CVaRReinforce, state: dict[str, th.Tensor]) -> Rein
 @pytest.mark.parametrize("setting", [dict(constraint=None), dict(constraint="cvar", threshold=-10.0, lagrange_max=0.0)])
 @pytest.mark.parametrize("env_id", ["CartPole-v1", "Pendulum-v1"])
 def test_zero_multiplier_is_reinforce(setting: dict[str, Any], env_id: str) -> None:
-    """λ ≡ 0: θ's gradient is REINFORCE's −(1/N) Σ_j R_j Σ_t ∇ log π(a_t|s_t) on the same episodes; ν is not moved."""
+    """
+    λ ≡ 0: θ's gradient is REINFORCE's −(1/N) Σ_j R_j Σ_t ∇ log π(a_t|s_t) on the same episodes; ν is not moved
+    (not even by Γ_N's clip to the costs seen, which ν = 5 lies outside of).
+    """
     model = CVaRReinforce(
         "MlpPolicy",
         env_id,
         n_episodes_per_update=3,
         gamma=0.97,
         var_init=5.0,
-        var_bounds=(-1e4, 1e4),
         seed=0,
         **setting,
         **TINY,
@@ -131,6 +133,7 @@ def test_zero_multiplier_is_reinforce(setting: dict[str, Any], env_id: str) -> N
         th.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5)  # float32 sums in another order
     assert float(model.lagrange_multiplier) == 0.0
     assert float(model.nu) == 5.0  # ∂_ν L = λ(·) = 0
+    assert not 5.0 >= model._cost_range[0] >= -5.0 or model._cost_range[1] < 5.0  # outside the costs' range
 
 
 def test_policy_has_no_value_network() -> None:
@@ -494,3 +497,202 @@ def test_dict_observations(continuous: bool) -> None:
     assert model._n_updates >= 4
     action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(action)
+
+
+# -------------------------------------------------------------------------------------- fixes of the review
+
+
+class CrashOrWalk(gym.Env):
+    """Whatever the action: a crash at the first step with probability 0.5 (``info["crash"]``), else 3 steps."""
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+    crash_probability = 0.5
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.t, self.crashing = 0, bool(self.np_random.random() < self.crash_probability)
+        return np.zeros(1, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.t += 1
+        done = self.crashing or self.t >= 3
+        return np.zeros(1, dtype=np.float32), -1.0, done, False, {"crash": self.crashing}
+
+
+@pytest.mark.parametrize("n_envs", [1, 8, 64])
+def test_episodes_are_an_unbiased_sample(n_envs: int) -> None:
+    """The short (crash) episodes are not over-sampled: the batch's crash fraction is the env's within 4σ."""
+    model = CVaRReinforce(
+        "MlpPolicy", make_vec_env(CrashOrWalk, n_envs=n_envs, seed=0), constraint=None, n_episodes_per_update=100,
+        seed=0, **TINY,
+    )  # fmt: skip
+    _, callback = model._setup_learn(10**9, None)
+    crashed = []
+    for _ in range(6):  # 600 episodes with a fixed (random) policy
+        assert model.collect_rollouts(model.env, callback, model.rollout_buffer, 0)
+        crashed += model.rollout_buffer.crashed
+    p, n = CrashOrWalk.crash_probability, len(crashed)
+    assert n == 600
+    assert abs(np.mean(crashed) - p) <= 4 * np.sqrt(p * (1 - p) / n)
+
+
+class StraightRoute(gym.Env):
+    """One step with the costs of Random Barrier's straight route: −470 + U[0, 20), or a crash (+65) with prob. 3 %."""
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return np.ones(1, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        crash = bool(self.np_random.random() < 0.03)
+        reward = -65.0 if crash else 470.0 - 20.0 * float(self.np_random.random())
+        return np.ones(1, dtype=np.float32), reward, True, False, {"crash": crash}
+
+
+def test_random_barrier_block_nu_reaches_the_quantile() -> None:
+    """
+    The shipped Random Barrier block, θ fixed: ν starts where an untrained policy's first batch puts it (+60) and
+    within 100 updates (the block makes ~280 in the world) reaches the VaR_0.95 of the trained policy's episode
+    costs (≈ −451; with the block shipped before, ν was still near 0 there).
+    """
+    import yaml
+
+    from sb3_robust.zoo import config_path
+
+    with open(config_path("cvar_reinforce")) as file:
+        block = dict(yaml.safe_load(file)["sb3_robust/RandomBarrier-v0"])
+    for key in ("n_timesteps", "policy", "learning_rate"):
+        block.pop(key)
+    model = CVaRReinforce(
+        "MlpPolicy", make_vec_env(StraightRoute, n_envs=100, seed=0), learning_rate=0.0, var_init=60.0, seed=0,
+        **block, **TINY,
+    )  # fmt: skip
+    model.set_logger(configure(None, [""]))
+    _, callback = model._setup_learn(10**9, None)
+    nus, costs = [], []
+    for _ in range(100):
+        assert model.collect_rollouts(model.env, callback, model.rollout_buffer, 0)
+        costs.append(-np.array([episode.ret for episode in model.rollout_buffer.complete]))
+        model.train()
+        nus.append(float(model.nu))
+    quantile = empirical_var(np.concatenate(costs), 0.95)
+    assert quantile == pytest.approx(-451.0, abs=3.0)
+    assert abs(np.mean(nus[-25:]) - quantile) < 60.0  # shipped before: ν ≈ −6 (var_lr 0.002, a step ∝ λ)
+
+
+def test_load_overrides_take_effect(tmp_path) -> None:
+    """load(p, lagrange_max=..., lagrange_init=..., var_init=...) sets the saved λ_max, λ and ν, which then train."""
+    model = CVaRReinforce(
+        "MlpPolicy", CostBandit((0.0, 0.0), noise=100.0), threshold=20.0, lagrange_init=2.0, lagrange_lr=1.0,
+        n_episodes_per_update=20, **TINY,
+    )  # fmt: skip
+    model.learn(40)
+    model.save(tmp_path / "model.zip")
+    loaded = CVaRReinforce.load(tmp_path / "model.zip", lagrange_max=0.5)
+    assert float(loaded.lagrange_multiplier_max) == 0.5 and float(loaded.lagrange_multiplier) == 0.5  # λ clipped
+    loaded = CVaRReinforce.load(tmp_path / "model.zip", var_init=42.0, lagrange_init=0.25)
+    assert float(loaded.nu) == 42.0 and float(loaded.lagrange_multiplier) == 0.25
+    loaded.set_env(CostBandit((0.0, 0.0), noise=100.0))
+    loaded.learn(20, reset_num_timesteps=False)
+    assert float(loaded.nu) != 42.0  # ν_0 = 42 was used, not replaced by the next batch's VaR
+    with pytest.raises(ValueError, match="lagrange_init"):
+        CVaRReinforce.load(tmp_path / "model.zip", lagrange_max=1.0, lagrange_init=3.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(reward_scale=1e6),
+        dict(reward_scale=1e-6),
+        dict(lagrange_max=1e6, lagrange_init=1e6, lagrange_lr=1e6),
+        dict(var_lr=1e6, lagrange_init=1.0),
+        dict(var_lr=1e6, lagrange_init=1.0, var_step="quantile"),
+        dict(ent_coef=1e6),
+        dict(var_init=1e12, var_bounds=(-1e12, 1e12), threshold=1e12, reward_scale=1e6),
+    ],
+    ids=lambda kwargs: ",".join(kwargs),
+)
+def test_bounds_are_float32_safe(kwargs: dict[str, Any]) -> None:
+    """At each bound, a few updates keep every weight, ν and λ finite."""
+    model = CVaRReinforce(
+        "MlpPolicy", "CartPole-v1", **{"threshold": 0.0, "n_episodes_per_update": 2, "seed": 0, **TINY, **kwargs}
+    )
+    model.learn(200)
+    assert model._n_updates >= 2
+    assert all(th.isfinite(parameter).all() for parameter in model.policy.parameters())
+    assert np.isfinite([float(model.nu), float(model.lagrange_multiplier), float(model.lagrange_multiplier_max)]).all()
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        (dict(reward_scale=1e300), ValueError, "reward_scale"),
+        (dict(reward_scale=1e-300), ValueError, "reward_scale"),
+        (dict(lagrange_max=1e308), ValueError, "lagrange_max"),
+        (dict(lagrange_lr=1e300), ValueError, "lagrange_lr"),
+        (dict(var_lr=1e300), ValueError, "var_lr"),
+        (dict(ent_coef=1e300), ValueError, "ent_coef"),
+        (dict(threshold=1e300), ValueError, "threshold"),
+        (dict(var_init=-1e300), ValueError, "var_init"),
+        (dict(var_step="fast"), ValueError, "var_step"),
+        (dict(policy_kwargs=dict(net_arch=[0])), ValueError, "net_arch"),
+    ],
+)
+def test_bad_arguments(kwargs: dict[str, Any], error: type[Exception], match: str) -> None:
+    with pytest.raises(error, match=match):
+        CVaRReinforce("MlpPolicy", "NoSuchEnv-v0", **{"threshold": 1.0, **kwargs})
+
+
+class NeverEnds(gym.Env):
+    """Episodes that never end (no termination, no time limit); more than 10 000 steps is an error, not a hang."""
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.steps = getattr(self, "steps", 0)
+        return np.ones(1, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.steps += 1
+        if self.steps > 10_000:
+            raise RuntimeError("learn() did not stop at total_timesteps")
+        return np.ones(1, dtype=np.float32), 1.0, False, False, {}
+
+
+def test_learn_respects_total_timesteps_when_episodes_never_end() -> None:
+    model = CVaRReinforce("MlpPolicy", NeverEnds(), constraint=None, n_episodes_per_update=2, seed=0, **TINY)
+    with pytest.warns(UserWarning, match=r"made no update: only 0 of n_episodes_per_update=2 episodes ended"):
+        model.learn(100)
+    assert model.num_timesteps == 100 and model._n_updates == 0
+
+
+class NaNReward(gym.Env):
+    """Reward NaN at the third step."""
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.t = 0
+        return np.ones(1, dtype=np.float32), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.t += 1
+        return np.ones(1, dtype=np.float32), float("nan") if self.t == 3 else 1.0, False, self.t >= 10, {}
+
+
+def test_nan_reward_stops_with_the_default_guard() -> None:
+    """The divergence guard is on by default: a NaN reward is a DivergenceError naming the reward, at once."""
+    from sb3_robust.common.callbacks import DivergenceError
+
+    model = CVaRReinforce("MlpPolicy", NaNReward(), threshold=0.0, n_episodes_per_update=2, seed=0, **TINY)
+    with pytest.raises(DivergenceError, match="reward"):
+        model.learn(100)
+    assert model.num_timesteps == 3

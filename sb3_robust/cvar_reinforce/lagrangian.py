@@ -165,8 +165,17 @@ class LagrangianMixin:
         :param kwargs: extra arguments to change the model when loading (constructor arguments only)
         :return: new model instance with loaded parameters
         """
+        overrides = dict(kwargs)
+        if "lagrange_max" in kwargs and "lagrange_init" not in kwargs:
+            # λ_0 is history once trained: a lower λ_max keeps the saved λ_0 within the check lagrange_init <= lagrange_max
+            from stable_baselines3.common.save_util import load_from_zip_file
+
+            data = load_from_zip_file(path, device=device, custom_objects=custom_objects, load_data=True)[0] or {}
+            saved, lagrange_max = data.get("lagrange_init"), kwargs["lagrange_max"]
+            if isinstance(saved, float) and isinstance(lagrange_max, (int, float)) and saved > lagrange_max:
+                kwargs["lagrange_init"] = lagrange_max
         model = super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)  # type: ignore[misc]
-        model._apply_risk_overrides(kwargs)
+        model._apply_risk_overrides(overrides)
         return model
 
     def _apply_risk_overrides(self, overrides: dict[str, Any]) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 from typing import Any
 
@@ -53,6 +54,8 @@ def check_action(space: spaces.Box | spaces.Discrete, action: Any, name: str = "
     array = raw.astype(np.float64)
     if array.shape != space.shape:
         raise ValueError(f"{name} must have shape {space.shape}, got shape {array.shape}: {action!r}")
-    if not np.all(np.isfinite(array)):
+    # a Python loop is faster than numpy's ufunc overhead for the few entries of an action
+    finite = all(map(math.isfinite, array.ravel().tolist())) if array.size <= 16 else bool(np.isfinite(array).all())
+    if not finite:
         raise ValueError(f"{name} must be finite (no NaN or inf), got {action!r}")
     return array

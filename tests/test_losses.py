@@ -10,7 +10,12 @@ Tolerances, all relative unless said otherwise:
   4e-4 at |x| = c for ε = 1e-4: that bound is tested at ε = 1e-4, and 1e-6 at ε = 1e-10;
 - α = 0 ± ε against Cauchy: ρ is smooth there, ρ(±ε) = ρ(0) ± ε·ρ'(0) + O(ε²), to 1e-6 at ε = 1e-4;
 - α = −A against Welsch: the true gap is below 2/A;
-- float32 against float64: 1e-5.
+- float32 against float64: 1e-5;
+- at the dtype's edges (where (x/c)² overflows, ρ from its logarithm): 1e-12 in float64, 2e-5 in float32, and one
+  rounding (plus 1e-5) in float16 and bfloat16, computed in float32.
+
+Each test loops over its α (and c) rather than being parametrized by them, so that the whole table runs as a few
+tests; a failure message names the α and c.
 """
 
 from __future__ import annotations
@@ -82,17 +87,16 @@ def closed_form(z: th.Tensor, alpha: float) -> th.Tensor:
 
 
 @pytest.mark.parametrize("scale", SCALES)
-@pytest.mark.parametrize("alpha", ALL_ALPHAS)
-def test_matches_reference(alpha, scale):
+def test_matches_reference(scale):
     x = x64()
-    expected = reference_tensor(x, alpha, scale)
-    for given in (alpha, th.tensor(alpha, dtype=th.float64)):
-        loss = barron_loss(x, given, scale)
-        assert loss.dtype == th.float64
-        th.testing.assert_close(loss, expected, rtol=1e-12, atol=0.0)
+    for alpha in ALL_ALPHAS:
+        expected = reference_tensor(x, alpha, scale)
+        for given in (alpha, th.tensor(alpha, dtype=th.float64)):
+            loss = barron_loss(x, given, scale)
+            assert loss.dtype == th.float64
+            th.testing.assert_close(loss, expected, rtol=1e-12, atol=0.0, msg=f"alpha={given!r}, scale={scale}")
 
 
-@pytest.mark.parametrize("scale", SCALES)
 @pytest.mark.parametrize(
     ("alpha", "nearby"),
     [
@@ -104,63 +108,68 @@ def test_matches_reference(alpha, scale):
         (math.inf, [1e12]),
     ],
 )
-def test_closed_forms_match_the_formula(alpha, nearby, scale):
+def test_closed_forms_match_the_formula(alpha, nearby):
     """The closed forms (dispatched at α exactly), the paper's closed forms, and the formula at nearby α agree."""
     x = x64()
-    z = (x / scale) ** 2
-    exact = barron_loss(x, alpha, scale)
-    finite = th.isfinite(exact)  # α = +∞ overflows at |x/c| >= 38, as exp(z/2) does
-    assert th.equal(finite, th.isfinite(closed_form(z, alpha)))
-    # the paper's closed forms, written naively, cancel at tiny z (those are compared with the reference above)
-    visible = finite & (z > 1e-2)
-    th.testing.assert_close(exact[visible], closed_form(z, alpha)[visible], rtol=1e-12, atol=0.0)
-    for near in nearby:
-        th.testing.assert_close(exact[finite], barron_loss(x, near, scale)[finite], rtol=1e-6, atol=0.0)
+    for scale in SCALES:
+        z = (x / scale) ** 2
+        exact = barron_loss(x, alpha, scale)
+        finite = th.isfinite(exact)  # α = +∞ overflows at |x/c| >= 38, as exp(z/2) does
+        assert th.equal(finite, th.isfinite(closed_form(z, alpha)))
+        # the paper's closed forms, written naively, cancel at tiny z (those are compared with the reference above)
+        visible = finite & (z > 1e-2)
+        th.testing.assert_close(exact[visible], closed_form(z, alpha)[visible], rtol=1e-12, atol=0.0)
+        for near in nearby:
+            th.testing.assert_close(
+                exact[finite], barron_loss(x, near, scale)[finite], rtol=1e-6, atol=0.0, msg=f"{near=}, {scale=}"
+            )
 
 
-@pytest.mark.parametrize("scale", SCALES)
-def test_special_cases_match_the_formula_without_dispatch(scale):
+def test_special_cases_match_the_formula_without_dispatch():
     """α = 1 and α = −2 are not singular for the formula: its two evaluations there agree with the closed forms."""
     x = x64()
-    z = (x / scale) ** 2
-    th.testing.assert_close(barron_loss(x, 1.0, scale), losses._from_one(z, 1.0), rtol=1e-14, atol=0.0)
-    th.testing.assert_close(barron_loss(x, -2.0, scale), losses._below_one(z, -2.0), rtol=1e-14, atol=0.0)
-    # a tensor α dispatches only the singular points: at 1 and −2 it runs the formula
-    th.testing.assert_close(barron_loss(x, th.tensor(1.0, dtype=th.float64), scale), barron_loss(x, 1.0, scale))
-    th.testing.assert_close(barron_loss(x, th.tensor(-2.0, dtype=th.float64), scale), barron_loss(x, -2.0, scale))
+    for scale in SCALES:
+        z = (x / scale) ** 2
+        th.testing.assert_close(barron_loss(x, 1.0, scale), losses._from_one(z, 1.0), rtol=1e-14, atol=0.0)
+        th.testing.assert_close(barron_loss(x, -2.0, scale), losses._below_one(z, -2.0), rtol=1e-14, atol=0.0)
+        # a tensor α dispatches only the singular points: at 1 and −2 it runs the formula
+        th.testing.assert_close(barron_loss(x, th.tensor(1.0, dtype=th.float64), scale), barron_loss(x, 1.0, scale))
+        th.testing.assert_close(barron_loss(x, th.tensor(-2.0, dtype=th.float64), scale), barron_loss(x, -2.0, scale))
 
 
-@pytest.mark.parametrize("scale", SCALES)
-@pytest.mark.parametrize("sign", [-1.0, 1.0])
-def test_continuity_at_two(sign, scale):
+def test_continuity_at_two():
     x = x64()[1:]  # x = 0 is tested exactly elsewhere
-    z = (x / scale) ** 2
-    l2 = barron_loss(x, 2.0, scale)
-    for eps in (1e-4, 1e-6):
-        difference = barron_loss(x, 2.0 + sign * eps, scale) - l2
-        gap = difference.abs() / l2
-        assert th.all(gap <= eps / 2 * (th.log1p(z / eps) + 1)), gap
-        resolved = gap > 1e-13
-        assert th.all(sign * difference[resolved] > 0)  # ρ increases with α
-    th.testing.assert_close(barron_loss(x, 2.0 + sign * 1e-10, scale), l2, rtol=1e-6, atol=0.0)
+    for sign in (-1.0, 1.0):
+        for scale in SCALES:
+            z = (x / scale) ** 2
+            l2 = barron_loss(x, 2.0, scale)
+            for eps in (1e-4, 1e-6):
+                difference = barron_loss(x, 2.0 + sign * eps, scale) - l2
+                gap = difference.abs() / l2
+                assert th.all(gap <= eps / 2 * (th.log1p(z / eps) + 1)), (sign, scale, eps, gap)
+                resolved = gap > 1e-13
+                assert th.all(sign * difference[resolved] > 0), (sign, scale, eps)  # ρ increases with α
+            th.testing.assert_close(barron_loss(x, 2.0 + sign * 1e-10, scale), l2, rtol=1e-6, atol=0.0)
 
 
-@pytest.mark.parametrize("scale", SCALES)
-@pytest.mark.parametrize("eps", [-1e-4, 1e-4])
-def test_continuity_at_zero(eps, scale):
+def test_continuity_at_zero():
     x = x64()
-    z = (x / scale) ** 2
-    cauchy = barron_loss(x, 0.0, scale)
-    th.testing.assert_close(barron_loss(x, eps, scale), cauchy + eps * cauchy_slope(z), rtol=1e-6, atol=0.0)
-    th.testing.assert_close(barron_loss(x, eps * 1e-6, scale), cauchy, rtol=1e-6, atol=0.0)
+    for eps in (-1e-4, 1e-4):
+        for scale in SCALES:
+            z = (x / scale) ** 2
+            cauchy = barron_loss(x, 0.0, scale)
+            th.testing.assert_close(barron_loss(x, eps, scale), cauchy + eps * cauchy_slope(z), rtol=1e-6, atol=0.0)
+            th.testing.assert_close(barron_loss(x, eps * 1e-6, scale), cauchy, rtol=1e-6, atol=0.0)
 
 
-@pytest.mark.parametrize("scale", SCALES)
-@pytest.mark.parametrize("big", [1e6, 1e12, 1e24])
-def test_large_negative_alpha_approaches_welsch(big, scale):
+def test_large_negative_alpha_approaches_welsch():
     x = x64()
-    welsch = barron_loss(x, -math.inf, scale)
-    th.testing.assert_close(barron_loss(x, -big, scale), welsch, rtol=2.5 / big + 1e-14, atol=0.0)
+    for scale in SCALES:
+        welsch = barron_loss(x, -math.inf, scale)
+        for big in (1e6, 1e12, 1e24):
+            th.testing.assert_close(
+                barron_loss(x, -big, scale), welsch, rtol=2.5 / big + 1e-14, atol=0.0, msg=f"{big=}, {scale=}"
+            )
 
 
 def test_huge_alpha_uses_the_infinite_forms():
@@ -171,29 +180,30 @@ def test_huge_alpha_uses_the_infinite_forms():
 
 
 @pytest.mark.parametrize("dtype", [th.float64, th.float32])
-@pytest.mark.parametrize("alpha", ALL_ALPHAS)
-def test_zero_nonnegative_monotone_even(alpha, dtype):
+def test_zero_nonnegative_monotone_even(dtype):
     x = th.cat([th.zeros(1), th.logspace(-10, 3, 300), th.linspace(0.01, 60.0, 500)]).sort().values.to(dtype)
-    for given in (alpha, th.tensor(alpha, dtype=dtype)):
-        loss = barron_loss(x, given, 1.5)
-        assert loss[0].item() == 0.0
-        assert not th.isnan(loss).any()
-        assert th.all(loss >= 0)
-        assert th.all(loss[1:] >= loss[:-1])
-        assert th.equal(barron_loss(-x, given, 1.5), loss)
+    for alpha in ALL_ALPHAS:
+        for given in (alpha, th.tensor(alpha, dtype=dtype)):
+            loss = barron_loss(x, given, 1.5)
+            assert loss[0].item() == 0.0, given
+            assert not th.isnan(loss).any(), given
+            assert th.all(loss >= 0), given
+            assert th.all(loss[1:] >= loss[:-1]), given
+            assert th.equal(barron_loss(-x, given, 1.5), loss), given
 
 
 @pytest.mark.parametrize("dtype", [th.float64, th.float32])
-@pytest.mark.parametrize("scale", SCALES)
-@pytest.mark.parametrize("alpha", ALL_ALPHAS)
-def test_gradient_near_zero(alpha, scale, dtype):
+def test_gradient_near_zero(dtype):
     """dρ/dx = x/c²·(1 + O(z)) near 0; at 0 it is 0."""
-    x = th.tensor([0.0, 1e-4 * scale, -3e-5 * scale, 1e-6 * scale], dtype=dtype, requires_grad=True)
-    alpha_tensor = th.tensor(alpha, dtype=dtype, requires_grad=True)
-    for given in (alpha, alpha_tensor):
-        (grad,) = th.autograd.grad(barron_loss(x, given, scale).sum(), x)
-        assert grad[0].item() == 0.0
-        th.testing.assert_close(grad, x.detach() / scale**2, rtol=1e-6 if dtype == th.float64 else 1e-5, atol=0.0)
+    for alpha in ALL_ALPHAS:
+        for scale in SCALES:
+            x = th.tensor([0.0, 1e-4 * scale, -3e-5 * scale, 1e-6 * scale], dtype=dtype, requires_grad=True)
+            alpha_tensor = th.tensor(alpha, dtype=dtype, requires_grad=True)
+            for given in (alpha, alpha_tensor):
+                (grad,) = th.autograd.grad(barron_loss(x, given, scale).sum(), x)
+                assert grad[0].item() == 0.0, (given, scale)
+                rtol = 1e-6 if dtype == th.float64 else 1e-5
+                th.testing.assert_close(grad, x.detach() / scale**2, rtol=rtol, atol=0.0, msg=f"{given=}, {scale=}")
 
 
 @pytest.mark.parametrize("dtype", [th.float64, th.float32])
@@ -210,37 +220,77 @@ def test_two_is_half_mse(dtype):
 FLOAT32_ALPHAS = [2 - 1e-4, 2 + 1e-4, 2 - 1e-7, 2 + 1e-7, 1e-4, -1e-4, 1e-7, -1e-7, 1 + 1e-7, -1e6, -1e30, -math.inf]
 
 
-@pytest.mark.parametrize("alpha", FLOAT32_ALPHAS + SPECIAL[:5] + GENERIC[:4])
-def test_float32_near_the_limits(alpha):
-    x32 = th.tensor([*XS, 1e5, -3e8], dtype=th.float32, requires_grad=True)
-    expected = barron_loss(x32.detach().double(), alpha, 0.7)  # the same (rounded) x, in float64
-    loss = barron_loss(x32, alpha, 0.7)
-    assert loss.dtype == th.float32
-    assert th.isfinite(loss).all()
-    th.testing.assert_close(loss.double(), expected, rtol=1e-5, atol=0.0)
-    (grad,) = th.autograd.grad(loss.sum(), x32)
-    assert th.isfinite(grad).all()
+def test_float32_near_the_limits():
+    for alpha in FLOAT32_ALPHAS + SPECIAL[:5] + GENERIC[:4]:
+        x32 = th.tensor([*XS, 1e5, -3e8], dtype=th.float32, requires_grad=True)
+        expected = barron_loss(x32.detach().double(), alpha, 0.7)  # the same (rounded) x, in float64
+        loss = barron_loss(x32, alpha, 0.7)
+        assert loss.dtype == th.float32
+        assert th.isfinite(loss).all(), alpha
+        th.testing.assert_close(loss.double(), expected, rtol=1e-5, atol=0.0, msg=f"{alpha=}")
+        (grad,) = th.autograd.grad(loss.sum(), x32)
+        assert th.isfinite(grad).all(), alpha
 
 
-@pytest.mark.parametrize("alpha", [2 - 1e-7, 2 + 1e-7, 2 - 1e-12, 1.5, 1.9])
-def test_float32_no_overflow_of_z_over_b(alpha):
+def test_float32_no_overflow_of_z_over_b():
     """Near α = 2, z/|α − 2| overflows float32 long before ρ ≈ z/2 does: ρ stays finite and right."""
-    x = th.tensor([1e15, -1e18, 3.0], dtype=th.float32, requires_grad=True)
-    loss = barron_loss(x, alpha, 1.0)
-    assert th.isfinite(loss).all()
-    th.testing.assert_close(loss.double(), reference_tensor(x.detach().double(), alpha, 1.0), rtol=1e-5, atol=0.0)
-    (grad,) = th.autograd.grad(loss.sum(), x)
-    assert th.isfinite(grad).all()
+    for alpha in (2 - 1e-7, 2 + 1e-7, 2 - 1e-12, 1.5, 1.9):
+        x = th.tensor([1e15, -1e18, 3.0], dtype=th.float32, requires_grad=True)
+        loss = barron_loss(x, alpha, 1.0)
+        assert th.isfinite(loss).all(), alpha
+        expected = reference_tensor(x.detach().double(), alpha, 1.0)
+        th.testing.assert_close(loss.double(), expected, rtol=1e-5, atol=0.0, msg=f"{alpha=}")
+        (grad,) = th.autograd.grad(loss.sum(), x)
+        assert th.isfinite(grad).all(), alpha
 
 
-@pytest.mark.parametrize("shape", [(), (5,), (4, 3), (2, 3, 4)])
-def test_shape_dtype_device(shape):
-    x = th.randn(shape, generator=th.Generator().manual_seed(1), dtype=th.float32)
-    for alpha in (0.5, 2.0, th.tensor(0.5), th.tensor(-math.inf, dtype=th.float64)):
-        loss = barron_loss(x, alpha, 2.0)
-        assert loss.shape == x.shape
-        assert loss.dtype == x.dtype
-        assert loss.device == x.device
+#: α at the dtype's edges: the closed forms, a general α on each side of 1, and one below −2
+EDGE_ALPHAS = [2.0, 1.0, 0.0, -2.0, -math.inf, 0.5, 1.5, -5.0]
+#: relative tolerance at the edges (half precision: one rounding of the float32 value)
+EDGE_RTOL = {th.float64: 1e-12, th.float32: 2e-5, th.float16: 2**-11 + 1e-5, th.bfloat16: 2**-8 + 1e-5}
+
+
+@pytest.mark.parametrize("dtype", [th.float16, th.bfloat16, th.float32, th.float64], ids=lambda dtype: str(dtype)[6:])
+def test_finite_wherever_representable(dtype):
+    """
+    ρ is finite, and right, wherever its value fits the dtype, although z = (x/c)² may not (float16: z overflows
+    from |x/c| = 256, so x = 300 at α = 2 must give 45 000); inf only where the value does not fit. Gradients in x
+    are finite wherever ρ is (c = 1: |dρ/dx| <= |x|).
+    """
+    largest = th.finfo(dtype).max
+    edge = math.sqrt(largest) * math.sqrt(2)  # ½(x/c)² = the dtype's largest
+    for scale in (1.0, 1e-3):
+        values = [largest, largest / 3, edge * scale * 0.999, edge * scale * 1.001, math.sqrt(largest) * 1.01 * scale]
+        x = th.tensor([*values, 300.0, -1e3, 1.0], dtype=dtype)
+        for alpha in EDGE_ALPHAS:
+            expected = [float(reference(value, alpha, scale)) for value in x.double().tolist()]
+            fits = th.tensor([value <= largest * (1 - 2 * th.finfo(dtype).eps) for value in expected])
+            fuzzy = th.tensor([abs(value / largest - 1) < 4 * th.finfo(dtype).eps for value in expected])  # rounding
+            for given in (alpha, th.tensor(alpha)):
+                leaf = x.clone().requires_grad_(True)
+                loss = barron_loss(leaf, given, scale)
+                assert loss.dtype == dtype
+                assert th.equal(th.isfinite(loss)[~fuzzy], fits[~fuzzy]), (given, scale, x, loss, expected)
+                th.testing.assert_close(
+                    loss[fits].double(),
+                    th.tensor(expected, dtype=th.float64)[fits],
+                    rtol=EDGE_RTOL[dtype],
+                    atol=0.0,
+                    msg=f"{given=}, {scale=}",
+                )
+                if scale == 1.0:
+                    (grad,) = th.autograd.grad(loss[fits].sum(), leaf)
+                    assert th.isfinite(grad).all(), (given, grad)
+
+
+def test_shape_dtype_device():
+    for shape in ((), (5,), (4, 3), (2, 3, 4)):
+        x = th.randn(shape, generator=th.Generator().manual_seed(1), dtype=th.float32)
+        for alpha in (0.5, 2.0, th.tensor(0.5), th.tensor(-math.inf, dtype=th.float64)):
+            loss = barron_loss(x, alpha, 2.0)
+            assert loss.shape == x.shape
+            assert loss.dtype == x.dtype
+            assert loss.device == x.device
 
 
 def test_tensor_alpha_and_scale_broadcast():

@@ -69,7 +69,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     ``A`` and ``B`` are derived from ``dt`` (:meth:`update_dynamics`): a
     :class:`~sb3_robust.wrappers.ParameterRandomizationWrapper` offers the fields ``dt`` (``A`` and ``B``
     recomputed), ``Q``, ``R`` (read at every step) and ``action_limit`` (the clipping; the action space keeps
-    its bounds, as for Pendulum's ``max_torque``), and refuses the others (``gamma`` is the oracle's only).
+    its bounds, as for Pendulum's ``max_torque``, so only a factor below 1 reaches an SB3 agent, whose actions
+    are clipped to the space), and refuses the others (``gamma`` is the oracle's only).
 
     ``truncate_state_norm`` is a training aid for off-policy learners. The positions are unbounded, so an early,
     random or destabilising policy drives ``||x||`` to ~1e3 within one episode (step costs ~1e6); those

@@ -817,8 +817,10 @@ def optimized_study(tmp_path_factory):
 
 
 def test_cli_optimize(optimized_study):
-    _, storage, result = optimized_study
+    cwd, storage, result = optimized_study
     assert result.returncode == 0, explain(result)
+    # tuning leaves no empty run folder for enjoy (or --exp-id 0) to take for the latest run
+    assert not list((cwd / "logs" / "ar_ddpg").glob("Pendulum-v1_*"))
     # the trials (-n 100) train: the config's learning_starts=10000 is scaled for them
     assert "the trial budget n_timesteps=100" in result.stdout + result.stderr
     assert storage.is_file()

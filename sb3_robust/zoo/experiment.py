@@ -508,6 +508,18 @@ class RobustExperimentManager(ExperimentManager):
         if not self.optimize_hyperparameters:
             super().create_log_folder()
 
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> Any:
+        """
+        rl_zoo3's envs; when tuning, with no monitor file in the run folder (nothing else of a tuning run goes
+        there, see :meth:`create_log_folder`).
+
+        :param n_envs: how many envs
+        :param eval_env: envs for evaluation
+        :param no_log: no monitor file
+        :return: the vectorised env
+        """
+        return super().create_envs(n_envs, eval_env=eval_env, no_log=no_log or self.optimize_hyperparameters)
+
     def create_callbacks(self) -> None:
         """
         rl_zoo3's callbacks with our checkpoints (:class:`~sb3_robust.common.checkpoints.ResumableCheckpoint`

@@ -62,10 +62,11 @@ def diversity_loss(actions: th.Tensor, std: float) -> th.Tensor:
     """
     # Squared distances, not th.cdist: the gradient of ‖·‖ at 0 (the j = i terms) is NaN, that of ‖·‖² is 0
     squared = (actions.unsqueeze(2) - actions.unsqueeze(1)).pow(2).sum(dim=3)  # (B, K, K)
-    # The scale 1/(2σ²) computed in Python's float64 and applied as one factor (never a float32 division by 2σ²,
-    # which is 0 for σ ≲ 1e-23); the log-sum-exp is stable for any finite exponent, and the j = i term (exponent 0)
-    # keeps each logarithm in [0, log K]
-    scale = 0.5 / (std * std)
+    # The scale 1/(2σ²) computed in Python's float64 and capped at the dtype's largest value (never a float32
+    # division by 2σ², which is 0 for σ ≲ 1e-23, nor an infinite factor, whose product with the j = i distance 0 is
+    # NaN); the log-sum-exp is stable for any exponent in [−inf, 0], and the j = i term (exponent 0) keeps each
+    # logarithm in [0, log K]. The checks bound σ further (MIXTURE_STD_BOUNDS) so that the gradient stays moderate.
+    scale = min(0.5 / (std * std), th.finfo(actions.dtype).max)
     return th.logsumexp(-scale * squared, dim=2).sum(dim=1)  # (B,): log-sum-exp over j, sum over i
 
 

@@ -215,7 +215,7 @@ def test_diversity_term_is_finite_at_any_scale() -> None:
     # σ = 1e-30 made 2σ² a float32 0 (0/0 = NaN); the scale is capped, so the term stays finite (and the checks
     # keep σ in MIXTURE_STD_BOUNDS)
     actions = th.rand(4, 3, 2, requires_grad=True)
-    for std in (1e-30, 1e-4, 100.0, 1e200):
+    for std in (1e-200, 1e-30, 1e-4, 100.0, 1e200):
         loss = diversity_loss(actions, std).sum()
         (gradient,) = th.autograd.grad(loss, actions)
         assert th.isfinite(loss) and th.isfinite(gradient).all(), std

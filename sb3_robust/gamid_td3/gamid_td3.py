@@ -66,7 +66,7 @@ def diversity_loss(actions: th.Tensor, std: float) -> th.Tensor:
     # division by 2σ², which is 0 for σ ≲ 1e-23, nor an infinite factor, whose product with the j = i distance 0 is
     # NaN); the log-sum-exp is stable for any exponent in [−inf, 0], and the j = i term (exponent 0) keeps each
     # logarithm in [0, log K]. The checks bound σ further (MIXTURE_STD_BOUNDS) so that the gradient stays moderate.
-    scale = min(0.5 / (std * std), th.finfo(actions.dtype).max)
+    scale = min(0.5 / std / std, th.finfo(actions.dtype).max)  # two divisions: σ² underflows to 0 for σ < 1e-162
     return th.logsumexp(-scale * squared, dim=2).sum(dim=1)  # (B,): log-sum-exp over j, sum over i
 
 

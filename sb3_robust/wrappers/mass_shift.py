@@ -681,7 +681,10 @@ class _ParameterLayers:
                 continue
             factor = self.total(field)[0]
             pristine = self.fields[field].pristine
-            value = pristine * factor.reshape(-1, *([1] * (np.ndim(pristine) - 1))) if np.ndim(pristine) else pristine * factor
+            if self.fields[field].scalar:
+                value = float(pristine) * float(factor[0])
+            else:
+                value = pristine * factor.reshape(-1, *([1] * (np.ndim(pristine) - 1)))  # (rows, 1, ...)
             if _outside(value, bounds):
                 raise ValueError(
                     f"the stacked factors on {field} (product {self.effective(field)!r}) would set {field} of "

@@ -104,7 +104,9 @@ def _gamid_extra_state(model: GamidTD3) -> dict[str, Any]:
         "member_rng": model._member_rng.bit_generator.state,
         "temperature": (model.temperature, model.temperature_initial, model.temperature_final, model.temperature_fraction),
         "hyperparams": (model.random_actor_prob, model.mixture_std, model.policy.n_actors, model.policy.random_member_prob),
-        "noise": (type(model.action_noise).__name__, model.action_noise._sigma.tolist()),
+        "noise": None
+        if model.action_noise is None
+        else (type(model.action_noise).__name__, model.action_noise._sigma.tolist()),
     }
 
 

@@ -42,7 +42,15 @@ COST_CAP = 1e12
 
 
 def check_rate(name: str, value: object) -> float:
-    """A non-negative step-size constant or loss coefficient, at most :data:`RATE_CAP` (float32 safety)."""
+    """
+    A non-negative step-size constant or loss coefficient, at most :data:`RATE_CAP` (float32 safety).
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :return: the value as a float
+    :raises TypeError: if it is not a number
+    :raises ValueError: if it is outside [0, :data:`RATE_CAP`]
+    """
     return check_float(name, value, 0.0, RATE_CAP)
 
 

@@ -420,6 +420,22 @@ def test_bad_arguments(kwargs: dict[str, Any], error: type[Exception], match: st
         ObservationAttack(_model("td3"), **kwargs)
 
 
+@pytest.mark.parametrize("kind", ["pgd", "mad"])
+def test_attacks_at_the_bounds_stay_finite(kind: str) -> None:
+    """At both ends of STEP_SIZE_RANGE and of the bound, the perturbed observation and the value stay finite."""
+    from sb3_robust.evaluation.attacks import MAX_ATTACK_STEPS, MAX_BOUND, STEP_SIZE_RANGE
+
+    model = _model("td3")
+    obs = _observations(model, n=8)
+    assert MAX_ATTACK_STEPS == 10_000 and STEP_SIZE_RANGE[0] <= 2.5 / MAX_ATTACK_STEPS  # the default step is in range
+    for step_size in STEP_SIZE_RANGE:
+        attack = ObservationAttack(model, kind, n_steps=3, step_size=step_size)
+        for bound in (1e-6, MAX_BOUND):
+            seen = attack.perturb(obs, bound, np.random.default_rng(0))
+            assert np.isfinite(seen).all() and np.isfinite(attacked_value(model, obs, seen)).all(), (step_size, bound)
+            _assert_within(seen, obs, bound)
+
+
 def test_bad_model() -> None:
     for model in ("td3", None, th.nn.Linear(2, 2)):
         with pytest.raises(TypeError, match="model must be a Stable-Baselines3 algorithm or policy"):

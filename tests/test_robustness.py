@@ -544,6 +544,23 @@ def test_invalid_arguments(kwargs, error, match) -> None:
     assert "got" in str(raised.value) or "give" in str(raised.value)
 
 
+def test_evaluation_at_the_bounds_is_finite(model: TD3) -> None:
+    """The extreme factors and budgets that pass the checks still give finite returns, without an error."""
+    from sb3_robust.evaluation import EPS_RANGE, FACTOR_RANGE
+
+    df = evaluate_robustness(
+        {"td3": model},
+        ENV_ID,
+        params={"body_mass": list(FACTOR_RANGE)},
+        obs_attacks=["uniform", "pgd"],
+        eps=list(EPS_RANGE),
+        n_episodes=1,
+        attack_n_episodes=1,
+        attack_steps=2,
+    )
+    assert len(df) == 2 + 2 * 2 + 1 and np.isfinite(df["return"]).all()
+
+
 def test_numpy_values_accepted() -> None:
     df = evaluate_robustness(
         ConstantPolicy(0.0),

@@ -717,7 +717,8 @@ def test_the_evaluator_attacks_robust_dqn() -> None:
         seed=0,
     )
     assert set(df["source"]) == {"grid", "attack"}
-    assert set(df.loc[df["source"] == "attack", "attack"]) == {"fgsm", "pgd"}
+    # each attack beside its unattacked reference on the same episodes ("none")
+    assert set(df.loc[df["source"] == "attack", "attack"]) == {"none", "fgsm", "pgd"}
     assert np.isfinite(df["return"]).all() and (df["episode_length"] > 0).all()
 
 

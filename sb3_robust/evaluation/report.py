@@ -108,7 +108,9 @@ def free_report_dir(out_dir: str | os.PathLike, prefix: str = "robustness") -> P
         raise TypeError(f"out_dir must be a folder path, got {out_dir!r}")
     prefix = check_str("prefix", prefix)
     folder = Path(out_dir)
-    candidate, number = folder, 1
+    if not folder.name:  # ".": number the folder by its real name (the root has none: a folder in it)
+        folder = folder.resolve() if folder.resolve().name else folder / prefix
+    candidate, number = Path(out_dir), 1
     while existing_report(candidate, prefix) or (candidate.exists() and not candidate.is_dir()):
         number += 1
         candidate = folder.with_name(f"{folder.name}_{number}")

@@ -262,7 +262,11 @@ def _evaluate(x: th.Tensor, alpha: float | th.Tensor, scale: float | th.Tensor) 
     """ρ in ``x``'s dtype (the working dtype), z = (x/c)² where it fits, ``log z`` where it overflows."""
     ratio = x / scale
     z = ratio * ratio  # not ratio**2, whose backward 2·ratio·grad overflows at |ratio| > max/2
-    big = th.isinf(z)  # |x/c| beyond √max; no `if big.any()`: that would wait for the device
+    big = th.isinf(z)  # |x/c| beyond √max
+    if x.device.type == "cpu" and not bool(big.any()):
+        # the usual case, at the cost of the plain formula (on an accelerator `big.any()` would wait for the device,
+        # so both branches are always computed there; the values are the same)
+        return _tensor_alpha(z, alpha) if isinstance(alpha, th.Tensor) else _float_alpha(z, alpha)
     # every input masked, so that the branch not taken adds no inf or NaN to the backward pass
     small_z = th.where(big, th.zeros_like(z), z)
     big_ratio = th.where(big, ratio.abs(), th.zeros_like(z))  # u = |x|/c where z overflows (inf where u does)

@@ -32,7 +32,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of both models (default: 0)")
     parser.add_argument("--episodes", type=int, default=5, help="evaluation episodes per mass (default: 5)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default: 1; results depend on it)")
-    parser.add_argument("--out", default="demo_output", help="output folder (default: demo_output)")
+    parser.add_argument(
+        "--out",
+        default="demo_output",
+        help="output folder (default: demo_output); one that holds an earlier demo report is kept, and the new report "
+        "goes to the first free <out>_2, <out>_3, ... unless --overwrite",
+    )
+    parser.add_argument("--overwrite", action="store_true", help="replace an earlier demo report in --out")
     args = parser.parse_args(argv)
 
     from sb3_robust.common.checks import check_int, check_output_dir, check_seed
@@ -47,8 +53,19 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     import torch as th
 
-    from sb3_robust.evaluation import evaluate_robustness, format_table, member_summary, summarize, write_report
+    from sb3_robust.evaluation import (
+        evaluate_robustness,
+        format_table,
+        free_report_dir,
+        member_summary,
+        summarize,
+        write_report,
+    )
     from sb3_robust.recipes import make_model
+
+    if not args.overwrite and free_report_dir(out, "demo") != out:
+        earlier, out = out, check_output_dir("--out", free_report_dir(out, "demo"))
+        print(f"{earlier} holds an earlier demo report, which is kept: this one goes to {out} (--overwrite replaces it)")
 
     th.set_num_threads(args.threads)
     models = {}
@@ -68,7 +85,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     print("Per model (return at nominal mass, worst case over masses, normalised area under the return-vs-mass curve):")
     metrics = ["model", "nominal_return", "worst_case_return", "worst_case_body_mass", "normalized_auc", "cvar_return"]
     print(format_table(member_summary(df)[metrics]))
-    paths = write_report(df, out, prefix="demo", env_id=args.env)
+    paths = write_report(df, out, prefix="demo", env_id=args.env, overwrite=args.overwrite)
     for kind, path in paths.items():
         print(f"{kind}: {path}")
 

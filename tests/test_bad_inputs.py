@@ -591,3 +591,45 @@ def test_a_file_without_the_record(model_files: dict[str, Any], tmp_path) -> Non
         pass
 
     assert MyGamid.load(model_files["gamid_td3"]).sb3_robust_algorithm == "GamidTD3"
+
+
+def test_demo_keeps_an_earlier_report(tmp_path, capsys, monkeypatch) -> None:
+    """A second demo run writes beside the first report (saying where) instead of replacing it; --overwrite does."""
+    import pandas as pd
+
+    from sb3_robust import demo, evaluation, recipes
+
+    class Model:
+        def learn(self, *args: Any, **kwargs: Any) -> None:
+            pass
+
+    table = pd.DataFrame(
+        {
+            "model": ["ar_ddpg", "ar_ddpg", "ddpg", "ddpg"],
+            "member": 0,
+            "body_mass": [1.0, 2.0, 1.0, 2.0],
+            "noise_mode": "pr",
+            "noise_prob": 0.0,
+            "attack": "none",
+            "eps": 0.0,
+            "source": "grid",
+            "trial": -1,
+            "episode": 0,
+            "seed": 0,
+            "return": [1.0, 2.0, 3.0, 4.0],
+            "episode_length": 10,
+        }
+    )
+    monkeypatch.setattr(recipes, "make_model", lambda *args, **kwargs: Model())
+    monkeypatch.setattr(evaluation, "evaluate_robustness", lambda *args, **kwargs: table)
+    out = tmp_path / "demo_output"
+    demo.main(["--out", str(out), "--timesteps", "1", "--episodes", "1"])
+    first = sorted(p.name for p in out.iterdir())
+    demo.main(["--out", str(out), "--timesteps", "1", "--episodes", "1"])
+    assert f"this one goes to {out}_2" in capsys.readouterr().out
+    assert (
+        sorted(p.name for p in out.iterdir()) == first
+        and sorted(p.name for p in (tmp_path / "demo_output_2").iterdir()) == first
+    )
+    demo.main(["--out", str(out), "--timesteps", "1", "--episodes", "1", "--overwrite"])
+    assert not (tmp_path / "demo_output_3").exists()

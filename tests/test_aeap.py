@@ -317,3 +317,24 @@ def test_nan_reward_stops_learn_by_default() -> None:
     with pytest.raises(DivergenceError, match="reward") as error:
         model.learn(120)
     assert error.value.quantity == "reward"
+
+
+@pytest.mark.parametrize("algo_name", ["AEAP", "GamidTD3"])
+def test_load_n_steps_and_gamma_reach_the_buffer(algo_name: str, tmp_path) -> None:
+    """SB3 saves the buffer class it picked (and the n-step buffer's n and γ): load() overrides pick it again, for
+    both ensembles (their shared base, EnsembleTD3)."""
+    import warnings
+
+    from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
+
+    import sb3_robust
+
+    algo = getattr(sb3_robust, algo_name)
+    algo("MlpPolicy", ENV_ID, buffer_size=500, policy_kwargs=dict(net_arch=[8]), **TINY).save(tmp_path / "model.zip")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # SB3's "n_steps is ignored because a custom replay_buffer_class"
+        model = algo.load(tmp_path / "model.zip", env=gym.make(ENV_ID), n_steps=3, gamma=0.9)
+    assert type(model.replay_buffer) is NStepReplayBuffer
+    assert (model.replay_buffer.n_steps, model.replay_buffer.gamma) == (3, 0.9)
+    model.save(tmp_path / "model.zip")
+    assert type(algo.load(tmp_path / "model.zip", env=gym.make(ENV_ID), n_steps=1).replay_buffer) is ReplayBuffer

@@ -3,7 +3,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
-from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
@@ -27,6 +27,7 @@ from sb3_robust.common.checks import (
     check_probability,
 )
 from sb3_robust.common.files import AtomicReplayBufferMixin, AtomicSaveMixin
+from sb3_robust.common.utils import reselect_replay_buffer
 
 #: SB3's off-policy arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
 _BASE_ARGUMENTS = OFF_POLICY_ARGUMENTS
@@ -55,27 +56,6 @@ _CHECKED_ARGUMENTS = (
 
 #: Default number of actor steps per adversary step, from the original code: 10 for PR-MDP, 1 for NR-MDP.
 DEFAULT_N_ACTOR_STEPS = {"probabilistic": 10, "noisy": 1}
-#: The replay buffers SB3's OffPolicyAlgorithm._setup_model picks when ``replay_buffer_class`` is None
-_AUTO_BUFFERS = (ReplayBuffer, DictReplayBuffer, NStepReplayBuffer)
-
-
-def reselect_replay_buffer(model: Any) -> None:
-    """
-    Let SB3 choose the replay buffer again from the model's current ``n_steps`` and ``gamma`` where it chose it
-    (``replay_buffer_class=None``): SB3 saves the class it picked, and for n-step returns the ``n_steps`` and
-    ``gamma`` it gave the buffer, so without this ``load(path, n_steps=3)`` or ``load(path, gamma=0.9)`` would keep
-    the saved buffer's (1-step, or the old n and γ: SB3 only warns that ``n_steps`` is ignored).
-
-    :param model: an off-policy model, before ``OffPolicyAlgorithm._setup_model`` builds its buffer; its
-        ``_auto_replay_buffer`` says whether the buffer was chosen by SB3 (models saved without it: assumed when
-        the class is one SB3 picks)
-    """
-    if getattr(model, "_auto_replay_buffer", True) and model.replay_buffer_class in _AUTO_BUFFERS:
-        model.replay_buffer_class = None
-        # a copy: SB3 keeps (and updates) the caller's dict itself
-        model.replay_buffer_kwargs = {
-            key: value for key, value in model.replay_buffer_kwargs.items() if key not in ("n_steps", "gamma")
-        }
 
 
 class ActionRobustDDPG(

@@ -30,6 +30,7 @@ from sb3_robust.common.checks import (
 )
 from sb3_robust.common.ensemble import ActorEnsemble, EnsembleTD3Policy
 from sb3_robust.common.files import AtomicReplayBufferMixin, AtomicSaveMixin
+from sb3_robust.common.utils import reselect_replay_buffer
 
 #: TD3's arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
 BASE_ARGUMENTS = (*OFF_POLICY_ARGUMENTS, "policy_delay", "target_policy_noise", "target_noise_clip", "stats_window_size")
@@ -109,6 +110,8 @@ class EnsembleTD3(
         )
         self.__dict__.update({name: checked[name] for name in self.own_arguments})
         self.n_actors = self.policy_kwargs.get("n_actors", 1)
+        # Whether SB3 picks the replay buffer (from n_steps): it is picked again after load() (see _setup_model)
+        self._auto_replay_buffer = arguments["replay_buffer_class"] is None
         # Plain-Python state lives here (not in _setup_model) so that load() keeps it: a generator of its own for the
         # member draws, so TD3's noise and sampling streams stay TD3's
         self._member_rng = np.random.default_rng(self.seed)
@@ -181,6 +184,7 @@ class EnsembleTD3(
         # the member draws from the seed and lose the saved stream: keep the generator this model has.
         # tests/test_algorithms.py::test_save_load (the member_rng of extra_state) fails if that stops holding.
         member_rng = self._member_rng
+        reselect_replay_buffer(self)
         super()._setup_model()
         self._member_rng = member_rng
         # A load(path, stats_window_size=...) override: SB3 keeps the saved episode deques (and their length) when

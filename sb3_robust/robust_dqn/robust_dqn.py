@@ -4,7 +4,7 @@ from typing import Any, ClassVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
@@ -27,6 +27,7 @@ from sb3_robust.common.checks import (
 )
 from sb3_robust.common.files import AtomicReplayBufferMixin, AtomicSaveMixin
 from sb3_robust.common.losses import barron_loss
+from sb3_robust.common.utils import reselect_replay_buffer
 from sb3_robust.robust_dqn.buffers import WorstFractionReplayBuffer, check_worst_fraction
 from sb3_robust.robust_dqn.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, RobustDQNPolicy
 
@@ -332,17 +333,9 @@ class RobustDQN(
 
     def _select_replay_buffer(self) -> None:
         """``worst_fraction < 1``: the worst-fraction buffer (with ε and N); 1: SB3's choice."""
-        if getattr(self, "_auto_replay_buffer", True) and self.replay_buffer_class in (
-            ReplayBuffer,
-            DictReplayBuffer,
-            NStepReplayBuffer,
-        ):
-            # SB3 saved the buffer class it picked (and the n-step buffer's n and γ): pick again from the current
-            # n_steps and gamma, so that load(path, n_steps=..., gamma=...) reaches the buffer (SB3 alone only warns)
-            self.replay_buffer_class = None
-            self.replay_buffer_kwargs = {
-                key: value for key, value in self.replay_buffer_kwargs.items() if key not in ("n_steps", "gamma")
-            }
+        # SB3 saved the buffer class it picked (and the n-step buffer's n and γ): pick again from the current n_steps
+        # and gamma, so that load(path, n_steps=..., gamma=...) reaches the buffer (SB3 alone only warns)
+        reselect_replay_buffer(self)
         buffer_class = self.replay_buffer_class
         ours = isinstance(buffer_class, type) and issubclass(buffer_class, WorstFractionReplayBuffer)
         if self.worst_fraction < 1.0:

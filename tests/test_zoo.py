@@ -1078,8 +1078,8 @@ def bad_files(tmp_path_factory) -> Path:
     return root
 
 
-_TRAIN = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "--eval-freq", "-1", "-f", "{root}/logs"]
-_TUNE = ["tune", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "--storage", "{root}/study.log", "-f", "{root}/logs"]
+_TRAIN = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "--eval-freq", "-1", "-f", "{logs}"]
+_TUNE = ["tune", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "--storage", "{logs}/study.log", "-f", "{logs}"]
 _ENJOY = ["enjoy", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "--no-render", "-n", "5"]
 _N = ["-n", "20000"]  # above the config's warm-up: no warning on stderr
 
@@ -1117,7 +1117,7 @@ CLI_ERRORS = [
     ([*_ENJOY, "-f", "{root}/tuned"], "argument -f/--folder: no trained ar_ddpg model for Pendulum-v1 in '{root}/tuned/"),
     ([*_ENJOY, "-f", "{root}/tuned", "--exp-id", "2"], "argument --exp-id: the run folder '{root}/tuned/ar_ddpg/Pendulum"),
     ([*_ENJOY, "-f", "{root}/tuned", "--exp-id", "7"], "Pendulum-v1_7' does not exist (Pendulum-v1.zip; no run holds one)"),
-    ([*_ENJOY, "-f", "{root}/logs"], "no trained ar_ddpg model for Pendulum-v1 in '{root}/logs/ar_ddpg': it has no run"),
+    ([*_ENJOY, "-f", "{logs}"], "no trained ar_ddpg model for Pendulum-v1 in '{logs}/ar_ddpg': it has no run"),
     # argparse's own errors
     ([*_TRAIN, "--algo", "nope"], "argument --algo: invalid choice: 'nope'"),
     ([*_ENJOY, "--exp-id", "x"], "argument --exp-id: invalid int value: 'x'"),
@@ -1127,7 +1127,7 @@ CLI_ERRORS = [
 @pytest.mark.parametrize(
     ("argv", "message"), CLI_ERRORS, ids=[" ".join(row[0][:1] + row[0][8:]).replace("{root}/", "") for row in CLI_ERRORS]
 )
-def test_cli_errors_are_one_line(bad_files, argv, message, monkeypatch, capsys):
+def test_cli_errors_are_one_line(bad_files, tmp_path, argv, message, monkeypatch, capsys):
     """Each bad argument ends in one line ``sb3-robust COMMAND: error: ...`` naming it, status 2, before training."""
     from rl_zoo3.exp_manager import ExperimentManager
 
@@ -1137,8 +1137,8 @@ def test_cli_errors_are_one_line(bad_files, argv, message, monkeypatch, capsys):
     for name in ("learn", "objective"):
         monkeypatch.setattr(ExperimentManager, name, no_training)
     monkeypatch.setattr(RobustExperimentManager, "learn", no_training)
-    root = str(bad_files)
-    argv = [arg.format(root=root) for arg in argv]
+    root, logs = str(bad_files), str(tmp_path / "logs")
+    argv = [arg.format(root=root, logs=logs) for arg in argv]
     with pytest.raises(SystemExit) as exit_info:
         cli.main(argv)
     err = capsys.readouterr().err
@@ -1146,9 +1146,9 @@ def test_cli_errors_are_one_line(bad_files, argv, message, monkeypatch, capsys):
     assert exit_info.value.code == 2, err
     assert len(lines) == 1, err
     assert lines[0].startswith(f"sb3-robust {argv[0]}: error: "), err
-    assert message.format(root=root) in lines[0], err
+    assert message.format(root=root, logs=logs) in lines[0], err
     # nothing was created for the run
-    assert not list(Path(root, "logs").glob("ar_ddpg/Pendulum-v1_*"))
+    assert not list(Path(logs).glob("ar_ddpg/Pendulum-v1_*"))
 
 
 def test_cli_enjoy_takes_the_latest_run_with_a_model(tmp_path, capsys):

@@ -1109,6 +1109,10 @@ CLI_ERRORS = [
     # --resume: a checkpoint missing a part it needs, or unreadable
     ([*_TRAIN, *_N, "--resume", "{root}/no_buffer"], "lacks the replay buffer (replay_buffer.pkl)"),
     ([*_TRAIN, *_N, "--resume", "{root}/no_model"], "lacks the model (model.zip)"),
+    (
+        [*_TRAIN, *_N, "-i", "{root}/no_buffer/checkpoints/step_000000000000/model.zip"],
+        "argument -i/--trained-agent: checkpoint '{root}/no_buffer/checkpoints/step_000000000000' lacks the replay",
+    ),
     ([*_TRAIN, *_N, "--resume", "{root}/no_stats"], "lacks the VecNormalize statistics (Pendulum-v1/vecnormalize.pkl)"),
     ([*_TRAIN, *_N, "--resume", "{root}/bad_state"], "argument --resume: checkpoint '{root}/bad_state/checkpoints/step_"),
     ([*_TRAIN, *_N, "--resume", "{root}/none"], "argument --resume: no checkpoint in '{root}/none'"),

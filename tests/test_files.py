@@ -125,7 +125,9 @@ def test_a_later_write_removes_what_killed_writes_left(tmp_path) -> None:
     with atomic_path(target) as tmp:
         tmp.write_text("new\n")
     assert target.read_text() == "new\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["model.zip", other_target.name, running.name, other_host.name])
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["model.zip", other_target.name, running.name, other_host.name]
+    )
 
 
 def test_a_model_save_removes_what_a_killed_save_left(tmp_path) -> None:

@@ -200,7 +200,7 @@ class CVaRReinforce(
     :param lagrange_max: the initial λ_max in [``lagrange_init``, 1e6] (it doubles whenever λ reaches it, up to 1e6;
         0 keeps λ ≡ 0)
     :param lagrange_lr: c_1 in [0, 1e6], λ's step size at the first update
-    :param var_init: ν_0 in the env's cost units, |ν_0| <= 1e12 (None: the first batch's empirical VaR_α of D)
+    :param var_init: ν_0 in the env's cost units, at most 1e12 in absolute value (None: the first batch's empirical VaR_α of D)
     :param var_lr: c_3 in [0, 1e6], ν's step size at the first update (in the scaled cost units)
     :param var_bounds: (low, high), ν's projection interval in the env's cost units, within ±1e12 (None: the range
         of D seen so far)

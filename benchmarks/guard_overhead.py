@@ -2,8 +2,10 @@
 Overhead of :class:`sb3_robust.common.callbacks.DivergenceGuard` (default settings: env inputs every step, the
 ``train/`` values after every ``train()``, the parameters every 1000 steps) on training throughput:
 ``model.learn(N)`` with and without the guard, for SB3's TD3 and ActionRobustDDPG on Pendulum-v1 (net_arch [64, 64],
-batch 64, one gradient step per env step, Gaussian action noise 0.1) and SB3's PPO on CartPole-v1 (net_arch [64, 64],
-n_steps 256, batch 64, 10 epochs).
+batch 64, one gradient step per env step, Gaussian action noise 0.1), RobustDQN on CartPole-v1 (the same settings,
+no noise) and SB3's PPO on CartPole-v1 (net_arch [64, 64], n_steps 256, batch 64, 10 epochs). sb3_robust's
+algorithms run the guard by default: "with" is that default, "without" is ``model.divergence_guard = False``; SB3's
+get a ``DivergenceGuard()`` callback.
 
 The two models of an algorithm are built with the same seed, so they do the same work (the guard changes nothing);
 they are interleaved in one process, round by round (A, B, then B, A in the next round, so that a drift of the
@@ -41,7 +43,8 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_robust import ActionRobustDDPG, DivergenceGuard
+from sb3_robust import ActionRobustDDPG, DivergenceGuard, RobustDQN
+from sb3_robust.common.callbacks import DivergenceGuardMixin
 from sb3_robust.common.files import atomic_path
 
 
@@ -58,8 +61,9 @@ def _off_policy(cls: type[BaseAlgorithm]) -> Callable[[str, int, list[int], str]
             seed=0,
             device=device,
         )
-        n_actions = model.action_space.shape[0]
-        model.action_noise = NormalActionNoise(np.zeros(n_actions), 0.1 * np.ones(n_actions))
+        if model.action_space.shape:  # Box actions: Gaussian exploration noise
+            n_actions = model.action_space.shape[0]
+            model.action_noise = NormalActionNoise(np.zeros(n_actions), 0.1 * np.ones(n_actions))
         return model
 
     return build
@@ -75,14 +79,21 @@ def _ppo(env_id: str, batch_size: int, net_arch: list[int], device: str) -> Base
 ALGOS: dict[str, tuple[str, Callable[[str, int, list[int], str], BaseAlgorithm]]] = {
     "td3": ("Pendulum-v1", _off_policy(TD3)),
     "ar_ddpg": ("Pendulum-v1", _off_policy(ActionRobustDDPG)),
+    "robust_dqn": ("CartPole-v1", _off_policy(RobustDQN)),
     "ppo": ("CartPole-v1", _ppo),
 }
 
 
 def _learn_rate(model: BaseAlgorithm, steps: int, guard: bool) -> float:
-    """Env steps per second of one ``learn(steps)``, continuing the model."""
+    """Env steps per second of one ``learn(steps)``, continuing the model: sb3_robust's algorithms with their
+    default guard on or off (``model.divergence_guard``), SB3's with a ``DivergenceGuard()`` callback or none."""
+    callback = None
+    if isinstance(model, DivergenceGuardMixin):
+        model.divergence_guard = guard
+    elif guard:
+        callback = DivergenceGuard()
     start_steps, start = model.num_timesteps, time.perf_counter()
-    model.learn(steps, callback=DivergenceGuard() if guard else None, reset_num_timesteps=False)
+    model.learn(steps, callback=callback, reset_num_timesteps=False)
     return (model.num_timesteps - start_steps) / (time.perf_counter() - start)
 
 
@@ -118,9 +129,9 @@ def guard_costs(model: BaseAlgorithm, repeats: int = 20_000) -> dict[str, float]
 def run(algo: str, rounds: int, steps: int, batch_size: int, net_arch: list[int], device: str) -> dict[str, Any]:
     env_id, build = ALGOS[algo]
     models = {"without": build(env_id, batch_size, net_arch, device), "with": build(env_id, batch_size, net_arch, device)}
-    for model in models.values():
+    for name, model in models.items():
         model.set_logger(configure(None, [""]))  # no output: the loggers' printing is not what is measured
-        model.learn(batch_size + 200, reset_num_timesteps=False)  # warm-up: past learning_starts, first updates
+        _learn_rate(model, batch_size + 200, guard=name == "with")  # warm-up: past learning_starts, first updates
     rates: dict[str, list[float]] = {"without": [], "with": []}
     for index in range(rounds):
         order = ("without", "with") if index % 2 == 0 else ("with", "without")

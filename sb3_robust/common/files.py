@@ -175,8 +175,16 @@ def algorithm_name(algorithm: type) -> str | None:
     return None
 
 
+def _resolved(path: str | os.PathLike) -> Path:
+    """The file SB3's ``load`` reads for ``path``: ``path + ".zip"`` for a path without a suffix that is missing."""
+    file = Path(path)
+    if not file.exists() and not file.suffix and file.with_name(f"{file.name}.zip").exists():
+        return file.with_name(f"{file.name}.zip")
+    return file
+
+
 def _file_name(path: Any) -> str:
-    return str(path) if _is_path(path) else getattr(path, "name", None) or repr(path)
+    return str(_resolved(path)) if _is_path(path) else getattr(path, "name", None) or repr(path)
 
 
 def read_model_data(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, Any]:
@@ -191,10 +199,7 @@ def read_model_data(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, An
     """
     name = _file_name(path)
     if _is_path(path):
-        file = Path(path)
-        if not file.exists() and not file.suffix and file.with_name(f"{file.name}.zip").exists():
-            file = file.with_name(f"{file.name}.zip")
-        name = str(file)
+        file = _resolved(path)
         if not file.is_file():
             if not file.exists():
                 raise MissingModelFileError(f"model file {name!r} does not exist")

@@ -924,10 +924,32 @@ def test_cli_tune(tmp_path):
 
 
 def test_cli_no_arguments(tmp_path):
-    """The console script itself, without arguments: usage and a non-zero exit."""
+    """The console script itself, without arguments: a one-line error that points to --help, status 2."""
     result = run_cli([], tmp_path)
-    assert result.returncode != 0
-    assert "usage" in (result.stdout + result.stderr).lower()
+    assert result.returncode == 2
+    assert result.stderr.strip() == "sb3-robust: error: a command is required (see 'sb3-robust --help')"
+
+
+@pytest.mark.parametrize(
+    ("argv", "prog", "message"),
+    [
+        ([], "sb3-robust", "a command is required"),
+        (["nosuchcmd"], "sb3-robust", "unknown command 'nosuchcmd'"),
+        (["robustness", "--env", "Pendulum-v1"], "sb3-robust robustness", "required: --model"),
+        (
+            ["robustness", "--env", "Pendulum-v1", "--model", "td3=x.zip", "--episodes", "zero"],
+            "sb3-robust robustness",
+            "--episodes",
+        ),
+    ],
+)
+def test_cli_usage_errors_are_one_line(capsys, argv, prog, message):
+    """No usage block before the error: one line, as every other error of the CLI."""
+    with pytest.raises(SystemExit) as error:
+        cli.main(argv)
+    assert error.value.code == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"{prog}: error: ") and message in lines[0], lines
 
 
 def test_cli_help(capsys):

@@ -77,7 +77,7 @@ def _main_parser() -> argparse.ArgumentParser:
 
     width = max(map(len, COMMANDS)) + 2
     commands = "\n".join(f"  {name:<{width}}{summary}" for name, (summary, _) in COMMANDS.items())
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog=PROG,
         usage="%(prog)s [-h] [--version] COMMAND [ARGS ...]",
         description="Robust RL algorithms for Stable-Baselines3, trained, tuned and evaluated through the RL Zoo.",

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_robust.zoo.cli import _DefaultsHelpFormatter as DefaultsHelpFormatter
+from sb3_robust.zoo.cli import _OneLineParser as OneLineParser
 
 PROG = "sb3-robust robustness"
 DESCRIPTION = (
@@ -53,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     :return: the parser
     """
-    parser = argparse.ArgumentParser(prog=PROG, description=DESCRIPTION, formatter_class=DefaultsHelpFormatter)
+    # errors are one line, as in train and tune (no usage block)
+    parser = OneLineParser(prog=PROG, description=DESCRIPTION, formatter_class=DefaultsHelpFormatter)
     parser.add_argument("--env", required=True, help="Gymnasium id, e.g. Hopper-v5 or CartPole-v1")
     parser.add_argument(
         "--env-kwargs", type=str, nargs="+", default=None, metavar="KEY:VALUE", help="keyword arguments of gym.make"

@@ -14,6 +14,7 @@ import sys
 import time
 import uuid
 from pathlib import Path
+from typing import Any
 
 import optuna
 import pytest
@@ -543,3 +544,41 @@ def test_a_surplus_trial_is_reported_as_surplus(tmp_path, capfd):
     manager.write_report(study)
     out = capfd.readouterr().out
     assert "Trials: 2 COMPLETE, 1 SURPLUS" in out and "FAIL" not in out, out
+
+
+def _open_at(url: str, barrier: Any, results: Any) -> None:
+    """A forked worker: wait for the others, then open the storage (all at once, on a database with no tables)."""
+    try:
+        barrier.wait(30)
+        make_storage(url, "unused.log", TuningOptions(heartbeat_interval=1, grace_period=6))
+        results.put("ok")
+    except BaseException as error:  # report every failure to the parent
+        results.put(f"{type(error).__name__}: {error}")
+
+
+def test_concurrent_first_open_of_a_new_database(postgres_url):
+    """Workers that start together on a new database all open it: one creates optuna's tables, and the others,
+    refused by PostgreSQL while it does (a unique violation in its catalogue), try again."""
+    import multiprocessing
+
+    import sqlalchemy
+
+    schema = f"race_{uuid.uuid4().hex[:8]}"
+    engine = sqlalchemy.create_engine(postgres_url)
+    with engine.begin() as connection:
+        connection.execute(sqlalchemy.text(f"CREATE SCHEMA {schema}"))
+    url = f"{postgres_url}?options=-csearch_path%3D{schema}"
+    try:
+        context = multiprocessing.get_context("fork")
+        barrier, results = context.Barrier(4), context.Queue()
+        workers = [context.Process(target=_open_at, args=(url, barrier, results)) for _ in range(4)]
+        for worker in workers:
+            worker.start()
+        outcomes = [results.get(timeout=120) for _ in workers]
+        for worker in workers:
+            worker.join(60)
+        assert outcomes == ["ok"] * 4, outcomes
+    finally:
+        with engine.begin() as connection:
+            connection.execute(sqlalchemy.text(f"DROP SCHEMA {schema} CASCADE"))
+        engine.dispose()

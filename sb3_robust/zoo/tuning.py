@@ -321,6 +321,43 @@ def is_database_url(storage: str) -> bool:
     return bool(_DATABASE_URL.match(storage))
 
 
+#: how often a worker tries to open a database whose tables another worker is creating at the same moment
+SCHEMA_RACE_ATTEMPTS = 5
+
+
+def _is_schema_race(error: Exception) -> bool:
+    """Whether ``error`` is another process creating optuna's tables at the same moment (on a new database, two
+    workers that start together both run ``CREATE TABLE``/``CREATE TYPE``; PostgreSQL refuses the second with a
+    unique violation in its catalogue, or "already exists")."""
+    from sqlalchemy.exc import IntegrityError, ProgrammingError
+
+    text = str(error)
+    return isinstance(error, (IntegrityError, ProgrammingError)) and ("already exists" in text or "duplicate key" in text)
+
+
+def _open_rdb_storage(storage: str, options: TuningOptions, retry: RetryHeartbeatStaleTrialCallback) -> BaseStorage:
+    """:class:`HeartbeatRDBStorage` on ``storage``, tried again (after 0.2, 0.4, ... s) while another worker is
+    creating the tables (``tests/test_tuning.py::test_concurrent_first_open_of_a_new_database``)."""
+
+    def open_storage() -> BaseStorage:
+        return HeartbeatRDBStorage(
+            storage,
+            engine_kwargs={"pool_pre_ping": True},
+            heartbeat_interval=options.heartbeat_interval,
+            grace_period=options.grace,
+            heartbeat_stale_trial_callback=retry,
+        )
+
+    for attempt in range(1, SCHEMA_RACE_ATTEMPTS):
+        try:
+            return open_storage()
+        except Exception as error:
+            if not _is_schema_race(error):
+                raise
+            time.sleep(0.2 * attempt)
+    return open_storage()
+
+
 def make_storage(storage: str | None, default_path: str | os.PathLike, options: TuningOptions) -> BaseStorage:
     """
     The optuna storage for ``--storage``.
@@ -354,13 +391,7 @@ def make_storage(storage: str | None, default_path: str | os.PathLike, options: 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         try:
-            return HeartbeatRDBStorage(
-                storage,
-                engine_kwargs={"pool_pre_ping": True},
-                heartbeat_interval=options.heartbeat_interval,
-                grace_period=options.grace,
-                heartbeat_stale_trial_callback=retry,
-            )
+            return _open_rdb_storage(storage, options, retry)
         except ImportError as error:
             raise UsageError(
                 f"argument --storage: no database driver for {mask_url(storage)} "

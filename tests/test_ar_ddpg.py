@@ -379,7 +379,7 @@ def test_budget_below_warm_up_warns() -> None:
 
 def test_zero_width_layer_is_refused() -> None:
     with pytest.raises(ValueError, match=r"net_arch.*got 0"):
-        ActionRobustDDPG("MlpPolicy", "NoSuchEnv-v0", policy_kwargs=dict(net_arch=[0]))
+        ActionRobustDDPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[0]))
 
 
 class _NaNRewardAt(gym.Wrapper):

@@ -193,9 +193,9 @@ def _case_id(case: tuple) -> str:
 
 @pytest.mark.parametrize("algo, kwargs, error, match", CONSTRUCTOR_CASES, ids=[_case_id(c) for c in CONSTRUCTOR_CASES])
 def test_constructor(algo: type, kwargs: dict[str, Any], error: type[Exception], match: str) -> None:
-    # An env id that does not exist: the check must come before the env (or any network) is built
+    # The check comes before any network is built (the policy is never constructed)
     with pytest.raises(error, match=match):
-        algo("MlpPolicy", "NoSuchEnv-v0", **kwargs)
+        algo("MlpPolicy", "CartPole-v1" if algo is CVaRReinforce else "Pendulum-v1", **kwargs)
 
 
 SHARED_LOAD_CASES = [

@@ -13,54 +13,24 @@ from torch.nn import functional as F
 
 from sb3_robust.ar_ddpg.mixing import MIXTURES, mix_behaviour_actions, robust_next_q
 from sb3_robust.ar_ddpg.policies import ActionRobustPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy
-from sb3_robust.common.callbacks import DivergenceGuardMixin
+from sb3_robust.common.base import RobustOffPolicyMixin
 from sb3_robust.common.checks import (
-    OFF_POLICY_ARGUMENTS,
-    CheckedLoadMixin,
-    SpaceCheckMixin,
-    WarmUpWarningMixin,
+    OFF_POLICY_CHECKS,
+    Check,
     check_bool,
-    check_choice,
-    check_int,
     check_learning_rate,
-    check_off_policy_args,
     check_probability,
+    int_at_least,
+    one_of,
+    optional,
 )
-from sb3_robust.common.files import AtomicReplayBufferMixin, AtomicSaveMixin
 from sb3_robust.common.utils import reselect_replay_buffer
-
-#: SB3's off-policy arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
-_BASE_ARGUMENTS = OFF_POLICY_ARGUMENTS
-#: Our own arguments
-_OWN_ARGUMENTS = (
-    "mixture",
-    "alpha",
-    "n_actor_steps",
-    "flip_schedule",
-    "other_player",
-    "behaviour",
-    "robust_updates",
-    "actor_learning_rate",
-)
-#: Every argument checked in ``__init__`` and again after ``load()`` (see ``ActionRobustDDPG._check_arguments``)
-_CHECKED_ARGUMENTS = (
-    *_BASE_ARGUMENTS,
-    "action_noise",
-    "replay_buffer_class",
-    "replay_buffer_kwargs",
-    "optimize_memory_usage",
-    "policy_kwargs",
-    "tensorboard_log",
-    *_OWN_ARGUMENTS,
-)
 
 #: Default number of actor steps per adversary step, from the original code: 10 for PR-MDP, 1 for NR-MDP.
 DEFAULT_N_ACTOR_STEPS = {"probabilistic": 10, "noisy": 1}
 
 
-class ActionRobustDDPG(
-    AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, DivergenceGuardMixin, SpaceCheckMixin, TD3
-):
+class ActionRobustDDPG(RobustOffPolicyMixin, TD3):
     """
     Action-Robust Deep Deterministic Policy Gradient (AR-DDPG): DDPG on the probabilistic (PR-MDP) or noisy
     (NR-MDP) action-robust MDP, an actor μ_θ (maximises) against an adversary μ̄_φ (minimises) with a critic Q
@@ -130,6 +100,20 @@ class ActionRobustDDPG(
         "MultiInputPolicy": MultiInputPolicy,
     }
     policy: ActionRobustPolicy
+    #: checked in ``__init__`` and again after ``load()`` (``n_actor_steps=None`` is resolved by the mixture)
+    hyperparameter_checks: ClassVar[dict[str, Check]] = {
+        **OFF_POLICY_CHECKS,
+        "mixture": one_of(*MIXTURES),
+        "alpha": check_probability,
+        "n_actor_steps": optional(int_at_least(1)),
+        "flip_schedule": check_bool,
+        "other_player": one_of("target", "online"),
+        "behaviour": one_of("mixture", "actor"),
+        "robust_updates": check_bool,
+        "actor_learning_rate": optional(check_learning_rate),
+    }
+    #: the PR-MDP coin flips draw from a generator of their own: the exploration noise stream stays DDPG's
+    random_streams = ("_mixture_rng",)
 
     def __init__(
         self,
@@ -163,32 +147,43 @@ class ActionRobustDDPG(
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        # User errors first, before the env or any network is built (and again in _setup_model, after load())
-        arguments = locals()
-        checked = self._check_arguments({name: arguments[name] for name in _CHECKED_ARGUMENTS})
         super().__init__(
             policy=policy,
             env=env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
             action_noise=action_noise,
             replay_buffer_class=replay_buffer_class,
             replay_buffer_kwargs=replay_buffer_kwargs,
             optimize_memory_usage=optimize_memory_usage,
-            policy_kwargs=policy_kwargs,
-            tensorboard_log=tensorboard_log,
-            device=device,
-            # learning_rate, buffer_size, ..., n_steps, verbose, seed: the checked values
-            **{name: checked[name] for name in _BASE_ARGUMENTS},
+            n_steps=n_steps,
             # DDPG: no TD3 tricks (target_policy_noise is unused: we never add target smoothing noise)
             policy_delay=1,
             target_noise_clip=0.0,
             target_policy_noise=0.1,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
             _init_setup_model=False,
         )
-        # mixture, alpha, n_actor_steps (None resolved), flip_schedule, other_player, behaviour, robust_updates, ...
-        self.__dict__.update({name: checked[name] for name in _OWN_ARGUMENTS})
-        # Plain-Python state lives here (not in _setup_model) so that load() keeps it.
-        # A generator of its own for the PR coin flips: the exploration noise stream stays the same as DDPG's.
-        self._mixture_rng = np.random.default_rng(self.seed)
+        self.mixture = mixture
+        self.alpha = alpha
+        self.n_actor_steps = n_actor_steps
+        self.flip_schedule = flip_schedule
+        self.other_player = other_player
+        self.behaviour = behaviour
+        self.robust_updates = robust_updates
+        self.actor_learning_rate = actor_learning_rate
+        # User errors before any network is built (and again in _setup_model, after load())
+        self._check_hyperparameters()
         self._n_adversary_actions = 0
         self._n_policy_actions = 0
         # Whether SB3 picks the replay buffer (from n_steps): it is picked again after load() (see _setup_model)
@@ -199,45 +194,13 @@ class ActionRobustDDPG(
         if _init_setup_model:
             self._setup_model()
 
-    @staticmethod
-    def _check_arguments(args: dict[str, Any]) -> dict[str, Any]:
-        """
-        Check the hyperparameters: SB3's off-policy ones (where SB3 would train on nonsense) and ours.
-
-        Called by ``__init__`` on its arguments, before the env or any network is built, and by ``_setup_model``
-        on the model's attributes: ``load()`` skips ``__init__``'s checks, then applies the saved values and the
-        caller's overrides (``load(path, alpha=...)``, the zoo's ``-i model.zip -params alpha:...``) and only
-        then calls ``_setup_model``.
-
-        :param args: name → value of the hyperparameters listed in ``_CHECKED_ARGUMENTS``
-        :return: the values of ``_BASE_ARGUMENTS``, ``_OWN_ARGUMENTS`` and ``optimize_memory_usage`` as plain
-            Python values (numpy scalars converted; ``n_actor_steps=None`` resolved to the mixture's default)
-        :raises TypeError: for a value of the wrong kind
-        :raises ValueError: for a value out of range
-        """
-        checked = check_off_policy_args(args)
-        checked["optimize_memory_usage"] = check_bool("optimize_memory_usage", args["optimize_memory_usage"])
-        mixture = check_choice("mixture", args["mixture"], MIXTURES)
-        n_actor_steps = args["n_actor_steps"]
-        if n_actor_steps is None:
-            n_actor_steps = DEFAULT_N_ACTOR_STEPS[mixture]
-        own = dict(
-            mixture=mixture,
-            alpha=check_probability("alpha", args["alpha"]),
-            n_actor_steps=check_int("n_actor_steps", n_actor_steps, 1),
-            flip_schedule=check_bool("flip_schedule", args["flip_schedule"]),
-            other_player=check_choice("other_player", args["other_player"], ("target", "online")),
-            behaviour=check_choice("behaviour", args["behaviour"], ("mixture", "actor")),
-            robust_updates=check_bool("robust_updates", args["robust_updates"]),
-            actor_learning_rate=args["actor_learning_rate"],
-        )
-        if own["actor_learning_rate"] is not None:
-            own["actor_learning_rate"] = check_learning_rate("actor_learning_rate", own["actor_learning_rate"])
-        return {**checked, **own}
+    def _check_hyperparameter_relations(self) -> None:
+        if self.n_actor_steps is None:
+            self.n_actor_steps = DEFAULT_N_ACTOR_STEPS[self.mixture]
 
     def _setup_model(self) -> None:
         # Again after load() (which skips __init__): the saved values and the caller's overrides
-        self.__dict__.update(self._check_arguments({name: getattr(self, name) for name in _CHECKED_ARGUMENTS}))
+        self._check_hyperparameters()
         if self.alpha == 1.0 and self.robust_updates:
             # A choice: a warning, not an error. Training an adversary against a fixed (e.g. loaded) actor is a
             # legitimate use of α = 1; an actor trained this way learns nothing, which the user must know.
@@ -248,14 +211,10 @@ class ActionRobustDDPG(
                 UserWarning,
                 stacklevel=3,
             )
-        # OffPolicyAlgorithm._setup_model (stable_baselines3/common/off_policy_algorithm.py, SB3 2.x) calls
-        # self.set_random_seed(self.seed), on load() too, which would restart the PR coin flips from the seed and
-        # lose the saved stream: keep the generator this model has (built in __init__ or loaded with the model).
+        # The saved PR coin-flip stream survives load() (RobustAlgorithmMixin._setup_model);
         # tests/test_ar_ddpg.py::test_coin_flip_stream_survives_load fails if that stops holding.
-        mixture_rng = self._mixture_rng
         reselect_replay_buffer(self)
         super()._setup_model()
-        self._mixture_rng = mixture_rng
         lr = self.learning_rate if self.actor_learning_rate is None else self.actor_learning_rate
         self.actor_lr_schedule = FloatSchedule(lr)
         for optimizer in (self.actor.optimizer, self.adversary.optimizer):
@@ -267,39 +226,6 @@ class ActionRobustDDPG(
         super()._create_aliases()
         self.adversary = self.policy.adversary
         self.adversary_target = self.policy.adversary_target
-
-    @classmethod
-    def load(  # type: ignore[override]
-        cls, path: Any, env: GymEnv | None = None, device: th.device | str = "auto", custom_objects: Any = None, **kwargs: Any
-    ) -> "ActionRobustDDPG":
-        """
-        Load the model from a zip file (SB3's ``load``); ``seed=N`` reseeds the PR coin flips too, as
-        ``set_random_seed(N)`` does (without it they continue the stream saved with the model).
-
-        :param path: path to the file (or a file-like) where to load the agent from
-        :param env: the new environment to run the loaded model on (can be None if you only need prediction
-            from a trained model); it has priority over any saved environment
-        :param device: device on which the code should run
-        :param custom_objects: dictionary of objects to replace upon loading, as in SB3
-        :param kwargs: constructor arguments that change the model (each takes effect or is refused), and SB3's
-            ``print_system_info`` and ``force_reset``
-        :return: new model instance with loaded parameters
-        """
-        model = super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
-        if kwargs.get("seed") is not None:
-            model._mixture_rng = np.random.default_rng(model.seed)
-        return model
-
-    def set_random_seed(self, seed: int | None = None) -> None:
-        """
-        Set the seed of the pseudo-random generators (python, numpy, pytorch, gym, action space)
-        and of the PR-MDP coin flips.
-
-        :param seed: the seed
-        """
-        super().set_random_seed(seed)
-        if seed is not None:
-            self._mixture_rng = np.random.default_rng(seed)
 
     def is_adversary_step(self, update_index: int) -> bool:
         """

@@ -379,11 +379,11 @@ def check_train_freq_value(name: str, value: Any) -> int | tuple[int, str]:
     return int(value)
 
 
-#: SB3's off-policy arguments that :func:`check_off_policy_args` returns converted to plain Python types
-#: (SB3 rejects some numpy scalars)
 #: constructor arguments that SB3 keeps under another attribute name
 ATTRIBUTE_NAMES = {"stats_window_size": "_stats_window_size"}
 
+#: SB3's off-policy arguments (the names of :data:`OFF_POLICY_CHECKS` that every off-policy constructor takes
+#: as plain values)
 OFF_POLICY_ARGUMENTS = (
     "learning_rate",
     "buffer_size",
@@ -397,6 +397,45 @@ OFF_POLICY_ARGUMENTS = (
     "verbose",
     "seed",
 )
+
+#: A check of one hyperparameter: ``check(name, value)`` returns the value to keep, converted to a plain Python type
+#: (SB3 rejects some numpy scalars), or raises a ``TypeError``/``ValueError`` whose message names ``name``
+Check = Callable[[str, Any], Any]
+
+
+def int_at_least(low: int) -> Check:
+    """
+    :param low: the smallest value allowed
+    :return: a :data:`Check` of an int ``>= low``
+    """
+    return lambda name, value: check_int(name, value, low)
+
+
+def float_in(low: float | None = None, high: float | None = None, low_open: bool = False, high_open: bool = False) -> Check:
+    """
+    :param low: lower bound (``None``: unbounded)
+    :param high: upper bound (``None``: unbounded)
+    :param low_open: exclude ``low`` itself
+    :param high_open: exclude ``high`` itself
+    :return: a :data:`Check` of a finite number in the interval
+    """
+    return lambda name, value: check_float(name, value, low, high, low_open, high_open)
+
+
+def one_of(*choices: Any) -> Check:
+    """
+    :param choices: the allowed values
+    :return: a :data:`Check` that the value is one of ``choices``
+    """
+    return lambda name, value: check_choice(name, value, choices)
+
+
+def optional(check: Check) -> Check:
+    """
+    :param check: the check of a value that is given
+    :return: a :data:`Check` that lets ``None`` through and runs ``check`` on anything else
+    """
+    return lambda name, value: None if value is None else check(name, value)
 
 
 def _check_layers(name: str, layers: Any) -> list[int]:
@@ -427,57 +466,111 @@ def check_policy_kwargs(policy_kwargs: Any) -> dict[str, Any]:
     return checked
 
 
+def check_gradient_steps(name: str, value: Any) -> int:
+    """
+    SB3's ``gradient_steps``: ``-1`` (as many as env steps) or an int ``>= 1``.
+
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :return: the value as a Python int
+    :raises TypeError: for a non-integer
+    :raises ValueError: for 0 or a value below -1
+    """
+    steps = check_int(name, value)
+    if steps == 0 or steps < -1:
+        raise ValueError(f"{name} must be -1 (as many as env steps) or >= 1, got {value!r}")
+    return steps
+
+
+def check_action_noise(name: str, value: Any) -> Any:
+    """
+    :param name: parameter name, used in the message
+    :param value: an SB3 ``ActionNoise`` or ``None``
+    :return: the value
+    :raises TypeError: for anything else
+    """
+    from stable_baselines3.common.noise import ActionNoise
+
+    if value is not None and not isinstance(value, ActionNoise):
+        raise TypeError(f"{name} must be an SB3 ActionNoise or None, got {value!r}")
+    return value
+
+
+def check_replay_buffer_class(name: str, value: Any) -> Any:
+    """
+    :param name: parameter name, used in the message
+    :param value: an SB3 ``ReplayBuffer`` subclass or ``None``
+    :return: the value
+    :raises TypeError: for anything else
+    """
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    if value is not None and not (isinstance(value, type) and issubclass(value, ReplayBuffer)):
+        raise TypeError(f"{name} must be an SB3 ReplayBuffer subclass or None, got {value!r}")
+    return value
+
+
+def check_tensorboard_log(name: str, value: Any) -> Any:
+    """
+    :param name: parameter name, used in the message
+    :param value: a folder path or ``None``
+    :return: the value
+    :raises TypeError: for anything else
+    """
+    if value is not None and not isinstance(value, (str, os.PathLike)):
+        raise TypeError(f"{name} must be a folder path or None, got {value!r}")
+    return value
+
+
+def check_critic_policy_kwargs(name: str, value: Any) -> dict[str, Any]:
+    """
+    :func:`check_policy_kwargs`, and ``n_critics`` (where given) an int ``>= 1``.
+
+    :param name: parameter name (``policy_kwargs``)
+    :param value: the policy keyword arguments
+    :return: the mapping as a dict (empty for ``None``)
+    """
+    policy_kwargs = check_policy_kwargs(value)
+    if "n_critics" in policy_kwargs:
+        check_int(f"{name}['n_critics']", policy_kwargs["n_critics"], 1)
+    return policy_kwargs
+
+
+#: The checks of the arguments every SB3 off-policy algorithm shares (DDPG/TD3/SAC/DQN), where SB3 itself would
+#: train on nonsense: ``batch_size`` 0 (NaN losses), ``buffer_size`` 0 (silently one transition), ``gamma``
+#: outside ``[0, 1]``, ``tau`` outside ``(0, 1]`` (0 freezes the targets), ``learning_starts`` < 0,
+#: ``n_critics`` < 1
+OFF_POLICY_CHECKS: dict[str, Check] = {
+    "learning_rate": check_learning_rate,
+    "buffer_size": int_at_least(1),
+    "learning_starts": int_at_least(0),
+    "batch_size": int_at_least(1),
+    "tau": float_in(0.0, 1.0, low_open=True),
+    "gamma": float_in(0.0, 1.0),
+    "train_freq": check_train_freq_value,
+    "gradient_steps": check_gradient_steps,
+    "action_noise": check_action_noise,
+    "replay_buffer_class": check_replay_buffer_class,
+    "replay_buffer_kwargs": check_mapping,
+    "optimize_memory_usage": check_bool,
+    "n_steps": int_at_least(1),
+    "policy_kwargs": check_critic_policy_kwargs,
+    "tensorboard_log": check_tensorboard_log,
+    "verbose": int_at_least(0),
+    "seed": check_seed,
+}
+
+
 def check_off_policy_args(args: Mapping[str, Any]) -> dict[str, Any]:
     """
-    The arguments every SB3 off-policy algorithm shares (DDPG/TD3/SAC/DQN), checked where SB3 itself would train on
-    nonsense: ``batch_size`` 0 (NaN losses), ``buffer_size`` 0 (silently one transition), ``gamma`` outside
-    ``[0, 1]``, ``tau`` outside ``(0, 1]`` (0 freezes the targets), ``learning_starts`` < 0, ``n_critics`` < 1.
-
-    Keys that are missing from ``args`` are not checked, so one function serves the constructor (its arguments)
-    and ``load()`` (the model's attributes, after the saved values and the caller's overrides are applied).
+    :data:`OFF_POLICY_CHECKS` on the keys of ``args`` that it has (a missing key is not checked).
 
     :param args: argument name → value
-    :return: the checked values with plain Python types (numpy scalars converted: SB3 rejects some of them), for
-        the keys that were given; ``action_noise``, ``policy_kwargs`` and the replay-buffer arguments are returned
-        unchanged
+    :return: the checked values with plain Python types, for the keys that were given
     :raises TypeError: for a value of the wrong kind
     :raises ValueError: for a value out of range
     """
-    from stable_baselines3.common.buffers import ReplayBuffer
-    from stable_baselines3.common.noise import ActionNoise
-
-    checks: dict[str, Callable[[str, Any], Any]] = {
-        "learning_rate": check_learning_rate,
-        "buffer_size": lambda name, value: check_int(name, value, 1),
-        "learning_starts": lambda name, value: check_int(name, value, 0),
-        "batch_size": lambda name, value: check_int(name, value, 1),
-        "tau": lambda name, value: check_float(name, value, 0.0, 1.0, low_open=True),
-        "gamma": lambda name, value: check_float(name, value, 0.0, 1.0),
-        "train_freq": check_train_freq_value,
-        "n_steps": lambda name, value: check_int(name, value, 1),
-        "seed": check_seed,
-        "verbose": lambda name, value: check_int(name, value, 0),
-    }
-    checked = {name: check(name, args[name]) for name, check in checks.items() if name in args}
-    if "gradient_steps" in args:
-        steps = checked["gradient_steps"] = check_int("gradient_steps", args["gradient_steps"])
-        if steps == 0 or steps < -1:
-            raise ValueError(f"gradient_steps must be -1 (as many as env steps) or >= 1, got {args['gradient_steps']!r}")
-    if args.get("action_noise") is not None and not isinstance(args["action_noise"], ActionNoise):
-        raise TypeError(f"action_noise must be an SB3 ActionNoise or None, got {args['action_noise']!r}")
-    if "policy_kwargs" in args:
-        policy_kwargs = check_policy_kwargs(args["policy_kwargs"])
-        if "n_critics" in policy_kwargs:
-            check_int("policy_kwargs['n_critics']", policy_kwargs["n_critics"], 1)
-    buffer_class = args.get("replay_buffer_class")
-    if buffer_class is not None and not (isinstance(buffer_class, type) and issubclass(buffer_class, ReplayBuffer)):
-        raise TypeError(f"replay_buffer_class must be an SB3 ReplayBuffer subclass or None, got {buffer_class!r}")
-    if "replay_buffer_kwargs" in args:
-        check_mapping("replay_buffer_kwargs", args["replay_buffer_kwargs"])
-    log = args.get("tensorboard_log")
-    if log is not None and not isinstance(log, (str, os.PathLike)):
-        raise TypeError(f"tensorboard_log must be a folder path or None, got {log!r}")
-    return checked
+    return {name: check(name, args[name]) for name, check in OFF_POLICY_CHECKS.items() if name in args}
 
 
 def check_output_dir(name: str, path: Any) -> Path:
@@ -611,19 +704,56 @@ class WarmUpWarningMixin:
         )
 
 
-class CheckedLoadMixin:
+def _constructor_defaults(algorithm: type) -> dict[str, Any]:
+    parameters = inspect.signature(algorithm.__init__).parameters.values()
+    return {parameter.name: parameter.default for parameter in parameters if parameter.default is not inspect.Parameter.empty}
+
+
+class CheckedHyperparametersMixin:
     """
-    Mixin for SB3 algorithms: ``load(path, **overrides)`` rejects an override that is not a constructor argument
+    Mixin for SB3 algorithms: one table of checks, :attr:`hyperparameter_checks`, run on the model's attributes by
+    :meth:`_check_hyperparameters` in ``__init__`` and again in ``_setup_model`` after ``load()`` (which skips
+    ``__init__``, applies the saved values and the caller's overrides, then calls ``_setup_model``); and a
+    ``load(path, **overrides)`` that rejects an override that is not a constructor argument
     (:func:`check_load_overrides`) and a file that is not a model of this algorithm
-    (:func:`~sb3_robust.common.files.check_model_file`: another algorithm's, plain SB3's, damaged) before SB3
-    reads the file. The values are checked again by the algorithm's
-    ``_setup_model``, which ``load()`` calls after applying the saved values and the overrides.
+    (:func:`~sb3_robust.common.files.check_model_file`: another algorithm's, plain SB3's, damaged) before SB3 reads
+    the file.
 
     It wraps ``BaseAlgorithm.load`` (stable_baselines3/common/base_class.py, SB3 2.x: ``cls(...,
-    _init_setup_model=False)``, ``__dict__.update(data)``, ``__dict__.update(kwargs)``, ``_setup_model()``);
+    _init_setup_model=False)``, the saved values and the overrides set as attributes, ``_setup_model()``);
     ``tests/test_bad_inputs.py::test_load_overrides`` fails if a new SB3 stops applying overrides before
     ``_setup_model``.
     """
+
+    #: constructor argument name → its :data:`Check`, run in this order on the attribute of that name (or the
+    #: attribute SB3 keeps it under: :data:`ATTRIBUTE_NAMES`)
+    hyperparameter_checks: ClassVar[Mapping[str, Check]] = {}
+
+    def _check_hyperparameters(self) -> None:
+        """
+        Run :attr:`hyperparameter_checks` on the model's attributes, keep the converted values, then
+        :meth:`_check_hyperparameter_relations`. A model saved before an argument existed takes its default.
+
+        :raises TypeError: for a value of the wrong kind
+        :raises ValueError: for a value out of range
+        """
+        defaults: dict[str, Any] | None = None
+        for name, check in self.hyperparameter_checks.items():
+            attribute = ATTRIBUTE_NAMES.get(name, name)
+            if attribute != name and name in vars(self):
+                # load(path, stats_window_size=...) sets the constructor's name, SB3 reads the other
+                value = getattr(self, name)
+                delattr(self, name)
+            elif hasattr(self, attribute):
+                value = getattr(self, attribute)
+            else:
+                defaults = _constructor_defaults(type(self)) if defaults is None else defaults
+                value = defaults[name]
+            setattr(self, attribute, check(name, value))
+        self._check_hyperparameter_relations()
+
+    def _check_hyperparameter_relations(self) -> None:
+        """The checks that involve several hyperparameters, after each one is checked (none by default)."""
 
     @classmethod
     def load(cls, path: Any, env: Any = None, device: Any = "auto", custom_objects: Any = None, **kwargs: Any) -> Any:
@@ -650,16 +780,26 @@ class CheckedLoadMixin:
         return super().load(path, env=env, device=device, custom_objects=custom_objects, **own, **kwargs)  # type: ignore[misc]
 
 
+#: the former name of :class:`CheckedHyperparametersMixin`
+CheckedLoadMixin = CheckedHyperparametersMixin
+
+
 __all__ = [
     "ATTRIBUTE_NAMES",
     "OFF_POLICY_ARGUMENTS",
+    "OFF_POLICY_CHECKS",
+    "Check",
+    "CheckedHyperparametersMixin",
     "CheckedLoadMixin",
     "SpaceCheckMixin",
     "WarmUpWarningMixin",
+    "check_action_noise",
     "check_bool",
     "check_choice",
+    "check_critic_policy_kwargs",
     "check_float",
     "check_float_sequence",
+    "check_gradient_steps",
     "check_int",
     "check_int_sequence",
     "check_interval",
@@ -670,10 +810,16 @@ __all__ = [
     "check_output_dir",
     "check_policy_kwargs",
     "check_probability",
+    "check_replay_buffer_class",
     "check_seed",
     "check_str",
     "check_str_sequence",
+    "check_tensorboard_log",
     "check_train_freq",
     "check_train_freq_value",
+    "float_in",
+    "int_at_least",
+    "one_of",
+    "optional",
     "warn_if_no_gradient_steps",
 ]

@@ -1,0 +1,636 @@
+"""Write the docs' "Results" tables from the benchmark result files in ``benchmarks/results/``.
+
+Every table is computed from a file that a benchmark script wrote (CSV, JSON, or its plain-text print), and each
+carries the command that produced its data and the versions recorded beside it. ``docs/conf.py`` runs
+:func:`write_all` at build time; ``python docs/results_tables.py`` does the same by hand. The output,
+``docs/results/<algo>.md``, is included by the algorithm pages and is never edited by hand.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import statistics
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+OUT = Path(__file__).resolve().parent / "results"
+
+# Display names of the benchmark scripts' contender keys.
+LABELS = {
+    "ddpg": "DDPG",
+    "td3": "TD3",
+    "dqn": "DQN",
+    "a2c": "A2C",
+    "ar_ddpg": "AR-DDPG, PR-MDP (α = 0.1, N = 10)",
+    "ar_ddpg_nr": "AR-DDPG, NR-MDP (α = 0.1, N = 1)",
+    "ar_ddpg_pr_n10": "AR-DDPG, PR-MDP, N = 10",
+    "ar_ddpg_nr_n1": "AR-DDPG, NR-MDP, N = 1",
+    "ddpg_mass_rand": "DDPG, mass randomisation",
+    "gamid_td3": "GamidTD3, K = 3",
+    "gamid_td3_k1": "GamidTD3, K = 1",
+    "gamid_td3_k3": "GamidTD3, K = 3",
+    "gamid_td3_k5": "GamidTD3, K = 5",
+    "gamid_td3_k7": "GamidTD3, K = 7",
+    "aeap_n3": "AEAP, N = 3",
+    "aeap_n7": "AEAP, N = 7",
+    "aeap_conservative": "AEAP, conservative (N = 3)",
+    "aeap_aggressive": "AEAP, aggressive (N = 7)",
+    "reinforce": "REINFORCE (no constraint)",
+    "cvar": "CVaRReinforce, CVaR constraint",
+    "var": "CVaRReinforce, VaR constraint",
+    "cvar_reinforce_lambda0": "CVaRReinforce, λ ≡ 0",
+    "cvar_reinforce": "CVaRReinforce",
+    "cvar_actor_critic": "CVaRActorCritic",
+    "robust_dqn": "RobustDQN",
+    "dqn_dr": "DQN + domain randomisation",
+    "adversary_only": "adversary only",
+    "barron_only": "Barron's loss only",
+    "worst_fraction_only": "worst fraction only",
+}
+METRICS = {
+    "nominal_return": "nominal return",
+    "worst_case_return": "worst case (grid)",
+    "overall_worst_return": "worst case (grid and search)",
+    "normalized_auc": "normalised area",
+}
+# The versions worth printing, in this order, where a report records them.
+VERSION_KEYS = ("python", "stable-baselines3", "gymnasium", "mujoco", "torch", "numpy", "rl_zoo3", "optuna")
+
+
+def label(key: str) -> str:
+    """The display name of a contender key (the key itself when it has none)."""
+    return LABELS.get(key, key)
+
+
+def fmt(value: float, digits: int = 0) -> str:
+    """A number with a thin space between thousands, as the pages print them."""
+    text = f"{value:,.{digits}f}"
+    return text.replace(",", "\u202f")
+
+
+def md_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
+    """A Markdown table."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def source_block(commands: Sequence[str], files: Sequence[Path], notes: Sequence[str] = ()) -> str:
+    """The commands that produced a table, its files and the recorded versions/machine."""
+    parts = ["```bash", *commands, "```"]
+    rel = ", ".join(f"`{path.relative_to(ROOT).as_posix()}`" for path in files)
+    text = f"Data: {rel}."
+    if notes:
+        text += " Recorded: " + "; ".join(note.rstrip(" .;").removeprefix("Recorded: ") for note in notes) + "."
+    parts.append(text)
+    return "\n".join(parts)
+
+
+def rel(path: Path) -> str:
+    """A path relative to the repository, for the pages."""
+    return path.relative_to(ROOT).as_posix()
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Plain-text prints of the benchmark scripts
+# --------------------------------------------------------------------------------------------------------------
+
+_DATE = re.compile(r"\b\d{4}-\d{2}-\d{2}(T[\d:+.]+)?[:,;]?\s*")
+_COMMAND = re.compile(r"(python benchmarks/\S+\.py.*?)(?:\s{3,}\(|$)")
+
+
+@dataclass
+class TextBlock:
+    """One run in a text print: its comment header, commands, and the tables that follow."""
+
+    comments: list[str] = field(default_factory=list)
+    commands: list[str] = field(default_factory=list)
+    lines: list[str] = field(default_factory=list)
+
+    @property
+    def record(self) -> list[str]:
+        """The header's notes on versions and machine, without dates."""
+        notes = []
+        for comment in self.comments:
+            if _COMMAND.search(comment) or comment.startswith(("recipe:", "Two runs", "Run ")):
+                continue
+            text = _DATE.sub("", comment).strip(" ()")
+            if re.search(r"\d+\.\d+\.\d+|CPU|machine|threads", text):
+                notes.append(text)
+        return notes
+
+
+def text_blocks(path: Path) -> list[TextBlock]:
+    """Split a text print into runs: a run starts at a comment line naming a ``python benchmarks/`` command."""
+    blocks: list[TextBlock] = []
+    current: TextBlock | None = None
+    for raw in path.read_text().splitlines():
+        line = raw.rstrip()
+        if line.startswith("#"):
+            comment = line.lstrip("# ").strip()
+            match = _COMMAND.search(comment)
+            if current is None or (match and current.lines):
+                current = TextBlock()
+                blocks.append(current)
+            current.comments.append(comment)
+            if match:
+                current.commands.append(match.group(1).strip())
+        elif line:
+            if current is None:
+                current = TextBlock()
+                blocks.append(current)
+            current.lines.append(line)
+    return blocks
+
+
+def split_columns(line: str) -> list[str]:
+    """The columns of a fixed-width text table (separated by two spaces or more)."""
+    return [cell for cell in re.split(r"\s{2,}", line.strip()) if cell]
+
+
+def text_tables(lines: Sequence[str]) -> list[tuple[list[str], list[list[str]]]]:
+    """The fixed-width tables of a run: a header line, then rows of as many columns."""
+    tables: list[tuple[list[str], list[list[str]]]] = []
+    header: list[str] | None = None
+    for line in lines:
+        cells = split_columns(line)
+        if len(cells) < 3 or "=" in line:
+            header = None
+            continue
+        numeric = all(re.fullmatch(r"-?[\d.]+", cell) for cell in cells[1:])
+        if not numeric:
+            if cells[-1].startswith("(") and cells[-1].endswith(")"):  # a unit after the columns: "(µs)"
+                cells = [f"{cells[0]} {cells[-1]}", *cells[1:-1]]
+            header = cells
+            tables.append((header, []))
+        elif header is not None and len(cells) == len(header):
+            tables[-1][1].append(cells)
+    return tables
+
+
+def throughput_section(path: Path, title: str, acting_title: str | None = None) -> str:
+    """The throughput tables of ``benchmarks/throughput.py`` (or a script printing the same layout)."""
+    parts = []
+    for block in text_blocks(path):
+        tables = text_tables(block.lines)
+        if not tables:
+            continue
+        header, rows = tables[0]
+        parts.append(md_table([header[0], *header[1:]], ([label(row[0]), *row[1:]] for row in rows)))
+        if acting_title and len(tables) > 1:
+            header, rows = tables[1]
+            parts.append(acting_title)
+            parts.append(md_table(["µs per action", *header[1:]], ([label(row[0]), *row[1:]] for row in rows)))
+        setup = [line for line in block.lines if "=" in line and "algo=" in line]
+        notes = block.record + [f"`{line}`" for line in setup]
+        parts.append(source_block(block.commands, [path], notes))
+    return f"### {title}\n\n" + "\n\n".join(parts)
+
+
+_DI_ROW = re.compile(r"(\w+) seed (\d+): cost ([\d.]+) = ([\d.]+) x optimal \((\d+) s\)")
+
+
+def double_integrator_runs(path: Path) -> list[tuple[TextBlock, dict[str, dict[int, float]]]]:
+    """Each run of a ``benchmarks/double_integrator.py`` print: cost / optimal per algorithm and seed."""
+    runs = []
+    for block in text_blocks(path):
+        ratios: dict[str, dict[int, float]] = defaultdict(dict)
+        for line in block.lines:
+            match = _DI_ROW.match(line)
+            if match:
+                ratios[match.group(1)][int(match.group(2))] = float(match.group(4))
+        if ratios:
+            runs.append((block, dict(ratios)))
+    return runs
+
+
+def double_integrator_section(algos: Sequence[str], files: Sequence[str], labels: dict[str, str] | None = None) -> str:
+    """Cost / exact LQR optimum per seed, for ``algos``, from the double-integrator prints ``files``.
+
+    :param algos: the algorithm keys to show
+    :param files: the prints under ``benchmarks/results/``
+    :param labels: row names by ``"<file>:<run index>:<algo>"`` or by algorithm key
+    """
+    labels = labels or {}
+    rows, commands, paths, notes = [], [], [], []
+    for name in files:
+        path = RESULTS / name
+        for index, (block, ratios) in enumerate(double_integrator_runs(path)):
+            keep = [algo for algo in ratios if algo in algos]
+            if not keep:
+                continue
+            paths.append(path)
+            words = set(algos)
+            commands += [c for c in block.commands if words & set(c.split()) and c not in commands]
+            notes += [note for note in block.record if note not in notes]
+            for algo in keep:
+                values = [ratios[algo][seed] for seed in sorted(ratios[algo])]
+                spread = f" ± {statistics.stdev(values):.3f}" if len(values) > 1 else ""
+                row_label = labels.get(f"{name}:{index}:{algo}", labels.get(algo, label(algo)))
+                seeds = ", ".join(str(seed) for seed in sorted(ratios[algo]))
+                cells = ", ".join(f"{value:.3f}" for value in values)
+                rows.append([row_label, seeds, cells, f"{statistics.fmean(values):.3f}{spread}"])
+    table = md_table(["agent", "seeds", "cost / optimal, per seed", "mean ± std"], rows)
+    files_ = list(dict.fromkeys(paths))
+    return "### Double integrator: cost / exact LQR optimum\n\n" + table + "\n\n" + source_block(commands, files_, notes)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Evaluator reports (sb3_robust.evaluation.write_report: robustness_summary.json)
+# --------------------------------------------------------------------------------------------------------------
+
+
+def report(folder: Path) -> dict[str, Any]:
+    """The summary JSON of an evaluator report folder."""
+    with open(folder / "robustness_summary.json") as file:
+        data: dict[str, Any] = json.load(file)
+    return data
+
+
+def versions_note(summary: dict[str, Any]) -> str:
+    """The versions and source commit an evaluator report records."""
+    versions = summary.get("versions", {})
+    text = ", ".join(f"{key} {versions[key]}" for key in VERSION_KEYS if key in versions)
+    source = summary.get("source") or {}
+    commit = source.get("commit")
+    if commit:
+        text += f"; source commit {commit[:10]}" + (" (with uncommitted changes)" if source.get("dirty") else "")
+    return text
+
+
+def contenders_table(summary: dict[str, Any], metrics: Sequence[str], order: Sequence[str] | None = None) -> str:
+    """Per contender and metric: median, IQM [95 % bootstrap CI] across the training seeds."""
+    cells: dict[str, dict[str, str]] = defaultdict(dict)
+    seeds: dict[str, int] = {}
+    for row in summary["contenders"]:
+        if row["metric"] in metrics:
+            digits = 0 if max(abs(row["iqm"]), abs(row["median"])) >= 100 else 1
+            cells[row["model"]][row["metric"]] = (
+                f"{fmt(row['median'], digits)}, {fmt(row['iqm'], digits)} "
+                f"[{fmt(row['iqm_ci_low'], digits)}, {fmt(row['iqm_ci_high'], digits)}]"
+            )
+            seeds[row["model"]] = int(row["n_members"])
+    models = [model for model in (order or cells) if model in cells]
+    header = ["variant", "seeds", *(METRICS.get(metric, metric) for metric in metrics)]
+    return md_table(header, ([label(m), str(seeds[m]), *(cells[m].get(x, "") for x in metrics)] for m in models))
+
+
+def report_setup(summary: dict[str, Any]) -> str:
+    """The grid, episodes and search of an evaluator report, in one line."""
+    settings = summary["settings"]
+    axes = "; ".join(f"`{axis}` × {', '.join(f'{v:g}' for v in values)}" for axis, values in settings["params"].items())
+    text = f"`{summary['env_id']}`, {axes}; {settings['n_episodes']} episodes per grid point (evaluation seed "
+    text += f"{settings['seed']})"
+    search = settings.get("search")
+    if settings.get("worst_case_search") and search:
+        text += f"; worst-case search: {search.get('trials')} trials × {search.get('episodes')} episodes"
+    return text + "."
+
+
+def report_section(title: str, folder: Path, commands: Sequence[str], metrics: Sequence[str]) -> str:
+    """One evaluator report as a table: the study's setup, the table, its commands and recorded versions."""
+    summary = report(folder)
+    recorded = "python " + " ".join(summary["command"])
+    all_commands = list(commands) if recorded in commands else [*commands, recorded]
+    return "\n\n".join(
+        [
+            f"### {title}",
+            report_setup(summary) + " Each cell: median, IQM [95 % bootstrap interval] across the training seeds.",
+            contenders_table(summary, metrics),
+            source_block(all_commands, [folder / "robustness_summary.json"], [versions_note(summary)]),
+        ]
+    )
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The pages
+# --------------------------------------------------------------------------------------------------------------
+
+
+def ar_ddpg() -> str:
+    """Results of ActionRobustDDPG."""
+    folder = RESULTS / "ar_ddpg_robustness"
+    train = [
+        "python benchmarks/robustness.py train --seeds 0 1 2 &",
+        "python benchmarks/robustness.py train --seeds 4 3",
+    ]
+    metrics = ["nominal_return", "worst_case_return", "normalized_auc"]
+    return "\n\n".join(
+        [
+            throughput_section(RESULTS / "throughput_pendulum_cpu.txt", "Throughput against SB3's DDPG"),
+            double_integrator_section(["ddpg", "ar_ddpg"], ["double_integrator.txt", "double_integrator_ensembles.txt"]),
+            report_section("Robustness to body mass (InvertedDoublePendulum-v5)", folder / "mass", train, metrics),
+            report_section("Robustness to joint damping (not trained against)", folder / "damping", train, metrics),
+            report_section(
+                "Worst case over a mass × actuator-gear box",
+                folder / "search",
+                train,
+                ["nominal_return", "worst_case_return", "overall_worst_return"],
+            ),
+        ]
+    )
+
+
+def ensembles_runs(task: str) -> dict[str, dict[int, list[dict[str, str]]]]:
+    """The evaluation curves of ``benchmarks/ensembles.py`` per algorithm and seed."""
+    runs: dict[str, dict[int, list[dict[str, str]]]] = defaultdict(dict)
+    for path in sorted((RESULTS / "ensembles" / task).glob("*_seed[0-9].csv")):
+        with open(path) as file:
+            rows = list(csv.DictReader(file))
+        if rows:
+            runs[rows[0]["algo"]][int(rows[0]["seed"])] = rows
+    return runs
+
+
+# benchmarks/ensembles.py's "aeap" contender runs each task's own preset (its TASKS table).
+TASK_PRESETS = {"fetch_reach": "aggressive", "half_cheetah": "conservative"}
+
+
+def ensembles_label(algo: str, task: str) -> str:
+    """The display name of a contender of ``benchmarks/ensembles.py`` on ``task``."""
+    if algo == "aeap":
+        return label(f"aeap_{TASK_PRESETS[task]}")
+    return label(algo)
+
+
+def ensembles_section(algos: Sequence[str]) -> str:
+    """FetchReach-v4 (HER) and HalfCheetah-v5 curves of ``benchmarks/ensembles.py``."""
+    fetch = ensembles_runs("fetch_reach")
+    rows = []
+    for algo in algos:
+        seeds = sorted(fetch.get(algo, {}))
+        if not seeds:
+            continue
+        final = [float(fetch[algo][s][-1]["success_rate"]) for s in seeds]
+        first = []
+        for s in seeds:
+            hit = [int(r["timestep"]) for r in fetch[algo][s] if float(r["success_rate"]) >= 0.95]
+            first.append(fmt(hit[0]) if hit else "never")
+        steps = fmt(int(fetch[algo][seeds[0]][-1]["timestep"]))
+        rows.append([ensembles_label(algo, "fetch_reach"), ", ".join(f"{v:.2f}" for v in final), ", ".join(first), steps])
+    fetch_table = md_table(["agent", "success rate at the end (per seed)", "first evaluation ≥ 0.95", "steps"], rows)
+    cheetah = ensembles_runs("half_cheetah")
+    rows = []
+    for algo in algos:
+        seeds = sorted(cheetah.get(algo, {}))
+        if not seeds:
+            continue
+        final = [float(cheetah[algo][s][-1]["mean_return"]) for s in seeds]
+        actors = [cheetah[algo][s][-1].get("n_actors", "") for s in seeds]
+        mean, std = statistics.fmean(final), statistics.stdev(final) if len(final) > 1 else 0.0
+        rows.append(
+            [
+                ensembles_label(algo, "half_cheetah"),
+                ", ".join(fmt(v) for v in final),
+                f"{fmt(mean)} ± {fmt(std)}",
+                ", ".join(actors),
+            ]
+        )
+    cheetah_table = md_table(["agent", "return at 30 000 steps (seeds 0, 1, 2)", "mean ± std", "active actors"], rows)
+    algo_args = " ".join(["td3", *[a for a in algos if a != "td3"]])
+    return "\n\n".join(
+        [
+            "### FetchReach-v4 with HER",
+            "Sparse reward, [64, 64] networks, normalised observations; success rate of the greedy policy on 20 "
+            "episodes every 1 000 steps.",
+            fetch_table,
+            source_block(
+                [
+                    f"python benchmarks/ensembles.py run --task fetch_reach --algos {algo_args} --seeds 0 1 2",
+                    "python benchmarks/ensembles.py report",
+                ],
+                [RESULTS / "ensembles" / "fetch_reach"],
+            ),
+            "### HalfCheetah-v5",
+            "[64, 64] networks, 5 evaluation episodes every 2 500 steps; the last evaluation.",
+            cheetah_table,
+            source_block(
+                [
+                    f"python benchmarks/ensembles.py run --task half_cheetah --algos {algo_args} --seeds 0 1 2",
+                    "python benchmarks/ensembles.py report",
+                ],
+                [RESULTS / "ensembles" / "half_cheetah"],
+            )
+            + f" Curves: `{rel(RESULTS / 'ensembles' / 'half_cheetah.png')}`.",
+        ]
+    )
+
+
+def gamid_td3() -> str:
+    """Results of GamidTD3."""
+    path = RESULTS / "throughput_ensembles_cpu.txt"
+    blocks = [block for block in text_blocks(path) if any("gamid_td3" in c for c in block.commands)]
+    return "\n\n".join(
+        [
+            _throughput_of(path, blocks, "Throughput against SB3's TD3"),
+            ensembles_section(["td3", "gamid_td3"]),
+            double_integrator_section(["td3", "gamid_td3"], ["double_integrator.txt", "double_integrator_ensembles.txt"]),
+        ]
+    )
+
+
+def _throughput_of(path: Path, blocks: Sequence[TextBlock], title: str) -> str:
+    """The throughput section of some runs of a text print."""
+    parts = []
+    for block in blocks:
+        tables = text_tables(block.lines)
+        header, rows = tables[0]
+        parts.append(md_table(header, ([label(row[0]), *row[1:]] for row in rows)))
+        if len(tables) > 1:
+            header, rows = tables[1]
+            parts.append("One action on one observation, in µs:")
+            parts.append(md_table(["contender", *header[1:]], ([label(row[0]), *row[1:]] for row in rows)))
+        setup = [f"`{line}`" for line in block.lines if "algo=" in line]
+        parts.append(source_block(block.commands, [path], block.record + setup))
+    return f"### {title}\n\n" + "\n\n".join(parts)
+
+
+def aeap() -> str:
+    """Results of AEAP."""
+    path = RESULTS / "throughput_ensembles_cpu.txt"
+    blocks = [block for block in text_blocks(path) if any("--algo aeap" in c for c in block.commands)]
+    pruning = []
+    for prune_path in sorted((RESULTS / "ensembles" / "half_cheetah").glob("*_pruning.csv")):
+        with open(prune_path) as file:
+            for row in csv.DictReader(file):
+                active = json.loads(row["active"])
+                redundant = len(json.loads(row["redundancy"]))
+                low = len(json.loads(row["performance"]))
+                pruning.append(
+                    [label(row["algo"]), row["seed"], fmt(int(row["timestep"])), str(len(active)), str(low), str(redundant)]
+                )
+    di_labels = {
+        "double_integrator_ensembles.txt:0:aeap": 'AEAP, conservative, `target_actor="random"`',
+        "double_integrator_ensembles.txt:1:aeap": 'AEAP, conservative, `target_actor="max"`',
+    }
+    return "\n\n".join(
+        [
+            _throughput_of(path, blocks, "Throughput against SB3's TD3"),
+            ensembles_section(["td3", "aeap_conservative", "aeap", "aeap_aggressive"]),
+            "### Pruning rounds (HalfCheetah-v5, aggressive preset)",
+            md_table(["agent", "seed", "step", "active after", "pruned: performance", "pruned: redundancy"], pruning),
+            f"Data: `{rel(RESULTS / 'ensembles' / 'half_cheetah')}/*_pruning.csv` (every round's values).",
+            double_integrator_section(["aeap"], ["double_integrator_ensembles.txt"], di_labels),
+        ]
+    )
+
+
+def cvar_reinforce() -> str:
+    """Results of CVaRReinforce and CVaRActorCritic on the Random Barrier world."""
+    parts = []
+    for task, title in (("route_choice", "The route decision"), ("world", "The navigation world")):
+        folder = RESULTS / "random_barrier" / task
+        with open(folder / "summary.csv") as file:
+            summary = list(csv.DictReader(file))
+        with open(folder / "runs.csv") as file:
+            runs = list(csv.DictReader(file))
+        steps = fmt(int(runs[0]["timesteps"]))
+        rows = [
+            [
+                label(row["method"]),
+                row["seeds"],
+                f"{float(row['mean']):.1f}",
+                f"{float(row['std']):.1f}",
+                f"{100 * float(row['crash_rate']):.2f} %",
+                f"{float(row['greedy_mean']):.1f}",
+                f"{100 * float(row['greedy_crash_rate']):.2f} %",
+            ]
+            for row in summary
+        ]
+        table = md_table(["method", "seeds", "mean return", "std", "crashes", "greedy: mean return", "greedy: crashes"], rows)
+        multipliers = md_table(
+            ["method", "seed", "λ at the end", "ν at the end"],
+            (
+                [label(r["method"]), r["seed"], f"{float(r['lagrange_multiplier']):.3g}", f"{float(r['nu']):.1f}"]
+                for r in runs
+                if r["method"] != "reinforce"
+            ),
+        )
+        seeds = " ".join(sorted({r["seed"] for r in runs}))
+        parts += [
+            f"### {title} ({steps} steps per run)",
+            "Means over the seeds of each trained policy's evaluation (sampled actions, and greedy).",
+            table,
+            multipliers,
+            source_block(
+                [
+                    f"python benchmarks/random_barrier.py run --task {task} --seeds {seeds}",
+                    f"python benchmarks/random_barrier.py report --task {task}",
+                ],
+                [folder / "summary.csv", folder / "runs.csv"],
+            ),
+        ]
+    parts.append(throughput_section(RESULTS / "random_barrier" / "throughput_cpu.txt", "Throughput"))
+    return "\n\n".join(parts)
+
+
+def robust_dqn() -> str:
+    """Results of RobustDQN."""
+    folder = RESULTS / "robust_dqn"
+    train = [
+        "python benchmarks/robust_dqn.py train --task cartpole --seeds 0 1 2 3 4",
+        "python benchmarks/robust_dqn.py evaluate --task cartpole --n-jobs 2",
+        "python benchmarks/robust_dqn.py report --task cartpole",
+    ]
+    metrics = ["nominal_return", "overall_worst_return", "normalized_auc"]
+    attacks_path = folder / "cartpole" / "attacks" / "robustness_attacks.csv"
+    with open(attacks_path) as file:
+        rows = [row for row in csv.DictReader(file) if row["attack"] != "strongest"]
+    returns: dict[tuple[str, str, float], list[float]] = defaultdict(list)
+    for row in rows:
+        returns[(row["model"], row["attack"], float(row["eps"]))].append(float(row["mean_return"]))
+    columns = sorted({(a, e) for (_, a, e) in returns}, key=lambda c: (c[1], c[0] != "none", c[0]))
+    models = list(dict.fromkeys(model for (model, _, _) in returns))
+    attack_rows = []
+    for model in models:
+        cells = []
+        for attack, eps in columns:
+            values = returns.get((model, attack, eps))
+            cells.append(f"{statistics.median(values):.0f} [{min(values):.0f}, {max(values):.0f}]" if values else "")
+        attack_rows.append([label(model), *cells])
+    attack_header = ["variant", *("none" if a == "none" else f"{a} {e:g}" for a, e in columns)]
+    attacks_summary = report(folder / "cartpole" / "attacks")
+    return "\n\n".join(
+        [
+            guard_section(),
+            report_section("CartPole-v1: pole length × mass", folder / "cartpole" / "pole", train, metrics),
+            "### CartPole-v1: observation attacks at the nominal parameters",
+            "Each seed's mean return over the attack's episodes; median over the seeds [min, max]. L∞ budgets in "
+            "observation units.",
+            md_table(attack_header, attack_rows),
+            source_block(train, [attacks_path], [versions_note(attacks_summary)]),
+            report_section(
+                "Random Barrier under raised wall probability",
+                folder / "barrier" / "walls",
+                [c.replace("cartpole", "barrier") for c in train],
+                ["nominal_return", "worst_case_return"],
+            ),
+        ]
+    )
+
+
+def guard_section() -> str:
+    """Training throughput with and without the divergence guard (``benchmarks/guard_overhead.py``'s JSON)."""
+    path = RESULTS / "guard_overhead.json"
+    with open(path) as file:
+        data = json.load(file)
+    names = {"ar_ddpg": "ActionRobustDDPG", "robust_dqn": "RobustDQN", "td3": "TD3"}
+    rows = [
+        [
+            names.get(r["algo"], r["algo"]),
+            r["env"],
+            fmt(r["median_steps_per_s_without"]),
+            fmt(r["median_steps_per_s_with"]),
+            f"{100 * r['estimated_overhead']:.2f} %",
+        ]
+        for r in data["results"]
+    ]
+    settings = data["settings"]
+    note = ", ".join(f"{key} {settings[key]}" for key in ("torch", "stable_baselines3", "python", "machine", "threads"))
+    command = "python benchmarks/guard_overhead.py --rounds 5 --steps 1000 --algos ar_ddpg robust_dqn td3"
+    return "\n\n".join(
+        [
+            "### Throughput and the divergence guard's cost",
+            md_table(["algorithm", "env", "steps/s, guard off", "steps/s, guard on", "guard's estimated overhead"], rows),
+            source_block([command], [path], [f"{note} (torch threads)"]),
+        ]
+    )
+
+
+PAGES = {
+    "ar_ddpg": ar_ddpg,
+    "gamid_td3": gamid_td3,
+    "aeap": aeap,
+    "cvar_reinforce": cvar_reinforce,
+    "robust_dqn": robust_dqn,
+}
+HEADER = "<!-- Generated by docs/results_tables.py from benchmarks/results/: do not edit. -->\n\n"
+
+
+def write_all(out: Path = OUT) -> list[Path]:
+    """Write ``<out>/<algo>.md`` for every algorithm page; files whose text is unchanged are not rewritten.
+
+    :param out: the folder to write to
+    :return: the paths written or already up to date
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, build in PAGES.items():
+        text = HEADER + build() + "\n"
+        path = out / f"{name}.md"
+        if not path.exists() or path.read_text() != text:
+            path.write_text(text)
+        paths.append(path)
+    return paths
+
+
+if __name__ == "__main__":
+    for written in write_all():
+        print(written.relative_to(ROOT))

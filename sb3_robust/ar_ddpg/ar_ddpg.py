@@ -1,5 +1,5 @@
 import warnings
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 import torch as th
@@ -114,6 +114,7 @@ class ActionRobustDDPG(RobustOffPolicyMixin, TD3):
     }
     #: the PR-MDP coin flips draw from a generator of their own: the exploration noise stream stays DDPG's
     random_streams = ("_mixture_rng",)
+    _mixture_rng: np.random.Generator
 
     def __init__(
         self,
@@ -240,7 +241,8 @@ class ActionRobustDDPG(RobustOffPolicyMixin, TD3):
         """
         if self.alpha == 0.0:
             return False
-        minority_step = update_index % (self.n_actor_steps + 1) == 0
+        n_actor_steps = cast(int, self.n_actor_steps)  # None is resolved by the mixture in the checks
+        minority_step = update_index % (n_actor_steps + 1) == 0
         return minority_step != self.flip_schedule
 
     def _sample_action(
@@ -255,10 +257,11 @@ class ActionRobustDDPG(RobustOffPolicyMixin, TD3):
         # Warm-up (uniform random actions) and actor-only collection: exactly SB3's DDPG behaviour
         if self.num_timesteps < learning_starts or self.behaviour == "actor":
             return super()._sample_action(learning_starts, action_noise, n_envs)
-        if self._last_obs is None:  # set by OffPolicyAlgorithm._setup_learn before any rollout
+        last_obs = self._last_obs  # set by OffPolicyAlgorithm._setup_learn before any rollout
+        if last_obs is None:
             raise RuntimeError("_sample_action called before learn() reset the env (self._last_obs is None)")
         # Actor: clip(μ(s) + ε), the same computation as SB3's DDPG
-        actor_action, _ = self.predict(self._last_obs, deterministic=False)
+        actor_action, _ = self.predict(last_obs, deterministic=False)
         actor_action = self.policy.scale_action(actor_action)
         if action_noise is not None:
             actor_action = np.clip(actor_action + action_noise(), -1, 1)
@@ -266,7 +269,7 @@ class ActionRobustDDPG(RobustOffPolicyMixin, TD3):
         def adversary_action() -> np.ndarray:
             # Adversary: clip(μ̄(s)), no exploration noise
             with th.no_grad():
-                obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)
+                obs_tensor, _ = self.policy.obs_to_tensor(last_obs)
                 action = self.policy.adversary_predict(obs_tensor).cpu().numpy().reshape(actor_action.shape)
             return np.clip(action, -1, 1)
 

@@ -34,7 +34,7 @@ def mix_behaviour_actions(
     """
     if mixture == "probabilistic":
         # PR-MDP: one Bernoulli(α) draw per env, shape (n_envs,)
-        adversary_plays = rng.random(actor_action.shape[0]) < alpha
+        adversary_plays = rng.random(len(actor_action)) < alpha
         if not adversary_plays.any():
             return actor_action, adversary_plays
         return np.where(adversary_plays[:, None], adversary_action(), actor_action), adversary_plays

@@ -5,7 +5,7 @@ from typing import Any
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor, NatureCNN
-from stable_baselines3.common.type_aliases import Schedule
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.td3.policies import Actor, TD3Policy
 from torch import nn
 
@@ -98,11 +98,11 @@ class ActionRobustPolicy(TD3Policy):
         super().set_training_mode(mode)
         self.adversary.set_training_mode(mode)
 
-    def adversary_predict(self, observation: th.Tensor) -> th.Tensor:
+    def adversary_predict(self, observation: PyTorchObs) -> th.Tensor:
         """
         Action of the adversary μ̄_φ(s), in [-1, 1] (SB3's rescaled action space).
 
-        :param observation: observation tensor (already preprocessed by ``obs_to_tensor``)
+        :param observation: observation tensor, or dict of tensors (already preprocessed by ``obs_to_tensor``)
         :return: the adversary's action
         """
         return self.adversary(observation)

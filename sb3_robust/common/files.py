@@ -13,7 +13,7 @@ import zipfile
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 
 def _host() -> str:
@@ -46,7 +46,7 @@ def remove_stale_temporary_files(path: str | os.PathLike) -> list[Path]:
     """
     target = Path(path)
     pattern = re.compile(rf"^\.{re.escape(target.name)}-{re.escape(_host())}-(\d+)-[^/]*{re.escape(target.suffix)}$")
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(target.parent.iterdir())
     except OSError:
@@ -143,7 +143,7 @@ def atomic_save(save: Callable[[Path], Any], path: str | os.PathLike, suffix: st
     return target
 
 
-def _is_path(path: Any) -> bool:
+def _is_path(path: Any) -> TypeGuard[str | os.PathLike]:
     """Whether ``path`` names a file (rather than being an open file object, which SB3 also accepts)."""
     return isinstance(path, (str, os.PathLike)) and not isinstance(path, io.IOBase)
 
@@ -315,11 +315,12 @@ class AtomicSaveMixin:
         """
         # what this model is, so that load() refuses the file in another algorithm (check_model_file)
         self.sb3_robust_algorithm = algorithm_name(type(self))
-        parent = super()
-        if not _is_path(path):
-            parent.save(path, exclude=exclude, include=include)  # type: ignore[misc]
-            return
-        atomic_save(lambda tmp: parent.save(tmp, exclude=exclude, include=include), path, "zip")  # type: ignore[misc]
+        # a mixin: super() is the SB3 algorithm the class also inherits, which mypy cannot see here
+        parent: Any = super()
+        if _is_path(path):
+            atomic_save(lambda tmp: parent.save(tmp, exclude=exclude, include=include), path, "zip")
+        else:
+            parent.save(path, exclude=exclude, include=include)
 
 
 class AtomicReplayBufferMixin:
@@ -335,11 +336,12 @@ class AtomicReplayBufferMixin:
         :param path: path to the file where the replay buffer should be saved (``.pkl`` is added to a path
             without a suffix, as in SB3)
         """
-        parent = super()
-        if not _is_path(path):
-            parent.save_replay_buffer(path)  # type: ignore[misc]
-            return
-        atomic_save(parent.save_replay_buffer, path, "pkl")  # type: ignore[misc]
+        # a mixin: super() is the SB3 off-policy algorithm the class also inherits, which mypy cannot see here
+        parent: Any = super()
+        if _is_path(path):
+            atomic_save(parent.save_replay_buffer, path, "pkl")
+        else:
+            parent.save_replay_buffer(path)
 
 
 __all__ = [

@@ -14,7 +14,10 @@ from sb3_robust.wrappers import (
     MassShiftWrapper,
     ParameterRandomizationWrapper,
     action_perturbation,
-    mass_shift,
+    fields,
+    mass,
+    parameters,
+    randomized,
 )
 
 ENV_ID = "InvertedPendulum-v5"  # bodies: world (mass 0), cart, pole
@@ -482,10 +485,48 @@ def test_action_perturbation_rate_and_seed() -> None:
     assert run_actions(0.3, 200, seed=1) == (flags[:200], executed[:200])
 
 
-@pytest.mark.parametrize("module", [mass_shift, action_perturbation])
+@pytest.mark.parametrize("module", [fields, parameters, mass, action_perturbation])
 def test_docstring_examples(module) -> None:
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_old_mass_shift_module_is_deprecated_and_still_works() -> None:
+    """``sb3_robust.wrappers.mass_shift`` (the old home, kept for one release) warns, naming the new modules."""
+    import importlib
+    import sys
+
+    sys.modules.pop("sb3_robust.wrappers.mass_shift", None)
+    with pytest.warns(DeprecationWarning, match=r"sb3_robust\.wrappers\.parameters.*sb3_robust\.wrappers\.mass"):
+        old = importlib.import_module("sb3_robust.wrappers.mass_shift")
+    assert old.MassShiftWrapper is MassShiftWrapper and old.ParameterRandomizationWrapper is ParameterRandomizationWrapper
+    assert (old.parameter_fields, old.read_parameter, old.resolve_rows) == (
+        fields.parameter_fields,
+        fields.read_parameter,
+        fields.resolve_rows,
+    )
+    assert old.FACTOR_BOUNDS == parameters.FACTOR_BOUNDS
+    assert set(old.__all__) >= {"MassShiftWrapper", "ParameterRandomizationWrapper", "parameter_fields"}
+
+
+def test_package_exports_every_public_name() -> None:
+    import sb3_robust.wrappers as package
+
+    for name in package.__all__:
+        assert getattr(package, name) is not None, name
+    assert package.MassShiftWrapper is mass.MassShiftWrapper
+    assert package.ParameterRandomizationWrapper is parameters.ParameterRandomizationWrapper
+    assert package.read_parameter is fields.read_parameter
+
+
+def test_randomized_envs_are_made_from_the_wrappers() -> None:
+    """The ``sb3_robust/Randomized*`` ids point at :mod:`sb3_robust.wrappers.randomized` (envs do not import wrappers)."""
+    env = gym.make("sb3_robust/RandomizedCartPole-v1")
+    assert env.spec is not None and env.spec.entry_point == "sb3_robust.wrappers.randomized:randomized_cartpole"
+    assert isinstance(env.unwrapped, gym.Env) and randomized.CARTPOLE_SCALE_RANGES["masspole"] == (0.5, 2.0)
+    _, info = env.reset(seed=0)
+    assert 0.5 <= info["model_scales"]["masspole"] <= 2.0
+    env.close()
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,10 @@
-"""Gymnasium environments shipped with sb3_robust (registered on ``import sb3_robust``)."""
+"""
+Gymnasium environments shipped with sb3_robust (registered on ``import sb3_robust``).
+
+Layers: the environments are the lower layer; they never import :mod:`sb3_robust.wrappers` (the wrappers import
+them). The parameter-randomised ids are registered here by entry-point string, their factories live in
+:mod:`sb3_robust.wrappers.randomized`.
+"""
 
 from gymnasium.envs.registration import register, registry
 
@@ -10,10 +16,10 @@ RANDOM_BARRIER_IDS: dict[str, dict[str, bool]] = {
     "sb3_robust/RandomBarrierContinuous-v0": {"continuous": True},
 }
 
-#: Parameter-randomised envs (:mod:`sb3_robust.envs.randomized`) → (entry point, time limit, reward threshold)
+#: Parameter-randomised envs (:mod:`sb3_robust.wrappers.randomized`) → (entry point, time limit, reward threshold)
 RANDOMIZED_IDS: dict[str, tuple[str, int, float | None]] = {
-    "sb3_robust/RandomizedCartPole-v1": ("sb3_robust.envs.randomized:randomized_cartpole", 500, 475.0),
-    "sb3_robust/RandomizedRandomBarrier-v0": ("sb3_robust.envs.randomized:randomized_random_barrier", 100, None),
+    "sb3_robust/RandomizedCartPole-v1": ("sb3_robust.wrappers.randomized:randomized_cartpole", 500, 475.0),
+    "sb3_robust/RandomizedRandomBarrier-v0": ("sb3_robust.wrappers.randomized:randomized_random_barrier", 100, None),
 }
 
 
@@ -25,7 +31,7 @@ def register_envs() -> None:
     Random Barrier world, :class:`~sb3_robust.envs.random_barrier.RandomBarrierEnv`, with discrete and continuous
     actions, 100-step time limit); ``sb3_robust/RandomizedCartPole-v1`` and ``sb3_robust/RandomizedRandomBarrier-v0``
     (CartPole's pole mass and length, the Random Barrier's wall probability drawn anew per episode,
-    :mod:`sb3_robust.envs.randomized`); and, when gymnasium-robotics is installed, ``FetchReach-v4``, ``FetchPush-v4``,
+    :mod:`sb3_robust.wrappers.randomized`); and, when gymnasium-robotics is installed, ``FetchReach-v4``, ``FetchPush-v4``,
     ``FetchSlide-v4`` and ``FetchPickAndPlace-v4`` re-registered through our entry points, which make them work
     under mujoco >= 3.12 (see :func:`~sb3_robust.envs.fetch.register_fetch_envs`).
     """

@@ -1,7 +1,11 @@
 """
 Parameter-randomised versions of registered environments, for EPOpt-style training (RobustDQN's
 ``worst_fraction``) and plain domain randomisation: each draws its physical parameters anew at every ``reset()``
-through :class:`~sb3_robust.wrappers.ParameterRandomizationWrapper`.
+through :class:`~sb3_robust.wrappers.parameters.ParameterRandomizationWrapper`.
+
+They are registered by :func:`sb3_robust.envs.register_envs` under an entry-point string
+(``sb3_robust.wrappers.randomized:randomized_cartpole``): Gymnasium imports this module when such an env is made, so
+the environments' package does not import the wrappers.
 """
 
 from collections.abc import Mapping
@@ -11,6 +15,7 @@ import gymnasium as gym
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 
 from sb3_robust.envs.random_barrier import RandomBarrierEnv
+from sb3_robust.wrappers.parameters import ParameterRandomizationWrapper
 
 #: CartPole: pole mass and pole half-length, each scaled by a factor drawn from U[0.5, 2] per episode
 CARTPOLE_SCALE_RANGES: dict[str, tuple[float, float]] = {"masspole": (0.5, 2.0), "length": (0.5, 2.0)}
@@ -30,8 +35,6 @@ def randomized_cartpole(
     :return: the wrapped env
     """
     ranges = CARTPOLE_SCALE_RANGES if scale_ranges is None else scale_ranges
-    from sb3_robust.wrappers import ParameterRandomizationWrapper
-
     return ParameterRandomizationWrapper(CartPoleEnv(render_mode=render_mode), scale_ranges=ranges)
 
 
@@ -53,8 +56,6 @@ def randomized_random_barrier(scale_ranges: Mapping[str, tuple[float, float]] | 
         the message names ``scale_ranges['wall_prob']`` and the probability it would give)
     """
     ranges = RANDOM_BARRIER_SCALE_RANGES if scale_ranges is None else scale_ranges
-    from sb3_robust.wrappers import ParameterRandomizationWrapper
-
     return ParameterRandomizationWrapper(RandomBarrierEnv(**kwargs), scale_ranges=ranges)
 
 

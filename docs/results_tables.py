@@ -506,9 +506,16 @@ def cvar_reinforce() -> str:
         ]
         table = md_table(["method", "seeds", "mean return", "std", "crashes", "greedy: mean return", "greedy: crashes"], rows)
         multipliers = md_table(
-            ["method", "seed", "λ at the end", "ν at the end"],
+            ["method", "seed", "mean return", "std", "λ at the end", "ν at the end"],
             (
-                [label(r["method"]), r["seed"], f"{float(r['lagrange_multiplier']):.3g}", f"{float(r['nu']):.1f}"]
+                [
+                    label(r["method"]),
+                    r["seed"],
+                    f"{float(r['mean']):.1f}",
+                    f"{float(r['std']):.1f}",
+                    f"{float(r['lagrange_multiplier']):.3g}",
+                    f"{float(r['nu']):.1f}",
+                ]
                 for r in runs
                 if r["method"] != "reinforce"
             ),

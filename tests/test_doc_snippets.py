@@ -8,7 +8,6 @@ skipped when ``mujoco`` (``gymnasium_robotics``) is not installed.
 
 from __future__ import annotations
 
-import os
 import re
 import warnings
 from pathlib import Path
@@ -32,9 +31,7 @@ FETCH = re.compile(r"Fetch\w*-v4")
 
 def doc_files() -> list[Path]:
     """README.md and every docs page, without the build and the generated tables."""
-    pages = sorted(
-        path for path in DOCS.rglob("*.md") if not {"_build", "results"} & set(path.relative_to(DOCS).parts)
-    )
+    pages = sorted(path for path in DOCS.rglob("*.md") if not {"_build", "results"} & set(path.relative_to(DOCS).parts))
     return [ROOT / "README.md", *pages]
 
 
@@ -79,6 +76,6 @@ def test_snippets_run(path: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatc
             compiled = compile(shrink(code), f"{path.relative_to(ROOT)} (python block {index})", "exec")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # short budgets warn about warm-ups; the docs' point is the API
-                exec(compiled, namespace)  # noqa: S102 - the documentation's own code
+                exec(compiled, namespace)
     finally:
         th.set_num_threads(threads)

@@ -61,7 +61,7 @@ from __future__ import annotations
 import contextlib
 import numbers
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch as th
@@ -159,13 +159,14 @@ class _ActorCriticSurrogate(_Surrogate):
     """A deterministic played action μ(s) and Q critics on (state, action) (TD3, DDPG, SAC, ours)."""
 
     has_critic = True
+    policy: TD3Policy | SACPolicy
 
-    def __init__(self, policy: BasePolicy, action: Callable[[th.Tensor], th.Tensor]) -> None:
+    def __init__(self, policy: TD3Policy | SACPolicy, action: Callable[[th.Tensor], th.Tensor]) -> None:
         super().__init__(policy)
         self.action = action  # observations (n, *shape) → actions in [-1, 1], (n, action_dim)
 
     def q_value(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        return th.cat(self.policy.critic(obs, actions), dim=1).min(dim=1).values  # type: ignore[attr-defined]
+        return th.cat(self.policy.critic(obs, actions), dim=1).min(dim=1).values
 
     def critic_objective(self, clean: th.Tensor) -> _Objective:
         return lambda seen: -self.q_value(clean, self.action(seen))
@@ -182,24 +183,29 @@ class _ActorCriticSurrogate(_Surrogate):
 class _StochasticSurrogate(_Surrogate):
     """A stochastic ActorCriticPolicy (PPO, A2C, CVaRReinforce): no Q critic, MAD on its distribution."""
 
+    policy: ActorCriticPolicy
+
+    def __init__(self, policy: ActorCriticPolicy) -> None:
+        super().__init__(policy)
+
     def action_objective(self, clean: th.Tensor) -> _Objective:
         policy = self.policy
         if isinstance(policy.action_space, spaces.Box):
             with th.no_grad():
-                clean_mode = policy.get_distribution(clean).get_actions(deterministic=True)  # type: ignore[attr-defined]
+                clean_mode = policy.get_distribution(clean).get_actions(deterministic=True)
 
             def objective(seen: th.Tensor) -> th.Tensor:
-                mode = policy.get_distribution(seen).get_actions(deterministic=True)  # type: ignore[attr-defined]
+                mode = policy.get_distribution(seen).get_actions(deterministic=True)
                 return (mode - clean_mode).pow(2).flatten(1).sum(dim=1)
 
             return objective
         # the logits are read at once: get_distribution returns the policy's one action_dist object, which the next
         # call refills (stable_baselines3/common/distributions.py, SB3 2.x)
         with th.no_grad():
-            clean_logits = _categorical_logits(policy.get_distribution(clean))  # type: ignore[attr-defined]
+            clean_logits = _categorical_logits(policy.get_distribution(clean))
 
         def kl_objective(seen: th.Tensor) -> th.Tensor:
-            seen_logits = _categorical_logits(policy.get_distribution(seen))  # type: ignore[attr-defined]
+            seen_logits = _categorical_logits(policy.get_distribution(seen))
             terms = [_categorical_kl(p, q) for p, q in zip(clean_logits, seen_logits, strict=True)]
             return th.stack(terms).sum(dim=0)  # (n,), summed over the factors
 
@@ -261,8 +267,15 @@ def _policy_of(model: Any) -> BasePolicy:
     raise TypeError(f"model must be a Stable-Baselines3 algorithm or policy, got {model!r}")
 
 
-def _describe(model: Any, policy: BasePolicy) -> str:
-    return type(model).__name__ if model is policy else f"{type(model).__name__} ({type(policy).__name__})"
+def _describe(model: Any, policy: BasePolicy | None) -> str:
+    if policy is None or model is policy:
+        return type(model).__name__
+    return f"{type(model).__name__} ({type(policy).__name__})"
+
+
+def _observation_box(policy: BasePolicy) -> spaces.Box:
+    """The policy's observation space, which :func:`_resolve` has checked to be a float ``Box``."""
+    return cast(spaces.Box, policy.observation_space)
 
 
 def _resolve(model: Any, kind: Any) -> tuple[BasePolicy | None, _Surrogate | None]:
@@ -459,10 +472,8 @@ class ObservationAttack:
                 raise TypeError(f"obs must be a numpy array of floats, got {obs!r}")
             if not np.isfinite(obs).all():
                 raise ValueError(f"obs must be finite, got {obs!r}")
-            space = None
         else:
-            space = self.policy.observation_space
-            obs, _ = _as_observation("obs", obs, space)  # type: ignore[arg-type]
+            obs, _ = _as_observation("obs", obs, _observation_box(self.policy))
         radius = _as_bound(bound, obs.shape)
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator, got {rng!r}")
@@ -473,18 +484,18 @@ class ObservationAttack:
         elif self.kind == "gaussian":
             delta = radius * rng.standard_normal(obs.shape)
         else:
-            shape = self.policy.observation_space.shape  # type: ignore[union-attr]  (gradient kinds have a policy)
-            delta = self._gradient_delta(obs.reshape(-1, *shape), radius.reshape(-1, *shape), rng)  # type: ignore[misc]
-            delta = delta.reshape(obs.shape)
+            delta = self._gradient_delta(obs, radius, rng).reshape(obs.shape)
         return _within_bound(obs, delta, radius)
 
     def _gradient_delta(self, obs: np.ndarray, radius: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """δ of the gradient attacks on a batch (n, *shape), float64."""
-        surrogate = self._surrogate
-        if surrogate is None:  # _resolve refuses gradient attacks without one
-            raise RuntimeError(f"no differentiable surrogate for {type(self.policy).__name__}")
-        device = self.policy.device
-        with _evaluation_mode(self.policy):
+        """δ of the gradient attacks on one observation or a batch, as a batch (n, *shape), float64."""
+        policy, surrogate = self.policy, self._surrogate
+        if policy is None or surrogate is None:  # _resolve refuses gradient attacks without them
+            raise RuntimeError(f"no differentiable surrogate for {type(self.model).__name__}")
+        shape = _observation_box(policy).shape
+        obs, radius = obs.reshape(-1, *shape), radius.reshape(-1, *shape)
+        device = policy.device
+        with _evaluation_mode(policy):
             clean = th.as_tensor(obs, dtype=th.float32, device=device)
             box = th.as_tensor(radius, dtype=th.float32, device=device)
             if self.kind == "mad":
@@ -526,14 +537,14 @@ def attacked_value(model: Any, obs_clean: np.ndarray, obs_seen: np.ndarray) -> n
         or observations of the wrong shape or not finite
     """
     policy, surrogate = _resolve(model, "uniform")
-    if surrogate is None or not surrogate.has_critic:
+    if policy is None or surrogate is None or not surrogate.has_critic:
         raise ValueError(f"attacked_value needs a model with a Q critic, got {_describe(model, policy)}")
-    space = policy.observation_space
-    clean, batched = _as_observation("obs_clean", obs_clean, space)  # type: ignore[arg-type]
-    seen, _ = _as_observation("obs_seen", obs_seen, space)  # type: ignore[arg-type]
+    space = _observation_box(policy)
+    clean, batched = _as_observation("obs_clean", obs_clean, space)
+    seen, _ = _as_observation("obs_seen", obs_seen, space)
     if seen.shape != clean.shape:
         raise ValueError(f"obs_seen must have the shape of obs_clean {clean.shape}, got shape {seen.shape}")
-    shape = (-1, *space.shape)  # type: ignore[misc]
+    shape = (-1, *space.shape)
     with _evaluation_mode(policy), th.no_grad():
         values = surrogate.value(
             th.as_tensor(clean.reshape(shape), dtype=th.float32, device=policy.device),

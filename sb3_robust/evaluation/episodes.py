@@ -313,7 +313,9 @@ class Contender:
         if scale == "normalized" or normalizer is None or not normalizer.norm_obs:
             return eps
         rms = normalizer.obs_rms
-        return eps / np.sqrt(rms.var + normalizer.epsilon)  # type: ignore[union-attr]
+        if isinstance(rms, dict):  # the attacks take a float Box observation only (check_attack)
+            raise ValueError(f"observation attacks need a float Box observation space, got Dict statistics for {self.name!r}")
+        return eps / np.sqrt(rms.var + normalizer.epsilon)
 
 
 @dataclass(frozen=True)

@@ -534,7 +534,8 @@ def _payload(contenders: Sequence[Contender], folder: Path) -> bytes:
     import cloudpickle
     from stable_baselines3.common.base_class import BaseAlgorithm
 
-    items = []
+    # (name, member, "algorithm", (class, path)) or (name, member, "object", model), then the normalizer
+    items: list[tuple[str, int, str, Any, VecNormalize | None]] = []
     for index, contender in enumerate(contenders):
         model = contender.model
         if isinstance(model, BaseAlgorithm):

@@ -206,6 +206,8 @@ def _draw_heatmap(fig: Figure, panels: list[tuple[str, np.ndarray]], xs: np.ndar
                 red, green, blue, _ = image.cmap(image.norm(value))
                 colour = "black" if 0.299 * red + 0.587 * green + 0.114 * blue > 0.5 else "white"
                 ax.text(col, row, _format_cell(value), ha="center", va="center", fontsize=7, color=colour)
+    if image is None:  # np.concatenate above refuses an empty list already
+        raise ValueError("a heatmap needs at least one panel, got none")
     fig.colorbar(image, ax=axes, label="Mean episode return")
     return axes
 

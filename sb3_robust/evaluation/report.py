@@ -257,7 +257,7 @@ def write_report(
     overwrite = check_bool("overwrite", overwrite)
     if not overwrite:
         _refuse_earlier_report(out_dir, prefix)
-    stats = dict(confidence=confidence, n_resamples=n_resamples, seed=seed)
+    stats: dict[str, Any] = {"confidence": confidence, "n_resamples": n_resamples, "seed": seed}
     settings["bootstrap"] = stats
     tables: dict[str, pd.DataFrame] = {"episodes": df, "per_cell": summarize(df, **stats)}
     out_dir = check_output_dir("out_dir", out_dir)

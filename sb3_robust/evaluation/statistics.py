@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 
-from sb3_robust.common.checks import check_float, check_int, check_seed
+from sb3_robust.common.checks import check_float, check_int
 
 #: Sources whose rows :func:`summarize` reads (``"search_trial"`` episodes are the search's own, noisier probes).
 SUMMARIZED_SOURCES: tuple[str, ...] = ("grid", "attack", "search")
@@ -284,9 +284,9 @@ def bootstrap_ci(
         raise TypeError(f"statistic must be one of {tuple(_STATISTICS)} or a callable, got {statistic!r}")
     confidence = check_float("confidence", confidence, 0.0, 1.0, low_open=True, high_open=True)
     n_resamples = check_int("n_resamples", n_resamples, low=1)
-    seed = check_seed("seed", seed)
     if seed is None:
         raise TypeError("seed must be an int (the interval must be reproducible), got None")
+    seed = check_int("seed", seed, 0, 2**32 - 1)
     if np.all(sample == sample[0]):
         value = float(function(sample))
         return value, value

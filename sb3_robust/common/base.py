@@ -58,7 +58,16 @@ class RobustAlgorithmMixin(AtomicSaveMixin, CheckedHyperparametersMixin, Diverge
             self._seed_random_streams(seed)
 
     @classmethod
-    def load(cls, path: Any, env: Any = None, device: Any = "auto", custom_objects: Any = None, **kwargs: Any) -> Any:
+    def load(
+        cls,
+        path: Any,
+        env: Any = None,
+        device: Any = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> Any:
         """
         Load the model from a zip file (SB3's ``load``, after the checks of the overrides and of the file); a
         ``seed`` override reseeds the algorithm's own streams too (without it they continue the saved streams).
@@ -68,14 +77,23 @@ class RobustAlgorithmMixin(AtomicSaveMixin, CheckedHyperparametersMixin, Diverge
             from a trained model); it has priority over any saved environment
         :param device: device on which the code should run
         :param custom_objects: dictionary of objects to replace upon loading, as in SB3
-        :param kwargs: constructor arguments that change the model (each takes effect or is refused), and SB3's
-            ``print_system_info`` and ``force_reset``
+        :param print_system_info: whether to print the system info of the saved model and of this machine
+        :param force_reset: force a ``reset()`` before training (as in SB3)
+        :param kwargs: constructor arguments that change the model (each takes effect or is refused)
         :return: new model instance with loaded parameters
         :raises TypeError: for an override that is not a constructor argument
         :raises ~sb3_robust.common.files.ModelFileError: (a ``ValueError``) for a file that is not a model of this
             algorithm
         """
-        model = super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+        model = super().load(
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
         if kwargs.get("seed") is not None:
             model._seed_random_streams(model.seed)
         return model

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 import torch as th
@@ -42,7 +42,7 @@ def _finite(value: Any) -> bool:
     return math.isfinite(np.vdot(value, value)) or bool(np.isfinite(value).all())
 
 
-def _is_float_array(value: Any) -> bool:
+def _is_float_array(value: Any) -> TypeGuard[np.ndarray]:
     return isinstance(value, np.ndarray) and value.dtype.kind == "f"
 
 

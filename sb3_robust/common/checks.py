@@ -630,7 +630,7 @@ def check_load_overrides(algorithm: type, overrides: Mapping[str, Any]) -> None:
     :param overrides: the keyword arguments given to ``load()``
     :raises TypeError: naming the unknown overrides
     """
-    known = set(inspect.signature(algorithm.__init__).parameters) - {"self", "policy", "env", "_init_setup_model"}
+    known = set(inspect.signature(algorithm).parameters) - {"policy", "env", "_init_setup_model"}
     unknown = sorted(set(overrides) - known)
     if unknown:
         name = algorithm.__name__
@@ -705,7 +705,7 @@ class WarmUpWarningMixin:
 
 
 def _constructor_defaults(algorithm: type) -> dict[str, Any]:
-    parameters = inspect.signature(algorithm.__init__).parameters.values()
+    parameters = inspect.signature(algorithm).parameters.values()  # the constructor's, without self
     return {parameter.name: parameter.default for parameter in parameters if parameter.default is not inspect.Parameter.empty}
 
 
@@ -756,7 +756,16 @@ class CheckedHyperparametersMixin:
         """The checks that involve several hyperparameters, after each one is checked (none by default)."""
 
     @classmethod
-    def load(cls, path: Any, env: Any = None, device: Any = "auto", custom_objects: Any = None, **kwargs: Any) -> Any:
+    def load(
+        cls,
+        path: Any,
+        env: Any = None,
+        device: Any = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> Any:
         """
         Load the model from a zip file (SB3's ``load``), rejecting unknown keyword overrides first.
 
@@ -765,8 +774,9 @@ class CheckedHyperparametersMixin:
             from a trained model); it has priority over any saved environment
         :param device: device on which the code should run
         :param custom_objects: dictionary of objects to replace upon loading, as in SB3
-        :param kwargs: extra arguments to change the model when loading (constructor arguments only), and SB3's
-            ``print_system_info`` and ``force_reset``
+        :param print_system_info: whether to print the system info of the saved model and of this machine
+        :param force_reset: force a ``reset()`` before training (as in SB3)
+        :param kwargs: extra arguments to change the model when loading (constructor arguments only)
         :return: new model instance with loaded parameters
         :raises TypeError: for an override that is not a constructor argument
         :raises ~sb3_robust.common.files.ModelFileError: (a ``ValueError``) for a file that is not a model of this
@@ -774,10 +784,18 @@ class CheckedHyperparametersMixin:
         """
         from sb3_robust.common.files import check_model_file
 
-        own = {key: kwargs.pop(key) for key in ("print_system_info", "force_reset") if key in kwargs}
         check_load_overrides(cls, kwargs)
         check_model_file(path, cls, custom_objects)
-        return super().load(path, env=env, device=device, custom_objects=custom_objects, **own, **kwargs)  # type: ignore[misc]
+        # a mixin: super() is BaseAlgorithm, which mypy cannot see from here
+        return super().load(  # type: ignore[misc]
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
 
 
 #: the former name of :class:`CheckedHyperparametersMixin`

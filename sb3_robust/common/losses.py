@@ -144,7 +144,7 @@ def _below_one(z: th.Tensor, alpha: float | th.Tensor) -> th.Tensor:
 
 def _from_one(z: th.Tensor, alpha: float | th.Tensor) -> th.Tensor:
     """``(z · exp(t) + b · expm1(t))/α``, ``t = (α − 2)/2 · L``: the formula for α >= 1, α ∉ {2, +∞}."""
-    b = abs(alpha - 2.0)
+    b = th.abs(alpha - 2.0) if isinstance(alpha, th.Tensor) else abs(alpha - 2.0)
     t = (alpha - 2.0) / 2 * _log1p_ratio(z, b)
     return (z * th.exp(t) + b * th.expm1(t)) / alpha
 

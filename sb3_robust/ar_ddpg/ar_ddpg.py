@@ -203,8 +203,7 @@ class ActionRobustDDPG(RobustOffPolicyMixin, TD3):
         # Again after load() (which skips __init__): the saved values and the caller's overrides
         self._check_hyperparameters()
         if self.alpha == 1.0 and self.robust_updates:
-            # A choice: a warning, not an error. Training an adversary against a fixed (e.g. loaded) actor is a
-            # legitimate use of α = 1; an actor trained this way learns nothing, which the user must know.
+            # A warning, not an error: α = 1 legitimately trains an adversary against a fixed (e.g. loaded) actor
             warnings.warn(
                 f"alpha=1.0 with mixture={self.mixture!r}: the actor gets zero gradient (PR: its loss is "
                 "−(1 − α)·Q = 0; NR: the played action is the adversary's alone), so only the critic and the "

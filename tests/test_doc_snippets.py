@@ -1,7 +1,7 @@
 """Every ```python block of README.md and docs/**/*.md runs as printed, at a tiny training budget.
 
 The blocks of one file run in order in one namespace, as a reader runs a page top to bottom, in a temporary
-working directory. Training budgets are cut to a few hundred steps (``learn(N)`` / ``total_timesteps=N`` → 200) and
+working directory. Training budgets are cut to a few hundred steps (``learn(N)`` / ``total_timesteps=N`` → 120) and
 worker processes to one; nothing else of a snippet is changed. A page that uses MuJoCo (or the Fetch tasks) is
 skipped when ``mujoco`` (``gymnasium_robotics``) is not installed.
 """
@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 # A fenced python block: ```python ... ``` (MyST's ```{code-block} python is not used by the pages).
 FENCE = re.compile(r"^```python[^\n]*\n(.*?)^```", re.MULTILINE | re.DOTALL)
-BUDGET = 200
+BUDGET = 120  # just past SB3's default learning_starts (100): a few real gradient steps
 SUBSTITUTIONS = (
     # model.learn(100_000, ...) / learn(total_timesteps=1_000_000, ...)
     (re.compile(r"\.learn\(\s*(total_timesteps\s*=\s*)?[\d_]+(?:\.\d+)?(?:e\d+)?"), rf".learn(\g<1>{BUDGET}"),

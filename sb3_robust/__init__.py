@@ -14,7 +14,8 @@ from sb3_robust.envs import register_envs
 if TYPE_CHECKING:
     from sb3_robust.aeap import AEAP
     from sb3_robust.ar_ddpg import ActionRobustDDPG
-    from sb3_robust.cvar_reinforce import CVaRActorCritic, CVaRReinforce
+    from sb3_robust.cvar_ac import CVaRActorCritic
+    from sb3_robust.cvar_reinforce import CVaRReinforce
     from sb3_robust.gamid_td3 import GamidTD3
     from sb3_robust.robust_dqn import RobustDQN
 
@@ -29,7 +30,7 @@ register_envs()
 _LAZY = {
     "ActionRobustDDPG": "sb3_robust.ar_ddpg",
     "AEAP": "sb3_robust.aeap",
-    "CVaRActorCritic": "sb3_robust.cvar_reinforce",
+    "CVaRActorCritic": "sb3_robust.cvar_ac",
     "CVaRReinforce": "sb3_robust.cvar_reinforce",
     "DivergenceError": "sb3_robust.common.callbacks",
     "DivergenceGuard": "sb3_robust.common.callbacks",

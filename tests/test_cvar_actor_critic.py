@@ -18,7 +18,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 
 from sb3_robust import CVaRActorCritic
-from sb3_robust.cvar_reinforce import BudgetVecEnv
+from sb3_robust.cvar_ac import BudgetVecEnv, BudgetWrapper
 
 TINY = dict(policy_kwargs=dict(net_arch=[8]))
 
@@ -249,7 +249,7 @@ def test_save_load_and_evaluate(tmp_path) -> None:
 )
 def test_bad_arguments(kwargs: dict[str, Any], error: type[Exception], match: str) -> None:
     with pytest.raises(error, match=match):
-        CVaRActorCritic("MlpPolicy", "NoSuchEnv-v0", **{"threshold": 1.0, **kwargs})
+        CVaRActorCritic("MlpPolicy", "CartPole-v1", **{"threshold": 1.0, **kwargs})
 
 
 def test_load_optimizer_overrides(tmp_path) -> None:

@@ -406,7 +406,7 @@ def test_step_size_exponents_are_validated(exponents: Any, match: str) -> None:
     with pytest.raises((ValueError, TypeError), match=match):
         check_step_size_exponents("step_size_exponents", exponents)
     with pytest.raises((ValueError, TypeError), match="step_size_exponents"):
-        CVaRReinforce("MlpPolicy", "NoSuchEnv-v0", threshold=1.0, step_size_exponents=exponents)
+        CVaRReinforce("MlpPolicy", "CartPole-v1", threshold=1.0, step_size_exponents=exponents)
 
 
 def test_cost_info_key_must_hold_numbers() -> None:
@@ -644,7 +644,7 @@ def test_bounds_are_float32_safe(kwargs: dict[str, Any]) -> None:
 )
 def test_bad_arguments(kwargs: dict[str, Any], error: type[Exception], match: str) -> None:
     with pytest.raises(error, match=match):
-        CVaRReinforce("MlpPolicy", "NoSuchEnv-v0", **{"threshold": 1.0, **kwargs})
+        CVaRReinforce("MlpPolicy", "CartPole-v1", **{"threshold": 1.0, **kwargs})
 
 
 class NeverEnds(gym.Env):

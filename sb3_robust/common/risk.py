@@ -7,7 +7,9 @@ risk lies in the upper tail. With confidence level α ∈ (0, 1):
 - ``VaR_α(X) = inf{x : P(X <= x) >= α}``, the α-quantile (for a sample: the ⌈αN⌉-th smallest value, numpy's
   ``"inverted_cdf"`` quantile);
 - ``CVaR_α(X) = min_ν ν + E[(X − ν)⁺]/(1 − α)`` (Rockafellar & Uryasev 2000), whose minimum is attained at
-  ``ν = VaR_α(X)``: for a sample, the empirical distribution's CVaR.
+  ``ν = VaR_α(X)``: for a sample, the empirical distribution's CVaR, the mean of its worst 1 − α.
+
+α is always this confidence level, named ``confidence`` in every signature (CVaR_0.95 is the mean of the worst 5 %).
 """
 
 from __future__ import annotations
@@ -72,11 +74,52 @@ def empirical_cvar(costs: Any, confidence: float) -> float:
     return rockafellar_uryasev(costs, empirical_var(costs, confidence), confidence)
 
 
+def check_exponents(name: str, exponents: Any, low: float, high: float = 1.0, low_open: bool = False) -> tuple[float, ...]:
+    """
+    Three step-size decay exponents (λ's, θ's, ν's), each in the interval given.
+
+    :param name: parameter name, used in the message
+    :param exponents: the three exponents, λ's first
+    :param low: lower bound of each exponent
+    :param high: upper bound of each exponent
+    :param low_open: exclude ``low`` itself
+    :return: the exponents as floats
+    :raises TypeError: if not a sequence of numbers
+    :raises ValueError: if there are not three, or one is out of bounds
+    """
+    values = check_float_sequence(name, exponents, low=low, high=high, low_open=low_open)
+    if len(values) != 3:
+        raise ValueError(f"{name} must hold 3 exponents (λ, θ, ν), got {exponents!r}")
+    return values
+
+
+def check_timescale_order(name: str, exponents: Sequence[float], strict: bool = True) -> None:
+    """
+    The order of the timescales: λ slowest, ν fastest. ``strict``: ``p_1 > p_2 > p_3``, so that ``ζ_1 = o(ζ_2)`` and
+    ``ζ_2 = o(ζ_3)`` (the three timescales of the convergence proof); otherwise ``p_1 >= p_2 >= p_3``, which keeps
+    the speeds' order critic >= ν >= θ >= λ when the critic's step does not decay (exponent 0).
+
+    :param name: parameter name, used in the message
+    :param exponents: (p_1, p_2, p_3), λ's first
+    :param strict: whether the exponents must strictly decrease
+    :raises ValueError: if they are out of order
+    """
+    p_1, p_2, p_3 = exponents
+    if strict and not p_1 > p_2 > p_3:
+        raise ValueError(
+            f"{name} must strictly decrease (λ slowest, ν fastest: ζ_λ = o(ζ_θ), ζ_θ = o(ζ_ν)), got {exponents!r}"
+        )
+    if not strict and not p_1 >= p_2 >= p_3:
+        raise ValueError(
+            f"{name} must not increase from λ to ν (the speeds must keep critic >= ν >= θ >= λ), got {exponents!r}"
+        )
+
+
 def check_step_size_exponents(name: str, exponents: Any) -> tuple[float, ...]:
     """
     Exponents ``p_1 > p_2 > p_3`` of the step sizes ``ζ_i(k) = c_i / (k + 1)^{p_i}`` of λ (slowest), θ and ν
     (fastest). Each in (0.5, 1], so that ``Σ_k ζ(k) = ∞`` and ``Σ_k ζ(k)² < ∞`` (Robbins–Monro); strictly
-    decreasing, so that ``ζ_1 = o(ζ_2)`` and ``ζ_2 = o(ζ_3)``: the three timescales of the convergence proof.
+    decreasing (:func:`check_timescale_order`).
 
     :param name: parameter name, used in the message
     :param exponents: the three exponents, λ's first
@@ -84,14 +127,9 @@ def check_step_size_exponents(name: str, exponents: Any) -> tuple[float, ...]:
     :raises TypeError: if not a sequence of three numbers
     :raises ValueError: if one is outside (0.5, 1] or they do not strictly decrease
     """
-    values = check_float_sequence(name, exponents, low=0.5, high=1.0, low_open=True)
-    if len(values) != 3:
-        raise ValueError(f"{name} must hold 3 exponents (λ, θ, ν), got {exponents!r}")
-    if not values[0] > values[1] > values[2]:
-        raise ValueError(
-            f"{name} must strictly decrease (λ slowest, ν fastest: ζ_λ = o(ζ_θ), ζ_θ = o(ζ_ν)), got {exponents!r}"
-        )
-    return tuple(values)
+    values = check_exponents(name, exponents, 0.5, low_open=True)
+    check_timescale_order(name, values)
+    return values
 
 
 def step_size(scale: float, exponent: float, iteration: int, offset: float = 1.0) -> float:
@@ -122,7 +160,9 @@ def project(value: float, bounds: Sequence[float]) -> float:
 
 
 __all__ = [
+    "check_exponents",
     "check_step_size_exponents",
+    "check_timescale_order",
     "empirical_cvar",
     "empirical_var",
     "project",

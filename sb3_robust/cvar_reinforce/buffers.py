@@ -81,7 +81,7 @@ class EpisodeBuffer:
         self.action_space = action_space
         self.n_envs = n_envs
         self.gamma = gamma
-        self.device = device
+        self.device = th.device(device)
         self.reset()
 
     def reset(self) -> None:

@@ -13,24 +13,11 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import obs_as_tensor, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_robust.common.callbacks import DivergenceGuardMixin
-from sb3_robust.common.checks import (
-    CheckedLoadMixin,
-    SpaceCheckMixin,
-    check_bool,
-    check_choice,
-    check_float,
-    check_int,
-    check_off_policy_args,
-)
-from sb3_robust.common.files import AtomicSaveMixin
-from sb3_robust.common.risk import (
-    empirical_cvar,
-    empirical_var,
-    rockafellar_uryasev,
-)
+from sb3_robust.common.base import RobustAlgorithmMixin
+from sb3_robust.common.checks import Check, check_bool, check_choice, check_int, float_in, int_at_least, one_of, optional
+from sb3_robust.common.risk import check_exponents, check_timescale_order, empirical_cvar, empirical_var, rockafellar_uryasev
 from sb3_robust.cvar_reinforce.buffers import EpisodeBatch, EpisodeBuffer
-from sb3_robust.cvar_reinforce.lagrangian import RISK_ARGUMENTS, LagrangianMixin, check_rate, check_risk_arguments
+from sb3_robust.cvar_reinforce.lagrangian import LAGRANGIAN_CHECKS, ON_POLICY_CHECKS, LagrangianMixin, step_costs_from_info
 from sb3_robust.cvar_reinforce.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, ReinforcePolicy
 
 #: the values of ``constraint``
@@ -39,6 +26,16 @@ CONSTRAINTS = ("cvar", "var", None)
 VAR_STEPS = ("lagrangian", "quantile")
 #: the ``info`` key whose value at an episode's last step says whether it ended in a crash (Random Barrier's)
 CRASH_INFO_KEY = "crash"
+
+
+def check_constraint(name: str, value: Any) -> str | None:
+    """
+    :param name: parameter name, used in the message
+    :param value: ``"cvar"``, ``"var"``, None or ``"none"`` (risk-neutral)
+    :return: the constraint (None for ``"none"``)
+    :raises ValueError: for anything else
+    """
+    return check_choice(name, None if value == "none" else value, CONSTRAINTS)
 
 
 class LagrangianTerms(NamedTuple):
@@ -113,25 +110,6 @@ def var_lagrangian_terms(
     return LagrangianTerms(weights, 0.0, exceed.mean().item() - (1.0 - confidence))
 
 
-def step_costs_from_info(infos: list[dict[str, Any]], key: str) -> np.ndarray:
-    """
-    The cost of each env's step, ``info[key]``.
-
-    :param infos: the step infos of a VecEnv
-    :param key: the ``cost_info_key``
-    :return: (n_envs,) float64
-    :raises ValueError: naming ``cost_info_key`` if an info lacks the key or holds no number there
-    """
-    try:
-        return np.array([float(info[key]) for info in infos])
-    except KeyError:
-        keys = sorted(name for name in infos[0] if name != "terminal_observation")
-        raise ValueError(f"cost_info_key={key!r} is not in the env's step info (its keys: {keys})") from None
-    except (TypeError, ValueError):
-        values = [info[key] for info in infos]
-        raise ValueError(f"cost_info_key={key!r} must hold a number in every step's info, got {values!r}") from None
-
-
 def leave_one_out_baseline(weights: th.Tensor) -> th.Tensor:
     """
     w_j − mean_{i≠j} w_i: a baseline independent of episode j, so the likelihood-ratio gradient stays unbiased.
@@ -143,9 +121,7 @@ def leave_one_out_baseline(weights: th.Tensor) -> th.Tensor:
     return weights - (weights.sum() - weights) / (n - 1)
 
 
-class CVaRReinforce(
-    AtomicSaveMixin, LagrangianMixin, CheckedLoadMixin, DivergenceGuardMixin, SpaceCheckMixin, OnPolicyAlgorithm
-):
+class CVaRReinforce(LagrangianMixin, RobustAlgorithmMixin, OnPolicyAlgorithm):
     """
     CVaR-constrained policy gradient (CVaR-PG): episodic REINFORCE on the Lagrangian of a CVaR (or VaR) constraint
     on the episode cost, with the VaR estimate ν, the policy θ and the Lagrange multiplier λ updated on three
@@ -194,8 +170,8 @@ class CVaRReinforce(
     :param cost_info_key: the ``info`` key holding each step's constraint cost (None: the cost is the negated reward,
         so D = J)
     :param reward_scale: c in [1e-6, 1e6]: the updates see rewards c·r and costs c·cost, and β, ν's initial value
-        and bounds are scaled with them (the report behind the Random Barrier world found the multiplier barely moves
-        on unscaled rewards); logged values are in the env's units
+        and bounds are scaled with them (so that λ's step, whose size is the violation's, suits costs of any unit:
+        λ barely moves on Random Barrier's unscaled returns of hundreds); logged values are in the env's units
     :param lagrange_init: λ_0 >= 0
     :param lagrange_max: the initial λ_max in [``lagrange_init``, 1e6] (it doubles whenever λ reaches it, up to 1e6;
         0 keeps λ ≡ 0)
@@ -231,24 +207,18 @@ class CVaRReinforce(
         "MultiInputPolicy": MultiInputPolicy,
     }
     _supported_action_space_types: ClassVar[tuple[type[spaces.Space], ...]] = (spaces.Box, spaces.Discrete)
-    #: the constructor arguments checked at construction and again after load()
-    checked_arguments: ClassVar[tuple[str, ...]] = (
-        "learning_rate",
-        "n_episodes_per_update",
-        "gamma",
-        "ent_coef",
-        "max_grad_norm",
-        "constraint",
-        *RISK_ARGUMENTS,
-        "policy_bound",
-        "baseline",
-        "var_step",
-        "stats_window_size",
-        "tensorboard_log",
-        "policy_kwargs",
-        "verbose",
-        "seed",
-    )
+    #: checked in ``__init__`` and again after ``load()``; the relations in ``_check_hyperparameter_relations``
+    hyperparameter_checks: ClassVar[dict[str, Check]] = {
+        **ON_POLICY_CHECKS,
+        "n_episodes_per_update": int_at_least(1),  # N (>= 2 with the baseline)
+        "max_grad_norm": optional(float_in(0.0, low_open=True)),
+        "constraint": check_constraint,
+        **LAGRANGIAN_CHECKS,
+        "step_size_exponents": lambda name, value: check_exponents(name, value, 0.5, low_open=True),  # Robbins–Monro
+        "policy_bound": optional(float_in(0.0, low_open=True)),
+        "baseline": check_bool,
+        "var_step": one_of(*VAR_STEPS),
+    }
     policy: ReinforcePolicy
     rollout_buffer: EpisodeBuffer  # type: ignore[assignment]
 
@@ -285,73 +255,67 @@ class CVaRReinforce(
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        arguments = locals()
-        # (load() builds the model with the default arguments first, then applies the saved ones and checks again)
-        checked = self._check_arguments({name: arguments[name] for name in self.checked_arguments}, complete=_init_setup_model)
         super().__init__(
-            policy,
-            env,
-            learning_rate=checked["learning_rate"],
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
             # OnPolicyAlgorithm's rollout length, advantage and value settings: unused (a rollout is N whole
             # episodes, the policy has no critic)
             n_steps=1,
-            gamma=checked["gamma"],
+            gamma=gamma,
             gae_lambda=1.0,
-            ent_coef=checked["ent_coef"],
+            ent_coef=ent_coef,
             vf_coef=0.0,
-            max_grad_norm=checked["max_grad_norm"],  # type: ignore[arg-type]
+            max_grad_norm=max_grad_norm,  # type: ignore[arg-type]  # None: no clipping
             use_sde=False,
             sde_sample_freq=-1,
-            stats_window_size=checked["stats_window_size"],
+            stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
-            verbose=checked["verbose"],
-            seed=checked["seed"],
+            verbose=verbose,
+            seed=seed,
             device=device,
             _init_setup_model=False,
             supported_action_spaces=self._supported_action_space_types,
         )
-        self._store_checked(checked)
+        self.n_episodes_per_update = n_episodes_per_update
+        self.constraint = constraint
+        self.confidence = confidence
+        self.threshold = threshold
+        self.cost_info_key = cost_info_key
+        self.reward_scale = reward_scale
+        self.lagrange_init = lagrange_init
+        self.lagrange_max = lagrange_max
+        self.lagrange_lr = lagrange_lr
+        self.var_init = var_init
+        self.var_lr = var_lr
+        self.var_bounds = var_bounds
+        self.step_size_exponents = step_size_exponents
+        self.step_size_offset = step_size_offset
+        self.policy_bound = policy_bound
+        self.baseline = baseline
+        self.var_step = var_step
+        # User errors before any network is built (and again in _setup_model, after load())
+        self._check_hyperparameters()
         # Plain-Python state lives here, not in _setup_model (which load() calls after restoring the saved values):
         # whether ν has its initial value yet, the range of the constraint costs seen (Γ_N's default interval)
-        self._nu_initialised = var_init is not None
+        self._nu_initialised = self.var_init is not None
         self._cost_range: list[float] | None = None
         self._episodes_left = 0  # episodes of the rollout still to end when learn() stopped it (for its warning)
         if _init_setup_model:
             self._setup_model()
 
-    @classmethod
-    def _check_arguments(cls, args: dict[str, Any], complete: bool = True) -> dict[str, Any]:
-        """
-        Check the constructor arguments (``__init__``) or the model's attributes after ``load()``.
-
-        :param args: argument name → value, for the names of ``checked_arguments``
-        :param complete: whether these are the final values (False while ``load()`` builds the model from the
-            defaults): then a constraint needs a threshold
-        :return: the checked values, converted to plain Python types
-        """
-        checked = check_off_policy_args(
-            {name: args[name] for name in ("learning_rate", "gamma", "verbose", "seed", "policy_kwargs", "tensorboard_log")}
-        )
-        checked["stats_window_size"] = check_int("stats_window_size", args["stats_window_size"], 1)
-        checked["ent_coef"] = check_rate("ent_coef", args["ent_coef"])
-        baseline = checked["baseline"] = check_bool("baseline", args["baseline"])
-        checked["n_episodes_per_update"] = check_int(
-            "n_episodes_per_update", args["n_episodes_per_update"], 2 if baseline else 1
-        )
-        for name in ("max_grad_norm", "policy_bound"):
-            value = args[name]
-            checked[name] = None if value is None else check_float(name, value, 0.0, low_open=True)
-        constraint = args["constraint"]
-        constraint = checked["constraint"] = check_choice(
-            "constraint", None if constraint == "none" else constraint, CONSTRAINTS
-        )
-        checked["var_step"] = check_choice("var_step", args["var_step"], VAR_STEPS)
-        checked.update(check_risk_arguments(args, constraint, complete))
-        return checked
+    def _check_hyperparameter_relations(self) -> None:
+        super()._check_hyperparameter_relations()  # λ_0 <= λ_max, ν_0 in var_bounds
+        # λ slowest, ν fastest: ζ_1 = o(ζ_2), ζ_2 = o(ζ_3), the three timescales of the convergence proof
+        check_timescale_order("step_size_exponents", self.step_size_exponents)
+        if self.baseline:  # the leave-one-out baseline needs another episode
+            check_int("n_episodes_per_update", self.n_episodes_per_update, 2)
 
     def _setup_model(self) -> None:
-        self._recheck_arguments()  # load() skips __init__: the saved values and the caller's overrides
+        # Again after load() (which skips __init__): the saved values and the caller's overrides
+        self._check_hyperparameters()
+        self._check_threshold()
         if not hasattr(self, "_episodes_left"):  # a file saved before it existed
             self._episodes_left = 0
         self._setup_lr_schedule()
@@ -365,9 +329,6 @@ class CVaRReinforce(
         )
         # λ, λ_max and ν (ν in the env's cost units), saved with the model: load() restores them over these
         self._init_lagrangian()
-
-    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        return ["policy", "policy.optimizer"], ["lagrange_multiplier", "lagrange_multiplier_max", "nu"]
 
     # ------------------------------------------------------------------------------------------------- rollouts
 
@@ -443,17 +404,12 @@ class CVaRReinforce(
 
     def _lagrangian_terms(self, objective_costs: th.Tensor, constraint_costs: th.Tensor, nu: float) -> LagrangianTerms:
         """The sample gradients for the configured constraint, in the scaled cost units (ν and β scaled)."""
-        scale = self.reward_scale
-        lagrange_multiplier = float(self.lagrange_multiplier)
+        if self.constraint is None:
+            return LagrangianTerms(objective_costs, 0.0, 0.0)
+        lagrange_multiplier, beta = float(self.lagrange_multiplier), self._scaled_threshold()
         if self.constraint == "cvar":
-            return cvar_lagrangian_terms(
-                objective_costs, constraint_costs, nu, lagrange_multiplier, self.confidence, scale * self.threshold
-            )
-        if self.constraint == "var":
-            return var_lagrangian_terms(
-                objective_costs, constraint_costs, lagrange_multiplier, self.confidence, scale * self.threshold
-            )
-        return LagrangianTerms(objective_costs, 0.0, 0.0)
+            return cvar_lagrangian_terms(objective_costs, constraint_costs, nu, lagrange_multiplier, self.confidence, beta)
+        return var_lagrangian_terms(objective_costs, constraint_costs, lagrange_multiplier, self.confidence, beta)
 
     def train(self) -> None:
         """Update ν, θ and λ from the episodes of the last rollout (one iteration k of the algorithm)."""

@@ -1,33 +1,28 @@
 """
-The Lagrangian machinery shared by CVaRReinforce and CVaRActorCritic: the risk arguments and their checks, the
-learned scalars λ, λ_max and ν, and their projected Robbins–Monro steps.
+The Lagrangian machinery shared by CVaRReinforce and CVaRActorCritic (Chow, Ghavamzadeh, Janson & Pavone,
+"Risk-Constrained Reinforcement Learning with Percentile Risk Criteria", JMLR 2018): the checks of the risk
+arguments, the learned scalars λ, λ_max and ν, and their projected Robbins–Monro steps.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import torch as th
 
-from sb3_robust.common.checks import ATTRIBUTE_NAMES, check_float, check_interval, check_str
-from sb3_robust.common.risk import check_step_size_exponents, project, step_size
-
-#: the constructor arguments of the risk constraint, shared by both algorithms
-RISK_ARGUMENTS = (
-    "confidence",
-    "threshold",
-    "cost_info_key",
-    "reward_scale",
-    "lagrange_init",
-    "lagrange_max",
-    "lagrange_lr",
-    "var_init",
-    "var_lr",
-    "var_bounds",
-    "step_size_exponents",
-    "step_size_offset",
+from sb3_robust.common.checks import (
+    OFF_POLICY_CHECKS,
+    Check,
+    check_float,
+    check_interval,
+    check_str,
+    float_in,
+    int_at_least,
+    optional,
 )
+from sb3_robust.common.risk import project, step_size
+
 #: the measure each constraint bounds, for messages
 MEASURES = {"cvar": "CVaR", "var": "VaR"}
 #: float32 safety: the bounds of ``reward_scale`` (c), so that c times a cost of up to 1e12 and the products below
@@ -54,55 +49,71 @@ def check_rate(name: str, value: object) -> float:
     return check_float(name, value, 0.0, RATE_CAP)
 
 
-def check_risk_arguments(
-    args: dict[str, Any],
-    constraint: str | None,
-    complete: bool = True,
-    check_exponents: Callable[[str, Any], tuple[float, ...]] = check_step_size_exponents,
-) -> dict[str, Any]:
+def check_cost_level(name: str, value: object) -> float:
     """
-    Check the risk constraint's arguments (the names of :data:`RISK_ARGUMENTS`).
+    A cost level in the env's units (β, ν), within ±:data:`COST_CAP` (float32 safety).
 
-    Every scale, budget and step size has float32-safe bounds: ``reward_scale`` in :data:`REWARD_SCALE_BOUNDS`,
-    ``lagrange_max`` <= :data:`LAGRANGE_CAP`, ``lagrange_lr`` and ``var_lr`` <= :data:`RATE_CAP`, and the cost levels
-    (``threshold``, ``var_init``, ``var_bounds``) within ±:data:`COST_CAP`.
-
-    :param args: argument name → value
-    :param constraint: ``"cvar"``, ``"var"`` or None (already checked)
-    :param complete: whether these are the final values (False while ``load()`` builds the model from the
-        defaults): then a constraint needs a threshold
-    :param check_exponents: the check of ``step_size_exponents`` (the algorithm's timescale rule)
-    :return: the checked values, converted to plain Python types
-    :raises TypeError: for a value of the wrong kind
-    :raises ValueError: for a value out of range, or a constraint without a threshold
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :return: the value as a float
     """
-    checked: dict[str, Any] = {}
+    return check_float(name, value, -COST_CAP, COST_CAP)
 
-    def cost_level(name: str, value: Any) -> float:
-        return check_float(name, value, -COST_CAP, COST_CAP)
 
-    def cost_interval(name: str, value: Any) -> tuple[float, float]:
-        return check_interval(name, value, -COST_CAP, COST_CAP)
+def check_cost_interval(name: str, value: object) -> tuple[float, float]:
+    """
+    An interval of cost levels ``(low, high)`` in the env's units, within ±:data:`COST_CAP`.
 
-    optional = {"var_init": cost_level, "var_bounds": cost_interval, "cost_info_key": check_str, "threshold": cost_level}
-    for name, check in optional.items():
-        checked[name] = None if args[name] is None else check(name, args[name])
-    if complete and constraint is not None and checked["threshold"] is None:
-        raise ValueError(
-            f"threshold (β, the bound on the {MEASURES[constraint]}) is required with constraint={constraint!r}, got None"
-        )
-    checked["confidence"] = check_float("confidence", args["confidence"], 0.0, 1.0, low_open=True, high_open=True)
-    checked["reward_scale"] = check_float("reward_scale", args["reward_scale"], *REWARD_SCALE_BOUNDS)
-    lagrange_max = checked["lagrange_max"] = check_float("lagrange_max", args["lagrange_max"], 0.0, LAGRANGE_CAP)
-    checked["lagrange_init"] = check_float("lagrange_init", args["lagrange_init"], 0.0, lagrange_max)
-    checked["lagrange_lr"] = check_rate("lagrange_lr", args["lagrange_lr"])
-    checked["var_lr"] = check_rate("var_lr", args["var_lr"])
-    checked["step_size_exponents"] = check_exponents("step_size_exponents", args["step_size_exponents"])
-    checked["step_size_offset"] = check_float("step_size_offset", args["step_size_offset"], 0.0, low_open=True)
-    var_init, bounds = checked["var_init"], checked["var_bounds"]
-    if var_init is not None and bounds is not None and not bounds[0] <= var_init <= bounds[1]:
-        raise ValueError(f"var_init must lie in var_bounds={bounds}, got {var_init!r}")
-    return checked
+    :param name: parameter name, used in the message
+    :param value: the value given
+    :return: ``(low, high)`` as floats
+    """
+    return check_interval(name, value, -COST_CAP, COST_CAP)
+
+
+#: SB3's on-policy arguments that both algorithms take (the checks and messages of the off-policy table)
+ON_POLICY_CHECKS: dict[str, Check] = {
+    **{name: OFF_POLICY_CHECKS[name] for name in ("learning_rate", "gamma", "policy_kwargs", "tensorboard_log")},
+    "ent_coef": check_rate,
+    "stats_window_size": int_at_least(1),
+    "verbose": OFF_POLICY_CHECKS["verbose"],
+    "seed": OFF_POLICY_CHECKS["seed"],
+}
+#: the risk constraint's arguments, shared by both algorithms (``step_size_exponents`` is each one's: its timescale
+#: rule differs). Every scale, budget and step size has float32-safe bounds. ``lagrange_init <= lagrange_max`` and
+#: ``var_init`` in ``var_bounds`` are :meth:`LagrangianMixin._check_hyperparameter_relations`
+LAGRANGIAN_CHECKS: dict[str, Check] = {
+    "confidence": float_in(0.0, 1.0, low_open=True, high_open=True),  # α
+    "threshold": optional(check_cost_level),  # β: required with a constraint (LagrangianMixin._check_threshold)
+    "cost_info_key": optional(check_str),
+    "reward_scale": float_in(*REWARD_SCALE_BOUNDS),
+    "lagrange_max": float_in(0.0, LAGRANGE_CAP),
+    "lagrange_init": float_in(),  # λ_0 in [0, λ_max]
+    "lagrange_lr": check_rate,  # c_1
+    "var_init": optional(check_cost_level),  # ν_0
+    "var_lr": check_rate,  # c_3
+    "var_bounds": optional(check_cost_interval),  # Γ_N's interval
+    "step_size_offset": float_in(0.0, low_open=True),  # κ
+}
+
+
+def step_costs_from_info(infos: list[dict[str, Any]], key: str) -> np.ndarray:
+    """
+    The cost of each env's step, ``info[key]``.
+
+    :param infos: the step infos of a VecEnv
+    :param key: the ``cost_info_key``
+    :return: (n_envs,) float64
+    :raises ValueError: naming ``cost_info_key`` if an info lacks the key or holds no number there
+    """
+    try:
+        return np.array([float(info[key]) for info in infos])
+    except KeyError:
+        keys = sorted(name for name in infos[0] if name != "terminal_observation")
+        raise ValueError(f"cost_info_key={key!r} is not in the env's step info (its keys: {keys})") from None
+    except (TypeError, ValueError):
+        values = [info[key] for info in infos]
+        raise ValueError(f"cost_info_key={key!r} must hold a number in every step's info, got {values!r}") from None
 
 
 class LagrangianMixin:
@@ -111,55 +122,89 @@ class LagrangianMixin:
     ``_get_torch_save_params``: SB3's pattern for a learned scalar), and their projected steps.
 
     ν is kept in the env's cost units; the algorithms work in the scaled units (``reward_scale`` times them).
-    Classes using it set ``constraint``, ``lagrange_init``, ``lagrange_max``, ``var_init``, ``var_lr``,
-    ``lagrange_lr``, ``step_size_exponents``, ``step_size_offset``, ``reward_scale`` and ``device``.
+    Classes using it take the arguments of :data:`LAGRANGIAN_CHECKS` and ``step_size_exponents``, and set
+    ``constraint`` (``"cvar"``, ``"var"`` or None).
     """
 
+    constraint: str | None
+    confidence: float
+    threshold: float | None
+    reward_scale: float
+    lagrange_init: float
+    lagrange_max: float
+    lagrange_lr: float
+    var_init: float | None
+    var_lr: float
+    var_bounds: tuple[float, float] | None
+    step_size_exponents: tuple[float, ...]
+    step_size_offset: float
+    device: th.device
     lagrange_multiplier: th.Tensor
     lagrange_multiplier_max: th.Tensor
     nu: th.Tensor
     _n_updates: int
 
-    #: constructor arguments the class checks (at construction and after load())
-    checked_arguments: tuple[str, ...]
-    #: arguments SB3 stores or converts itself (not set from the checked values)
-    _stored_by_sb3 = ("tensorboard_log", "policy_kwargs", "learning_rate")
+    def _check_hyperparameter_relations(self) -> None:
+        """λ_0 in [0, λ_max] and ν_0 in Γ_N's interval."""
+        check_float("lagrange_init", self.lagrange_init, 0.0, self.lagrange_max)
+        bounds = self.var_bounds
+        if self.var_init is not None and bounds is not None and not bounds[0] <= self.var_init <= bounds[1]:
+            raise ValueError(f"var_init must lie in var_bounds={bounds}, got {self.var_init!r}")
 
-    def _store_checked(self, checked: dict[str, Any]) -> None:
-        """Set the checked values as attributes (under SB3's names where they differ)."""
-        for name in self.checked_arguments:
-            if name not in self._stored_by_sb3:
-                setattr(self, ATTRIBUTE_NAMES.get(name, name), checked[name])
+    def _check_threshold(self) -> None:
+        """
+        A constraint needs its bound β. Checked in ``_setup_model`` only: ``load()`` builds the model with the
+        default ``threshold=None`` before it applies the saved value.
 
-    def _recheck_arguments(self) -> None:
+        :raises ValueError: for a constraint without a threshold
         """
-        Check the model's values again (``load()`` skips ``__init__``): the saved ones and the caller's overrides,
-        which ``load()`` sets under the argument's name.
+        if self.constraint is not None and self.threshold is None:
+            raise ValueError(
+                f"threshold (β, the bound on the {MEASURES[self.constraint]}) is required with "
+                f"constraint={self.constraint!r}, got None"
+            )
+
+    def _scaled_threshold(self) -> float:
         """
-        for name, attribute in ATTRIBUTE_NAMES.items():
-            if name in self.__dict__:
-                setattr(self, attribute, self.__dict__.pop(name))
-        values = {name: getattr(self, ATTRIBUTE_NAMES.get(name, name)) for name in self.checked_arguments}
-        self._store_checked(self._check_arguments(values))  # type: ignore[attr-defined]
+        β in the scaled units (``reward_scale`` times ``threshold``), for a model with a constraint.
+
+        :return: c·β
+        :raises ValueError: if the model has no threshold
+        """
+        self._check_threshold()
+        if self.threshold is None:
+            raise ValueError("threshold is None: a risk-neutral model has no bound β")
+        return self.reward_scale * self.threshold
 
     def _init_lagrangian(self) -> None:
         """
         Create λ_0 (0 without a constraint), λ_max and ν_0; ``load()`` then restores the saved values over them
         (so a risk-neutral model loaded with a constraint starts from λ = 0 under λ_max = ``lagrange_max``).
         """
-        constrained = getattr(self, "constraint", "cvar") is not None
-        device = self.device  # type: ignore[attr-defined]
-        self.lagrange_multiplier = th.tensor(self.lagrange_init if constrained else 0.0, dtype=th.float64, device=device)  # type: ignore[attr-defined]
-        self.lagrange_multiplier_max = th.tensor(self.lagrange_max, dtype=th.float64, device=device)  # type: ignore[attr-defined]
-        self.nu = th.tensor(0.0 if self.var_init is None else self.var_init, dtype=th.float64, device=device)  # type: ignore[attr-defined]
+        constrained = self.constraint is not None
+        self.lagrange_multiplier = th.tensor(self.lagrange_init if constrained else 0.0, dtype=th.float64, device=self.device)
+        self.lagrange_multiplier_max = th.tensor(self.lagrange_max, dtype=th.float64, device=self.device)
+        self.nu = th.tensor(0.0 if self.var_init is None else self.var_init, dtype=th.float64, device=self.device)
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.optimizer"], ["lagrange_multiplier", "lagrange_multiplier_max", "nu"]
 
     @property
     def _multiplier_is_zero(self) -> bool:
         """λ ≡ 0: no constraint, or λ_max = 0 (λ_max only doubles from a positive value): ν then gets no step."""
-        return getattr(self, "constraint", "cvar") is None or float(self.lagrange_multiplier_max) == 0.0
+        return self.constraint is None or float(self.lagrange_multiplier_max) == 0.0
 
     @classmethod
-    def load(cls, path: Any, env: Any = None, device: Any = "auto", custom_objects: Any = None, **kwargs: Any) -> Any:
+    def load(
+        cls,
+        path: Any,
+        env: Any = None,
+        device: Any = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> Any:
         """
         Load the model from a zip file (SB3's ``load``). An override of ``lagrange_max``, ``lagrange_init``,
         ``var_init`` or ``var_bounds`` takes effect on the saved λ_max, λ and ν (SB3 would restore the saved tensors
@@ -170,6 +215,8 @@ class LagrangianMixin:
         :param env: the new environment to run the loaded model on (can be None if you only need prediction)
         :param device: device on which the code should run
         :param custom_objects: dictionary of objects to replace upon loading, as in SB3
+        :param print_system_info: whether to print the system info of the saved model and of this machine
+        :param force_reset: force a ``reset()`` before training (as in SB3)
         :param kwargs: extra arguments to change the model when loading (constructor arguments only)
         :return: new model instance with loaded parameters
         """
@@ -182,31 +229,36 @@ class LagrangianMixin:
             saved, lagrange_max = data.get("lagrange_init"), kwargs["lagrange_max"]
             if isinstance(saved, float) and isinstance(lagrange_max, (int, float)) and saved > lagrange_max:
                 kwargs["lagrange_init"] = lagrange_max
-        model = super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)  # type: ignore[misc]
+        model = super().load(  # type: ignore[misc]  # a mixin: super() is the SB3 algorithm's
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
         model._apply_risk_overrides(overrides)
         return model
 
     def _apply_risk_overrides(self, overrides: dict[str, Any]) -> None:
         """Set the saved λ_max, λ and ν to the ``load()`` overrides (already checked by ``_setup_model``)."""
         if "lagrange_max" in overrides:
-            self.lagrange_multiplier_max.fill_(self.lagrange_max)  # type: ignore[attr-defined]
-            self.lagrange_multiplier.clamp_(0.0, self.lagrange_max)  # type: ignore[attr-defined]
+            self.lagrange_multiplier_max.fill_(self.lagrange_max)
+            self.lagrange_multiplier.clamp_(0.0, self.lagrange_max)
         if "lagrange_init" in overrides:
-            constrained = getattr(self, "constraint", "cvar") is not None
-            self.lagrange_multiplier.fill_(self.lagrange_init if constrained else 0.0)  # type: ignore[attr-defined]
+            self.lagrange_multiplier.fill_(self.lagrange_init if self.constraint is not None else 0.0)
         if "var_init" in overrides:
-            var_init = self.var_init  # type: ignore[attr-defined]
-            self.nu.fill_(0.0 if var_init is None else var_init)
+            self.nu.fill_(0.0 if self.var_init is None else self.var_init)
             if hasattr(self, "_nu_initialised"):
-                self._nu_initialised = var_init is not None
-        bounds = self.var_bounds  # type: ignore[attr-defined]
-        if "var_bounds" in overrides and bounds is not None:
-            self.nu.fill_(project(float(self.nu), bounds))
+                self._nu_initialised = self.var_init is not None
+        if "var_bounds" in overrides and self.var_bounds is not None:
+            self.nu.fill_(project(float(self.nu), self.var_bounds))
 
     def _step_size(self, which: int, scale: float, iteration: int | None = None) -> float:
         """ζ_i(k) = scale / (1 + k/κ)^{p_i}; ``which`` 0: λ, 1: θ, 2: ν; k the update count unless ``iteration``."""
         k = self._n_updates if iteration is None else iteration
-        return step_size(scale, self.step_size_exponents[which], k, self.step_size_offset)  # type: ignore[attr-defined]
+        return step_size(scale, self.step_size_exponents[which], k, self.step_size_offset)
 
     def _update_nu(self, nu_gradient: float, bounds: tuple[float, float] | list[float], iteration: int | None = None) -> None:
         """
@@ -216,20 +268,21 @@ class LagrangianMixin:
         :param bounds: Γ_N's interval, in the env's cost units
         :param iteration: k (None: the update count)
         """
-        scale = self.reward_scale  # type: ignore[attr-defined]
-        nu = scale * float(self.nu) - self._step_size(2, self.var_lr, iteration) * nu_gradient  # type: ignore[attr-defined]
+        scale = self.reward_scale
+        nu = scale * float(self.nu) - self._step_size(2, self.var_lr, iteration) * nu_gradient
         self.nu.fill_(project(nu / scale, bounds))
 
     def _update_lagrange_multiplier(self, lagrange_gradient: float, iteration: int | None = None) -> None:
         """
         λ_{k+1} = Γ_Λ[λ_k + ζ_1(k) ∇_λ L], Γ_Λ the clip to [0, λ_max]: λ rises while the constraint is violated
-        (∇_λ L > 0); when λ reaches λ_max, λ_max doubles [seed 002], up to :data:`LAGRANGE_CAP` (float32 safety).
+        (∇_λ L > 0). When λ reaches λ_max, λ_max doubles, up to :data:`LAGRANGE_CAP` (float32 safety): our choice,
+        the paper's Γ_Λ projects onto a fixed [0, λ_max].
 
         :param lagrange_gradient: ∇_λ L, the constraint's estimated violation (in the scaled units)
         :param iteration: k (None: the update count)
         """
         lagrange_max = float(self.lagrange_multiplier_max)
-        step = self._step_size(0, self.lagrange_lr, iteration)  # type: ignore[attr-defined]
+        step = self._step_size(0, self.lagrange_lr, iteration)
         new_lagrange = project(float(self.lagrange_multiplier) + step * lagrange_gradient, (0.0, lagrange_max))
         if lagrange_max > 0.0 and new_lagrange >= lagrange_max:
             self.lagrange_multiplier_max.fill_(min(2.0 * lagrange_max, max(LAGRANGE_CAP, lagrange_max)))
@@ -239,11 +292,14 @@ class LagrangianMixin:
 __all__ = [
     "COST_CAP",
     "LAGRANGE_CAP",
+    "LAGRANGIAN_CHECKS",
     "MEASURES",
+    "ON_POLICY_CHECKS",
     "RATE_CAP",
     "REWARD_SCALE_BOUNDS",
-    "RISK_ARGUMENTS",
     "LagrangianMixin",
+    "check_cost_interval",
+    "check_cost_level",
     "check_rate",
-    "check_risk_arguments",
+    "step_costs_from_info",
 ]

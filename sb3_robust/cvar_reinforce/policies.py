@@ -2,7 +2,7 @@
 The policy of CVaRReinforce: SB3's ActorCriticPolicy with its actor only (a policy gradient with no critic).
 """
 
-from typing import Any
+from typing import Any, cast
 
 import torch as th
 from gymnasium import spaces
@@ -81,8 +81,9 @@ class ReinforcePolicy(ActorCriticPolicy):
 
     def _build_mlp_extractor(self) -> None:
         # the actor's layers only: MlpExtractor's value branch is empty (identity, no parameters)
+        layers = cast(list[int], self.net_arch)  # a list here (__init__), never SB3's dict(pi=..., vf=...)
         self.mlp_extractor = MlpExtractor(
-            self.features_dim, net_arch=dict(pi=self.net_arch, vf=[]), activation_fn=self.activation_fn, device=self.device
+            self.features_dim, net_arch=dict(pi=layers, vf=[]), activation_fn=self.activation_fn, device=self.device
         )
 
     def _build(self, lr_schedule: Schedule) -> None:

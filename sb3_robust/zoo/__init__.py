@@ -25,6 +25,7 @@ ALGO_CLASSES: dict[str, str] = {
     "gamid_td3": "sb3_robust.gamid_td3:GamidTD3",
     "aeap": "sb3_robust.aeap:AEAP",
     "cvar_reinforce": "sb3_robust.cvar_reinforce:CVaRReinforce",
+    "cvar_ac": "sb3_robust.cvar_ac:CVaRActorCritic",
     "robust_dqn": "sb3_robust.robust_dqn:RobustDQN",
 }
 
@@ -87,7 +88,7 @@ def register_zoo() -> None:
         rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER[algo] = sampler
         rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER[algo] = converter
     # train() builds its manager from the name ExperimentManager in rl_zoo3/train.py's namespace (rl_zoo3 2.9.2)
-    rl_zoo3.train.ExperimentManager = RobustExperimentManager
+    rl_zoo3.train.ExperimentManager = RobustExperimentManager  # type: ignore[misc]  # replacing the class is the point
 
 
 __all__ = ["ALGOS", "ALGO_CLASSES", "UsageError", "config_path", "register_zoo"]  # ALGOS: served by the module __getattr__

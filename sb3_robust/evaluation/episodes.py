@@ -297,6 +297,18 @@ class Contender:
             self._attacks[kind] = ObservationAttack(self.model, kind, n_steps=n_steps)
         return self._attacks[kind]
 
+    def env_for(self, env: gym.Env) -> gym.Env:
+        """
+        The env as the model sees it: a model whose policy acts on an augmented state wraps the env with its own
+        ``wrap_env`` (:class:`~sb3_robust.cvar_ac.CVaRActorCritic` appends its remaining cost budget x); the rewards
+        stay the env's.
+
+        :param env: the cell's env
+        :return: the env the model plays
+        """
+        wrap_env = getattr(self.model, "wrap_env", None)
+        return env if wrap_env is None else wrap_env(env)
+
     def attack_bound(self, eps: float, scale: str) -> float | np.ndarray:
         """
         The per-dimension bound, in the model's input space, of a budget ε.
@@ -403,16 +415,19 @@ def run_cell(
     rows: list[Row] = []
     try:
         for contender in contenders:
+            model_env = contender.env_for(env)
             attack = None if cell.attack == "none" else contender.attack(cell.attack, settings.attack_steps)
             bound = contender.attack_bound(cell.eps, settings.attack_scale) if attack is not None else 0.0
             for episode in range(cell.n_episodes) if episodes is None else episodes:
                 seed = settings.seed + episode
                 if settings.deterministic:
-                    episode_return, length = _run_episode(plan, contender, env, cell, episode, seed, attack, bound, True)
+                    episode_return, length = _run_episode(plan, contender, model_env, cell, episode, seed, attack, bound, True)
                 else:
                     with th.random.fork_rng(devices=[]):
                         th.manual_seed(seed)
-                        episode_return, length = _run_episode(plan, contender, env, cell, episode, seed, attack, bound, False)
+                        episode_return, length = _run_episode(
+                            plan, contender, model_env, cell, episode, seed, attack, bound, False
+                        )
                 rows.append(
                     (
                         contender.name,

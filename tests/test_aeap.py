@@ -13,7 +13,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_robust import AEAP
 from sb3_robust.aeap.aeap import DISTANCE_COEF_MAX
-from sb3_robust.aeap.pruning import prune_members
+from sb3_robust.aeap.pruning import prune_actors
 from sb3_robust.common.callbacks import DivergenceError
 from sb3_robust.common.ensemble_td3 import TARGET_NOISE_MAX
 
@@ -22,14 +22,14 @@ TINY = dict(learning_starts=50, batch_size=16)
 NET = dict(net_arch=[16])
 
 
-def test_single_member_without_pruning_is_td3() -> None:
+def test_single_actor_without_pruning_is_td3() -> None:
     td3 = TD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=NET, **TINY)
     aeap = AEAP("MlpPolicy", ENV_ID, seed=1, policy_kwargs=dict(n_actors=1, **NET), pruning="none", **TINY)
     assert_same_update_as_td3(td3, aeap, batch_size=16)
 
 
 class _Pairs(BaseCallback):
-    """Records (acting member in env 0, updated member) at every actor update."""
+    """Records (acting actor in env 0, updated actor) at every actor update."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -44,13 +44,13 @@ class _Pairs(BaseCallback):
 
         def loss(obs: Any) -> th.Tensor:
             value = original(obs)
-            self.pairs.append((int(model._acting_members[0]), model._updated_member))
+            self.pairs.append((int(model._acting_actors[0]), model._updated_actor))
             return value
 
         model._actor_loss = loss
 
 
-def test_acting_and_updated_members_are_independent_and_uniform() -> None:
+def test_acting_and_updated_actors_are_independent_and_uniform() -> None:
     model = AEAP(
         "MlpPolicy",
         ENV_ID,
@@ -69,31 +69,31 @@ def test_acting_and_updated_members_are_independent_and_uniform() -> None:
     np.add.at(counts, (pairs[:, 0], pairs[:, 1]), 1)
     # the 9 joint cells are uniform (independent and uniform marginals): χ² with 8 degrees of freedom
     assert stats.chisquare(counts.ravel()).pvalue > 0.01
-    # and the test can fail: the same pairs with the updated member forced equal to the acting one
+    # and the test can fail: the same pairs with the updated actor forced equal to the acting one
     forced = np.zeros((3, 3))
     np.add.at(forced, (pairs[:, 0], pairs[:, 0]), 1)
     assert stats.chisquare(forced.ravel()).pvalue < 1e-6
 
 
-def test_only_the_updated_member_changes() -> None:
+def test_only_the_updated_actor_changes() -> None:
     model = AEAP("MlpPolicy", ENV_ID, seed=0, policy_kwargs=dict(n_actors=4, **NET), policy_delay=1, **TINY)
     use_fixed_batch(model, fixed_batch(batch_size=16))
     updated = set()
     for _ in range(6):
-        before = [state(member) for member in model.actor.members]
+        before = [state(mu_k) for mu_k in model.actor.mu]
         model.train(gradient_steps=1, batch_size=16)
-        j = model._updated_member
+        j = model._updated_actor
         updated.add(j)
-        for k, member in enumerate(model.actor.members):
-            after = state(member)
+        for k, mu_k in enumerate(model.actor.mu):
+            after = state(mu_k)
             changed = any(not th.equal(before[k][key], after[key]) for key in after)
-            assert changed == (k == j), f"member {k} (updated: {j})"
-    assert len(updated) > 1  # several members were drawn over the six steps
+            assert changed == (k == j), f"actor {k} (updated: {j})"
+    assert len(updated) > 1  # several actors were drawn over the six steps
 
 
-def _far_apart_actions(n_members: int, n_states: int = 8) -> th.Tensor:
-    # members at distinct corners of the action box, the same at every state: no redundancy
-    corners = th.tensor([[-1.0, -1.0], [1.0, 1.0], [-1.0, 1.0], [1.0, -1.0]])[:n_members]
+def _far_apart_actions(n_actors: int, n_states: int = 8) -> th.Tensor:
+    # actors at distinct corners of the action box, the same at every state: no redundancy
+    corners = th.tensor([[-1.0, -1.0], [1.0, 1.0], [-1.0, 1.0], [1.0, -1.0]])[:n_actors]
     return corners.unsqueeze(0).expand(n_states, -1, -1)
 
 
@@ -103,25 +103,25 @@ def test_performance_pruning_at_0_8_not_0_9(sign: float) -> None:
     # worse than the best)
     best, low, high = 1.0, (0.8 if sign > 0 else 1.2), (0.9 if sign > 0 else 1.1)
     q_values = sign * th.tensor([[best, low, high]]).expand(8, -1)
-    decision = prune_members(q_values, _far_apart_actions(3), th.ones(3, dtype=th.bool), 0.85, 0.1)
+    decision = prune_actors(q_values, _far_apart_actions(3), th.ones(3, dtype=th.bool), 0.85, 0.1)
     assert decision.performance == [1]
     assert decision.active.tolist() == [True, False, True]
     assert decision.redundancy == []
 
 
 def test_performance_reference_is_the_per_state_best() -> None:
-    # the paper's reference E_s[max_j Q]: each member is best on half of the states
+    # the paper's reference E_s[max_j Q]: each actor is best on half of the states
     q_values = th.tensor([[1.0, 0.0]] * 4 + [[0.0, 1.0]] * 4)  # Q̄ = 0.5 each, R = 1.0
-    decision = prune_members(q_values, _far_apart_actions(2), th.ones(2, dtype=th.bool), 0.85, 0.1)
+    decision = prune_actors(q_values, _far_apart_actions(2), th.ones(2, dtype=th.bool), 0.85, 0.1)
     assert decision.reference == pytest.approx(1.0)
     assert decision.active.sum() == 1  # one falls below, but the best is never pruned
 
 
 def test_identical_actors_become_one_and_the_higher_q_survives() -> None:
     actions = th.zeros(8, 3, 2)
-    actions[:, 2] = 1.0  # member 2 far away
+    actions[:, 2] = 1.0  # actor 2 far away
     q_values = th.tensor([[0.95, 1.0, 0.97]]).expand(8, -1)
-    decision = prune_members(q_values, actions, th.ones(3, dtype=th.bool), 0.85, distance_threshold=0.5)
+    decision = prune_actors(q_values, actions, th.ones(3, dtype=th.bool), 0.85, distance_threshold=0.5)
     assert decision.performance == []
     assert decision.redundancy == [(0, 1)]  # 0 lay within ζ of 1, which has the higher Q̄
     assert decision.active.tolist() == [False, True, True]
@@ -130,17 +130,17 @@ def test_identical_actors_become_one_and_the_higher_q_survives() -> None:
 def test_redundancy_needs_closeness_at_every_state() -> None:
     actions = th.zeros(8, 2, 2)
     actions[0, 1] = 1.0  # one state where they differ: D = max_s distance = √2
-    decision = prune_members(th.ones(8, 2), actions, th.ones(2, dtype=th.bool), 0.85, distance_threshold=1.0)
+    decision = prune_actors(th.ones(8, 2), actions, th.ones(2, dtype=th.bool), 0.85, distance_threshold=1.0)
     assert decision.active.all()
 
 
-def test_never_fewer_than_one_and_only_active_members() -> None:
+def test_never_fewer_than_one_and_only_active_actors() -> None:
     generator = th.Generator().manual_seed(0)
     active = th.ones(5, dtype=th.bool)
     for _ in range(20):
         q_values = -th.rand(16, 5, generator=generator) * 10
         actions = th.rand(16, 5, 2, generator=generator) * 0.01
-        decision = prune_members(q_values, actions, active, 1.0, distance_threshold=10.0)
+        decision = prune_actors(q_values, actions, active, 1.0, distance_threshold=10.0)
         assert 1 <= decision.active.sum() <= active.sum()
         assert not (decision.active & ~active).any()
         active = decision.active
@@ -178,7 +178,7 @@ def test_a_pruned_model_keeps_its_active_set_through_save_and_load(tmp_path: Any
     assert loaded.actor.active.tolist() == active and loaded.actor_target.active.tolist() == active
     assert loaded.pruning_history[-1]["active"] == model.pruning_history[-1]["active"]
     assert loaded._next_prune == model._next_prune == 300
-    assert loaded._member_rng.bit_generator.state == model._member_rng.bit_generator.state
+    assert loaded._actor_rng.bit_generator.state == model._actor_rng.bit_generator.state
     obs = np.random.default_rng(0).normal(size=(5, 3)).astype(np.float32)
     np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
     loaded.learn(150, reset_num_timesteps=False)
@@ -189,7 +189,7 @@ def test_a_pruned_model_keeps_its_active_set_through_save_and_load(tmp_path: Any
     assert resumed._next_prune == 210
 
 
-def test_acting_member_is_kept_for_the_episode_and_redrawn_after() -> None:
+def test_acting_actor_is_kept_for_the_episode_and_redrawn_after() -> None:
     env = gym.make(ENV_ID, max_episode_steps=10)
     model = AEAP("MlpPolicy", env, seed=0, policy_kwargs=dict(n_actors=5, **NET), pruning="none", **TINY)
     seen = []
@@ -197,13 +197,13 @@ def test_acting_member_is_kept_for_the_episode_and_redrawn_after() -> None:
 
     def sample(*args: Any, **kwargs: Any) -> Any:
         result = original(*args, **kwargs)
-        seen.append(int(model._acting_members[0]))
+        seen.append(int(model._acting_actors[0]))
         return result
 
     model._sample_action = sample
     model.learn(200)
     episodes = np.array(seen).reshape(20, 10)
-    assert (episodes == episodes[:, :1]).all()  # one member per episode
+    assert (episodes == episodes[:, :1]).all()  # one actor per episode
     assert len(set(episodes[:, 0])) > 2  # drawn again at each episode
 
 
@@ -213,13 +213,13 @@ def test_target_actor_modes() -> None:
     with th.no_grad():
         model.actor_target.active.copy_(th.tensor([False, True, False]))
         model.actor.active.copy_(th.tensor([False, True, False]))
-        only = model.actor_target.forward_member(next_obs, 1)
+        only = model.actor_target.forward_actor(next_obs, 1)
         for mode in ("random", "max"):
             model.target_actor = mode
             th.testing.assert_close(model._target_actions(next_obs), only)
         model.actor.active.fill_(True)
-        model.target_actor, model._acting_members = "acting", np.array([2])
-        th.testing.assert_close(model._target_actions(next_obs), model.actor_target.forward_member(next_obs, 2))
+        model.target_actor, model._acting_actors = "acting", np.array([2])
+        th.testing.assert_close(model._target_actions(next_obs), model.actor_target.forward_actor(next_obs, 2))
 
 
 def test_presets_and_overrides() -> None:
@@ -259,13 +259,13 @@ def test_prune_refuses_non_finite_states_and_values() -> None:
     assert model.pruning_history == [] and model.n_active == 7  # nothing pruned, nothing recorded
     q_values, actions = th.ones(8, 3), _far_apart_actions(3).clone()
     q_values[0, 2] = float("nan")
-    with pytest.raises(ValueError, match=r"q_values must be finite .*members \[2\]"):
-        prune_members(q_values, actions, th.ones(3, dtype=th.bool), 0.85, 0.1)
-    # an inactive member's values do not matter
-    assert prune_members(q_values, actions, th.tensor([True, True, False]), 0.85, 0.1).active.tolist() == [True] * 2 + [False]
+    with pytest.raises(ValueError, match=r"q_values must be finite .*actors \[2\]"):
+        prune_actors(q_values, actions, th.ones(3, dtype=th.bool), 0.85, 0.1)
+    # an inactive actor's values do not matter
+    assert prune_actors(q_values, actions, th.tensor([True, True, False]), 0.85, 0.1).active.tolist() == [True] * 2 + [False]
     actions[3, 0, 1] = float("inf")
-    with pytest.raises(ValueError, match=r"actions must be finite .*members \[0\]"):
-        prune_members(th.ones(8, 3), actions, th.ones(3, dtype=th.bool), 0.85, 0.1)
+    with pytest.raises(ValueError, match=r"actions must be finite .*actors \[0\]"):
+        prune_actors(th.ones(8, 3), actions, th.ones(3, dtype=th.bool), 0.85, 0.1)
 
 
 #: arguments at a bound of their check: each trains (and prunes) a few steps with finite weights

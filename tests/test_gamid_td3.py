@@ -38,7 +38,7 @@ class NanRewardEnv(gym.Wrapper):
 
 
 @pytest.mark.parametrize("temperature", [0.0, 0.1, 0.9])
-def test_single_member_is_td3(temperature: float) -> None:
+def test_single_actor_is_td3(temperature: float) -> None:
     net = dict(net_arch=[16])
     td3 = TD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=net, **TINY)
     # another seed: the copy of TD3's weights is what makes them equal
@@ -54,15 +54,15 @@ def test_single_member_is_td3(temperature: float) -> None:
     assert_same_update_as_td3(td3, gamid, batch_size=32)
 
 
-def test_single_member_never_nan() -> None:
+def test_single_actor_never_nan() -> None:
     actions = th.zeros(4, 1, 2, requires_grad=True)
     loss = diversity_loss(actions, std=0.1).sum()
     loss.backward()
     assert loss.item() == 0.0 and th.isfinite(actions.grad).all() and (actions.grad == 0).all()
 
 
-def test_identical_members_have_finite_gradients() -> None:
-    # j = i and coincident members: squared distances, never the NaN gradient of the norm at 0
+def test_identical_actors_have_finite_gradients() -> None:
+    # j = i and coincident actors: squared distances, never the NaN gradient of the norm at 0
     actions = th.zeros(4, 3, 2, requires_grad=True)
     diversity_loss(actions, std=0.1).sum().backward()
     assert th.isfinite(actions.grad).all()
@@ -106,7 +106,7 @@ def test_actor_loss_weights_return_and_entropy() -> None:
     th.testing.assert_close(model._actor_loss(obs), expected)
 
 
-def test_target_goes_through_the_greedy_target_member() -> None:
+def test_target_goes_through_the_greedy_target_actor() -> None:
     model = GamidTD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=dict(net_arch=[16], n_actors=4), **TINY)
     next_obs = th.randn(50, 3)
     with th.no_grad():
@@ -150,14 +150,14 @@ def test_temperature_schedule_and_logs() -> None:
     assert model.logger.name_to_value["train/diversity"] > 0
 
 
-def test_behaviour_explores_other_members_and_evaluation_is_greedy() -> None:
+def test_behaviour_explores_other_actors_and_evaluation_is_greedy() -> None:
     model = GamidTD3("MlpPolicy", ENV_ID, seed=0, policy_kwargs=dict(net_arch=[16], n_actors=3), random_actor_prob=0.5, **TINY)
     obs = np.tile(np.array([[0.3, -0.2, 0.5]], dtype=np.float32), (400, 1))
     greedy, _ = model.predict(obs, deterministic=True)
     behaviour, _ = model.predict(obs, deterministic=False)
     assert np.all(greedy == greedy[0])
     other = ~np.isclose(behaviour, greedy).all(axis=1)
-    # with ε = 0.5 and K = 3 a non-greedy member acts with probability 1/3
+    # with ε = 0.5 and K = 3 a non-greedy actor acts with probability 1/3
     assert 0.25 < other.mean() < 0.42
 
 
@@ -176,7 +176,7 @@ def test_default_noise_is_td3s_and_the_mixture_noise_is_on_request() -> None:
     assert GamidTD3("MlpPolicy", ENV_ID, n_actors=2, policy_kwargs=dict(n_actors=2), **TINY).n_actors == 2
 
 
-def test_single_member_learns_and_acts_as_td3() -> None:
+def test_single_actor_learns_and_acts_as_td3() -> None:
     # The whole of learn() with the defaults: the same behaviour actions in the buffer, the same networks
     kwargs = dict(learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[8]), seed=3)
     td3 = TD3("MlpPolicy", ENV_ID, **kwargs).learn(150)
@@ -204,9 +204,9 @@ def test_load_overrides_of_the_noise_take_effect(tmp_path: Any) -> None:
     assert GamidTD3.load(path, env=env, mixture_noise=False, action_noise=given).action_noise is given
     with pytest.raises(ValueError, match="mixture_noise"):
         GamidTD3.load(path, env=env, action_noise=given)
-    # a seed override seeds the member draws too (as it seeds SB3's streams)
-    assert GamidTD3.load(path, env=env, seed=7)._member_rng.random() == np.random.default_rng(7).random()
-    assert GamidTD3.load(path, env=env)._member_rng.random() == model._member_rng.random()
+    # a seed override seeds the actor draws too (as it seeds SB3's streams)
+    assert GamidTD3.load(path, env=env, seed=7)._actor_rng.random() == np.random.default_rng(7).random()
+    assert GamidTD3.load(path, env=env)._actor_rng.random() == model._actor_rng.random()
     # stats_window_size: the episode buffers kept for reset_num_timesteps=False get the new length
     assert GamidTD3.load(path, env=env, stats_window_size=3).ep_info_buffer.maxlen == 3
 

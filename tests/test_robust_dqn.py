@@ -26,7 +26,7 @@ from sb3_robust.common.callbacks import DivergenceError
 from sb3_robust.robust_dqn import WorstFractionReplayBuffer, adversary_reward
 from sb3_robust.robust_dqn import robust_dqn as robust_dqn_module
 from sb3_robust.robust_dqn.buffers import n_admitted, worst_episodes
-from sb3_robust.robust_dqn.policies import DuelingQNetwork
+from sb3_robust.robust_dqn.policies import DuelingQNetwork, RobustDQNPolicy
 from sb3_robust.wrappers import ParameterRandomizationWrapper
 
 TINY = dict(learning_starts=50, batch_size=32, buffer_size=2_000, policy_kwargs=dict(net_arch=[16]))
@@ -552,10 +552,11 @@ CONSTRUCTOR_CASES = [
 
 
 @pytest.mark.parametrize("kwargs, error, match", CONSTRUCTOR_CASES, ids=[str(c[0]) for c in CONSTRUCTOR_CASES])
-def test_constructor_rejects(kwargs: dict[str, Any], error: type[Exception], match: str) -> None:
-    # An env id that does not exist: the check comes before the env (or any network) is built
+def test_constructor_rejects(kwargs: dict[str, Any], error: type[Exception], match: str, monkeypatch) -> None:
+    # The check comes before any network is built (the policy is never constructed)
+    monkeypatch.setattr(RobustDQNPolicy, "__init__", lambda *args, **kwargs: pytest.fail("policy built"))
     with pytest.raises(error, match=match):
-        RobustDQN("MlpPolicy", "NoSuchEnv-v0", **kwargs)
+        RobustDQN("MlpPolicy", "CartPole-v1", **kwargs)
 
 
 def test_good_values_pass() -> None:

@@ -1,5 +1,5 @@
 import math
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple, cast
 
 import numpy as np
 import torch as th
@@ -10,9 +10,9 @@ from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, Schedule
 
 from sb3_robust.aeap.policies import AEAPPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy
-from sb3_robust.aeap.pruning import PruningDecision, prune_members
-from sb3_robust.common.checks import check_choice, check_float, check_int, check_probability
-from sb3_robust.common.ensemble import ensemble_q_values, select_members
+from sb3_robust.aeap.pruning import PruningDecision, prune_actors
+from sb3_robust.common.checks import Check, check_int, check_probability, float_in, int_at_least, one_of, optional
+from sb3_robust.common.ensemble import ensemble_q_values, select_actors
 from sb3_robust.common.ensemble_td3 import EnsembleTD3
 
 
@@ -29,7 +29,7 @@ PRESETS = {"conservative": Preset(3, 1.0), "aggressive": Preset(7, 1.5)}
 PRUNING_MODES = {"both": (True, True), "performance": (True, False), "redundancy": (False, True), "none": (False, False)}
 TARGET_ACTORS = ("random", "max", "acting")
 #: The largest ``distance_coef`` c: ζ = c·√dim(A) = 2·√dim(A) is the diagonal of SB3's [-1, 1] action box, within
-#: which every pair of members lies (a larger c prunes the same members, and 1e308 would make ζ infinite)
+#: which every pair of actors lies (a larger c prunes the same actors, and 1e308 would make ζ infinite)
 DISTANCE_COEF_MAX = 2.0
 RESAMPLE_MODES = ("episode", "step")
 
@@ -43,12 +43,12 @@ class AEAP(EnsembleTD3):
 
     Original implementation: not published (the critic target follows the authors' sibling code, see the docs)
 
-    Behaviour: one member i ~ U(A) acts in each env, drawn again at each episode (``resample_actor``), plus the
+    Behaviour: one actor i ~ U(A) acts in each env, drawn again at each episode (``resample_actor``), plus the
     exploration noise. Learning: at each delayed policy update an independent j ~ U(A) is the only actor updated
-    (−Q_1(s, μ_j(s))). Critic target: TD3's, through the target member chosen by ``target_actor``. Every
-    ``prune_interval`` steps, on a replay batch, members whose mean Q falls below ξ of the best are pruned
-    (sign-safe form), then members within ζ = c·√dim(A) (SB3's actions are in [-1, 1], so a_max = 1) of a better
-    one everywhere on the batch. Evaluation (``deterministic=True``) plays the greedy member,
+    (−Q_1(s, μ_j(s))). Critic target: TD3's, through the target actor chosen by ``target_actor``. Every
+    ``prune_interval`` steps, on a replay batch, actors whose mean Q falls below ξ of the best are pruned
+    (sign-safe form), then actors within ζ = c·√dim(A) (SB3's actions are in [-1, 1], so a_max = 1) of a better
+    one everywhere on the batch. Evaluation (``deterministic=True``) plays the greedy actor,
     argmax_{i ∈ A} min_k Q_k(s, μ_i(s)). With N = 1 and ``pruning="none"`` it is exactly TD3.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
@@ -85,17 +85,17 @@ class AEAP(EnsembleTD3):
         it fills in ``n_actors`` and ``distance_coef`` where they are not given. A ``load()`` override sets c to the
         new preset's (unless ``distance_coef`` is given too) and is refused where its N is not the model's
     :param pruning: which tests run: ``"both"`` (the paper), ``"performance"``, ``"redundancy"`` or ``"none"``
-    :param performance_threshold: ξ ∈ [0, 1]: a member is pruned when its mean Q falls below ξ of the best
+    :param performance_threshold: ξ ∈ [0, 1]: an actor is pruned when its mean Q falls below ξ of the best
     :param distance_coef: c ∈ [0, 2], the redundancy threshold ζ = c·√dim(A) (c = 2: the action box's diagonal);
         None takes the preset's
     :param prune_interval: κ ≥ 1: pruning runs when the step count reaches a multiple of κ (and some gradient step
         has been made)
     :param prune_batch_size: the number of replay states the pruning statistics are computed on, at most
         ``buffer_size`` (None: ``batch_size``)
-    :param target_actor: which target member acts in s′ in the critic target: ``"random"`` (one active member drawn
+    :param target_actor: which target actor acts in s′ in the critic target: ``"random"`` (one active actor drawn
         per gradient step, the default), ``"max"`` (argmax_{i ∈ A} min_k Q′_k(s′, μ′_i(s′)) per state) or
-        ``"acting"`` (the member acting in the first env)
-    :param resample_actor: when each env's acting member is drawn again: ``"episode"`` or ``"step"``
+        ``"acting"`` (the actor acting in the first env)
+    :param resample_actor: when each env's acting actor is drawn again: ``"episode"`` or ``"step"``
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
@@ -113,17 +113,24 @@ class AEAP(EnsembleTD3):
         "CnnPolicy": CnnPolicy,
         "MultiInputPolicy": MultiInputPolicy,
     }
-    own_arguments: ClassVar[tuple[str, ...]] = (
-        "preset",
-        "pruning",
-        "performance_threshold",
-        "distance_coef",
-        "prune_interval",
-        "prune_batch_size",
-        "target_actor",
-        "resample_actor",
-    )
     policy: AEAPPolicy
+    #: checked in ``__init__`` and again after ``load()`` (``distance_coef=None`` takes the preset's c,
+    #: ``prune_batch_size`` is checked against ``buffer_size`` in :meth:`_check_hyperparameter_relations`)
+    hyperparameter_checks: ClassVar[dict[str, Check]] = {
+        **EnsembleTD3.hyperparameter_checks,
+        "preset": one_of(*PRESETS),
+        "pruning": one_of(*PRUNING_MODES),
+        "performance_threshold": check_probability,
+        "distance_coef": optional(float_in(0.0, DISTANCE_COEF_MAX)),
+        "prune_interval": int_at_least(1),
+        "target_actor": one_of(*TARGET_ACTORS),
+        "resample_actor": one_of(*RESAMPLE_MODES),
+    }
+    renamed_attributes: ClassVar[dict[str, str]] = {
+        **EnsembleTD3.renamed_attributes,
+        "_acting_members": "_acting_actors",
+        "_updated_member": "_updated_actor",
+    }
 
     def __init__(
         self,
@@ -162,81 +169,99 @@ class AEAP(EnsembleTD3):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        arguments = locals()
-        # Plain-Python state lives here (not in _setup_model) so that load() keeps it
-        self._acting_members: np.ndarray | None = None  # the member acting in each env, (n_envs,)
-        self._next_prune = 0  # the step count at which pruning runs next (set in _setup_model)
-        self._updated_member: int | None = None  # the member updated by the last actor step
-        #: one record per pruning round: step count, members kept and pruned, Q̄ and the reference
-        self.pruning_history: list[dict[str, Any]] = []
+        super().__init__(
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_delay=policy_delay,
+            target_policy_noise=target_policy_noise,
+            target_noise_clip=target_noise_clip,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        self.n_actors = n_actors
+        self.preset = preset
+        self.pruning = pruning
+        self.performance_threshold = performance_threshold
+        self.distance_coef = distance_coef
+        self.prune_interval = prune_interval
+        self.prune_batch_size = prune_batch_size
+        self.target_actor = target_actor
+        self.resample_actor = resample_actor
         # The preset and c that the model's coefficients stand for (set by _setup_model, saved): load() compares a
         # preset override with them. None: not set up yet (or a file saved before they were recorded)
         self._preset_applied: str | None = None
         self._distance_coef_applied: float | None = None
-        # The preset's N unless n_actors or policy_kwargs sets it (a bad preset is reported by the checks)
-        default_n_actors = PRESETS[preset].n_actors if isinstance(preset, str) and preset in PRESETS else None
-        self._init_ensemble(arguments, default_n_actors, _init_setup_model)
+        # User errors before any network is built (and again in _setup_model, after load())
+        self._check_hyperparameters()
+        # Whether SB3 picks the replay buffer (from n_steps): it is picked again after load() (see _setup_model)
+        self._auto_replay_buffer = replay_buffer_class is None
+        # Plain-Python state lives here (not in _setup_model) so that load() keeps it
+        self._acting_actors: np.ndarray | None = None  # the actor acting in each env, (n_envs,)
+        self._next_prune = 0  # the step count at which pruning runs next (set in _setup_model)
+        self._updated_actor: int | None = None  # the actor updated by the last actor step
+        #: one record per pruning round: step count, actors kept and pruned, Q̄ and the reference
+        self.pruning_history: list[dict[str, Any]] = []
+        if _init_setup_model:
+            self._setup_model()
+
+    def _default_n_actors(self) -> int:
+        return PRESETS[self.preset].n_actors
+
+    def _check_hyperparameter_relations(self) -> None:
+        super()._check_hyperparameter_relations()
+        if self._preset_applied is not None and self.preset != self._preset_applied:
+            # load(path, preset=...): c becomes the new preset's (unless distance_coef was given too); a preset
+            # whose N is not the model's is refused, since the networks fix N
+            coefficients = PRESETS[self.preset]
+            if coefficients.n_actors != self.n_actors:
+                raise ValueError(
+                    f"preset={self.preset!r} stands for n_actors={coefficients.n_actors} and "
+                    f"distance_coef={coefficients.distance_coef}, but this model was trained with {self.n_actors} "
+                    f"actors and N cannot change once the networks exist: keep preset={self._preset_applied!r} and "
+                    f"give distance_coef={coefficients.distance_coef} to change c"
+                )
+            if self.distance_coef == self._distance_coef_applied:  # not given in the same load()
+                self.distance_coef = coefficients.distance_coef
+        if self.distance_coef is None:
+            self.distance_coef = PRESETS[self.preset].distance_coef
+        if self.prune_batch_size is not None:
+            # at most the buffer's capacity (the sample is drawn with replacement: more states add nothing)
+            self.prune_batch_size = check_int("prune_batch_size", self.prune_batch_size, 1, self.buffer_size)
 
     def _setup_model(self) -> None:
-        self._apply_preset_override()
         super()._setup_model()
         self._preset_applied, self._distance_coef_applied = self.preset, self.distance_coef
         # The next multiple of κ after the step count (after load() too: a prune_interval override takes effect)
         self._next_prune = (self.num_timesteps // self.prune_interval + 1) * self.prune_interval
 
-    def _apply_preset_override(self) -> None:
-        """
-        After ``load(path, preset=...)``: c becomes the new preset's (unless ``distance_coef`` was given too); a
-        preset whose N is not the model's is refused, since the networks fix N.
-
-        :raises ValueError: for a preset that stands for another N
-        """
-        saved = self._preset_applied
-        if saved is None:
-            return  # a model being built (its preset is applied by __init__), or a file without the record
-        preset = check_choice("preset", self.preset, PRESETS)
-        if preset == saved:
-            return
-        coefficients = PRESETS[preset]
-        n_actors = self.policy_kwargs.get("n_actors", 1)  # the saved networks' N (load() refuses policy_kwargs)
-        if coefficients.n_actors != n_actors:
-            raise ValueError(
-                f"preset={preset!r} stands for n_actors={coefficients.n_actors} and "
-                f"distance_coef={coefficients.distance_coef}, but this model was trained with {n_actors} "
-                f"actors and N cannot change once the networks exist: keep preset={saved!r} and give "
-                f"distance_coef={coefficients.distance_coef} to change c"
-            )
-        if self.distance_coef == self._distance_coef_applied:  # not given in the same load()
-            self.distance_coef = coefficients.distance_coef
-
-    @classmethod
-    def _check_own_arguments(cls, args: dict[str, Any]) -> dict[str, Any]:
-        preset = check_choice("preset", args["preset"], PRESETS)
-        distance_coef = PRESETS[preset].distance_coef if args["distance_coef"] is None else args["distance_coef"]
-        prune_batch_size = args["prune_batch_size"]
-        if prune_batch_size is not None:
-            # at most the buffer's capacity (the sample is drawn with replacement: more states add nothing)
-            prune_batch_size = check_int("prune_batch_size", prune_batch_size, 1, int(args["buffer_size"]))
-        return dict(
-            preset=preset,
-            pruning=check_choice("pruning", args["pruning"], PRUNING_MODES),
-            performance_threshold=check_probability("performance_threshold", args["performance_threshold"]),
-            distance_coef=check_float("distance_coef", distance_coef, 0.0, DISTANCE_COEF_MAX),
-            prune_interval=check_int("prune_interval", args["prune_interval"], 1),
-            prune_batch_size=prune_batch_size,
-            target_actor=check_choice("target_actor", args["target_actor"], TARGET_ACTORS),
-            resample_actor=check_choice("resample_actor", args["resample_actor"], RESAMPLE_MODES),
-        )
-
     @property
     def n_active(self) -> int:
-        """The number of active members (the size of the active set A)."""
+        """The number of active actors (the size of the active set A)."""
         return int(self.actor.active.sum())
 
     @property
     def distance_threshold(self) -> float:
         """ζ = c·√dim(A)·a_max, with a_max = 1 in SB3's rescaled action space."""
-        return self.distance_coef * math.sqrt(get_action_dim(self.action_space))
+        # distance_coef is a float once checked (None takes the preset's c)
+        return cast(float, self.distance_coef) * math.sqrt(get_action_dim(self.action_space))
 
     # ------------------------------------------------------------------ behaviour: i ~ U(A) per env and episode
     def _sample_action(
@@ -245,11 +270,11 @@ class AEAP(EnsembleTD3):
         action_noise: ActionNoise | None = None,
         n_envs: int = 1,
     ) -> tuple[np.ndarray, np.ndarray]:
-        # Only tells the policy which member acts in each env, then OffPolicyAlgorithm._sample_action (SB3 2.x)
-        # predicts with deterministic=False, which EnsembleTD3Policy._predict answers with those members.
-        if self._acting_members is None or len(self._acting_members) != n_envs:
-            self._acting_members = self._draw_members(n_envs)
-        self.policy.acting_members = th.as_tensor(self._acting_members, device=self.device)
+        # Only tells the policy which actor acts in each env, then OffPolicyAlgorithm._sample_action (SB3 2.x)
+        # predicts with deterministic=False, which EnsembleTD3Policy._predict answers with those actors.
+        if self._acting_actors is None or len(self._acting_actors) != n_envs:
+            self._acting_actors = self._draw_actors(n_envs)
+        self.policy.acting_actors = th.as_tensor(self._acting_actors, device=self.device)
         return super()._sample_action(learning_starts, action_noise, n_envs)
 
     def _store_transition(
@@ -263,29 +288,30 @@ class AEAP(EnsembleTD3):
     ) -> None:
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         # The hook of OffPolicyAlgorithm.collect_rollouts (SB3 2.x) that sees each step's dones
-        if self._acting_members is None:
+        if self._acting_actors is None:
             return
         redraw = np.ones(len(dones), dtype=bool) if self.resample_actor == "step" else np.asarray(dones, dtype=bool)
         if redraw.any():
-            self._acting_members[redraw] = self._draw_members(int(redraw.sum()))
+            self._acting_actors[redraw] = self._draw_actors(int(redraw.sum()))
 
     # ------------------------------------------------------------------ learning: j ~ U(A), independent of i
     def _target_actions(self, next_observations: PyTorchObs) -> th.Tensor:
         if self.target_actor == "max":
             # argmax_{i ∈ A} min_k Q′_k(s′, μ′_i(s′)), state by state
             next_actions = self.actor_target(next_observations)  # (B, N, action_dim)
-            values = self.policy.member_values(next_observations, next_actions, critic=self.critic_target)  # (B, N)
-            return select_members(next_actions, values.argmax(dim=1))
-        if self.target_actor == "acting" and self._acting_members is not None:
-            member = int(self._acting_members[0])
+            values = self.policy.actor_values(next_observations, next_actions, critic=self.critic_target)  # (B, N)
+            return select_actors(next_actions, values.argmax(dim=1))
+        if self.target_actor == "acting" and self._acting_actors is not None:
+            index = int(self._acting_actors[0])
         else:
-            member = int(self._draw_members(1)[0])  # "random": one active target member for the whole batch
-        return self.actor_target.forward_member(next_observations, member)  # μ′_member(s′), (B, action_dim)
+            index = int(self._draw_actors(1)[0])  # "random": one active target actor for the whole batch
+        return self.actor_target.forward_actor(next_observations, index)  # μ′_index(s′), (B, action_dim)
 
     def _actor_loss(self, observations: PyTorchObs) -> th.Tensor:
         # Only μ_j learns: the others get no gradient (None), so Adam leaves their weights and state untouched
-        member = self._updated_member = int(self._draw_members(1)[0])
-        return -self.critic.q1_forward(observations, self.actor.forward_member(observations, member)).mean()
+        j = self._updated_actor = int(self._draw_actors(1)[0])
+        # SB3 annotates q1_forward's obs as a Tensor, but it passes it to extract_features, which takes dicts too
+        return -self.critic.q1_forward(observations, self.actor.forward_actor(observations, j)).mean()  # type: ignore[arg-type]
 
     def _record_train_stats(self) -> None:
         self.logger.record("train/n_actors", self.n_active)
@@ -304,10 +330,10 @@ class AEAP(EnsembleTD3):
 
     def prune(self, observations: PyTorchObs) -> PruningDecision:
         """
-        Run one pruning round on the states given and switch the pruned members off (``policy.actor.active``).
+        Run one pruning round on the states given and switch the pruned actors off (``policy.actor.active``).
 
-        Non-finite states, or non-finite actions or Q values of active members (diverged networks), are an error:
-        a NaN Q̄ compares false with every threshold, so a round on them would keep every member and record a NaN
+        Non-finite states, or non-finite actions or Q values of active actors (diverged networks), are an error:
+        a NaN Q̄ compares false with every threshold, so a round on them would keep every actor and record a NaN
         reference.
 
         :param observations: a batch of states (preprocessed), e.g. a replay sample
@@ -320,7 +346,7 @@ class AEAP(EnsembleTD3):
         with th.no_grad():
             actions = self.actor(observations)  # μ_i(s), (B, N, action_dim)
             q_values = ensemble_q_values(self.critic, observations, actions).min(dim=2).values  # (B, N)
-            decision = prune_members(
+            decision = prune_actors(
                 q_values,
                 actions,
                 self.actor.active,
@@ -345,11 +371,11 @@ class AEAP(EnsembleTD3):
                 f"AEAP step {self.num_timesteps}: pruned {record['performance']} (performance), "
                 f"{[pair[0] for pair in decision.redundancy]} (redundancy); active {record['active']}"
             )
-        if self._acting_members is not None:
-            # An env whose acting member was pruned gets a surviving one
-            pruned = ~decision.active.cpu().numpy()[self._acting_members]
+        if self._acting_actors is not None:
+            # An env whose acting actor was pruned gets a surviving one
+            pruned = ~decision.active.cpu().numpy()[self._acting_actors]
             if pruned.any():
-                self._acting_members[pruned] = self._draw_members(int(pruned.sum()))
+                self._acting_actors[pruned] = self._draw_actors(int(pruned.sum()))
         return decision
 
 

@@ -1,4 +1,4 @@
-"""Policies for AEAP: TD3's twin critics with an ensemble of N deterministic actors and an active-member mask."""
+"""Policies for AEAP: TD3's twin critics with an ensemble of N deterministic actors and an active-actor mask."""
 
 from sb3_robust.common.ensemble import EnsembleCnnPolicy, EnsembleMultiInputPolicy, EnsembleTD3Policy
 

@@ -2,8 +2,8 @@
 The TD3 base of the actor-ensemble algorithms (:class:`~sb3_robust.GamidTD3`, :class:`~sb3_robust.AEAP`).
 
 TD3's update (twin critics, target policy smoothing, delayed actor and target updates) with two hooks an ensemble
-algorithm fills in: the target action ``_target_actions`` (which member's target actor acts in s′) and the actor
-loss ``_actor_loss`` (which members learn, with which objective). Everything else is TD3's.
+algorithm fills in: the target action ``_target_actions`` (which target actor acts in s′) and the actor loss
+``_actor_loss`` (which actors learn, with which objective). Everything else is TD3's.
 """
 
 from collections import deque
@@ -16,177 +16,106 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.td3.td3 import TD3
 from torch.nn import functional as F
 
-from sb3_robust.common.callbacks import DivergenceGuardMixin
+from sb3_robust.common.base import RobustOffPolicyMixin
 from sb3_robust.common.checks import (
-    ATTRIBUTE_NAMES,
-    OFF_POLICY_ARGUMENTS,
-    CheckedLoadMixin,
-    SpaceCheckMixin,
-    WarmUpWarningMixin,
-    check_bool,
-    check_float,
+    OFF_POLICY_CHECKS,
+    Check,
+    check_critic_policy_kwargs,
     check_int,
-    check_off_policy_args,
+    float_in,
+    int_at_least,
+    optional,
 )
 from sb3_robust.common.ensemble import ActorEnsemble, EnsembleTD3Policy
-from sb3_robust.common.files import AtomicReplayBufferMixin, AtomicSaveMixin
 from sb3_robust.common.utils import reselect_replay_buffer
 
-#: TD3's arguments that the checks return converted to plain Python types (SB3 rejects some numpy scalars)
-BASE_ARGUMENTS = (*OFF_POLICY_ARGUMENTS, "policy_delay", "target_policy_noise", "target_noise_clip", "stats_window_size")
-#: TD3's arguments checked but passed on unchanged
-PASSED_ARGUMENTS = ("action_noise", "replay_buffer_class", "replay_buffer_kwargs", "policy_kwargs", "tensorboard_log")
 #: The upper bound of ``target_policy_noise`` and ``target_noise_clip``, in SB3's [-1, 1] action units: beyond it
 #: the smoothed target action is ±1 whatever the value, and torch cannot draw or clip with a std or bound beyond
 #: float32's range (1e300 raises in ``normal_`` and ``clamp``)
 TARGET_NOISE_MAX = 10.0
 
 
-def check_td3_args(args: dict[str, Any]) -> dict[str, Any]:
+def check_ensemble_policy_kwargs(name: str, value: Any) -> dict[str, Any]:
     """
-    Check TD3's hyperparameters (the off-policy ones, TD3's own, and ``policy_kwargs['n_actors']``).
+    ``policy_kwargs`` of an ensemble: :func:`~sb3_robust.common.checks.check_critic_policy_kwargs`, and
+    ``n_actors`` (where given) an int ``>= 1``.
 
-    :param args: name → value, for the names in ``BASE_ARGUMENTS``, ``PASSED_ARGUMENTS`` and
-        ``optimize_memory_usage``
-    :return: the values of ``BASE_ARGUMENTS`` and ``optimize_memory_usage`` as plain Python values
-    :raises TypeError: for a value of the wrong kind
-    :raises ValueError: for a value out of range
+    :param name: parameter name (``policy_kwargs``)
+    :param value: the policy keyword arguments
+    :return: the mapping as a dict (empty for ``None``)
     """
-    checked = check_off_policy_args(args)
-    checked["optimize_memory_usage"] = check_bool("optimize_memory_usage", args["optimize_memory_usage"])
-    checked["policy_delay"] = check_int("policy_delay", args["policy_delay"], 1)
-    checked["target_policy_noise"] = check_float("target_policy_noise", args["target_policy_noise"], 0.0, TARGET_NOISE_MAX)
-    checked["target_noise_clip"] = check_float("target_noise_clip", args["target_noise_clip"], 0.0, TARGET_NOISE_MAX)
-    checked["stats_window_size"] = check_int("stats_window_size", args["stats_window_size"], 1)
-    policy_kwargs = args["policy_kwargs"] or {}
+    policy_kwargs = check_critic_policy_kwargs(name, value)
     if "n_actors" in policy_kwargs:
-        check_int("policy_kwargs['n_actors']", policy_kwargs["n_actors"], 1)
-    return checked
+        check_int(f"{name}['n_actors']", policy_kwargs["n_actors"], 1)
+    return policy_kwargs
 
 
-class EnsembleTD3(
-    AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, DivergenceGuardMixin, SpaceCheckMixin, TD3
-):
+#: TD3's hyperparameters, where SB3 would train on nonsense, and the ensemble size
+TD3_CHECKS: dict[str, Check] = {
+    **OFF_POLICY_CHECKS,
+    "policy_kwargs": check_ensemble_policy_kwargs,
+    "policy_delay": int_at_least(1),
+    "target_policy_noise": float_in(0.0, TARGET_NOISE_MAX),
+    "target_noise_clip": float_in(0.0, TARGET_NOISE_MAX),
+    "stats_window_size": int_at_least(1),
+    "n_actors": optional(int_at_least(1)),
+}
+
+
+class EnsembleTD3(RobustOffPolicyMixin, TD3):
     """
     TD3 with an :class:`~sb3_robust.common.ensemble.ActorEnsemble` in place of the actor (base class only).
 
-    Subclasses list TD3's constructor arguments and their own (named in ``own_arguments``), call
-    :meth:`_init_ensemble` from ``__init__``, implement ``_check_own_arguments``, ``_target_actions`` and
-    ``_actor_loss``, and may set the policy's behaviour in ``_configure_policy``.
+    A subclass's ``__init__`` passes TD3's arguments to ``super().__init__`` (``_init_setup_model=False``), sets
+    ``self.n_actors``, ``self._auto_replay_buffer`` and its own arguments, then calls ``_check_hyperparameters()``
+    and ``_setup_model()``; it extends :attr:`hyperparameter_checks` and implements ``_target_actions`` and
+    ``_actor_loss``. The ensemble size K is the policy argument ``n_actors``: the constructor's ``n_actors`` (else
+    :meth:`_default_n_actors`) fills it in when ``policy_kwargs`` does not set it.
 
     :param args: see the subclasses
     :param kwargs: see the subclasses
     """
 
-    #: the subclass's own constructor arguments, checked in ``__init__`` and again after ``load()``
-    own_arguments: ClassVar[tuple[str, ...]] = ()
+    #: checked in ``__init__`` and again after ``load()``
+    hyperparameter_checks: ClassVar[dict[str, Check]] = TD3_CHECKS
+    #: the actor draws (which actor acts, learns, or acts in s′) come from a generator of their own: TD3's noise
+    #: and sampling streams stay TD3's
+    random_streams = ("_actor_rng",)
+    #: attributes that models saved by earlier versions pickled under another name: former name → name
+    renamed_attributes: ClassVar[dict[str, str]] = {"_member_rng": "_actor_rng"}
     policy: EnsembleTD3Policy
     actor: ActorEnsemble  # type: ignore[assignment]
     actor_target: ActorEnsemble  # type: ignore[assignment]
+    n_actors: int | None
+    _actor_rng: np.random.Generator
 
-    def _init_ensemble(self, arguments: dict[str, Any], default_n_actors: int | None, _init_setup_model: bool) -> None:
+    def _default_n_actors(self) -> int:
         """
-        The body of a subclass's ``__init__``: check every argument (before the env or any network is built), call
-        TD3's ``__init__`` with the checked values, store the subclass's own arguments, build the model.
-
-        The ensemble size is the policy argument ``n_actors``; the constructor's ``n_actors`` (or else
-        ``default_n_actors``) fills it in when ``policy_kwargs`` does not set it.
-
-        :param arguments: the subclass ``__init__``'s ``locals()``
-        :param default_n_actors: the ensemble size when neither ``n_actors`` nor ``policy_kwargs`` sets it
-        :param _init_setup_model: Whether or not to build the network at the creation of the instance
+        :return: the ensemble size K when neither ``n_actors`` nor ``policy_kwargs`` sets it
         """
-        arguments = dict(arguments)
-        arguments["policy_kwargs"] = self._policy_kwargs_with_n_actors(arguments, default_n_actors)
-        checked = self._check_arguments(arguments)
-        super().__init__(
-            policy=arguments["policy"],
-            env=arguments["env"],
-            optimize_memory_usage=checked["optimize_memory_usage"],
-            device=arguments["device"],
-            **{name: arguments[name] for name in PASSED_ARGUMENTS},
-            **{name: checked[name] for name in BASE_ARGUMENTS},
-            _init_setup_model=False,
-        )
-        self.__dict__.update({name: checked[name] for name in self.own_arguments})
-        self.n_actors = self.policy_kwargs.get("n_actors", 1)
-        # Whether SB3 picks the replay buffer (from n_steps): it is picked again after load() (see _setup_model)
-        self._auto_replay_buffer = arguments["replay_buffer_class"] is None
-        # Plain-Python state lives here (not in _setup_model) so that load() keeps it: a generator of its own for the
-        # member draws, so TD3's noise and sampling streams stay TD3's
-        self._member_rng = np.random.default_rng(self.seed)
-        if _init_setup_model:
-            self._setup_model()
+        return 1
 
-    @staticmethod
-    def _policy_kwargs_with_n_actors(arguments: dict[str, Any], default: int | None) -> Any:
-        """
-        ``policy_kwargs`` with ``n_actors`` set from the constructor's ``n_actors`` or ``default``.
-
-        :param arguments: the constructor's arguments (``n_actors``, ``policy_kwargs``)
-        :param default: the ensemble size when neither sets it
-        :return: the policy keyword arguments (unchanged when they are not a dict: the checks report that)
-        :raises ValueError: if ``n_actors`` and ``policy_kwargs['n_actors']`` disagree
-        """
-        policy_kwargs, n_actors = arguments["policy_kwargs"], arguments["n_actors"]
-        if policy_kwargs is not None and not isinstance(policy_kwargs, dict):
-            return policy_kwargs
-        policy_kwargs = dict(policy_kwargs or {})
-        if n_actors is not None:
-            n_actors = check_int("n_actors", n_actors, 1)
-            if policy_kwargs.get("n_actors", n_actors) != n_actors:
-                raise ValueError(
-                    f"n_actors={n_actors} and policy_kwargs['n_actors']={policy_kwargs['n_actors']} disagree: give one"
-                )
-            policy_kwargs["n_actors"] = n_actors
-        elif default is not None:
-            policy_kwargs.setdefault("n_actors", default)
-        return policy_kwargs
-
-    @classmethod
-    def _check_arguments(cls, args: dict[str, Any]) -> dict[str, Any]:
-        """
-        Check the hyperparameters: TD3's (where SB3 would train on nonsense) and the subclass's.
-
-        Called by ``__init__`` on its arguments, before the env or any network is built, and by ``_setup_model``
-        on the model's attributes: ``load()`` skips ``__init__``'s checks, then applies the saved values and the
-        caller's overrides (``load(path, tau=...)``, the zoo's ``-i model.zip -params ...``) and only then calls
-        ``_setup_model``.
-
-        :param args: name → value, at least TD3's checked arguments and ``own_arguments``
-        :return: the checked values, as plain Python values
-        :raises TypeError: for a value of the wrong kind
-        :raises ValueError: for a value out of range
-        """
-        return {**check_td3_args(args), **cls._check_own_arguments(args)}
-
-    @classmethod
-    def _check_own_arguments(cls, args: dict[str, Any]) -> dict[str, Any]:
-        """
-        Check the subclass's own arguments.
-
-        :param args: name → value
-        :return: the values of ``own_arguments``, checked and converted
-        """
-        raise NotImplementedError
+    def _check_hyperparameter_relations(self) -> None:
+        # K: the policy argument n_actors, filled in from the constructor's n_actors, else the default
+        n_networks = self.policy_kwargs.get("n_actors")
+        if self.n_actors is None:
+            self.n_actors = self._default_n_actors() if n_networks is None else n_networks
+        elif n_networks is not None and n_networks != self.n_actors:
+            # a load() override cannot change it either: the saved policy_kwargs build the saved networks
+            raise ValueError(
+                f"n_actors={self.n_actors} and policy_kwargs['n_actors']={n_networks} disagree: give one "
+                f"(n_actors cannot change once the networks exist)"
+            )
+        self.policy_kwargs["n_actors"] = self.n_actors
 
     def _setup_model(self) -> None:
         # Again after load() (which skips __init__): the saved values and the caller's overrides
-        names = (*BASE_ARGUMENTS, *PASSED_ARGUMENTS, "optimize_memory_usage", *self.own_arguments)
-        # SB3 keeps stats_window_size as _stats_window_size; a load() override arrives under the argument's name
-        for name, attribute in ATTRIBUTE_NAMES.items():
-            if name in self.__dict__:
-                setattr(self, attribute, self.__dict__.pop(name))
-        attributes = {name: getattr(self, ATTRIBUTE_NAMES.get(name, name)) for name in names}
-        checked = self._check_arguments(attributes)
-        self.__dict__.update({ATTRIBUTE_NAMES.get(name, name): value for name, value in checked.items()})
-        # OffPolicyAlgorithm._setup_model (SB3 2.x) calls set_random_seed(self.seed), on load() too, which would restart
-        # the member draws from the seed and lose the saved stream: keep the generator this model has.
-        # tests/test_algorithms.py::test_save_load (the member_rng of extra_state) fails if that stops holding.
-        member_rng = self._member_rng
+        self._check_hyperparameters()
+        for former, name in self.renamed_attributes.items():
+            if former in vars(self):  # a model saved before the rename
+                setattr(self, name, vars(self).pop(former))
         reselect_replay_buffer(self)
         super()._setup_model()
-        self._member_rng = member_rng
         # A load(path, stats_window_size=...) override: SB3 keeps the saved episode deques (and their length) when
         # learning goes on with reset_num_timesteps=False
         for name in ("ep_info_buffer", "ep_success_buffer"):
@@ -195,59 +124,16 @@ class EnsembleTD3(
                 setattr(self, name, deque(buffer, maxlen=self._stats_window_size))
         if not isinstance(self.policy, EnsembleTD3Policy):
             raise TypeError(f"policy must be an EnsembleTD3Policy (or subclass), got {type(self.policy).__name__}")
-        # n_actors is fixed by the networks: load(path, n_actors=...) cannot change it
-        n_actors = check_int("n_actors", self.n_actors, 1)
-        if n_actors != self.policy.n_actors:
-            raise ValueError(
-                f"n_actors cannot change once the networks exist: got {n_actors}, the model has {self.policy.n_actors}"
-            )
-        self._configure_policy()
 
-    def _configure_policy(self) -> None:
-        """Set the policy's behaviour (``random_member_prob``, ``acting_members``) from the hyperparameters."""
-
-    @classmethod
-    def load(cls, path: Any, env: Any = None, device: Any = "auto", custom_objects: Any = None, **kwargs: Any) -> Any:
+    def _draw_actors(self, size: int) -> np.ndarray:
         """
-        Load the model from a zip file (SB3's ``load``, with the checks of the hyperparameters and overrides).
-
-        A ``seed`` override seeds the member draws too, as it seeds SB3's streams (``_setup_model`` keeps the saved
-        member stream otherwise).
-
-        :param path: path to the file (or a file-like) where to load the agent from
-        :param env: the new environment to run the loaded model on (can be None if you only need prediction
-            from a trained model); it has priority over any saved environment
-        :param device: device on which the code should run
-        :param custom_objects: dictionary of objects to replace upon loading, as in SB3
-        :param kwargs: extra arguments to change the model when loading (constructor arguments only), and SB3's
-            ``print_system_info`` and ``force_reset``
-        :return: new model instance with loaded parameters
-        """
-        model = super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
-        if kwargs.get("seed") is not None:
-            model._member_rng = np.random.default_rng(model.seed)
-        return model
-
-    def set_random_seed(self, seed: int | None = None) -> None:
-        """
-        Set the seed of the pseudo-random generators (python, numpy, pytorch, gym, action space)
-        and of the member draws.
-
-        :param seed: the seed
-        """
-        super().set_random_seed(seed)
-        if seed is not None:
-            self._member_rng = np.random.default_rng(seed)
-
-    def _draw_members(self, size: int) -> np.ndarray:
-        """
-        Members drawn uniformly (with replacement) from the active set, with the model's own generator.
+        Actors drawn uniformly (with replacement) from the active set, with the model's own generator.
 
         :param size: how many
-        :return: member indices, shape (size,)
+        :return: actor indices, shape (size,)
         """
         active = self.actor.active_indices.cpu().numpy()
-        return self._member_rng.choice(active, size=size)
+        return self._actor_rng.choice(active, size=size)
 
     def _target_actions(self, next_observations: PyTorchObs) -> th.Tensor:
         """
@@ -272,7 +158,7 @@ class EnsembleTD3(
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         # The structure of TD3.train (stable_baselines3/td3/td3.py, SB3 2.x) with the target action and the actor loss
-        # as hooks; tests/test_gamid_td3.py::test_single_member_is_td3 compares it update by update with
+        # as hooks; tests/test_gamid_td3.py::test_single_actor_is_td3 compares it update by update with
         # SB3's TD3 from the same weights and batch, and fails if upstream changes.
         # Switch to train mode (this affects batch norm / dropout)
         self.policy.set_training_mode(True)
@@ -309,7 +195,7 @@ class EnsembleTD3(
             if self._n_updates % self.policy_delay == 0:
                 actor_loss = self._actor_loss(replay_data.observations)
                 actor_losses.append(actor_loss.item())
-                # zero_grad sets the gradients to None: Adam skips (and keeps the state of) members without one
+                # zero_grad sets the gradients to None: Adam skips (and keeps the state of) actors without one
                 self.actor.optimizer.zero_grad()
                 actor_loss.backward()
                 self.actor.optimizer.step()
@@ -327,4 +213,4 @@ class EnsembleTD3(
         self._record_train_stats()
 
 
-__all__ = ["BASE_ARGUMENTS", "PASSED_ARGUMENTS", "TARGET_NOISE_MAX", "EnsembleTD3", "check_td3_args"]
+__all__ = ["TARGET_NOISE_MAX", "TD3_CHECKS", "EnsembleTD3", "check_ensemble_policy_kwargs"]

@@ -9,8 +9,8 @@ from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, Schedule
 from stable_baselines3.common.utils import LinearSchedule
 
-from sb3_robust.common.checks import check_bool, check_float, check_probability
-from sb3_robust.common.ensemble import ensemble_q_values, mean_pairwise_distance, select_members
+from sb3_robust.common.checks import Check, check_bool, check_probability, float_in
+from sb3_robust.common.ensemble import ensemble_q_values, mean_pairwise_distance, select_actors
 from sb3_robust.common.ensemble_td3 import EnsembleTD3
 from sb3_robust.gamid_td3.policies import CnnPolicy, GamidTD3Policy, MlpPolicy, MultiInputPolicy
 
@@ -56,7 +56,7 @@ def diversity_loss(actions: th.Tensor, std: float) -> th.Tensor:
     Minimising it pushes the means apart (a repulsive potential); the original code's positive exponent attracts
     them, which tests/test_gamid_td3.py::test_diversity_step_repels pins.
 
-    :param actions: the members' actions μ_1(s)..μ_K(s), shape (B, K, action_dim)
+    :param actions: the actors' actions μ_1(s)..μ_K(s), shape (B, K, action_dim)
     :param std: σ, the mixture components' shared standard deviation (in SB3's [-1, 1] action units)
     :return: shape (B,)
     """
@@ -80,10 +80,10 @@ class GamidTD3(EnsembleTD3):
 
     Original implementation: https://github.com/Pi-Star-Lab/gamid-pg
 
-    Acting: the member with the highest min_k Q_k(s, μ_i(s)) (with probability ``random_actor_prob`` a uniformly
-    drawn member instead) plus the exploration noise: ``action_noise`` (none by default, as TD3), or with
+    Acting: the actor with the highest min_k Q_k(s, μ_i(s)) (with probability ``random_actor_prob`` a uniformly
+    drawn actor instead) plus the exploration noise: ``action_noise`` (none by default, as TD3), or with
     ``mixture_noise=True`` the paper's N(0, σ²I), a sample of the chosen mixture component; evaluation
-    (``deterministic=True``) is greedy, with no random member. Critic target: through the greedy *target* member
+    (``deterministic=True``) is greedy, with no random actor. Critic target: through the greedy *target* actor
     i* = argmax_i min_k Q′_k(s′, μ′_i(s′)), with TD3's smoothing. Every ``policy_delay`` steps all K actors minimise
     (1 − τ)·Σ_i −Q_1(s, μ_i(s)) + τ·Σ_i log Σ_j exp(−‖μ_i(s) − μ_j(s)‖²/(2σ²)), τ the temperature on a linear
     schedule. With K = 1 (and the default noise) it is exactly TD3, update and behaviour (see
@@ -123,7 +123,7 @@ class GamidTD3(EnsembleTD3):
     :param temperature_final: the temperature τ ∈ [0, 1) at the end of the schedule
     :param temperature_fraction: fraction of the training budget, in (0, 1], over which τ goes linearly from
         ``temperature_initial`` to ``temperature_final`` (then stays there)
-    :param random_actor_prob: ε, the probability that a uniformly drawn member acts instead of the greedy one
+    :param random_actor_prob: ε, the probability that a uniformly drawn actor acts instead of the greedy one
         (behaviour only; evaluation is greedy)
     :param mixture_std: σ ∈ [1e-4, 100], the components' shared standard deviation in SB3's [-1, 1] action units:
         the scale of the entropy term's distances (and of the exploration noise with ``mixture_noise``)
@@ -147,15 +147,17 @@ class GamidTD3(EnsembleTD3):
         "CnnPolicy": CnnPolicy,
         "MultiInputPolicy": MultiInputPolicy,
     }
-    own_arguments: ClassVar[tuple[str, ...]] = (
-        "temperature_initial",
-        "temperature_final",
-        "temperature_fraction",
-        "random_actor_prob",
-        "mixture_std",
-        "mixture_noise",
-    )
     policy: GamidTD3Policy
+    #: checked in ``__init__`` and again after ``load()`` (τ = 1 would leave no return term)
+    hyperparameter_checks: ClassVar[dict[str, Check]] = {
+        **EnsembleTD3.hyperparameter_checks,
+        "temperature_initial": float_in(0.0, 1.0, high_open=True),
+        "temperature_final": float_in(0.0, 1.0, high_open=True),
+        "temperature_fraction": float_in(0.0, 1.0, low_open=True),
+        "random_actor_prob": check_probability,
+        "mixture_std": float_in(*MIXTURE_STD_BOUNDS),
+        "mixture_noise": check_bool,
+    }
 
     def __init__(
         self,
@@ -192,43 +194,63 @@ class GamidTD3(EnsembleTD3):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        arguments = locals()
-        self._diversity: float | None = None
-        self._init_ensemble(arguments, DEFAULT_N_ACTORS, _init_setup_model)
-
-    @classmethod
-    def _check_own_arguments(cls, args: dict[str, Any]) -> dict[str, Any]:
-        return dict(
-            # τ = 1 would leave no return term
-            temperature_initial=check_float("temperature_initial", args["temperature_initial"], 0.0, 1.0, high_open=True),
-            temperature_final=check_float("temperature_final", args["temperature_final"], 0.0, 1.0, high_open=True),
-            temperature_fraction=check_float("temperature_fraction", args["temperature_fraction"], 0.0, 1.0, low_open=True),
-            random_actor_prob=check_probability("random_actor_prob", args["random_actor_prob"]),
-            mixture_std=check_float("mixture_std", args["mixture_std"], *MIXTURE_STD_BOUNDS),
-            mixture_noise=cls._check_mixture_noise(args["mixture_noise"], args["action_noise"]),
+        super().__init__(
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_delay=policy_delay,
+            target_policy_noise=target_policy_noise,
+            target_noise_clip=target_noise_clip,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
         )
+        self.n_actors = n_actors
+        self.temperature_initial = temperature_initial
+        self.temperature_final = temperature_final
+        self.temperature_fraction = temperature_fraction
+        self.random_actor_prob = random_actor_prob
+        self.mixture_std = mixture_std
+        self.mixture_noise = mixture_noise
+        # User errors before any network is built (and again in _setup_model, after load())
+        self._check_hyperparameters()
+        # Whether SB3 picks the replay buffer (from n_steps): it is picked again after load() (see _setup_model)
+        self._auto_replay_buffer = replay_buffer_class is None
+        self._diversity: float | None = None
+        if _init_setup_model:
+            self._setup_model()
 
-    @staticmethod
-    def _check_mixture_noise(mixture_noise: Any, action_noise: ActionNoise | None) -> bool:
-        """
-        ``mixture_noise`` as a bool, refused beside a user's ``action_noise`` (the model's own mixture noise is not one).
+    def _default_n_actors(self) -> int:
+        return DEFAULT_N_ACTORS
 
-        :param mixture_noise: the value given
-        :param action_noise: the action noise given (or the model's, after ``load()``)
-        :return: the flag
-        :raises TypeError: if it is not a bool
-        :raises ValueError: if an ``action_noise`` is given too
-        """
-        flag = check_bool("mixture_noise", mixture_noise)
-        if flag and action_noise is not None and not is_mixture_noise(action_noise):
+    def _check_hyperparameter_relations(self) -> None:
+        super()._check_hyperparameter_relations()
+        # The model's own mixture noise (after load()) is not a user's action_noise
+        if self.mixture_noise and self.action_noise is not None and not is_mixture_noise(self.action_noise):
             raise ValueError(
                 f"mixture_noise=True builds the exploration noise from mixture_std: give it or action_noise, "
-                f"got action_noise={action_noise!r}"
+                f"got action_noise={self.action_noise!r}"
             )
-        return flag
 
     def _setup_model(self) -> None:
         super()._setup_model()
+        self.policy.random_actor_prob = self.random_actor_prob
         # τ: linear from temperature_initial to temperature_final over the first temperature_fraction of training
         self.temperature_schedule = LinearSchedule(self.temperature_initial, self.temperature_final, self.temperature_fraction)
         self.temperature = self.temperature_schedule(self._current_progress_remaining)
@@ -237,27 +259,25 @@ class GamidTD3(EnsembleTD3):
         if is_mixture_noise(self.action_noise):
             self.action_noise = None
         if self.mixture_noise:
-            # The mixture's components N(μ_i(s), σ²I): the behaviour adds Gaussian noise of std σ to the member's mean
+            # The mixture's components N(μ_i(s), σ²I): the behaviour adds Gaussian noise of std σ to the actor's mean
             action_dim = get_action_dim(self.action_space)
             self.action_noise = MixtureActionNoise(np.zeros(action_dim), self.mixture_std * np.ones(action_dim))
-
-    def _configure_policy(self) -> None:
-        self.policy.random_member_prob = self.random_actor_prob
 
     def _target_actions(self, next_observations: PyTorchObs) -> th.Tensor:
         next_actions = self.actor_target(next_observations)  # μ′_i(s′), (B, K, action_dim)
         # i* = argmax_i min_k Q′_k(s′, μ′_i(s′)), state by state
         if self.policy.n_actors == 1:
             return next_actions[:, 0]
-        values = self.policy.member_values(next_observations, next_actions, critic=self.critic_target)  # (B, K)
-        return select_members(next_actions, values.argmax(dim=1))  # μ′_{i*}(s′), (B, action_dim)
+        values = self.policy.actor_values(next_observations, next_actions, critic=self.critic_target)  # (B, K)
+        return select_actors(next_actions, values.argmax(dim=1))  # μ′_{i*}(s′), (B, action_dim)
 
     def _actor_loss(self, observations: PyTorchObs) -> th.Tensor:
         actions = self.actor(observations)  # μ_i(s), (B, K, action_dim)
         if self.policy.n_actors == 1:
             # K = 1: the entropy term is the constant log 1 = 0, and we drop the (1 − τ) factor too, so that one
-            # member is exactly TD3's −Q_1(s, μ(s)) (Adam is scale-invariant only up to its ε); never log(0)·0
-            return -self.critic.q1_forward(observations, actions[:, 0]).mean()
+            # actor is exactly TD3's −Q_1(s, μ(s)) (Adam is scale-invariant only up to its ε); never log(0)·0
+            # (SB3 annotates q1_forward's obs as a Tensor, but it passes it to extract_features, which takes dicts too)
+            return -self.critic.q1_forward(observations, actions[:, 0]).mean()  # type: ignore[arg-type]
         # Return: Σ_i −Q_1(s, μ_i(s)), one critic pass over the B·K pairs
         q_values = ensemble_q_values(self.critic, observations, actions, first_only=True).squeeze(2)  # (B, K)
         # τ on its schedule, at the current progress (updated once per train() call)

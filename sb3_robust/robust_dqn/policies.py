@@ -21,6 +21,27 @@ from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 from torch import nn
 from torch.nn import functional as F
 
+from sb3_robust.common.checks import check_bool, check_critic_policy_kwargs, check_int_sequence
+
+
+def check_robust_dqn_policy_kwargs(name: str, value: Any) -> dict[str, Any]:
+    """
+    ``policy_kwargs`` of RobustDQN: SB3's (:func:`~sb3_robust.common.checks.check_critic_policy_kwargs`), a bool
+    ``dueling`` and a list of positive layer widths ``adversary_net_arch``, where given.
+
+    :param name: parameter name (``policy_kwargs``)
+    :param value: the policy keyword arguments
+    :return: the mapping as a dict (empty for ``None``)
+    :raises TypeError: for a value of the wrong kind
+    :raises ValueError: for a layer width below 1
+    """
+    policy_kwargs = check_critic_policy_kwargs(name, value)
+    if "dueling" in policy_kwargs:
+        check_bool(f"{name}['dueling']", policy_kwargs["dueling"])
+    if policy_kwargs.get("adversary_net_arch") is not None:
+        check_int_sequence(f"{name}['adversary_net_arch']", policy_kwargs["adversary_net_arch"], 1, min_length=0)
+    return policy_kwargs
+
 
 class DuelingQNetwork(QNetwork):
     """
@@ -41,6 +62,9 @@ class DuelingQNetwork(QNetwork):
     :param activation_fn: Activation function
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     """
+
+    #: the aggregation matrix [1 | I − 1/n] (a buffer, not saved), shape (n_actions, 1 + n_actions)
+    aggregation: th.Tensor
 
     def __init__(
         self,
@@ -363,4 +387,12 @@ class MultiInputPolicy(RobustDQNPolicy):
         )
 
 
-__all__ = ["CnnPolicy", "DuelingQNetwork", "MlpPolicy", "MultiInputPolicy", "ObservationAdversary", "RobustDQNPolicy"]
+__all__ = [
+    "CnnPolicy",
+    "DuelingQNetwork",
+    "MlpPolicy",
+    "MultiInputPolicy",
+    "ObservationAdversary",
+    "RobustDQNPolicy",
+    "check_robust_dqn_policy_kwargs",
+]

@@ -1,5 +1,4 @@
-import inspect
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 import torch as th
@@ -11,63 +10,27 @@ from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 from stable_baselines3.dqn.dqn import DQN
 from torch.nn import functional as F
 
-from sb3_robust.common.callbacks import DivergenceGuardMixin
+from sb3_robust.common.base import RobustOffPolicyMixin
 from sb3_robust.common.checks import (
-    OFF_POLICY_ARGUMENTS,
-    CheckedLoadMixin,
-    SpaceCheckMixin,
-    WarmUpWarningMixin,
-    check_bool,
+    OFF_POLICY_CHECKS,
+    Check,
     check_float,
-    check_int,
-    check_int_sequence,
     check_learning_rate,
-    check_off_policy_args,
     check_probability,
+    float_in,
+    int_at_least,
+    optional,
 )
-from sb3_robust.common.files import AtomicReplayBufferMixin, AtomicSaveMixin
 from sb3_robust.common.losses import barron_loss
 from sb3_robust.common.utils import reselect_replay_buffer
-from sb3_robust.robust_dqn.buffers import WorstFractionReplayBuffer, check_worst_fraction
-from sb3_robust.robust_dqn.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, RobustDQNPolicy
-
-#: SB3's off-policy arguments that the checks return converted to plain Python types
-_BASE_ARGUMENTS = OFF_POLICY_ARGUMENTS
-#: DQN's own arguments
-_DQN_ARGUMENTS = (
-    "target_update_interval",
-    "exploration_fraction",
-    "exploration_initial_eps",
-    "exploration_final_eps",
-    "max_grad_norm",
-    "stats_window_size",
+from sb3_robust.robust_dqn.buffers import WorstFractionReplayBuffer
+from sb3_robust.robust_dqn.policies import (
+    CnnPolicy,
+    MlpPolicy,
+    MultiInputPolicy,
+    RobustDQNPolicy,
+    check_robust_dqn_policy_kwargs,
 )
-#: Our own arguments
-_OWN_ARGUMENTS = (
-    "loss_alpha",
-    "loss_scale",
-    "adversary_budget",
-    "attenuation",
-    "adversary_temperature",
-    "protagonist_steps",
-    "adversary_steps",
-    "adversary_learning_rate",
-    "worst_fraction",
-    "worst_fraction_episodes",
-    "worst_fraction_start",
-)
-#: Every argument checked in ``__init__`` and again after ``load()``
-_CHECKED_ARGUMENTS = (
-    *_BASE_ARGUMENTS,
-    *_DQN_ARGUMENTS,
-    "replay_buffer_class",
-    "replay_buffer_kwargs",
-    "optimize_memory_usage",
-    "policy_kwargs",
-    "tensorboard_log",
-    *_OWN_ARGUMENTS,
-)
-
 
 #: Bounds of the positive scales, so that training stays inside float32's range: Barron's z = (x/c)² and its
 #: gradient x/c² (c = loss_scale), the disturbance cost γ_H²·wᵀw (γ_H = attenuation, ‖w‖∞ ≤ ε_w = adversary_budget) and
@@ -77,6 +40,27 @@ LOSS_SCALE_RANGE = (1e-4, 1e4)
 ADVERSARY_BUDGET_MAX = 1e3
 ATTENUATION_MAX = 1e3
 TEMPERATURE_RANGE = (1e-3, 1e3)
+
+
+def check_loss_alpha(name: str, value: Any) -> float:
+    """
+    α of Barron's loss on the TD error: a number in [−inf, 2]. α = −inf is the limit of Barron's family (Welsch)
+    and is allowed; NaN and non-numbers are not. α > 2 grows faster than ½·(x/c)² (α = +inf as exp(½(x/c)²), which
+    overflows float32 from abs(x/c) ≈ 13): not a robust TD loss.
+
+    :param name: parameter name (``loss_alpha``)
+    :param value: the value given
+    :return: α as a Python float
+    :raises TypeError: for a non-number
+    :raises ValueError: for NaN or a value above 2
+    """
+    alpha = value if isinstance(value, (float, np.floating)) and np.isinf(value) else check_float(name, value)
+    if alpha > 2.0:
+        raise ValueError(
+            f"{name} must be in [-inf, 2] (above 2 Barron's loss grows faster than L2 and overflows float32 on "
+            f"large TD errors), got {value!r}"
+        )
+    return float(alpha)
 
 
 def adversary_reward(reward: th.Tensor, perturbation: th.Tensor, attenuation: float) -> th.Tensor:
@@ -93,9 +77,7 @@ def adversary_reward(reward: th.Tensor, perturbation: th.Tensor, attenuation: fl
     return -(reward + disturbance.reshape(reward.shape))
 
 
-class RobustDQN(
-    AtomicSaveMixin, AtomicReplayBufferMixin, WarmUpWarningMixin, CheckedLoadMixin, DivergenceGuardMixin, SpaceCheckMixin, DQN
-):
+class RobustDQN(RobustOffPolicyMixin, DQN):
     """
     Robust Deep Q-Network (RobustDQN): a dueling double DQN trained with Barron's general robust loss against a
     learned observation adversary (RARL-style alternating phases, H∞ disturbance cost), optionally on the worst
@@ -176,6 +158,29 @@ class RobustDQN(
     }
     _supported_action_space_types = (spaces.Discrete,)
     policy: RobustDQNPolicy
+    #: checked in ``__init__`` and again after ``load()``
+    hyperparameter_checks: ClassVar[dict[str, Check]] = {
+        **OFF_POLICY_CHECKS,
+        "policy_kwargs": check_robust_dqn_policy_kwargs,
+        "target_update_interval": int_at_least(1),
+        "exploration_fraction": check_probability,
+        "exploration_initial_eps": check_probability,
+        "exploration_final_eps": check_probability,
+        "max_grad_norm": float_in(0.0, low_open=True),
+        "stats_window_size": int_at_least(1),
+        "loss_alpha": check_loss_alpha,
+        "loss_scale": float_in(*LOSS_SCALE_RANGE),
+        "adversary_budget": float_in(0.0, ADVERSARY_BUDGET_MAX),
+        "attenuation": float_in(0.0, ATTENUATION_MAX),
+        "adversary_temperature": float_in(*TEMPERATURE_RANGE),
+        "protagonist_steps": int_at_least(1),
+        "adversary_steps": int_at_least(1),
+        "adversary_learning_rate": optional(check_learning_rate),
+        # ε ∈ (0, 1] and N ≥ 1, as the WorstFractionReplayBuffer checks them
+        "worst_fraction": float_in(0.0, 1.0, low_open=True),
+        "worst_fraction_episodes": int_at_least(1),
+        "worst_fraction_start": int_at_least(0),
+    }
 
     def __init__(
         self,
@@ -217,108 +222,69 @@ class RobustDQN(
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        # User errors first, before the env or any network is built (and again in _setup_model, after load())
-        arguments = locals()
-        checked = self._check_arguments({name: arguments[name] for name in _CHECKED_ARGUMENTS})
-        if "adversary" in (policy_kwargs or {}):
+        super().__init__(
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            target_update_interval=target_update_interval,
+            exploration_fraction=exploration_fraction,
+            exploration_initial_eps=exploration_initial_eps,
+            exploration_final_eps=exploration_final_eps,
+            max_grad_norm=max_grad_norm,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        self.loss_alpha = loss_alpha
+        self.loss_scale = loss_scale
+        self.adversary_budget = adversary_budget
+        self.attenuation = attenuation
+        self.adversary_temperature = adversary_temperature
+        self.protagonist_steps = protagonist_steps
+        self.adversary_steps = adversary_steps
+        self.adversary_learning_rate = adversary_learning_rate
+        self.worst_fraction = worst_fraction
+        self.worst_fraction_episodes = worst_fraction_episodes
+        self.worst_fraction_start = worst_fraction_start
+        # User errors before any network is built (and again in _setup_model, after load())
+        self._check_hyperparameters()
+        if "adversary" in self.policy_kwargs:
             raise ValueError(
                 f"policy_kwargs['adversary'] is set by adversary_budget (> 0 builds the adversary), got "
                 f"policy_kwargs={policy_kwargs!r}"
             )
-        super().__init__(
-            policy=policy,
-            env=env,
-            replay_buffer_class=replay_buffer_class,
-            replay_buffer_kwargs=replay_buffer_kwargs,
-            optimize_memory_usage=optimize_memory_usage,
-            policy_kwargs=policy_kwargs,
-            tensorboard_log=tensorboard_log,
-            device=device,
-            # learning_rate, buffer_size, ..., n_steps, verbose, seed, DQN's own: the checked values
-            **{name: checked[name] for name in (*_BASE_ARGUMENTS, *_DQN_ARGUMENTS)},
-            _init_setup_model=False,
-        )
-        self.__dict__.update({name: checked[name] for name in _OWN_ARGUMENTS})
         # Whether the replay buffer is chosen for the user (from n_steps and worst_fraction): chosen again after load()
         self._auto_replay_buffer = replay_buffer_class is None
         # The adversary network exists when the model is created with a budget (load() keeps the saved choice)
-        self.policy_kwargs = {**self.policy_kwargs, "adversary": self.adversary_budget > 0}
+        self.policy_kwargs["adversary"] = self.adversary_budget > 0
         if _init_setup_model:
             self._setup_model()
 
-    @staticmethod
-    def _check_arguments(args: dict[str, Any]) -> dict[str, Any]:
-        """
-        Check the hyperparameters: SB3's off-policy ones, DQN's and ours.
-
-        Called by ``__init__`` on its arguments, before the env or any network is built, and by ``_setup_model``
-        on the model's attributes (``load()`` skips ``__init__``'s checks, then applies the saved values and the
-        caller's overrides, and only then calls ``_setup_model``).
-
-        :param args: name → value of the hyperparameters listed in ``_CHECKED_ARGUMENTS``
-        :return: the values of ``_BASE_ARGUMENTS``, ``_DQN_ARGUMENTS``, ``_OWN_ARGUMENTS`` and
-            ``optimize_memory_usage`` as plain Python values
-        :raises TypeError: for a value of the wrong kind
-        :raises ValueError: for a value out of range
-        """
-        checked = check_off_policy_args(args)
-        checked["optimize_memory_usage"] = check_bool("optimize_memory_usage", args["optimize_memory_usage"])
-        dqn = dict(
-            target_update_interval=check_int("target_update_interval", args["target_update_interval"], 1),
-            exploration_fraction=check_probability("exploration_fraction", args["exploration_fraction"]),
-            exploration_initial_eps=check_probability("exploration_initial_eps", args["exploration_initial_eps"]),
-            exploration_final_eps=check_probability("exploration_final_eps", args["exploration_final_eps"]),
-            max_grad_norm=check_float("max_grad_norm", args["max_grad_norm"], 0.0, low_open=True),
-            stats_window_size=check_int("stats_window_size", args["stats_window_size"], 1),
-        )
-        loss_alpha = args["loss_alpha"]
-        # α = −inf is the limit of Barron's family (Welsch): allowed; NaN and non-numbers are not. α > 2 grows faster
-        # than ½·(x/c)² (α = +inf as exp(½(x/c)²), which overflows float32 from |x/c| ≈ 13): not a robust TD loss
-        if not (isinstance(loss_alpha, (float, np.floating)) and np.isinf(loss_alpha)):
-            loss_alpha = check_float("loss_alpha", loss_alpha)
-        if loss_alpha > 2.0:
-            raise ValueError(
-                f"loss_alpha must be in [-inf, 2] (above 2 Barron's loss grows faster than L2 and overflows float32 on "
-                f"large TD errors), got {args['loss_alpha']!r}"
-            )
-        worst_fraction, worst_fraction_episodes = check_worst_fraction(args["worst_fraction"], args["worst_fraction_episodes"])
-        own = dict(
-            loss_alpha=float(loss_alpha),
-            loss_scale=check_float("loss_scale", args["loss_scale"], *LOSS_SCALE_RANGE),
-            adversary_budget=check_float("adversary_budget", args["adversary_budget"], 0.0, ADVERSARY_BUDGET_MAX),
-            attenuation=check_float("attenuation", args["attenuation"], 0.0, ATTENUATION_MAX),
-            adversary_temperature=check_float("adversary_temperature", args["adversary_temperature"], *TEMPERATURE_RANGE),
-            protagonist_steps=check_int("protagonist_steps", args["protagonist_steps"], 1),
-            adversary_steps=check_int("adversary_steps", args["adversary_steps"], 1),
-            adversary_learning_rate=args["adversary_learning_rate"],
-            worst_fraction=worst_fraction,
-            worst_fraction_episodes=worst_fraction_episodes,
-            worst_fraction_start=check_int("worst_fraction_start", args["worst_fraction_start"], 0),
-        )
-        policy_kwargs = args["policy_kwargs"] or {}
-        if "dueling" in policy_kwargs:
-            check_bool("policy_kwargs['dueling']", policy_kwargs["dueling"])
-        if policy_kwargs.get("adversary_net_arch") is not None:
-            check_int_sequence("policy_kwargs['adversary_net_arch']", policy_kwargs["adversary_net_arch"], 1, min_length=0)
-        if own["adversary_learning_rate"] is not None:
-            own["adversary_learning_rate"] = check_learning_rate("adversary_learning_rate", own["adversary_learning_rate"])
-        if worst_fraction < 1.0 and checked.get("n_steps", 1) > 1:
+    def _check_hyperparameter_relations(self) -> None:
+        if self.worst_fraction < 1.0 and self.n_steps > 1:
             raise ValueError(
                 f"worst_fraction < 1 stages whole episodes in its own buffer, which has no n-step returns: use "
-                f"n_steps=1, got n_steps={checked['n_steps']} with worst_fraction={worst_fraction}"
+                f"n_steps=1, got n_steps={self.n_steps} with worst_fraction={self.worst_fraction}"
             )
-        return {**checked, **dqn, **own}
 
     def _setup_model(self) -> None:
-        # Again after load() (which skips __init__): the saved values and the caller's overrides.
-        # SB3 keeps stats_window_size as _stats_window_size (a load() override sets the public name).
-        # A model saved before an argument existed takes the argument's default
-        defaults = {name: parameter.default for name, parameter in inspect.signature(RobustDQN.__init__).parameters.items()}
-        current = {name: getattr(self, name, defaults.get(name)) for name in _CHECKED_ARGUMENTS}
-        current["stats_window_size"] = self.__dict__.pop("stats_window_size", self._stats_window_size)
-        checked = self._check_arguments(current)
-        self._stats_window_size = checked.pop("stats_window_size")
-        self.__dict__.update(checked)
+        # Again after load() (which skips __init__): the saved values and the caller's overrides
+        self._check_hyperparameters()
         if self.adversary_budget > 0 and not self.policy_kwargs.get("adversary", False):
             raise ValueError(
                 f"adversary_budget={self.adversary_budget} needs the adversary network, which this model was built "
@@ -409,7 +375,8 @@ class RobustDQN(
         self.policy.set_training_mode(False)
         with th.no_grad():
             obs_tensor, vectorized = self.policy.obs_to_tensor(observation)
-            perturbed = obs_tensor + self.perturbation(obs_tensor)  # type: ignore[operator]
+            obs_tensor = cast(th.Tensor, obs_tensor)  # the adversary needs Box observations (Dict ones are refused)
+            perturbed = obs_tensor + self.perturbation(obs_tensor)
         perturbed_np = perturbed.cpu().numpy()
         return perturbed_np if vectorized else perturbed_np[0]
 
@@ -431,7 +398,7 @@ class RobustDQN(
             action = np.array([self.action_space.sample() for _ in range(n_envs)])
         else:
             with th.no_grad():  # rollouts run in evaluation mode (collect_rollouts sets it)
-                obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)
+                obs_tensor = cast(th.Tensor, self.policy.obs_to_tensor(self._last_obs)[0])  # Box observations
                 # argmax_a Q(s + w(s), a), shape (n_envs,)
                 action = self.q_net._predict(obs_tensor + self.perturbation(obs_tensor)).cpu().numpy().reshape(-1)
         return action, action

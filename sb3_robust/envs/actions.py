@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 
-def check_action(space: spaces.Box | spaces.Discrete, action: Any, name: str = "action") -> np.ndarray | int:
+def check_action(space: spaces.Space[Any], action: Any, name: str = "action") -> np.ndarray | int:
     """
     One action of ``space``, checked: its type, its shape and (``Box``) its finiteness or (``Discrete``) its range.
 
@@ -19,7 +19,7 @@ def check_action(space: spaces.Box | spaces.Discrete, action: Any, name: str = "
     (the environment clips, as SB3 does before stepping). A ``Discrete`` action must be an integer (Python or
     numpy, or a 0-d integer array) in ``[start, start + n)``. Booleans are not actions, in either space.
 
-    :param space: The action space
+    :param space: The action space, a ``Box`` or a ``Discrete``
     :param action: The action given
     :param name: The name used in the messages
     :return: The ``Box`` action as a float64 array of ``space.shape``, or the ``Discrete`` action as an ``int``

@@ -11,7 +11,7 @@ at every step at random places in other planar navigation environments.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -53,14 +53,15 @@ class Barrier:
     fixed ``center`` it always appears there; without one, :meth:`try_appear` takes the centre from a ``place``
     function (a random draw), which may decline (return None): then no barrier appears on that draw.
 
-    :param half_size: Half-widths ``(hx, hy)`` of the rectangle, numbers in ``(0, MAX_EXTENT]`` (1e6)
+    :param half_size: Half-widths ``(hx, hy)`` of the rectangle (one number for a square), numbers in
+        ``(0, MAX_EXTENT]`` (1e6)
     :param center: Fixed centre ``(cx, cy)``, or None to place the barrier anew each time it appears; coordinates
         in ``[-MAX_EXTENT, MAX_EXTENT]``
     :raises TypeError: If ``half_size`` or ``center`` is not a pair of real numbers
     :raises ValueError: If they do not have two entries, or a number is out of its bounds, NaN or infinite
     """
 
-    def __init__(self, half_size: Sequence[float], center: Sequence[float] | None = None) -> None:
+    def __init__(self, half_size: float | Sequence[float], center: Sequence[float] | None = None) -> None:
         self.center: np.ndarray | None = None
         self.present = False
         self.place(half_size, center)
@@ -129,13 +130,13 @@ class Barrier:
         self.present = True
         return True
 
-    def place(self, half_size: Sequence[float], center: Sequence[float] | None = None) -> None:
+    def place(self, half_size: float | Sequence[float], center: Sequence[float] | None = None) -> None:
         """
         Change the rectangle: its half-widths and its fixed centre (None: placed anew at each appearance).
 
         A present barrier stays present, at the new fixed centre if there is one.
 
-        :param half_size: Half-widths ``(hx, hy)``, numbers in ``(0, MAX_EXTENT]``
+        :param half_size: Half-widths ``(hx, hy)`` (one number for a square), numbers in ``(0, MAX_EXTENT]``
         :param center: Fixed centre ``(cx, cy)`` (coordinates in ``[-MAX_EXTENT, MAX_EXTENT]``), or None
         :raises TypeError: If ``half_size`` or ``center`` is not a pair of real numbers
         :raises ValueError: If they do not have two entries, or a number is out of its bounds, NaN or infinite
@@ -348,12 +349,12 @@ class RandomBarrierEnv(gym.Env[np.ndarray, np.ndarray | int]):
     @property
     def barrier_low(self) -> np.ndarray:
         """Lower-left corner ``(0.15 L, 0.45 L)`` of the red wall's closed rectangle."""
-        return self._barrier.low
+        return cast(np.ndarray, self._barrier.low)  # the red wall has a fixed centre: never None
 
     @property
     def barrier_high(self) -> np.ndarray:
         """Upper-right corner ``(0.85 L, 0.55 L)`` of the red wall's closed rectangle."""
-        return self._barrier.high
+        return cast(np.ndarray, self._barrier.high)  # the red wall has a fixed centre: never None
 
     @property
     def barrier_present(self) -> bool:

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from typing import Any, SupportsFloat
+from typing import Any, SupportsFloat, cast
 
 import gymnasium as gym
 import numpy as np
@@ -107,7 +107,8 @@ class ActionPerturbationWrapper(gym.ActionWrapper, gym.utils.RecordConstructorAr
         if isinstance(space, spaces.Discrete):
             random_action: Any = space.start + int(self._rng.integers(space.n))
         else:
-            random_action = self._rng.uniform(space.low, space.high).astype(space.dtype)
+            box = cast(spaces.Box, space)  # __init__ accepts Box and Discrete spaces only
+            random_action = np.asarray(self._rng.uniform(box.low, box.high), dtype=box.dtype)
         if self.mode == "noisy":
             self._perturbed = self.p > 0.0
             mixed = (1.0 - self.p) * checked + self.p * random_action  # (1 - p) a + p u, shape space.shape

@@ -294,7 +294,8 @@ class ParameterRandomizationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs
         if bounds is None:
             return
         current = np.array(field.current(), dtype=np.float64)  # with the factors of the wrappers already there
-        for extreme in (factor,) if factor is not None else factor_range:
+        extremes = (factor,) if factor is not None else tuple(factor_range or ())
+        for extreme in extremes:
             value = (
                 current * extreme
                 if field.scalar

@@ -214,7 +214,8 @@ class RandomBarrierWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     @property
     def barrier_center(self) -> np.ndarray | None:
         """Centre of the present barrier (a copy), None while it is absent."""
-        return None if not self._barrier.present else self._barrier.center.copy()
+        center = self._barrier.center
+        return None if not self._barrier.present or center is None else center.copy()
 
     @property
     def position(self) -> np.ndarray:

@@ -14,7 +14,11 @@ Examples::
     sb3-robust robustness --env Hopper-v5 --model ar_ddpg=logs/ar_ddpg/Hopper-v5_1 --model td3=td3_hopper.zip \\
         --param body_mass=0.5:2:7 --obs-attack random,pgd --eps 0.01,0.05
 
-Nothing heavy (torch, SB3, rl_zoo3) is imported before a command runs: ``sb3-robust --help`` answers at once.
+Nothing heavy (torch, SB3, rl_zoo3, optuna, mujoco) is imported before a command runs: ``sb3-robust --help`` and
+each command's ``--help`` answer at once (the zoo commands' help is built from a record of rl_zoo3's options,
+:mod:`sb3_robust.zoo.zoo_options`). ``train`` imports neither optuna's storages nor :mod:`sb3_robust.zoo.tuning`
+(rl_zoo3's ``ExperimentManager`` imports optuna itself). Every command uses one torch thread unless
+``--num-threads`` says otherwise (:data:`~sb3_robust.zoo.parsers.NUM_THREADS_HELP` says why).
 """
 
 from __future__ import annotations
@@ -26,7 +30,9 @@ import types
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
+
+from sb3_robust.zoo.parsers import DEFAULT_NUM_THREADS, NUM_THREADS_HELP, DefaultsHelpFormatter, OneLineParser
 
 PROG = "sb3-robust"
 
@@ -62,22 +68,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-class _DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """argparse's ``ArgumentDefaultsHelpFormatter``, without ``(default: None)`` and on required options."""
-
-    def _get_help_string(self, action: argparse.Action) -> str | None:
-        if action.required or action.default is None:
-            return action.help
-        return super()._get_help_string(action)
-
-
 def _main_parser() -> argparse.ArgumentParser:
     """The top-level parser: it lists the commands, one line each (each command parses its own arguments)."""
     from sb3_robust import __version__
 
     width = max(map(len, COMMANDS)) + 2
     commands = "\n".join(f"  {name:<{width}}{summary}" for name, (summary, _) in COMMANDS.items())
-    parser = _OneLineParser(
+    parser = OneLineParser(
         prog=PROG,
         usage="%(prog)s [-h] [--version] COMMAND [ARGS ...]",
         description="Robust RL algorithms for Stable-Baselines3, trained, tuned and evaluated through the RL Zoo.",
@@ -90,18 +87,6 @@ def _main_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose errors are one line (``PROG: error: MESSAGE (see PROG --help)``)."""
-
-    def error(self, message: str) -> NoReturn:  # type: ignore[override]
-        """
-        Print the error on one line and exit with status 2.
-
-        :param message: argparse's message
-        """
-        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
-
-
 def _tune_options(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     """
     Split off the ``tune`` options that rl_zoo3 does not have.
@@ -109,7 +94,7 @@ def _tune_options(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     :param argv: the ``tune`` arguments
     :return: our options, and the rest for rl_zoo3
     """
-    parser = _OneLineParser(prog=f"{PROG} tune", add_help=False, allow_abbrev=False)
+    parser = OneLineParser(prog=f"{PROG} tune", add_help=False, allow_abbrev=False)
     parser.add_argument("--n-workers", type=int, default=1)
     parser.add_argument("--worker-index", type=int, default=None)
     parser.add_argument("--heartbeat-interval", type=int, default=60)
@@ -126,7 +111,7 @@ def _train_options(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     :param argv: the ``train`` arguments
     :return: our options, and the rest for rl_zoo3
     """
-    parser = _OneLineParser(prog=f"{PROG} train", add_help=False, allow_abbrev=False)
+    parser = OneLineParser(prog=f"{PROG} train", add_help=False, allow_abbrev=False)
     parser.add_argument("--resume", default=None)
     parser.add_argument("--keep-checkpoints", type=int, default=2)
     parser.add_argument("--no-divergence-guard", action="store_true")
@@ -351,6 +336,43 @@ def _with_default_config(argv: list[str]) -> list[str]:
     return argv
 
 
+class _ZooParser(OneLineParser):
+    """The parser of a zoo command: rl_zoo3's ``--num-threads`` gets our default (one thread) and help."""
+
+    def add_argument(self, *args: Any, **kwargs: Any) -> argparse.Action:
+        """
+        ``ArgumentParser.add_argument``; rl_zoo3's ``--num-threads`` (default -1: torch's) defaults to one thread.
+
+        :param args: the flags
+        :param kwargs: the settings
+        :return: the action
+        """
+        if "--num-threads" in args:
+            # rl_zoo3's train()/enjoy() call th.set_num_threads(args.num_threads) when it is > 0 (rl_zoo3 2.9.2)
+            kwargs.update(default=DEFAULT_NUM_THREADS, help=NUM_THREADS_HELP)
+        return super().add_argument(*args, **kwargs)
+
+
+def _zoo_parser(command: str, *args: Any, **kwargs: Any) -> argparse.ArgumentParser:
+    """
+    The parser of the zoo command ``command``: prog ``sb3-robust COMMAND``, our description, the defaults shown
+    in ``--help``, one torch thread by default, and our own options in a group of their own.
+
+    :param command: the ``sb3-robust`` command, a key of :data:`COMMANDS`
+    :param args: ``ArgumentParser``'s arguments
+    :param kwargs: ``ArgumentParser``'s keyword arguments
+    :return: the parser (rl_zoo3 adds its options to it)
+    """
+    kwargs.setdefault("prog", f"{PROG} {command}")
+    kwargs.setdefault("description", COMMANDS[command][1])
+    kwargs.setdefault("formatter_class", DefaultsHelpFormatter)
+    parser = _ZooParser(*args, **kwargs)
+    group = parser.add_argument_group(f"{PROG} options")
+    for flags, settings in _OWN_OPTIONS.get(command, []):
+        group.add_argument(*flags, **settings)
+    return parser
+
+
 @contextmanager
 def _our_parser(module: types.ModuleType, command: str) -> Iterator[None]:
     """
@@ -368,21 +390,15 @@ def _our_parser(module: types.ModuleType, command: str) -> Iterator[None]:
     """
 
     def argument_parser(*args: Any, **kwargs: Any) -> argparse.ArgumentParser:
-        kwargs.setdefault("prog", f"{PROG} {command}")
-        kwargs.setdefault("description", COMMANDS[command][1])
-        kwargs.setdefault("formatter_class", _DefaultsHelpFormatter)
-        parser = _OneLineParser(*args, **kwargs)
-        group = parser.add_argument_group(f"{PROG} options")
-        for flags, settings in _OWN_OPTIONS.get(command, []):
-            group.add_argument(*flags, **settings)
-        return parser
+        return _zoo_parser(command, *args, **kwargs)
 
-    original = module.argparse
-    module.argparse = types.SimpleNamespace(**{**vars(argparse), "ArgumentParser": argument_parser})
+    namespace = vars(module)
+    original = namespace["argparse"]
+    namespace["argparse"] = types.SimpleNamespace(**{**vars(argparse), "ArgumentParser": argument_parser})
     try:
         yield
     finally:
-        module.argparse = original
+        namespace["argparse"] = original
 
 
 def _run_zoo(script: str, argv: list[str], command: str | None = None) -> None:
@@ -393,13 +409,15 @@ def _run_zoo(script: str, argv: list[str], command: str | None = None) -> None:
     :param argv: its arguments
     :param command: the ``sb3-robust`` command that runs it, for the help and the error messages (default: ``script``)
     """
+    command = command or script
+    if _asks_help(argv):
+        _recorded_help(script, argv, command)  # exits with the help where the record fits the installed rl_zoo3
     from sb3_robust.zoo import register_zoo
 
     register_zoo()
     import rl_zoo3.enjoy
     import rl_zoo3.train
 
-    command = command or script
     module = {"train": rl_zoo3.train, "enjoy": rl_zoo3.enjoy}[script]
     function = {"train": rl_zoo3.train.train, "enjoy": rl_zoo3.enjoy.enjoy}[script]
     saved_argv = sys.argv
@@ -407,6 +425,35 @@ def _run_zoo(script: str, argv: list[str], command: str | None = None) -> None:
     try:
         with _our_parser(module, command):
             function()
+    finally:
+        sys.argv = saved_argv
+
+
+def _asks_help(argv: list[str]) -> bool:
+    """Whether the arguments ask for the help (``-h`` or ``--help``)."""
+    return "-h" in argv or "--help" in argv
+
+
+def _recorded_help(script: str, argv: list[str], command: str) -> None:
+    """
+    Print the help of a zoo command from the record of rl_zoo3's options (:mod:`sb3_robust.zoo.zoo_options`),
+    without importing rl_zoo3, and exit; return (to rl_zoo3's own parser) where the record does not fit the
+    installed rl_zoo3 or the arguments do not ask for the help after all.
+
+    :param script: ``"train"`` or ``"enjoy"``
+    :param argv: its arguments (``-h`` or ``--help`` among them)
+    :param command: the ``sb3-robust`` command
+    """
+    from sb3_robust.zoo import zoo_options
+
+    if not zoo_options.record_available():
+        return
+    parser = _zoo_parser(command)
+    zoo_options.add_recorded_options(parser, script)
+    saved_argv = sys.argv
+    sys.argv = [f"{PROG} {command}", *argv]
+    try:
+        parser.parse_args(argv)  # --help prints and exits here; a bad value exits with rl_zoo3's own message
     finally:
         sys.argv = saved_argv
 
@@ -460,6 +507,9 @@ def _train(argv: list[str]) -> None:
 
     :param argv: the arguments
     """
+    if _asks_help(argv):
+        _run_zoo("train", argv)  # before anything heavy is imported
+        return
     from sb3_robust.zoo import UsageError
     from sb3_robust.zoo.experiment import RunOptions, run_options
 
@@ -497,6 +547,9 @@ def _tune(argv: list[str]) -> None:
 
     :param argv: the arguments
     """
+    if _asks_help(argv):
+        _run_zoo("train", argv, command="tune")  # before anything heavy is imported
+        return
     from dataclasses import replace
 
     from sb3_robust.zoo.experiment import RunOptions, run_options
@@ -545,7 +598,7 @@ def _other(command: str, argv: list[str]) -> None:
     :param argv: its arguments
     """
     if command == "enjoy":
-        _run_zoo("enjoy", argv if "-h" in argv or "--help" in argv else _enjoy_argv(argv))
+        _run_zoo("enjoy", argv if _asks_help(argv) else _enjoy_argv(argv))
     else:
         robustness(argv)
 

@@ -18,11 +18,10 @@ import shutil
 import sys
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import optuna
 import rl_zoo3
 from packaging.version import Version
 from rl_zoo3.callbacks import SaveVecNormalizeCallback
@@ -35,19 +34,11 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from sb3_robust.common.callbacks import DivergenceError, DivergenceGuard
 from sb3_robust.common.checkpoints import STATE_FILE, ResumableCheckpoint, check_checkpoint, read_checkpoint_state
 from sb3_robust.common.files import atomic_save
-from sb3_robust.zoo.tuning import (
-    DIVERGED_ATTR,
-    TuningOptions,
-    UsageError,
-    completed_trial,
-    load_existing_study,
-    make_storage,
-    mask_url,
-    n_finished,
-    run_study,
-    safe_name,
-    worker_seed,
-)
+from sb3_robust.zoo import UsageError
+from sb3_robust.zoo.options import RunOptions
+
+if TYPE_CHECKING:
+    import optuna
 
 #: A warm-up that the budget would not pass is scaled to this fraction of the budget
 WARM_UP_FRACTION = 0.1
@@ -101,7 +92,8 @@ def _set_divergence_guard(model: BaseAlgorithm, on: bool) -> None:
     :param on: the setting
     """
     if type(model).__module__.startswith("sb3_robust.") or hasattr(model, "divergence_guard"):
-        model.divergence_guard = on
+        guarded: Any = model  # DivergenceGuardMixin's attribute, not BaseAlgorithm's
+        guarded.divergence_guard = on
 
 
 class _TrialId(int):
@@ -109,23 +101,6 @@ class _TrialId(int):
 
     def __bool__(self) -> bool:
         return True
-
-
-@dataclass
-class RunOptions:
-    """
-    The options of an ``sb3-robust`` run that rl_zoo3's parser does not have (the CLI sets them, see
-    :func:`run_options`).
-
-    :param tuning: the tuning options (``--n-workers``, heartbeats, retries)
-    :param divergence_guard: add :class:`~sb3_robust.common.callbacks.DivergenceGuard` to training and to every
-        trial (``--no-divergence-guard`` turns it off)
-    :param keep_checkpoints: how many ``--save-freq`` checkpoints to keep
-    """
-
-    tuning: TuningOptions = field(default_factory=TuningOptions)
-    divergence_guard: bool = True
-    keep_checkpoints: int = 2
 
 
 #: the options the next :class:`RobustExperimentManager` takes (the CLI replaces them for its run)
@@ -153,7 +128,8 @@ class AtomicEvalCallback(EvalCallback):
     """
 
     def __init__(self, *args: Any, best_model_save_path: str | None = None, **kwargs: Any) -> None:
-        super().__init__(*args, best_model_save_path=None, **kwargs)
+        kwargs["best_model_save_path"] = None  # SB3 does not save it: _on_step does, atomically
+        super().__init__(*args, **kwargs)
         self.atomic_best_model_save_path = best_model_save_path
 
     def _init_callback(self) -> None:
@@ -178,7 +154,7 @@ class AtomicSaveVecNormalizeCallback(SaveVecNormalizeCallback):
             vec_normalize = self.model.get_vec_normalize_env()
             if vec_normalize is not None:
                 name = f"{self.name_prefix}_{self.num_timesteps}_steps.pkl" if self.name_prefix else "vecnormalize.pkl"
-                atomic_save(vec_normalize.save, os.path.join(self.save_path, name))
+                atomic_save(lambda path: vec_normalize.save(str(path)), os.path.join(self.save_path, name))
         return True
 
 
@@ -267,9 +243,12 @@ class RobustExperimentManager(ExperimentManager):
             raise UsageError("argument -i/--trained-agent: it cannot be used with -optimize")
 
     # ----------------------------------------------------------------------------------------------- tuning
+    # The tuning methods import optuna and sb3_robust.zoo.tuning when they run: a training run imports neither.
 
     def tuning_storage(self) -> optuna.storages.BaseStorage:
         """The study's storage: ``--storage``, or the embedded journal file ``<log folder>/<algo>/optuna.log``."""
+        from sb3_robust.zoo.tuning import make_storage
+
         if getattr(self, "_storage", None) is None:
             default = Path(self.log_folder) / self.algo / "optuna.log"
             self._storage = make_storage(self.storage_given, default, self.options.tuning)
@@ -278,6 +257,8 @@ class RobustExperimentManager(ExperimentManager):
 
     def _storage_label(self) -> str:
         """The storage as messages name it."""
+        from sb3_robust.zoo.tuning import mask_url
+
         if self.storage_given is None:
             return str(Path(self.log_folder) / self.algo / "optuna.log")
         return mask_url(self.storage_given)
@@ -293,7 +274,10 @@ class RobustExperimentManager(ExperimentManager):
         :return: the parameters
         :raises UsageError: for an unknown study, a trial that does not exist or did not complete
         """
+        import optuna
         from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER
+
+        from sb3_robust.zoo.tuning import completed_trial, load_existing_study
 
         study = load_existing_study(self.tuning_storage(), study_name, self._storage_label())
         if trial_id is None:
@@ -315,6 +299,10 @@ class RobustExperimentManager(ExperimentManager):
         :param trial: the trial
         :return: the trial's last mean evaluation reward
         """
+        import optuna
+
+        from sb3_robust.zoo.tuning import DIVERGED_ATTR
+
         specified = self.specified_callbacks
         algo_class = ALGOS[self.algo]
         if self.options.divergence_guard:
@@ -344,6 +332,10 @@ class RobustExperimentManager(ExperimentManager):
         Run this worker's share of the study (until it has ``--n-trials`` finished trials), then write the report
         (unless this process is one of the workers of ``--n-workers``, whose launcher writes it).
         """
+        import optuna
+
+        from sb3_robust.zoo.tuning import n_finished, run_study, worker_seed
+
         options = self.options.tuning
         if self.tensorboard_log is not None:
             warnings.warn("Tensorboard log is deactivated when running hyperparameter optimization", stacklevel=2)
@@ -389,6 +381,8 @@ class RobustExperimentManager(ExperimentManager):
 
     def report_dir(self) -> Path:
         """Where the study's report goes: ``<log folder>/<algo>/report_<study>/``."""
+        from sb3_robust.zoo.tuning import safe_name
+
         assert self.study_name is not None
         return Path(self.log_folder) / self.algo / f"report_{safe_name(self.study_name)}"
 
@@ -399,6 +393,9 @@ class RobustExperimentManager(ExperimentManager):
         :param study: the study (default: loaded from the run's storage)
         :return: the files written
         """
+        import optuna
+
+        from sb3_robust.zoo.tuning import load_existing_study, n_finished
         from sb3_robust.zoo.tuning_report import SURPLUS_STATE, trial_counts, write_tuning_report
 
         if study is None:
@@ -468,7 +465,8 @@ class RobustExperimentManager(ExperimentManager):
         self._building_model = True
         env = self.create_envs(1, no_log=True)
         try:
-            algo(env=env, seed=None, device="cpu", _init_setup_model=False, **self._hyperparams)
+            builder: Any = algo  # our algorithms take SB3's _init_setup_model (checked above)
+            builder(env=env, seed=None, device="cpu", _init_setup_model=False, **self._hyperparams)
         finally:
             env.close()
 
@@ -616,10 +614,11 @@ class RobustExperimentManager(ExperimentManager):
         # the saved model keeps its own guard setting (not --no-divergence-guard of this run)
         saved = getattr(self, "_guard_saved", _MISSING)
         if "divergence_guard" in vars(model) or saved is not _MISSING:
+            guarded: Any = model  # DivergenceGuardMixin's attribute, not BaseAlgorithm's
             if saved is _MISSING:
-                del model.divergence_guard
+                del guarded.divergence_guard
             else:
-                model.divergence_guard = saved
+                guarded.divergence_guard = saved
         atomic_save(model.save, f"{self.save_path}/{self.env_name}", "zip")
         if hasattr(model, "save_replay_buffer") and self.save_replay_buffer:
             print("Saving replay buffer")
@@ -627,7 +626,7 @@ class RobustExperimentManager(ExperimentManager):
         if self.normalize:
             vec_normalize = model.get_vec_normalize_env()
             assert vec_normalize is not None
-            atomic_save(vec_normalize.save, os.path.join(self.params_path, "vecnormalize.pkl"))
+            atomic_save(lambda path: vec_normalize.save(str(path)), os.path.join(self.params_path, "vecnormalize.pkl"))
 
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
         """

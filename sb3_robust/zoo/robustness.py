@@ -28,8 +28,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_robust.zoo.cli import _DefaultsHelpFormatter as DefaultsHelpFormatter
-from sb3_robust.zoo.cli import _OneLineParser as OneLineParser
+from sb3_robust.zoo.parsers import DEFAULT_NUM_THREADS, NUM_THREADS_HELP, DefaultsHelpFormatter, OneLineParser, set_num_threads
 
 PROG = "sb3-robust robustness"
 DESCRIPTION = (
@@ -113,7 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--search-trials", type=int, default=30, help="trials of the worst-case search per run")
     parser.add_argument("--search-episodes", type=int, default=5, help="episodes per search trial")
     parser.add_argument("--search-sampler", choices=["auto", "cmaes", "tpe", "random"], default="auto", help="optuna sampler")
-    parser.add_argument("--n-jobs", type=int, default=1, help="worker processes playing the episodes")
+    parser.add_argument("--n-jobs", type=int, default=1, help="worker processes playing the episodes (one thread each)")
+    parser.add_argument("--num-threads", type=int, default=DEFAULT_NUM_THREADS, help=NUM_THREADS_HELP)
     parser.add_argument("--seed", type=int, default=0, help="seed of episode 0 (episode i uses seed + i)")
     parser.add_argument(
         "--out",
@@ -337,6 +337,8 @@ def robustness(argv: Sequence[str]) -> None:
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from sb3_robust.evaluation import contender_summary, evaluate_robustness, format_table, write_report
+
+    set_num_threads(args.num_threads)  # before the models load and play
 
     models: dict[str, list[Any]] = {}
     stats: dict[str, list[Any]] = {}

@@ -12,6 +12,9 @@ Storage (:func:`make_storage`):
 - ``postgresql://...`` (or another database URL): optuna's ``RDBStorage`` with its heartbeat and the same retry
   callback, for workers on several machines.
 
+The private optuna names the storages need sit behind :mod:`sb3_robust.zoo.optuna_compat`, which checks the
+installed optuna version. Only ``tune`` (``-optimize``, ``--trial-id``) imports this module: ``train`` does not.
+
 The study total (:class:`StudyTotal`): ``--n-trials`` counts the finished trials (COMPLETE and PRUNED) of the
 study, across workers and restarts; failed trials do not count, and a retried trial takes the place of the one it
 retries.
@@ -27,19 +30,25 @@ import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import optuna
-from optuna.storages import BaseStorage, JournalStorage, RDBStorage, RetryHeartbeatStaleTrialCallback
-from optuna.storages._heartbeat import BaseHeartbeat
+from optuna.storages import BaseStorage, JournalStorage, RetryHeartbeatStaleTrialCallback
 from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_robust.common.checks import check_int
 from sb3_robust.zoo import UsageError
+from sb3_robust.zoo.options import TuningOptions
+from sb3_robust.zoo.optuna_compat import (
+    OPTIMIZE_LOGGER,
+    HeartbeatStorage,
+    TrialCreationHookRDBStorage,
+    check_optuna_version,
+    trial_storage_id,
+)
 
 #: trial system attribute holding the worker's heartbeat (see :class:`JournalHeartbeatStorage`)
 HEARTBEAT_ATTR = "sb3_robust:heartbeat"
@@ -50,48 +59,6 @@ SURPLUS_ATTR = "surplus"
 DIVERGED_ATTR = "diverged"
 #: trial states that count towards the study total
 FINISHED_STATES = (TrialState.COMPLETE, TrialState.PRUNED)
-
-
-@dataclass
-class TuningOptions:
-    """
-    The ``sb3-robust tune`` options that rl_zoo3 does not have.
-
-    :param n_workers: worker processes on this machine (``--n-workers``)
-    :param worker_index: this process's index among them (set by the launcher; ``None``: not a launched worker)
-    :param heartbeat_interval: seconds between heartbeats of a running trial
-    :param grace_period: seconds without a heartbeat after which a trial is stale (default: 3 heartbeats)
-    :param max_retry: how many times a stale trial is retried
-    :param mode: ``"run"`` (tune, then report), ``"prepare"`` (create the study only: the launcher of
-        ``--n-workers``, before it starts them) or ``"report"`` (write the report only)
-    """
-
-    n_workers: int = 1
-    worker_index: int | None = None
-    heartbeat_interval: int = 60
-    grace_period: int | None = None
-    max_retry: int = 3
-    mode: str = "run"
-
-    def check(self) -> None:
-        """Check the options, raising :class:`UsageError` naming the argument."""
-        for flag, value, low in (
-            ("--n-workers", self.n_workers, 1),
-            ("--heartbeat-interval", self.heartbeat_interval, 1),
-            ("--max-retry", self.max_retry, 0),
-        ):
-            if value < low:
-                raise UsageError(f"argument {flag}: must be >= {low}, got {value}")
-        if self.grace_period is not None and self.grace_period <= self.heartbeat_interval:
-            raise UsageError(
-                f"argument --grace-period: must be longer than --heartbeat-interval ({self.heartbeat_interval} s), "
-                f"got {self.grace_period}"
-            )
-
-    @property
-    def grace(self) -> int:
-        """The grace period in seconds (given, or three heartbeat intervals)."""
-        return self.grace_period if self.grace_period is not None else 3 * self.heartbeat_interval
 
 
 def _boot_id() -> str:
@@ -174,7 +141,7 @@ class FirstHeartbeatMixin:
         return changed
 
 
-class JournalHeartbeatStorage(FirstHeartbeatMixin, JournalStorage, BaseHeartbeat):
+class JournalHeartbeatStorage(FirstHeartbeatMixin, JournalStorage, HeartbeatStorage):
     """
     Optuna's ``JournalStorage`` on a file, with a heartbeat, so that a worker killed mid-trial does not leave its
     trial RUNNING forever.
@@ -210,6 +177,7 @@ class JournalHeartbeatStorage(FirstHeartbeatMixin, JournalStorage, BaseHeartbeat
         heartbeat_stale_trial_callback: Callable[[optuna.Study, FrozenTrial], None] | None = None,
         lock_grace_period: int = 30,
     ) -> None:
+        check_optuna_version()
         check_int("heartbeat_interval", heartbeat_interval, low=1)
         if grace_period is not None:
             check_int("grace_period", grace_period, low=heartbeat_interval + 1)
@@ -230,7 +198,13 @@ class JournalHeartbeatStorage(FirstHeartbeatMixin, JournalStorage, BaseHeartbeat
 
         :param trial_id: the trial's storage id
         """
-        beat = {"host": HOST, "pid": os.getpid(), "start": self._start, "time": time.time(), "trial_id": trial_id}
+        beat: dict[str, Any] = {
+            "host": HOST,
+            "pid": os.getpid(),
+            "start": self._start,
+            "time": time.time(),
+            "trial_id": trial_id,
+        }
         self.set_trial_system_attr(trial_id, HEARTBEAT_ATTR, beat)
 
     def create_new_trial(self, study_id: int, template_trial: FrozenTrial | None = None) -> int:
@@ -246,20 +220,27 @@ class JournalHeartbeatStorage(FirstHeartbeatMixin, JournalStorage, BaseHeartbeat
             self.record_heartbeat(trial_id)
         return trial_id
 
-    def _get_stale_trial_ids(self, study_id: int) -> list[int]:
+    def stale_trial_ids(self, study_id: int) -> list[int]:
+        """
+        The RUNNING trials whose worker on this host is gone, or whose last heartbeat is older than the grace period.
+
+        :param study_id: the study's storage id
+        :return: their storage ids
+        """
         now = time.time()
         stale = []
         for trial in self.get_all_trials(study_id, deepcopy=False, states=(TrialState.RUNNING,)):
             beat = trial.system_attrs.get(HEARTBEAT_ATTR)
             # A retried trial carries the heartbeat of the trial it retries until its own worker beats
-            if not isinstance(beat, dict) or beat.get("trial_id") != trial._trial_id:
+            trial_id = trial_storage_id(trial)
+            if not isinstance(beat, dict) or beat.get("trial_id") != trial_id:
                 started = trial.datetime_start.timestamp() if trial.datetime_start is not None else now
                 if now - started > self.grace_period:
-                    stale.append(trial._trial_id)
+                    stale.append(trial_id)
             else:
                 dead = beat.get("host") == HOST and not process_alive(int(beat["pid"]), beat.get("start"))
                 if dead or now - float(beat["time"]) > self.grace_period:
-                    stale.append(trial._trial_id)
+                    stale.append(trial_id)
         return stale
 
     def get_heartbeat_interval(self) -> int:
@@ -284,18 +265,20 @@ class JournalHeartbeatStorage(FirstHeartbeatMixin, JournalStorage, BaseHeartbeat
         )
 
 
-class HeartbeatRDBStorage(FirstHeartbeatMixin, RDBStorage):
+class HeartbeatRDBStorage(FirstHeartbeatMixin, TrialCreationHookRDBStorage):
     """
     Optuna's ``RDBStorage`` (PostgreSQL across machines) whose trials beat as soon as they run
     (:class:`FirstHeartbeatMixin`): ``RDBStorage`` takes a RUNNING trial with no heartbeat for alive forever.
     """
 
-    def _create_new_trial(self, study_id: int, template_trial: FrozenTrial | None = None) -> FrozenTrial:
-        # ``create_new_trial`` and optuna's ``_CachedStorage`` (which wraps every RDBStorage in a study) both call it
-        trial = super()._create_new_trial(study_id, template_trial)
+    def on_trial_created(self, trial: FrozenTrial) -> None:
+        """
+        Record the first heartbeat of a trial created RUNNING (every creation, :mod:`~sb3_robust.zoo.optuna_compat`).
+
+        :param trial: the new trial
+        """
         if trial.state == TrialState.RUNNING and self.get_heartbeat_interval() is not None:
-            self.record_heartbeat(trial._trial_id)
-        return trial
+            self.record_heartbeat(trial_storage_id(trial))
 
 
 def mask_url(url: str) -> str:
@@ -562,7 +545,7 @@ def run_study(
 
     if n_finished(study) >= total:
         return
-    logger = logging.getLogger(_OPTIMIZE_LOGGER)
+    logger = logging.getLogger(OPTIMIZE_LOGGER)
     logger.addFilter(quiet)
     try:
         with warnings.catch_warnings():
@@ -571,11 +554,6 @@ def run_study(
             study.optimize(run, n_jobs=n_jobs, callbacks=callbacks, catch=(SurplusTrial,), gc_after_trial=True)
     finally:
         logger.removeFilter(quiet)
-
-
-#: the logger of optuna's ``study.optimize`` loop (optuna/study/_optimize.py), which logs a failed trial with its
-#: traceback
-_OPTIMIZE_LOGGER = "optuna.study._optimize"
 
 
 class _SurplusLogFilter(logging.Filter):

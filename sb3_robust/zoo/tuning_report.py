@@ -128,7 +128,8 @@ def write_tuning_report(study: optuna.Study, out_dir: str | os.PathLike, train_c
     best = _best(study)
     best_entry: dict[str, Any] = {"study": study.study_name, "trials": counts}
     if best is not None:
-        best_entry.update({"number": best.number, "value": float(best.value), "params": dict(best.params)})
+        value = best.value if best.value is not None else math.nan  # a COMPLETE trial has its value
+        best_entry.update({"number": best.number, "value": float(value), "params": dict(best.params)})
     paths["best_trial_yml"] = out / "best_trial.yml"
     with atomic_path(paths["best_trial_yml"]) as tmp:
         tmp.write_text(yaml.safe_dump(best_entry, sort_keys=False))

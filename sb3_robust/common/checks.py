@@ -382,21 +382,6 @@ def check_train_freq_value(name: str, value: Any) -> int | tuple[int, str]:
 #: constructor arguments that SB3 keeps under another attribute name
 ATTRIBUTE_NAMES = {"stats_window_size": "_stats_window_size"}
 
-#: SB3's off-policy arguments (the names of :data:`OFF_POLICY_CHECKS` that every off-policy constructor takes
-#: as plain values)
-OFF_POLICY_ARGUMENTS = (
-    "learning_rate",
-    "buffer_size",
-    "learning_starts",
-    "batch_size",
-    "tau",
-    "gamma",
-    "train_freq",
-    "gradient_steps",
-    "n_steps",
-    "verbose",
-    "seed",
-)
 
 #: A check of one hyperparameter: ``check(name, value)`` returns the value to keep, converted to a plain Python type
 #: (SB3 rejects some numpy scalars), or raises a ``TypeError``/``ValueError`` whose message names ``name``
@@ -559,18 +544,6 @@ OFF_POLICY_CHECKS: dict[str, Check] = {
     "verbose": int_at_least(0),
     "seed": check_seed,
 }
-
-
-def check_off_policy_args(args: Mapping[str, Any]) -> dict[str, Any]:
-    """
-    :data:`OFF_POLICY_CHECKS` on the keys of ``args`` that it has (a missing key is not checked).
-
-    :param args: argument name → value
-    :return: the checked values with plain Python types, for the keys that were given
-    :raises TypeError: for a value of the wrong kind
-    :raises ValueError: for a value out of range
-    """
-    return {name: check(name, args[name]) for name, check in OFF_POLICY_CHECKS.items() if name in args}
 
 
 def check_output_dir(name: str, path: Any) -> Path:
@@ -798,17 +771,11 @@ class CheckedHyperparametersMixin:
         )
 
 
-#: the former name of :class:`CheckedHyperparametersMixin`
-CheckedLoadMixin = CheckedHyperparametersMixin
-
-
 __all__ = [
     "ATTRIBUTE_NAMES",
-    "OFF_POLICY_ARGUMENTS",
     "OFF_POLICY_CHECKS",
     "Check",
     "CheckedHyperparametersMixin",
-    "CheckedLoadMixin",
     "SpaceCheckMixin",
     "WarmUpWarningMixin",
     "check_action_noise",
@@ -824,7 +791,6 @@ __all__ = [
     "check_learning_rate",
     "check_load_overrides",
     "check_mapping",
-    "check_off_policy_args",
     "check_output_dir",
     "check_policy_kwargs",
     "check_probability",

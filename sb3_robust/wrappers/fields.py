@@ -74,6 +74,10 @@ class Field:
     ``plain``: a Python attribute, written with ``setattr`` (an array too: the env's original array object is never
     mutated) and restored by ``setattr`` or, for a class attribute, by deleting the instance's copy. Otherwise a
     field of a MuJoCo struct: arrays are views written in place, scalars pybind properties written with ``setattr``.
+
+    :param root: The object holding the field (``env.unwrapped``, or its ``mujoco.MjModel``)
+    :param path: The field's name, dotted for a nested one (``opt.gravity``)
+    :param plain: Whether the field is a Python attribute (rather than a field of a MuJoCo struct)
     """
 
     def __init__(self, root: Any, path: str, plain: bool) -> None:
@@ -109,7 +113,11 @@ class Field:
         self._class_level = self._plain and namespace is not None and self._attr not in namespace
 
     def write(self, factor: np.ndarray) -> None:
-        """Write ``pristine * factor`` (``factor``: one per row, broadcast over the other axes)."""
+        """
+        Write ``pristine * factor`` into the simulation.
+
+        :param factor: One factor per row, broadcast over the other axes
+        """
         holder = self._holder()
         if self.scalar:
             setattr(holder, self._attr, float(self._pristine) * float(factor[0]))
@@ -286,7 +294,12 @@ def _as_rows(name: str, rows: Any) -> list[Any]:
 
 
 class Parameters:
-    """The fields of one env (``target``: the object the shared state belongs to) and how to read and write them."""
+    """
+    The fields of one env family and how to read and write them (:func:`parameters_of` picks the family).
+
+    :param env: The env (wrapped or not)
+    :param target: The object holding the fields (``env.unwrapped`` or its MuJoCo model)
+    """
 
     plain = True  # fields are Python attributes (see Field)
     derived: tuple[str, ...] = ()  # quantities recomputed from the fields by derive()
@@ -300,7 +313,14 @@ class Parameters:
         raise NotImplementedError
 
     def field(self, name: str, path: Any) -> Field:
-        """The field ``path`` (``name``: the parameter giving it, for the message), or a ValueError naming the fields."""
+        """
+        The field ``path``.
+
+        :param name: The parameter giving it, for the message
+        :param path: The field's name
+        :return: The field
+        :raises ValueError: If the env has no such field (the message names those it has)
+        """
         path = check_str(name, path)
         if path not in self.fields():
             raise ValueError(self._unknown(name, path))
@@ -310,7 +330,14 @@ class Parameters:
         raise NotImplementedError
 
     def rows(self, name: str, field: Field, rows: Any) -> list[int]:
-        """Row indices of ``rows`` (ints, or names where the family has them), in order, each once."""
+        """
+        Row indices of ``rows``, in order, each once.
+
+        :param name: The parameter giving them, for the message
+        :param field: The field whose rows they are
+        :param rows: Row indices (ints) or, where the family has them, names
+        :return: The indices
+        """
         if field.scalar:
             raise ValueError(f"{name}: {field.path!r} is a scalar, it has no rows to select, got {rows!r}")
         resolved: list[int] = []
@@ -331,7 +358,12 @@ class Parameters:
         """Recompute the quantities the dynamics derive from the fields (after every write)."""
 
     def bounds(self, path: str) -> Bounds | None:
-        """The interval ``(low, high, low_open)`` the values of field ``path`` must stay in, or None (any value)."""
+        """
+        The interval the values of a field must stay in.
+
+        :param path: The field
+        :return: ``(low, high, low_open)``, or None (any value)
+        """
         return None
 
     def snapshot(self) -> dict[str, Any]:
@@ -339,7 +371,11 @@ class Parameters:
         return {}
 
     def restore(self, snapshot: Mapping[str, Any]) -> None:
-        """Put back the derived quantities of :meth:`snapshot`."""
+        """
+        Put back the derived quantities of :meth:`snapshot`.
+
+        :param snapshot: What :meth:`snapshot` returned
+        """
 
 
 class _MujocoParameters(Parameters):
@@ -470,7 +506,14 @@ def _public_attributes(obj: Any) -> dict[str, Any]:
 
 
 def parameters_of(env: Any, name: str = "env") -> Parameters:
-    """The parameter family of ``env``: a MuJoCo model, or the attributes of ``env.unwrapped``."""
+    """
+    The parameter family of ``env``: a MuJoCo model, or the attributes of ``env.unwrapped``.
+
+    :param env: A Gymnasium env (wrapped or not)
+    :param name: The argument's name, for the message
+    :return: Its fields
+    :raises TypeError: If ``env`` is not a Gymnasium env
+    """
     if not isinstance(env, gym.Env):
         raise TypeError(f"{name} must be a Gymnasium env, got {env!r}")
     model = getattr(env.unwrapped, "model", None)
@@ -558,19 +601,36 @@ def resolve_rows(env: gym.Env, field: str, rows: Sequence[int | str]) -> list[in
 
 
 def outside_bounds(value: Any, bounds: Bounds) -> bool:
-    """Whether some entry of ``value`` (a number or an array) leaves the interval ``bounds``."""
+    """
+    Whether some entry of ``value`` leaves the interval ``bounds``.
+
+    :param value: A number or an array
+    :param bounds: ``(low, high, low_open)``
+    :return: True if an entry is outside
+    """
     low, high, low_open = bounds
     values = np.asarray(value, dtype=np.float64)
     return bool(np.any((values <= low) if low_open else (values < low)) or np.any(values > high))
 
 
 def show_value(value: Any) -> Any:
-    """A value for a message: a Python float, or a nested list."""
+    """
+    A value for a message.
+
+    :param value: A number or an array
+    :return: A Python float, or a nested list
+    """
     values = np.asarray(value, dtype=np.float64)
     return float(values) if values.ndim == 0 else values.tolist()
 
 
 def interval_text(bounds: Bounds) -> str:
+    """
+    An interval for a message, ``[low, high]`` or ``(low, high]``.
+
+    :param bounds: ``(low, high, low_open)``
+    :return: The text
+    """
     low, high, low_open = bounds
     return f"{'(' if low_open else '['}{low:g}, {high:g}]"
 

@@ -145,12 +145,12 @@ class ParameterRandomizationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs
     Scale physical parameters of any env (MuJoCo model arrays, classic-control attributes, ...) by fixed or
     per-episode random factors.
 
-    The mechanism behind mass-shift robustness tests and EPOpt / domain randomisation (Rajeswaran et al.,
-    2017): every field in ``scales`` is scaled by a fixed factor, every field in ``scale_ranges`` by a factor
-    drawn uniformly from its range at each ``reset()`` (1.0 until the first ``reset()``). One scalar factor per
-    field (all rows and columns of e.g. ``geom_friction`` are scaled together); ``indices`` restricts a field
-    to some rows (e.g. bodies for ``body_mass``). A wrapper that would scale nothing (no field in ``scales``
-    nor in ``scale_ranges``) is an error rather than a silent identity.
+    The mechanism behind mass-shift robustness tests and EPOpt / domain randomisation (Rajeswaran et al., 2017,
+    "EPOpt: Learning Robust Neural Network Policies Using Model Ensembles"): every field in ``scales`` is scaled by
+    a fixed factor, every field in ``scale_ranges`` by a factor drawn uniformly from its range at each ``reset()``
+    (1.0 until the first ``reset()``). One scalar factor per field (all rows and columns of e.g. ``geom_friction``
+    are scaled together); ``indices`` restricts a field to some rows (e.g. bodies for ``body_mass``). A wrapper that
+    would scale nothing (no field in ``scales`` nor in ``scale_ranges``) is an error rather than a silent identity.
 
     The fields (:func:`parameter_fields` lists them for an env):
 

@@ -10,7 +10,7 @@ from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, Schedule
 
 from sb3_robust.aeap.policies import AEAPPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy
-from sb3_robust.aeap.pruning import PruningDecision, prune_actors
+from sb3_robust.aeap.pruning import PruningDecision, check_finite_observations, prune_actors
 from sb3_robust.common.checks import Check, check_int, check_probability, float_in, int_at_least, one_of, optional
 from sb3_robust.common.ensemble import ensemble_q_values, select_actors
 from sb3_robust.common.ensemble_td3 import EnsembleTD3
@@ -340,7 +340,7 @@ class AEAP(EnsembleTD3):
         :return: the decision
         :raises ValueError: for non-finite states, actions or Q values (nothing is pruned, nothing recorded)
         """
-        _check_finite_observations(observations)
+        check_finite_observations(observations)
         performance, redundancy = PRUNING_MODES[self.pruning]
         self.policy.set_training_mode(False)
         with th.no_grad():
@@ -377,24 +377,6 @@ class AEAP(EnsembleTD3):
             if pruned.any():
                 self._acting_actors[pruned] = self._draw_actors(int(pruned.sum()))
         return decision
-
-
-def _check_finite_observations(observations: PyTorchObs) -> None:
-    """
-    Refuse states with a NaN or infinite entry.
-
-    :param observations: a batch of states (a tensor, or a dict of tensors)
-    :raises ValueError: naming the first non-finite value (and the key, for dict observations)
-    """
-    items = observations.items() if isinstance(observations, dict) else [(None, observations)]
-    for key, value in items:
-        bad = ~th.isfinite(value.float())
-        if bad.any():
-            where = "observations" if key is None else f"observations[{key!r}]"
-            raise ValueError(
-                f"prune(): {where} must be finite, got {value[bad].flatten()[0].item()} in "
-                f"{int(bad.flatten(1).any(dim=1).sum())} of {len(value)} states"
-            )
 
 
 __all__ = ["AEAP", "DISTANCE_COEF_MAX", "PRESETS", "Preset"]

@@ -3,6 +3,7 @@
 from dataclasses import dataclass, field
 
 import torch as th
+from stable_baselines3.common.type_aliases import PyTorchObs
 
 
 @dataclass
@@ -92,4 +93,22 @@ def prune_actors(
     return decision
 
 
-__all__ = ["PruningDecision", "prune_actors"]
+def check_finite_observations(observations: PyTorchObs) -> None:
+    """
+    Refuse states with a NaN or infinite entry (the states of a pruning round).
+
+    :param observations: a batch of states (a tensor, or a dict of tensors)
+    :raises ValueError: naming the first non-finite value (and the key, for dict observations)
+    """
+    items = observations.items() if isinstance(observations, dict) else [(None, observations)]
+    for key, value in items:
+        bad = ~th.isfinite(value.float())
+        if bad.any():
+            where = "observations" if key is None else f"observations[{key!r}]"
+            raise ValueError(
+                f"prune(): {where} must be finite, got {value[bad].flatten()[0].item()} in "
+                f"{int(bad.flatten(1).any(dim=1).sum())} of {len(value)} states"
+            )
+
+
+__all__ = ["PruningDecision", "check_finite_observations", "prune_actors"]

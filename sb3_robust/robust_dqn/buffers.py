@@ -12,6 +12,7 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 
 from sb3_robust.common.checks import check_float, check_int
+from sb3_robust.common.utils import reselect_replay_buffer
 
 
 def check_worst_fraction(worst_fraction: Any, n_episodes: Any) -> tuple[float, int]:
@@ -185,4 +186,38 @@ class WorstFractionReplayBuffer(ReplayBuffer):
         self.staged = [[] for _ in range(self.n_envs_staged)]
 
 
-__all__ = ["WorstFractionReplayBuffer", "check_worst_fraction", "n_admitted", "worst_episodes"]
+def select_replay_buffer(model: Any) -> None:
+    """
+    The replay buffer of a RobustDQN model, chosen in its ``_setup_model`` (after ``load()`` too, so that overrides
+    of ``worst_fraction``, ``n_steps`` and ``gamma`` reach the buffer): the :class:`WorstFractionReplayBuffer` with
+    the model's ε and N when ``worst_fraction < 1``; otherwise SB3's choice (SB3 saved the class it picked, and the
+    n-step buffer's n and γ: :func:`~sb3_robust.common.utils.reselect_replay_buffer` lets it pick again).
+
+    :param model: the RobustDQN model, before ``OffPolicyAlgorithm._setup_model`` builds its buffer
+    :raises ValueError: for ``worst_fraction < 1`` with another buffer class
+    :raises TypeError: for ``worst_fraction < 1`` with Dict observations
+    """
+    reselect_replay_buffer(model)
+    buffer_class = model.replay_buffer_class
+    ours = isinstance(buffer_class, type) and issubclass(buffer_class, WorstFractionReplayBuffer)
+    if model.worst_fraction < 1.0:
+        if buffer_class not in (None, ReplayBuffer) and not ours:
+            raise ValueError(
+                f"worst_fraction={model.worst_fraction} needs the WorstFractionReplayBuffer (or a subclass), got "
+                f"replay_buffer_class={buffer_class!r}: use worst_fraction=1 with another buffer"
+            )
+        if isinstance(model.observation_space, spaces.Dict):
+            raise TypeError(
+                f"worst_fraction={model.worst_fraction} stages episodes in a buffer for Box or Discrete "
+                f"observations, got observation_space={model.observation_space}"
+            )
+        model.replay_buffer_class = buffer_class if ours else WorstFractionReplayBuffer
+        model.replay_buffer_kwargs.update(worst_fraction=model.worst_fraction, n_episodes=model.worst_fraction_episodes)
+    elif ours and buffer_class is WorstFractionReplayBuffer:
+        # worst_fraction = 1 (e.g. a load() override): every episode is admitted, with no staging
+        model.replay_buffer_class = None
+        for key in ("worst_fraction", "n_episodes"):
+            model.replay_buffer_kwargs.pop(key, None)
+
+
+__all__ = ["WorstFractionReplayBuffer", "check_worst_fraction", "n_admitted", "select_replay_buffer", "worst_episodes"]

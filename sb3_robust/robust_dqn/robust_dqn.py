@@ -22,8 +22,7 @@ from sb3_robust.common.checks import (
     optional,
 )
 from sb3_robust.common.losses import barron_loss
-from sb3_robust.common.utils import reselect_replay_buffer
-from sb3_robust.robust_dqn.buffers import WorstFractionReplayBuffer
+from sb3_robust.robust_dqn.buffers import WorstFractionReplayBuffer, select_replay_buffer
 from sb3_robust.robust_dqn.policies import (
     CnnPolicy,
     MlpPolicy,
@@ -65,8 +64,9 @@ def check_loss_alpha(name: str, value: Any) -> float:
 
 def adversary_reward(reward: th.Tensor, perturbation: th.Tensor, attenuation: float) -> th.Tensor:
     """
-    The adversary's reward in the seed's zero-sum bookkeeping: r₂ = −(r₁ + r_w), r_w = γ_H²·wᵀw, so that
-    r₁ + r₂ = −γ_H²·wᵀw (the disturber pays for the size of its disturbance; H∞ attenuation level γ_H).
+    The adversary's reward, zero-sum with the protagonist's but for the disturbance cost: r₂ = −(r₁ + r_w),
+    r_w = γ_H²·wᵀw, so that r₁ + r₂ = −γ_H²·wᵀw (the disturber pays for the size of its disturbance; H∞ attenuation
+    level γ_H).
 
     :param reward: the protagonist's reward r₁ (or its value), shape (B,) or (B, 1)
     :param perturbation: the perturbations w, shape ``(B, *obs_shape)``
@@ -290,38 +290,12 @@ class RobustDQN(RobustOffPolicyMixin, DQN):
                 f"adversary_budget={self.adversary_budget} needs the adversary network, which this model was built "
                 "without (adversary_budget=0 when it was created): train a new model with adversary_budget > 0"
             )
-        self._select_replay_buffer()
+        select_replay_buffer(self)
         super()._setup_model()
         lr = self.learning_rate if self.adversary_learning_rate is None else self.adversary_learning_rate
         self.adversary_lr_schedule = FloatSchedule(lr)
         if self.adversary is not None:
             update_learning_rate(self.adversary.optimizer, self.adversary_lr_schedule(1.0))
-
-    def _select_replay_buffer(self) -> None:
-        """``worst_fraction < 1``: the worst-fraction buffer (with ε and N); 1: SB3's choice."""
-        # SB3 saved the buffer class it picked (and the n-step buffer's n and γ): pick again from the current n_steps
-        # and gamma, so that load(path, n_steps=..., gamma=...) reaches the buffer (SB3 alone only warns)
-        reselect_replay_buffer(self)
-        buffer_class = self.replay_buffer_class
-        ours = isinstance(buffer_class, type) and issubclass(buffer_class, WorstFractionReplayBuffer)
-        if self.worst_fraction < 1.0:
-            if buffer_class not in (None, ReplayBuffer) and not ours:
-                raise ValueError(
-                    f"worst_fraction={self.worst_fraction} needs the WorstFractionReplayBuffer (or a subclass), got "
-                    f"replay_buffer_class={buffer_class!r}: use worst_fraction=1 with another buffer"
-                )
-            if isinstance(self.observation_space, spaces.Dict):
-                raise TypeError(
-                    f"worst_fraction={self.worst_fraction} stages episodes in a buffer for Box or Discrete "
-                    f"observations, got observation_space={self.observation_space}"
-                )
-            self.replay_buffer_class = buffer_class if ours else WorstFractionReplayBuffer
-            self.replay_buffer_kwargs.update(worst_fraction=self.worst_fraction, n_episodes=self.worst_fraction_episodes)
-        elif ours and buffer_class is WorstFractionReplayBuffer:
-            # worst_fraction = 1 (e.g. a load() override): every episode is admitted, with no staging
-            self.replay_buffer_class = None
-            for key in ("worst_fraction", "n_episodes"):
-                self.replay_buffer_kwargs.pop(key, None)
 
     def _create_aliases(self) -> None:
         super()._create_aliases()

@@ -10,7 +10,7 @@ STAMP := $(VENV)/.sb3_robust-installed
 #   make install TORCH_SPEC="torch --index-url https://download.pytorch.org/whl/cpu"
 TORCH_SPEC ?= torch==2.13.0
 
-.PHONY: install demo test test-all lint format docs benchmarks clean
+.PHONY: install demo test test-crash test-all lint format docs benchmarks clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -25,12 +25,17 @@ install: $(STAMP)
 demo: install
 	$(PY) -m sb3_robust.demo --out demo_output
 
-# The test suite (what CI runs); `make test-all` adds the slow learning tests
+# The test suite. `make test-crash` runs the tests that kill processes mid-save or mid-trial and the PostgreSQL
+# tuning tests (CI runs both targets); `make test-all` runs everything, the slow learning tests included.
+PYTEST := $(PY) -m pytest -n 2 --durations=15
 test: install
-	$(PY) -m pytest -n 2 -m "not slow" tests
+	$(PYTEST) -m "not slow and not crash" tests
+
+test-crash: install
+	$(PYTEST) -m crash tests
 
 test-all: install
-	$(PY) -m pytest -n 2 tests
+	$(PYTEST) tests
 
 lint: install
 	$(VENV)/bin/ruff check sb3_robust tests benchmarks

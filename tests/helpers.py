@@ -1,8 +1,12 @@
-"""Helpers shared by the tests: fixed replay batches, state_dict comparisons, running the console script."""
+"""Helpers shared by the tests: fixed replay batches, state_dict comparisons, running the CLI (a new process or this one)."""
 
+import contextlib
+import io
 import os
 import subprocess
 import sys
+import traceback
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -88,6 +92,50 @@ def run_cli(args: list[str], cwd: Path, timeout: float = TIMEOUT) -> subprocess.
     """Run ``sb3-robust ARGS`` in ``cwd`` (one thread, the Agg backend) and return the finished process."""
     env = dict(os.environ, MPLBACKEND="Agg", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     return subprocess.run([*_cli(), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def run_cli_here(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    """
+    Run ``sb3-robust ARGS`` in this process, in ``cwd``, and return what :func:`run_cli` would: the exit status
+    (``SystemExit``'s code; 1 and the traceback on stderr for an uncaught exception, as the console script does),
+    stdout, and stderr with the warnings the run issued (Python's default filters: each shown once, deprecations
+    hidden). The working directory, the run options the CLI sets and torch's thread count are restored afterwards.
+
+    For every test of a command but one end-to-end run of each (:func:`run_cli`): a new interpreter costs more than
+    most of these runs.
+
+    :param args: the arguments after ``sb3-robust``
+    :param cwd: the working directory of the run
+    :return: the finished run
+    """
+    from sb3_robust.zoo import cli, experiment
+
+    out, err = io.StringIO(), io.StringIO()
+    saved = (os.getcwd(), experiment.RUN_OPTIONS, th.get_num_threads())
+    code = 0
+    try:
+        os.chdir(cwd)
+        with warnings.catch_warnings(record=True) as issued, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            warnings.simplefilter("default")
+            for category in (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning):
+                warnings.simplefilter("ignore", category)
+            try:
+                cli.main(args)
+            except SystemExit as exit_info:
+                if exit_info.code is None or isinstance(exit_info.code, int):
+                    code = exit_info.code or 0
+                else:
+                    print(exit_info.code, file=sys.stderr)
+                    code = 1
+            except Exception:
+                traceback.print_exc()
+                code = 1
+    finally:
+        os.chdir(saved[0])
+        experiment.run_options(saved[1])
+        th.set_num_threads(saved[2])
+    shown = "".join(warnings.formatwarning(w.message, w.category, w.filename, w.lineno) for w in issued)
+    return subprocess.CompletedProcess([*_cli(), *args], code, out.getvalue(), shown + err.getvalue())
 
 
 def explain(result: subprocess.CompletedProcess) -> str:

@@ -4,7 +4,8 @@ Atomic ``save`` and ``save_replay_buffer`` of every sb3_robust algorithm (``sb3_
 SB3 writes ``model.save()`` and ``save_replay_buffer()`` in place: a kill or an exception during a save destroys the
 previous file. Our algorithms write a temporary file beside the target and ``os.replace`` it. The kill tests SIGKILL a
 process that saves in a loop, at seeded random moments, and check that the file always loads; the same harness run on
-plain SB3 (the negative control) shows that the kills do land mid-write.
+plain SB3 (the negative control) shows that the kills do land mid-write. They are marked ``crash`` (``make
+test-crash`` and CI run them, ``make test`` does not); the exceptions raised mid-save are tested by ``make test``.
 """
 
 import copy
@@ -182,6 +183,7 @@ def _model_checker(algo: type[BaseAlgorithm], models: Sequence[BaseAlgorithm]) -
     return check
 
 
+@pytest.mark.crash
 @pytest.mark.parametrize("atomic", [True, False], ids=["sb3_robust", "plain_sb3"])
 def test_kill_during_save(atomic: bool, tmp_path) -> None:
     """
@@ -202,6 +204,7 @@ def test_kill_during_save(atomic: bool, tmp_path) -> None:
     assert path.exists()
 
 
+@pytest.mark.crash
 @pytest.mark.parametrize("atomic", [True, False], ids=["sb3_robust", "plain_sb3"])
 def test_kill_during_save_replay_buffer(atomic: bool, tmp_path) -> None:
     """The same for ``save_replay_buffer``: the file always loads with ``load_replay_buffer``, as one of the buffers."""

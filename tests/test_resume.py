@@ -1,7 +1,8 @@
 """
 Resumable training: ``--save-freq`` checkpoints (model, replay buffer, VecNormalize statistics, counters) written
 atomically, a SIGKILLed run resumed with ``--resume`` (same step counter and buffer, no second warm-up), and the
-zoo's saves made atomic.
+zoo's saves made atomic. The kill test is marked ``crash`` (``make test-crash`` and CI run it, ``make test`` does
+not).
 """
 
 import argparse
@@ -56,6 +57,7 @@ def _monitor_rows(run: Path) -> list[list[str]]:
         return list(csv.reader(handle))[2:]  # past the JSON header line and the column names
 
 
+@pytest.mark.crash
 def test_killed_run_resumes_from_its_checkpoint(tmp_path):
     """SIGKILL a ``--save-freq`` run, resume it with ``--resume``: the step counter, the gradient steps and the
     replay buffer continue from the checkpoint, with no second warm-up, in the same run folder."""
@@ -250,20 +252,20 @@ def test_best_model_is_saved_atomically(tmp_path, monkeypatch):
 
 def test_cli_train_stops_on_divergence(tmp_path):
     """``sb3-robust train`` with an exploding learning rate: one line naming the loss, status 1, no model saved."""
-    from helpers import run_cli
+    from helpers import run_cli_here
 
     argv = [
         "train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "400", "--eval-freq", "-1", "-f", "logs",
         "--seed", "0", "-params", "policy_kwargs:dict(net_arch=[16])", "learning_starts:100", "learning_rate:1e10",
     ]  # fmt: skip
-    result = run_cli(argv, tmp_path)
+    result = run_cli_here(argv, tmp_path)
     assert result.returncode == 1, explain(result)
     last = result.stderr.strip().splitlines()[-1]
     assert last.startswith("sb3-robust train: stopped, the run diverged: train/"), explain(result)
     assert "became" in last and "learning rate" in last, last
     assert not (tmp_path / "logs" / "ar_ddpg" / "Pendulum-v1_1" / "Pendulum-v1.zip").exists()
     # without the guard it trains on to the end, on NaN weights
-    result = run_cli([*argv, "--no-divergence-guard"], tmp_path)
+    result = run_cli_here([*argv, "--no-divergence-guard"], tmp_path)
     assert result.returncode == 0, explain(result)
     from sb3_robust import ActionRobustDDPG
 

@@ -4,7 +4,8 @@ server, the study total, per-worker seeds, the report, and one-line errors for b
 
 The PostgreSQL tests need a server on 127.0.0.1 (``.ci/postgres.sh`` starts one; ``SB3_ROBUST_POSTGRES_URL``
 names it). They skip when none can be reached, unless ``SB3_ROBUST_REQUIRE_POSTGRES=1`` (set by ``.ci/run``),
-where they fail instead.
+where they fail instead. They and the tests that kill workers are marked ``crash``: ``make test-crash`` (and CI)
+runs them, ``make test`` does not.
 """
 
 import os
@@ -117,6 +118,7 @@ def _study(storage: optuna.storages.BaseStorage, name: str) -> optuna.Study:
     return optuna.load_study(study_name=name, storage=storage)
 
 
+@pytest.mark.crash
 def test_journal_kill_one_of_two_workers(tmp_path):
     """Embedded storage: a surviving worker fails the dead worker's trial at once and retries it."""
     journal = str(tmp_path / "study.log")
@@ -130,6 +132,7 @@ def test_journal_kill_one_of_two_workers(tmp_path):
     _check_after_kill(study, 6, killed, a.pid)
 
 
+@pytest.mark.crash
 def test_journal_restart_after_the_only_worker_is_killed(tmp_path):
     """Embedded storage: the worker restarted (the same command) recognises its dead predecessor's trial."""
     journal = str(tmp_path / "study.log")
@@ -143,6 +146,7 @@ def test_journal_restart_after_the_only_worker_is_killed(tmp_path):
     _check_after_kill(study, 3, killed, a.pid)
 
 
+@pytest.mark.crash
 def test_postgres_kill_one_of_two_workers(tmp_path, postgres_url):
     """PostgreSQL: the heartbeat goes stale, a surviving worker fails the trial, and it is retried."""
     name = f"kill-{uuid.uuid4().hex[:8]}"
@@ -160,6 +164,7 @@ def test_postgres_kill_one_of_two_workers(tmp_path, postgres_url):
         optuna.delete_study(study_name=name, storage=postgres_url)
 
 
+@pytest.mark.crash
 def test_postgres_storage_has_a_heartbeat_and_retries(postgres_url):
     storage = make_storage(postgres_url, "unused.log", TuningOptions(heartbeat_interval=2, grace_period=7))
     assert isinstance(storage, HeartbeatRDBStorage) and isinstance(storage, optuna.storages.RDBStorage)
@@ -216,6 +221,7 @@ def _die_after_ask(storage: str, study: optuna.Study, queued: bool) -> tuple[Fro
     return trial, int(done.stdout)
 
 
+@pytest.mark.crash
 @pytest.mark.parametrize("queued", [False, True], ids=["new", "queued retry"])
 def test_a_trial_beats_before_its_objective_runs(tmp_path, queued):
     """A worker killed right after it takes a trial (before optuna's heartbeat thread beats) leaves a trial that
@@ -233,6 +239,7 @@ def test_a_trial_beats_before_its_objective_runs(tmp_path, queued):
     assert [HEARTBEAT_ATTR in t.system_attrs for t in study.trials[-2:]] == [False, False]
 
 
+@pytest.mark.crash
 @pytest.mark.parametrize("queued", [False, True], ids=["new", "queued retry"])
 def test_a_postgres_trial_beats_before_its_objective_runs(postgres_url, queued):
     """On PostgreSQL a trial with no heartbeat is never stale: a worker killed right after it takes a trial must
@@ -266,6 +273,7 @@ _HOLD_THE_LOCK = (
 )
 
 
+@pytest.mark.crash
 def test_a_lock_left_by_a_killed_worker_is_broken(tmp_path):
     """A worker killed while it appends to the journal leaves optuna's lock file behind. With the journal named by a
     relative path (the CLI's default ``logs/<algo>/optuna.log``), the others must break it after the lock grace
@@ -411,6 +419,7 @@ def _running_trial_of_a_worker(journal: Path, study_name: str, timeout: float = 
     raise AssertionError("no worker started a trial in time")
 
 
+@pytest.mark.crash
 def test_cli_tune_with_two_workers_survives_a_killed_worker(tmp_path):
     """``sb3-robust tune --n-workers 2``: one worker is SIGKILLed mid-trial; the other retries its trial, the study
     reaches --n-trials, the launcher says which worker died, the report is written; a rerun adds no trial."""
@@ -556,6 +565,7 @@ def _open_at(url: str, barrier: Any, results: Any) -> None:
         results.put(f"{type(error).__name__}: {error}")
 
 
+@pytest.mark.crash
 def test_concurrent_first_open_of_a_new_database(postgres_url):
     """Workers that start together on a new database all open it: one creates optuna's tables, and the others,
     refused by PostgreSQL while it does (a unique violation in its catalogue), try again."""

@@ -20,7 +20,7 @@ import torch as th
 import yaml
 from gymnasium import spaces
 from gymnasium.envs.registration import parse_env_id
-from helpers import TIMEOUT, explain, run_cli, state
+from helpers import TIMEOUT, explain, run_cli, run_cli_here, state
 from optuna.storages import JournalStorage
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
@@ -642,7 +642,9 @@ def test_trial_id_gate_matches_upstream():
 
 
 # ---------------------------------------------------------------------------------------------
-# CLI: train, enjoy, tune, --trial-id
+# CLI: train, enjoy, tune, --trial-id. One run of each command goes through the console script in a new process
+# (run_cli: trained_run, test_cli_enjoy, test_cli_tune); the others run the same main() in this process
+# (run_cli_here), which a new interpreter would only make slower.
 # ---------------------------------------------------------------------------------------------
 
 
@@ -666,7 +668,7 @@ def test_cli_train_fetch_with_her(tmp_path, algo):
 
     args = ["train", "--algo", algo, "--env", "FetchReach-v4", "-n", "200", "-f", "logs", "--seed", "0"]
     args += ["--eval-freq", "-1", "-params", "policy_kwargs:dict(net_arch=[16])", "batch_size:32", "--log-interval", "1"]
-    result = run_cli(args, tmp_path)
+    result = run_cli_here(args, tmp_path)
     assert result.returncode == 0, explain(result)
     assert "success_rate" in result.stdout
     run_dir = tmp_path / "logs" / algo / "FetchReach-v4_1"
@@ -688,7 +690,7 @@ def test_cli_train_cvar_reinforce_random_barrier(tmp_path):
     reward scale), the crash rate and the multiplier in the log; λ, λ_max and ν in the saved model."""
     args = ["train", "--algo", "cvar_reinforce", "--env", "sb3_robust/RandomBarrier-v0", "-n", "600", "-f", "logs"]
     args += ["--seed", "0", "--eval-freq", "-1", "--log-interval", "1", "-params", "n_episodes_per_update:10", *TINY]
-    result = run_cli(args, tmp_path)
+    result = run_cli_here(args, tmp_path)
     assert result.returncode == 0, explain(result)
     for key in ("crash_rate", "lagrange_multiplier", "constraint_violation", "cvar"):
         assert key in result.stdout, key
@@ -704,7 +706,7 @@ def test_cli_optimize_cvar_reinforce(tmp_path):
     """Two tuning trials of CVaRReinforce on CartPole (journal storage): its sampler's parameters are stored."""
     args = ["train", "--algo", "cvar_reinforce", "--env", "CartPole-v1", "-n", "300", "-optimize", "--n-trials", "2"]
     args += ["--storage", "x.log", "--study-name", "s", "--n-evaluations", "1", "--eval-episodes", "1", "--seed", "0"]
-    result = run_cli(args, tmp_path)
+    result = run_cli_here(args, tmp_path)
     assert result.returncode == 0, explain(result)
     study = _load_study(tmp_path / "x.log", "s")
     assert [trial.state for trial in study.trials] == [TrialState.COMPLETE] * 2
@@ -718,7 +720,7 @@ def test_cli_train_robust_dqn_cartpole(tmp_path):
     args = ["train", "--algo", "robust_dqn", "--env", "CartPole-v1", "-n", "300", "-f", "logs", "--seed", "0"]
     # 5 gradient steps per 10 env steps: 4 protagonist steps and 1 adversary step in every train() call
     args += ["--eval-freq", "-1", "--log-interval", "1", "-params", *TINY, "train_freq:10", "gradient_steps:5"]
-    result = run_cli(args, tmp_path)
+    result = run_cli_here(args, tmp_path)
     assert result.returncode == 0, explain(result)
     for key in ("loss", "adversary_loss", "perturbation_norm"):  # the protagonist's (train/loss) and the adversary's
         assert re.search(rf"^\|\s+{key}\s+\|", result.stdout, re.MULTILINE), key
@@ -737,7 +739,7 @@ def robust_dqn_study(tmp_path_factory):
     cwd = tmp_path_factory.mktemp("optimize_robust_dqn")
     args = ["train", "--algo", "robust_dqn", "--env", "CartPole-v1", "-n", "300", "-optimize", "--n-trials", "2"]
     args += ["--storage", "x.log", "--study-name", "s", "--n-evaluations", "1", "--eval-episodes", "1", "--seed", "0"]
-    return cwd, cwd / "x.log", run_cli(args, cwd)
+    return cwd, cwd / "x.log", run_cli_here(args, cwd)
 
 
 def test_cli_optimize_robust_dqn(robust_dqn_study):
@@ -756,7 +758,7 @@ def test_cli_trial_id_robust_dqn(robust_dqn_study):
     assert optimize_result.returncode == 0, explain(optimize_result)
     args = ["train", "--algo", "robust_dqn", "--env", "CartPole-v1", "-n", "200", "--storage", "x.log"]
     args += ["--study-name", "s", "--trial-id", "1", "-f", "logs_trial", "--eval-freq", "-1"]
-    result = run_cli(args, cwd)
+    result = run_cli_here(args, cwd)
     assert result.returncode == 0, explain(result)
     params = _load_study(storage, "s").trials[1].params
     model = RobustDQN.load(cwd / "logs_trial" / "robust_dqn" / "CartPole-v1_1" / "CartPole-v1.zip", device="cpu")
@@ -813,7 +815,7 @@ def optimized_study(tmp_path_factory):
     args = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "100", "-optimize", "--n-trials", "2"]
     args += ["--storage", "x.log", "--study-name", "s", "--n-evaluations", "1", "--eval-episodes", "1", "--seed", "0"]
     args += ["-params", *TINY]
-    return cwd, cwd / "x.log", run_cli(args, cwd)
+    return cwd, cwd / "x.log", run_cli_here(args, cwd)
 
 
 def test_cli_optimize(optimized_study):
@@ -842,7 +844,7 @@ def _add_fixed_trial(storage: Path, **overrides: Any) -> tuple[int, dict[str, An
 def _train_trial(cwd: Path, trial_id: int, folder: str) -> tuple[subprocess.CompletedProcess, Path]:
     args = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "100", "--storage", "x.log", "--study-name", "s"]
     args += ["--trial-id", str(trial_id), "-f", folder]
-    return run_cli(args, cwd), cwd / folder / "ar_ddpg" / "Pendulum-v1_1" / "Pendulum-v1.zip"
+    return run_cli_here(args, cwd), cwd / folder / "ar_ddpg" / "Pendulum-v1_1" / "Pendulum-v1.zip"
 
 
 def test_cli_trial_id(optimized_study):
@@ -886,7 +888,7 @@ def test_cli_resume_with_bad_params_fails_before_training(tmp_path):
     model_file = tmp_path / "model.zip"
     ActionRobustDDPG("MlpPolicy", "Pendulum-v1", buffer_size=1000, policy_kwargs={"net_arch": [16]}).save(model_file)
     args = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-i", str(model_file), "-n", "100", "-f", "logs"]
-    result = run_cli([*args, "-params", "alpha:5.0"], tmp_path)
+    result = run_cli_here([*args, "-params", "alpha:5.0"], tmp_path)
     assert result.returncode != 0, explain(result)
     assert "alpha" in result.stdout + result.stderr
     assert list((tmp_path / "logs").rglob("*.zip")) == []
@@ -906,9 +908,8 @@ def test_cli_tune_is_train_optimize(monkeypatch):
     assert "--conf-file" not in argv_with_conf  # the user's -conf wins
 
 
-@pytest.mark.slow
 def test_cli_tune(tmp_path):
-    """A real 1-trial ``sb3-robust tune``."""
+    """A real 1-trial ``sb3-robust tune``: the console script's end-to-end run of ``tune``."""
     args = ["tune", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "100", "--n-trials", "1", "--storage", "t.log"]
     args += ["--study-name", "t", "--n-evaluations", "1", "--eval-episodes", "1", "--seed", "0", "-params", *TINY]
     result = run_cli(args, tmp_path)

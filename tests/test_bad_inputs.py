@@ -8,9 +8,12 @@ bounds trained at each bound and ``load()`` overrides that must take effect (``t
 ``test_cvar_actor_critic.py``, ``test_ar_ddpg.py``, ``test_robust_dqn.py``, ``test_gamid_td3.py``, ``test_aeap.py``,
 ``test_losses.py``), actions and parameter axes of the envs and wrappers (``test_double_integrator.py``,
 ``test_random_barrier.py``, ``test_wrappers.py``, ``test_parameters.py``), reports and the ``robustness`` command
-(``test_robustness.py``, ``test_robustness_cli.py``), ``train``/``tune``/``enjoy`` errors as one line
-(``test_zoo.py``, ``test_resume.py``, ``test_tuning.py``), NaN caught by default (``test_divergence_guard.py``) and
-what killed saves leave (``test_files.py``).
+(``test_robustness.py``, ``test_robustness_cli.py``), the demo's command line (``test_demo.py``),
+``train``/``tune``/``enjoy`` errors as one line (``test_zoo.py``, ``test_resume.py``, ``test_tuning.py``), NaN caught
+by default (``test_divergence_guard.py``) and what killed saves leave (``test_files.py``).
+
+A rule that one table of checks applies to several algorithms (SB3's arguments) is tested in full on one algorithm,
+and on each other algorithm by one row that proves it runs the table.
 """
 
 from __future__ import annotations
@@ -29,9 +32,11 @@ TINY = dict(learning_starts=50, batch_size=16, buffer_size=1_000, policy_kwargs=
 
 NAN = float("nan")
 
-# (kwargs, exception, text the message must contain: the parameter's name): every algorithm's shared arguments
+# (kwargs, exception, text the message must contain: the parameter's name). SB3's off-policy arguments: one table
+# (OFF_POLICY_CHECKS) that every off-policy algorithm runs, so every rule is tested on ActionRobustDDPG (one row per
+# rule and boundary: below, at, above, wrong type) and each other algorithm gets one row (SHARED_PROBE) proving that
+# it runs the table.
 SHARED_CASES = [
-    (dict(learning_rate=float("inf")), ValueError, "learning_rate"),
     (dict(learning_rate=-1e-3), ValueError, "learning_rate"),
     (dict(learning_rate="1e-3"), TypeError, "learning_rate"),
     (dict(learning_rate=NAN), ValueError, "learning_rate"),
@@ -40,7 +45,6 @@ SHARED_CASES = [
     (dict(learning_starts=-1), ValueError, "learning_starts"),
     (dict(learning_starts=10.5), TypeError, "learning_starts"),
     (dict(batch_size=0), ValueError, "batch_size"),
-    (dict(batch_size=-4), ValueError, "batch_size"),
     (dict(batch_size=2.5), TypeError, "batch_size"),
     (dict(tau=0.0), ValueError, "tau"),
     (dict(tau=2.0), ValueError, "tau"),
@@ -71,6 +75,10 @@ SHARED_CASES = [
     (dict(replay_buffer_kwargs=[("n_sampled_goal", 4)]), TypeError, "replay_buffer_kwargs"),
     (dict(tensorboard_log=3), TypeError, "tensorboard_log"),
 ]
+#: a value SB3 itself lets pass and only the shared table refuses
+SHARED_PROBE = (dict(batch_size=0), ValueError, "batch_size")
+#: TD3's arguments and the ensemble's size, shared by GamidTD3 and AEAP (EnsembleTD3): every row on GamidTD3, and
+#: on AEAP one row per mechanism (TD3's table, the ensemble's size)
 TD3_CASES = [
     (dict(policy_delay=0), ValueError, "policy_delay"),
     (dict(policy_delay=1.5), TypeError, "policy_delay"),
@@ -120,7 +128,8 @@ OWN_CASES: dict[type, list[tuple[dict, type, str]]] = {
         (dict(mixture_std=float("inf")), ValueError, "mixture_std"),
     ],
     AEAP: [
-        *TD3_CASES,
+        (dict(policy_delay=0), ValueError, "policy_delay"),
+        (dict(n_actors=0), ValueError, "n_actors"),
         (dict(preset="medium"), ValueError, "preset"),
         (dict(preset=None), ValueError, "preset"),
         (dict(pruning="all"), ValueError, "pruning"),
@@ -181,9 +190,11 @@ CVAR_CASES = [
     (dict(baseline="yes"), TypeError, "baseline"),
 ]
 OWN_CASES[CVaRReinforce] = [({"threshold": -300.0, **kwargs}, error, match) for kwargs, error, match in CVAR_CASES]
-CONSTRUCTOR_CASES = [
-    (algo, *case) for algo in (ActionRobustDDPG, GamidTD3, AEAP) for case in [*SHARED_CASES, *OWN_CASES[algo]]
-] + [(CVaRReinforce, *case) for case in OWN_CASES[CVaRReinforce]]
+CONSTRUCTOR_CASES = (
+    [(ActionRobustDDPG, *case) for case in [*SHARED_CASES, *OWN_CASES[ActionRobustDDPG]]]
+    + [(algo, *case) for algo in (GamidTD3, AEAP) for case in [SHARED_PROBE, *OWN_CASES[algo]]]
+    + [(CVaRReinforce, *case) for case in OWN_CASES[CVaRReinforce]]
+)
 
 
 def _case_id(case: tuple) -> str:
@@ -198,6 +209,8 @@ def test_constructor(algo: type, kwargs: dict[str, Any], error: type[Exception],
         algo("MlpPolicy", "CartPole-v1" if algo is CVaRReinforce else "Pendulum-v1", **kwargs)
 
 
+#: load() re-runs the shared table on the saved values and the overrides, and refuses an unknown override: every
+#: row on ActionRobustDDPG, and on GamidTD3 and AEAP one row per mechanism (SHARED_LOAD_PROBES)
 SHARED_LOAD_CASES = [
     (dict(batch_size=0), ValueError, "batch_size"),
     (dict(buffer_size=0), ValueError, "buffer_size"),
@@ -211,61 +224,50 @@ SHARED_LOAD_CASES = [
     (dict(alpah=0.3), TypeError, "alpah"),  # a typo: SB3 alone would set an unused attribute
     (dict(replay_buffer_class=int), TypeError, "replay_buffer_class"),
 ]
+SHARED_LOAD_PROBES = [
+    (dict(batch_size=0), ValueError, "batch_size"),
+    (dict(alpah=0.3), TypeError, "alpah"),
+]
+#: each algorithm's own table re-run by load() (one row: every rule of the table is in CONSTRUCTOR_CASES), and what
+#: only load() can get wrong: an argument fixed by the saved networks or by the algorithm, another algorithm's
+#: argument, a value that contradicts the saved ones, an attribute stored under another name, a numpy scalar
 OWN_LOAD_CASES: dict[type, list[tuple[dict, type, str]]] = {
     ActionRobustDDPG: [
         (dict(alpha=NAN), ValueError, "alpha"),
-        (dict(alpha=5.0), ValueError, "alpha"),
-        (dict(n_actor_steps=0), ValueError, "n_actor_steps"),
-        (dict(mixture="both"), ValueError, "mixture"),
-        (dict(flip_schedule=2), TypeError, "flip_schedule"),
         (dict(policy_delay=5), TypeError, "policy_delay"),  # TD3's, fixed to 1 by ActionRobustDDPG
     ],
     GamidTD3: [
         (dict(n_actors=5), ValueError, "n_actors"),  # fixed by the saved networks
-        (dict(policy_delay=0), ValueError, "policy_delay"),
-        (dict(stats_window_size=0), ValueError, "stats_window_size"),
+        (dict(policy_delay=0), ValueError, "policy_delay"),  # TD3's table
+        (dict(stats_window_size=0), ValueError, "stats_window_size"),  # stored as _stats_window_size
         (dict(temperature_final=2.0), ValueError, "temperature_final"),
-        (dict(temperature_initial="0.1"), TypeError, "temperature_initial"),
-        (dict(temperature_fraction=0.0), ValueError, "temperature_fraction"),
-        (dict(target_policy_noise=float("nan")), ValueError, "target_policy_noise"),
-        (dict(random_actor_prob=-0.5), ValueError, "random_actor_prob"),
-        (dict(mixture_std=-1.0), ValueError, "mixture_std"),
         (dict(preset="aggressive"), TypeError, "preset"),  # AEAP's
     ],
     AEAP: [
         (dict(n_actors=0), ValueError, "n_actors"),
-        (dict(target_noise_clip=-1.0), ValueError, "target_noise_clip"),
+        (dict(target_noise_clip=-1.0), ValueError, "target_noise_clip"),  # TD3's table
         (dict(pruning="some"), ValueError, "pruning"),
-        (dict(performance_threshold=2.0), ValueError, "performance_threshold"),
-        (dict(distance_coef=NAN), ValueError, "distance_coef"),
-        (dict(prune_interval=0), ValueError, "prune_interval"),
-        (dict(target_actor="worst"), ValueError, "target_actor"),
-        (dict(preset="extreme"), ValueError, "preset"),
-        (dict(prune_batch_size=0), ValueError, "prune_batch_size"),
-        (dict(resample_actor=["episode"]), ValueError, "resample_actor"),
         (dict(performance_threshold=np.float64(-0.1)), ValueError, "performance_threshold"),
         (dict(mixture_std=0.1), TypeError, "mixture_std"),  # GamidTD3's
     ],
 }
 OWN_LOAD_CASES[CVaRReinforce] = [
-    (dict(learning_rate=-1.0), ValueError, "learning_rate"),
-    (dict(gamma=1.5), ValueError, "gamma"),
-    (dict(n_episodes_per_update=0), ValueError, "n_episodes_per_update"),
+    (dict(learning_rate=-1.0), ValueError, "learning_rate"),  # SB3's arguments
     (dict(constraint="mean"), ValueError, "constraint"),
     (dict(threshold=None), ValueError, "threshold"),  # the saved model has a CVaR constraint
-    (dict(confidence=1.5), ValueError, "confidence"),
-    (dict(reward_scale=-1.0), ValueError, "reward_scale"),
-    (dict(lagrange_max=-1.0), ValueError, "lagrange_max"),
-    (dict(step_size_exponents=(0.5, 0.5, 0.5)), ValueError, "step_size_exponents"),
-    (dict(step_size_offset=float("nan")), ValueError, "step_size_offset"),
-    (dict(baseline=1), TypeError, "baseline"),
+    (dict(step_size_exponents=(0.5, 0.5, 0.5)), ValueError, "step_size_exponents"),  # the timescales' order
     (dict(batch_size=64), TypeError, "batch_size"),  # an off-policy argument: not CVaRReinforce's
     (dict(alpah=0.3), TypeError, "alpah"),
 ]
 LOAD_CASES = [
     (algo, *case)
-    for algo in (ActionRobustDDPG, GamidTD3, AEAP, CVaRReinforce)
-    for case in [*(SHARED_LOAD_CASES if algo is not CVaRReinforce else []), *OWN_LOAD_CASES[algo]]
+    for algo, shared in (
+        (ActionRobustDDPG, SHARED_LOAD_CASES),
+        (GamidTD3, SHARED_LOAD_PROBES),
+        (AEAP, SHARED_LOAD_PROBES),
+        (CVaRReinforce, []),
+    )
+    for case in [*shared, *OWN_LOAD_CASES[algo]]
 ]
 #: what each algorithm's saved model is built with, besides the env and a seed
 SAVED_KWARGS: dict[type, dict[str, Any]] = {
@@ -403,27 +405,6 @@ TOOL_IDS = [
 def test_tools(call: Any, error: type[Exception], match: str) -> None:
     with pytest.raises(error, match=match):
         call()
-
-
-@pytest.mark.parametrize(
-    "argv, flag",
-    [
-        (["--threads", "0"], "--threads"),
-        (["--timesteps", "-5"], "--timesteps"),
-        (["--out", "{file}/out"], "--out"),
-    ],
-)
-def test_demo_command_line(argv: list[str], flag: str, tmp_path, capsys, monkeypatch) -> None:
-    """The demo's arguments are checked before it trains anything (``--out`` included)."""
-    from sb3_robust import demo, recipes
-
-    monkeypatch.setattr(recipes, "make_model", lambda *args, **kwargs: pytest.fail("training started"))
-    (tmp_path / "file").write_text("")
-    argv = [arg.format(file=tmp_path / "file") for arg in argv]
-    with pytest.raises(SystemExit) as error:
-        demo.main(argv)
-    assert error.value.code == 2
-    assert flag in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------------------------- model files
@@ -591,45 +572,3 @@ def test_a_file_without_the_record(model_files: dict[str, Any], tmp_path) -> Non
         pass
 
     assert MyGamid.load(model_files["gamid_td3"]).sb3_robust_algorithm == "GamidTD3"
-
-
-def test_demo_keeps_an_earlier_report(tmp_path, capsys, monkeypatch) -> None:
-    """A second demo run writes beside the first report (saying where) instead of replacing it; --overwrite does."""
-    import pandas as pd
-
-    from sb3_robust import demo, evaluation, recipes
-
-    class Model:
-        def learn(self, *args: Any, **kwargs: Any) -> None:
-            pass
-
-    table = pd.DataFrame(
-        {
-            "model": ["ar_ddpg", "ar_ddpg", "ddpg", "ddpg"],
-            "member": 0,
-            "body_mass": [1.0, 2.0, 1.0, 2.0],
-            "noise_mode": "pr",
-            "noise_prob": 0.0,
-            "attack": "none",
-            "eps": 0.0,
-            "source": "grid",
-            "trial": -1,
-            "episode": 0,
-            "seed": 0,
-            "return": [1.0, 2.0, 3.0, 4.0],
-            "episode_length": 10,
-        }
-    )
-    monkeypatch.setattr(recipes, "make_model", lambda *args, **kwargs: Model())
-    monkeypatch.setattr(evaluation, "evaluate_robustness", lambda *args, **kwargs: table)
-    out = tmp_path / "demo_output"
-    demo.main(["--out", str(out), "--timesteps", "1", "--episodes", "1"])
-    first = sorted(p.name for p in out.iterdir())
-    demo.main(["--out", str(out), "--timesteps", "1", "--episodes", "1"])
-    assert f"this one goes to {out}_2" in capsys.readouterr().out
-    assert (
-        sorted(p.name for p in out.iterdir()) == first
-        and sorted(p.name for p in (tmp_path / "demo_output_2").iterdir()) == first
-    )
-    demo.main(["--out", str(out), "--timesteps", "1", "--episodes", "1", "--overwrite"])
-    assert not (tmp_path / "demo_output_3").exists()

@@ -14,10 +14,10 @@ Examples::
     sb3-robust robustness --env Hopper-v5 --model ar_ddpg=logs/ar_ddpg/Hopper-v5_1 --model td3=td3_hopper.zip \\
         --param body_mass=0.5:2:7 --obs-attack random,pgd --eps 0.01,0.05
 
-Nothing heavy (torch, SB3, rl_zoo3, optuna, mujoco) is imported before a command runs: ``sb3-robust --help`` and
-each command's ``--help`` answer at once (the zoo commands' help is built from a record of rl_zoo3's options,
-:mod:`sb3_robust.zoo.zoo_options`). ``train`` imports neither optuna's storages nor :mod:`sb3_robust.zoo.tuning`
-(rl_zoo3's ``ExperimentManager`` imports optuna itself). Every command uses one torch thread unless
+Nothing heavy (torch, SB3, rl_zoo3, optuna) is imported before a command runs: ``sb3-robust --help`` and each
+command's ``--help`` answer at once (the zoo commands' help is built from a record of rl_zoo3's options,
+:mod:`sb3_robust.zoo.zoo_options`). ``train`` imports neither :mod:`sb3_robust.zoo.tuning` nor
+:mod:`sb3_robust.zoo.optuna_compat` (rl_zoo3's ``ExperimentManager`` imports optuna itself). Every command uses one torch thread unless
 ``--num-threads`` says otherwise (:data:`~sb3_robust.zoo.parsers.NUM_THREADS_HELP` says why).
 """
 

@@ -17,8 +17,8 @@ Examples::
 Nothing heavy (torch, SB3, rl_zoo3, optuna) is imported before a command runs: ``sb3-robust --help`` and each
 command's ``--help`` answer at once (the zoo commands' help is built from a record of rl_zoo3's options,
 :mod:`sb3_robust.zoo.zoo_options`). ``train`` imports neither :mod:`sb3_robust.zoo.tuning` nor
-:mod:`sb3_robust.zoo.optuna_compat` (rl_zoo3's ``ExperimentManager`` imports optuna itself). Every command uses one torch thread unless
-``--num-threads`` says otherwise (:data:`~sb3_robust.zoo.parsers.NUM_THREADS_HELP` says why).
+:mod:`sb3_robust.zoo.optuna_compat` (rl_zoo3's ``ExperimentManager`` imports optuna itself). Every command uses
+one torch thread unless ``--num-threads`` says otherwise (:data:`~sb3_robust.zoo.parsers.NUM_THREADS_HELP` says why).
 """
 
 from __future__ import annotations

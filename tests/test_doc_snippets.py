@@ -24,6 +24,8 @@ SUBSTITUTIONS = (
     # model.learn(100_000, ...) / learn(total_timesteps=1_000_000, ...)
     (re.compile(r"\.learn\(\s*(total_timesteps\s*=\s*)?[\d_]+(?:\.\d+)?(?:e\d+)?"), rf".learn(\g<1>{BUDGET}"),
     (re.compile(r"\bn_jobs\s*=\s*\d+"), "n_jobs=1"),
+    # checkpoints every N steps: within the cut budget
+    (re.compile(r"\bsave_freq\s*=\s*[\d_]+"), "save_freq=100"),
 )
 MUJOCO = re.compile(r"-v5\b|-v4\b|mujoco|MuJoCo|MassWrapper|MassShiftWrapper|body_mass")
 FETCH = re.compile(r"Fetch\w*-v4")

@@ -61,7 +61,7 @@ from stable_baselines3.common.preprocessing import get_flattened_obs_dim
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from sb3_robust import AEAP, ActionRobustDDPG, CVaRReinforce, GamidTD3, RobustDQN
+from sb3_robust import AEAP, ActionRobustDDPG, CVaRActorCritic, CVaRReinforce, GamidTD3, RobustDQN
 from sb3_robust.robust_dqn import WorstFractionReplayBuffer
 
 #: the action-space kinds a row may declare in ``action_spaces``
@@ -101,9 +101,9 @@ def _ar_ddpg_extra_state(model: ActionRobustDDPG) -> dict[str, Any]:
 
 def _gamid_extra_state(model: GamidTD3) -> dict[str, Any]:
     return {
-        "member_rng": model._member_rng.bit_generator.state,
+        "actor_rng": model._actor_rng.bit_generator.state,
         "temperature": (model.temperature, model.temperature_initial, model.temperature_final, model.temperature_fraction),
-        "hyperparams": (model.random_actor_prob, model.mixture_std, model.policy.n_actors, model.policy.random_member_prob),
+        "hyperparams": (model.random_actor_prob, model.mixture_std, model.policy.n_actors, model.policy.random_actor_prob),
         "noise": None
         if model.action_noise is None
         else (type(model.action_noise).__name__, model.action_noise._sigma.tolist()),
@@ -114,8 +114,8 @@ def _aeap_extra_state(model: AEAP) -> dict[str, Any]:
     return {
         "active": model.actor.active.clone(),
         "active_target": model.actor_target.active.clone(),
-        "member_rng": model._member_rng.bit_generator.state,
-        "acting_members": None if model._acting_members is None else model._acting_members.tolist(),
+        "actor_rng": model._actor_rng.bit_generator.state,
+        "acting_actors": None if model._acting_actors is None else model._acting_actors.tolist(),
         "next_prune": model._next_prune,
         "history": [(r["timestep"], r["active"], r["performance"], r["redundancy"]) for r in model.pruning_history],
         "hyperparams": (model.preset, model.pruning, model.performance_threshold, model.distance_coef, model.target_actor),
@@ -131,6 +131,26 @@ def _cvar_reinforce_extra_state(model: CVaRReinforce) -> dict[str, Any]:
         "cost_range": model._cost_range,
         "optimizer_steps": [s["step"].item() for s in model.policy.optimizer.state_dict()["state"].values()],
         "hyperparams": (model.constraint, model.confidence, model.threshold, model.reward_scale, model.step_size_exponents),
+    }
+
+
+def _cvar_ac_extra_state(model: CVaRActorCritic) -> dict[str, Any]:
+    return {
+        "lagrange_multiplier": model.lagrange_multiplier.clone(),
+        "lagrange_multiplier_max": model.lagrange_multiplier_max.clone(),
+        "nu": model.nu.clone(),
+        "cost_range": model._cost_range,
+        "optimizer_steps": [s["step"].item() for s in model.policy.optimizer.state_dict()["state"].values()],
+        "learning_rates": [group["lr"] for group in model.policy.optimizer.param_groups],  # θ's ζ_2(k), the critic's
+        "hyperparams": (
+            model.confidence,
+            model.threshold,
+            model.reward_scale,
+            model.step_size_exponents,
+            model.spsa_delta,
+            model.use_rms_prop,
+            model.rms_prop_eps,
+        ),
     }
 
 
@@ -285,6 +305,17 @@ ALGO_CASES = [
         cnn=True,
         extra_state=_cvar_reinforce_extra_state,
         learn_steps=400,
+    ),
+    AlgoCase(
+        # A2C's rollouts of 8 steps (25 updates in 200 steps) on the augmented state (s, x); a threshold CartPole's
+        # random episodes violate and λ_0 > 0, so λ and ν move
+        "cvar_ac",
+        CVaRActorCritic,
+        "CartPole-v1",
+        dict(threshold=-30.0, lagrange_init=1.0, n_steps=8, policy_kwargs=dict(net_arch=[16])),
+        kind="on_policy",
+        action_spaces=("box", "discrete"),
+        extra_state=_cvar_ac_extra_state,
     ),
 ]
 

@@ -318,3 +318,86 @@ def test_nan_reward_stops_with_the_default_guard() -> None:
     with pytest.raises(DivergenceError, match="reward"):
         model.learn(64)
     assert model.num_timesteps == 3
+
+
+@pytest.mark.parametrize("cost_info_key", [None, "risk"])
+def test_budget_wrapper_is_the_evaluation_vec_env(cost_info_key: str | None) -> None:
+    """One Gymnasium env: the same budgets x as BudgetVecEnv(shape_rewards=False), the env's own rewards."""
+    gamma, scale, nu = 0.9, 0.5, 2.5
+    vec = BudgetVecEnv(make_vec_env(ThreeSteps, n_envs=1), gamma, 0.8, scale, cost_info_key, shape_rewards=False)
+    vec.nu = nu
+    single = BudgetWrapper(ThreeSteps(), nu, gamma, scale, cost_info_key)
+    obs, _ = single.reset(seed=0)
+    assert single.observation_space.contains(obs)
+    np.testing.assert_array_equal(obs, vec.reset()[0])
+    for _ in range(3):
+        obs, reward, terminated, _, _ = single.step(0)
+        vec_obs, vec_reward, _, vec_info = vec.step(np.array([0]))
+        expected = vec_info[0]["terminal_observation"] if terminated else vec_obs[0]
+        np.testing.assert_allclose(obs, expected, rtol=1e-6)
+        assert reward == float(vec_reward[0])
+    budget = nu
+    for t in range(3):  # x_{t+1} = (x_t − c_t)/γ, c_t the scaled constraint cost
+        budget = (budget - scale * (10.0 if cost_info_key else 1.0) * (t + 1)) / gamma
+    assert terminated and obs[-1] == pytest.approx(budget, rel=1e-6)
+
+
+def test_wrap_env_keeps_the_api() -> None:
+    """A Gymnasium env stays one (what the evaluator plays), a VecEnv or an id becomes a BudgetVecEnv; x_0 = ν."""
+    model = CVaRActorCritic("MlpPolicy", "CartPole-v1", threshold=0.0, var_init=3.0, reward_scale=0.5, **TINY)
+    single = model.wrap_env(gym.make("CartPole-v1"))
+    assert isinstance(single, BudgetWrapper) and single.reset(seed=0)[0][-1] == 1.5  # x_0 = c·ν
+    for env in ("CartPole-v1", make_vec_env("CartPole-v1", n_envs=2)):
+        vec = model.wrap_env(env)
+        assert isinstance(vec, BudgetVecEnv) and not vec.shape_rewards and (vec.reset()[:, -1] == 1.5).all()
+
+
+def test_evaluator_wraps_the_env_itself() -> None:
+    """evaluate_robustness takes the model as it is: each episode is played on (s, x), with the env's own returns."""
+    from sb3_robust.evaluation import evaluate_robustness
+
+    model = CVaRActorCritic("MlpPolicy", "CartPole-v1", threshold=-30.0, lagrange_init=1.0, n_steps=8, seed=0, **TINY)
+    model.learn(200)
+    df = evaluate_robustness({"ac": model}, "CartPole-v1", params={"masspole": [1.0, 2.0]}, n_episodes=2, seed=7)
+    assert len(df) == 4 and (df["return"] == df["episode_length"]).all()  # CartPole's +1 per step, not the costs
+    # the nominal cell's episodes played by hand on the model's wrapper, from the same seeds
+    env = model.wrap_env(gym.make("CartPole-v1"))
+    for episode in range(2):
+        obs, _ = env.reset(seed=7 + episode)
+        done, episode_return = False, 0.0
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(model.predict(obs, deterministic=True)[0])
+            episode_return, done = episode_return + float(reward), terminated or truncated
+        row = df[(df["masspole"] == 1.0) & (df["episode"] == episode)]
+        assert float(row["return"].iloc[0]) == episode_return
+
+
+def test_eval_callback_plays_the_augmented_env(tmp_path) -> None:
+    """An EvalCallback on the raw task (rl_zoo3's) evaluates on (s, x); its x_0 follows the model's ν."""
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    callback = EvalCallback(make_vec_env("CartPole-v1", n_envs=1), n_eval_episodes=2, eval_freq=40, log_path=str(tmp_path))
+    model = CVaRActorCritic(
+        "MlpPolicy", "CartPole-v1", threshold=-50.0, lagrange_init=1.0, n_steps=8, var_bounds=(-100.0, 100.0), seed=0, **TINY
+    )
+    model.learn(160, callback=callback)
+    assert isinstance(callback.eval_env, BudgetVecEnv) and not callback.eval_env.shape_rewards
+    assert callback.eval_env.nu == model.reward_scale * float(model.nu) != 0.0  # ν moved, the evaluation follows it
+    assert (np.load(tmp_path / "evaluations.npz")["results"] > 0).all()  # CartPole's own rewards
+
+
+def test_old_import_paths_warn() -> None:
+    """sb3_robust.cvar_reinforce's CVaRActorCritic and BudgetVecEnv, and its actor_critic module, for one release."""
+    import importlib
+    import sys
+
+    import sb3_robust.cvar_ac as new
+    import sb3_robust.cvar_reinforce as old
+
+    for name in ("CVaRActorCritic", "BudgetVecEnv"):
+        with pytest.warns(DeprecationWarning, match=f"from sb3_robust.cvar_ac import {name}"):
+            assert getattr(old, name) is getattr(new, name)
+    sys.modules.pop("sb3_robust.cvar_reinforce.actor_critic", None)
+    with pytest.warns(DeprecationWarning, match="sb3_robust.cvar_ac"):
+        module = importlib.import_module("sb3_robust.cvar_reinforce.actor_critic")
+    assert module.CVaRActorCritic is CVaRActorCritic and module.BudgetVecEnv is BudgetVecEnv

@@ -458,7 +458,7 @@ class RouteChoice(gym.Env):
     [
         (dict(constraint=None), 0),  # the straight route: the higher mean (453.95 against 415)
         (dict(constraint="cvar", confidence=0.95, threshold=-300.0), 1),  # CVaR_0.95 of the straight route: -149
-        # P(crash) 3 % > 1 %; λ steps by a probability (the seed report's remark), so a larger step size for it
+        # P(crash) 3 % > 1 %; λ's step is a probability (P̂(D >= β) − (1 − α), at most 1), so a larger step size for it
         (dict(constraint="var", confidence=0.99, threshold=-300.0, lagrange_lr=30.0), 1),
     ],
     ids=["reinforce", "cvar", "var"],

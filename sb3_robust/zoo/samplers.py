@@ -14,6 +14,10 @@ the search space under a short trial budget):
 - CVaRReinforce: θ's step size in [1e-4, 3e-2] (log), N in {10 .. 200}, γ in {0.95 .. 1}, λ's step size in
   [1e-3, 1] (log), the decay offset κ in {1, 10, 100}, the baseline and the policy size, inside its checks; the
   constraint (its kind, α and β) comes from the config;
+- CVaRActorCritic: rl_zoo3's A2C space (``n_steps`` in 32 .. 2048, γ in [0.97, 0.9999], the GAE λ in [0.9, 0.9999],
+  the learning rate in [1e-5, 2e-3] (log), gradient clipping in [0.3, 2], the entropy coefficient, the network) plus
+  λ's and ν's step sizes in [1e-3, 1] (log) and the finite-difference width Δ_0 in [0.01, 1] (log), inside its checks
+  (γ ∈ (0, 1], Δ_0 ∈ [1e-6, 1e6]); the constraint (α and β) comes from the config;
 - RobustDQN: rl_zoo3's DQN space (batch sizes 2**2 .. 2**11, ``train_freq`` in 1 .. 10 with
   ``gradient_steps = train_freq // subsample_steps``, the target network's period in 1 .. 20000 (log), the final ε
   in [0, 0.2] reached after a fraction in [0, 0.5] of the run) plus Barron's α in
@@ -28,7 +32,13 @@ the search space under a short trial budget):
 from typing import Any
 
 import optuna
-from rl_zoo3.hyperparams_opt import convert_offpolicy_params, sample_dqn_params, sample_td3_params
+from rl_zoo3.hyperparams_opt import (
+    convert_offpolicy_params,
+    convert_onpolicy_params,
+    sample_a2c_params,
+    sample_dqn_params,
+    sample_td3_params,
+)
 
 
 def sample_ar_ddpg_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
@@ -146,6 +156,38 @@ def sample_cvar_reinforce_params(trial: optuna.Trial, n_actions: int, n_envs: in
     return convert_cvar_reinforce_params(params)
 
 
+def sample_cvar_ac_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Sampler for CVaRActorCritic: rl_zoo3's A2C search space plus λ's and ν's step sizes (c_1, c_3) and the
+    finite-difference width Δ_0 of ν's step. The constraint (``confidence``, ``threshold``) is the problem being
+    solved: it comes from the config. Every value is inside CVaRActorCritic's checks.
+
+    :param trial: the optuna trial
+    :param n_actions: action dimension (unused)
+    :param n_envs: number of parallel environments
+    :param additional_args: zoo extras (unused)
+    :return: constructor keyword arguments
+    """
+    hyperparams = sample_a2c_params(trial, n_actions, n_envs, additional_args)
+    hyperparams["lagrange_lr"] = trial.suggest_float("lagrange_lr", 1e-3, 1.0, log=True)
+    hyperparams["var_lr"] = trial.suggest_float("var_lr", 1e-3, 1.0, log=True)
+    hyperparams["spsa_delta"] = trial.suggest_float("spsa_delta", 1e-2, 1.0, log=True)
+    return hyperparams
+
+
+def convert_cvar_ac_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """
+    Turn the raw parameters of a stored CVaRActorCritic trial (``--trial-id``) back into constructor arguments:
+    rl_zoo3's ``convert_onpolicy_params`` maps the A2C space (``one_minus_gamma`` → ``gamma``,
+    ``one_minus_gae_lambda`` → ``gae_lambda``, ``net_arch`` and ``activation_fn`` → ``policy_kwargs``) and copies
+    CVaRActorCritic's own parameters, named as its constructor arguments.
+
+    :param sampled_params: ``trial.params``
+    :return: constructor keyword arguments
+    """
+    return convert_onpolicy_params(dict(sampled_params))
+
+
 def sample_robust_dqn_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     """
     Sampler for RobustDQN: rl_zoo3's DQN search space plus Barron's α and c, the protagonist's phase length, the
@@ -194,5 +236,6 @@ SAMPLERS = {
     "gamid_td3": (sample_gamid_td3_params, convert_td3_family_params),
     "aeap": (sample_aeap_params, convert_td3_family_params),
     "cvar_reinforce": (sample_cvar_reinforce_params, convert_cvar_reinforce_params),
+    "cvar_ac": (sample_cvar_ac_params, convert_cvar_ac_params),
     "robust_dqn": (sample_robust_dqn_params, convert_robust_dqn_params),
 }

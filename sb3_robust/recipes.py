@@ -2,7 +2,12 @@
 Training recipes shared by the demo (``make demo``, :mod:`sb3_robust.demo`) and the benchmarks (``benchmarks/``).
 
 One place for the settings every contender shares, so that a figure in the README, a benchmark table and a user's
-own run of the same recipe are made the same way.
+own run of the same recipe are made the same way:
+
+- the demo's: :class:`~sb3_robust.CVaRReinforce` with and without its risk constraint on the Random Barrier's route
+  decision (:func:`make_route_choice_model`, also ``benchmarks/random_barrier.py --task route_choice``);
+- the robustness benchmark's: ActionRobustDDPG against DDPG on a MuJoCo task over body masses
+  (:func:`make_model`, ``benchmarks/robustness.py``).
 """
 
 from __future__ import annotations
@@ -10,20 +15,80 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import yaml
 from stable_baselines3 import DDPG
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.utils import update_learning_rate
 
-from sb3_robust.common.checks import check_choice, check_float, check_seed, check_str
+from sb3_robust.common.checks import check_choice, check_float, check_int, check_seed, check_str
 
-#: The task and budget of the demo (and of ``benchmarks/robustness.py``).
-DEMO_ENV_ID = "InvertedDoublePendulum-v5"
+#: The demo's task: the Random Barrier world reduced to its route decision (one step per episode)
+DEMO_ENV_ID = "sb3_robust/RouteChoice-v0"
+#: The demo's training budget per method (env steps = episodes: 300 updates of N = 100 episodes)
 DEMO_TIMESTEPS = 30_000
-#: Relative masses of the demo's evaluation grid.
-DEMO_MASSES = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
+#: The demo's evaluation axis: factors on the hidden wall's probability 0.03 (0.03 to 0.3)
+DEMO_WALL_FACTORS = (1.0, 2.0, 3.0, 4.0, 6.0, 10.0)
+#: The risk constraints of :func:`make_route_choice_model`, changing only the constraint of the zoo config's
+#: ``sb3_robust/RandomBarrier-v0`` block (``zoo_configs/cvar_reinforce.yml``)
+ROUTE_CHOICE_METHODS: dict[str, dict[str, Any]] = {
+    # risk-neutral REINFORCE
+    "reinforce": dict(constraint=None),
+    # CVaR_0.95 of the cost (the negated return) at most -300
+    "cvar": dict(constraint="cvar", confidence=0.95, threshold=-300.0),
+    # the chance constraint P(return < 300) <= 1 %; λ's step is 30 because the violation it follows is a
+    # probability (with the config's 0.1, λ would need thousands of updates to outweigh the return)
+    "var": dict(constraint="var", confidence=0.99, threshold=-300.0, lagrange_lr=30.0),
+}
+#: The config block's keys that are the constraint (each method sets its own)
+CONSTRAINT_KEYS = ("constraint", "confidence", "threshold", "lagrange_lr")
+
+#: The task, budget and mass grid of the robustness benchmark (``benchmarks/robustness.py``)
+ROBUSTNESS_ENV_ID = "InvertedDoublePendulum-v5"
+ROBUSTNESS_TIMESTEPS = 30_000
+ROBUSTNESS_MASSES = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
 #: The contenders :func:`make_model` builds.
 VARIANTS = ("ar_ddpg", "ar_ddpg_nr", "ddpg", "ddpg_mass_rand")
+
+
+def route_choice_config() -> dict[str, Any]:
+    """
+    The zoo config's ``sb3_robust/RandomBarrier-v0`` block of CVaRReinforce as constructor arguments, without
+    ``n_timesteps``, ``policy`` and the constraint: N = 100 episodes per update, γ = 1, rewards scaled by 0.01, θ's
+    step 3e-3 decaying after κ = 50 updates, the leave-one-out baseline, an entropy bonus of 0.01.
+
+    :return: constructor keyword arguments
+    """
+    from sb3_robust.zoo import config_path
+
+    with open(config_path("cvar_reinforce")) as file:
+        block = dict(yaml.safe_load(file)["sb3_robust/RandomBarrier-v0"])
+    for key in ("n_timesteps", "policy", *CONSTRAINT_KEYS):
+        block.pop(key, None)
+    return block
+
+
+def make_route_choice_model(method: str, seed: int = 0, wall_prob: float | None = None) -> BaseAlgorithm:
+    """
+    Build one contender of the demo: CVaRReinforce on the route decision, one env seeded with ``seed``.
+
+    :param method: a key of :data:`ROUTE_CHOICE_METHODS` (``"reinforce"``, ``"cvar"`` or ``"var"``)
+    :param seed: the seed of the model and of its env
+    :param wall_prob: the hidden wall's probability during training (None: the world's 0.03)
+    :return: the model, not trained yet
+    :raises ValueError: for an unknown method or a negative seed
+    """
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_robust import CVaRReinforce
+    from sb3_robust.envs.route_choice import RouteChoiceEnv
+
+    check_choice("method", method, ROUTE_CHOICE_METHODS)
+    seed = check_int("seed", seed, 0)
+    env_kwargs = {} if wall_prob is None else {"wall_prob": wall_prob}
+    env = make_vec_env(RouteChoiceEnv, n_envs=1, seed=seed, env_kwargs=env_kwargs)
+    return CVaRReinforce("MlpPolicy", env, seed=seed, **{**route_choice_config(), **ROUTE_CHOICE_METHODS[method]})
 
 
 #: Learning rates of the original ActionRobustRL code: critic 1e-3, actor (and adversary) 1e-4, Polyak τ = 0.01.
@@ -79,9 +144,9 @@ def common_kwargs(seed: int | None) -> dict[str, Any]:
     )
 
 
-def make_model(variant: str, env_id: str = DEMO_ENV_ID, seed: int | None = 0) -> BaseAlgorithm:
+def make_model(variant: str, env_id: str = ROBUSTNESS_ENV_ID, seed: int | None = 0) -> BaseAlgorithm:
     """
-    Build one contender of the demo and of the robustness benchmark.
+    Build one contender of the robustness benchmark.
 
     :param variant: ``"ar_ddpg"`` (PR-MDP, α = 0.1, N = 10), ``"ar_ddpg_nr"`` (NR-MDP, α = 0.1, N = 1), ``"ddpg"``,
         or ``"ddpg_mass_rand"`` (DDPG trained with the masses of all bodies drawn per episode from U[0.5, 2.0])
@@ -110,7 +175,7 @@ def make_model(variant: str, env_id: str = DEMO_ENV_ID, seed: int | None = 0) ->
     else:
         env = MassShiftWrapper(gym.make(env_id), scale_range=(0.5, 2.0))
         model = SplitRateDDPG("MlpPolicy", env, **kwargs)
-    n_actions = int(np.prod(model.action_space.shape))
+    n_actions = get_action_dim(model.action_space)
     # Exploration noise ε ~ N(0, 0.1²) on the actor's action (SB3 rescales actions to [-1, 1])
     model.action_noise = NormalActionNoise(np.zeros(n_actions), 0.1 * np.ones(n_actions))
     return model
@@ -118,13 +183,20 @@ def make_model(variant: str, env_id: str = DEMO_ENV_ID, seed: int | None = 0) ->
 
 __all__ = [
     "ACTOR_LEARNING_RATE",
+    "CONSTRAINT_KEYS",
     "CRITIC_LEARNING_RATE",
     "DEMO_ENV_ID",
-    "DEMO_MASSES",
     "DEMO_TIMESTEPS",
+    "DEMO_WALL_FACTORS",
+    "ROBUSTNESS_ENV_ID",
+    "ROBUSTNESS_MASSES",
+    "ROBUSTNESS_TIMESTEPS",
+    "ROUTE_CHOICE_METHODS",
     "TAU",
     "VARIANTS",
     "SplitRateDDPG",
     "common_kwargs",
     "make_model",
+    "make_route_choice_model",
+    "route_choice_config",
 ]

@@ -14,12 +14,12 @@ Two measures:
 - ``train``: gradient steps per second of ``model.train()`` alone, on a filled buffer (the update's own cost).
 
 For the ensembles, ``--acting`` also times one acting step (a single observation, as in ``learn()`` with one env)
-with the K members batched in one forward against a Python loop over them: the actors alone, and GamidTD3's greedy
+with the K actors batched in one forward against a Python loop over them: the actors alone, and GamidTD3's greedy
 choice (K actor passes and K twin-critic passes).
 
 Expected ratios, from a count of network passes per env step (one gradient step per env step, policy_delay 2):
-AEAP acts, builds the target and updates with one member, so it does TD3's passes (bound ≈ 1, goal ≥ 0.90);
-GamidTD3 runs all K members (and the critic on K actions) to act, in the target and in the actor loss, so on a CPU,
+AEAP acts, builds the target and updates with one actor, so it does TD3's passes (bound ≈ 1, goal ≥ 0.90);
+GamidTD3 runs all K actors (and the critic on K actions) to act, in the target and in the actor loss, so on a CPU,
 where cost grows with the batch, its bound is about 0.5 for K = 3 (goal ≥ 0.45). RobustDQN without the adversary adds
 the double-DQN pass Q(s′) and the dueling heads (goal ≥ 0.85); with it, a protagonist step also runs the adversary on s
 and s′, an adversary step runs it once with its backward and the Q-network twice, and acting runs it once (goal ≥ 0.70).
@@ -71,7 +71,7 @@ def gamid_td3_contenders(env_id: str, kwargs: dict[str, Any]) -> dict[str, BaseA
 
 
 def aeap_contenders(env_id: str, kwargs: dict[str, Any]) -> dict[str, BaseAlgorithm]:
-    """SB3's TD3 (the base, first) and AEAP with N = 7 and N = 3, all members active (no pruning in the run)."""
+    """SB3's TD3 (the base, first) and AEAP with N = 7 and N = 3, all actors active (no pruning in the run)."""
     models: dict[str, BaseAlgorithm] = {"td3": TD3("MlpPolicy", env_id, **kwargs)}
     for n in (7, 3):
         models[f"aeap_n{n}"] = AEAP("MlpPolicy", env_id, pruning="none", **_with_actors(kwargs, n))
@@ -101,20 +101,20 @@ CONTENDERS = {
 
 def _acting_steps(policy: Any, obs: th.Tensor) -> tuple[Callable[[], Any], ...]:
     """One acting step on ``obs``: the K actors batched, in a loop; GamidTD3's greedy choice batched, in a loop."""
-    members = range(policy.n_actors)
+    actors = range(policy.n_actors)
 
     def batched_actors() -> Any:
         return policy.actor(obs)  # (1, K, action_dim)
 
     def looped_actors() -> Any:
-        return th.stack([policy.actor.forward_member(obs, k) for k in members], dim=1)
+        return th.stack([policy.actor.forward_actor(obs, k) for k in actors], dim=1)
 
     def batched_greedy() -> Any:
         actions = policy.actor(obs)
         return actions[0, ensemble_q_values(policy.critic, obs, actions).min(dim=2).values.argmax(dim=1)]
 
     def looped_greedy() -> Any:
-        actions = [policy.actor.forward_member(obs, k) for k in members]
+        actions = [policy.actor.forward_actor(obs, k) for k in actors]
         values = [th.cat(policy.critic(obs, action), dim=1).min(dim=1).values for action in actions]
         return actions[int(th.stack(values).argmax())]
 
@@ -122,7 +122,7 @@ def _acting_steps(policy: Any, obs: th.Tensor) -> tuple[Callable[[], Any], ...]:
 
 
 def acting_times(models: dict[str, BaseAlgorithm], repeats: int) -> None:
-    """Print the time of one acting step (one observation) with the members batched and in a Python loop."""
+    """Print the time of one acting step (one observation) with the actors batched and in a Python loop."""
     print(f"{'acting, 1 obs':<16} {'actors batched':>15} {'actors loop':>12} {'greedy batched':>15} {'greedy loop':>12}  (µs)")
     for name, model in models.items():
         policy = model.policy

@@ -46,17 +46,17 @@ def assert_states_close(a: dict[str, th.Tensor], b: dict[str, th.Tensor], atol: 
 
 
 def copy_td3_weights_into_ensemble(td3: Any, ensemble_model: Any) -> None:
-    """Give a one-member ensemble model (GamidTD3, AEAP) SB3 TD3's weights: actor ``mu.`` → ``members.0.``."""
+    """Give a one-actor ensemble model (GamidTD3, AEAP) SB3 TD3's weights: actor ``mu.`` → ``mu.0.``."""
     for name in ("actor", "actor_target"):
-        weights = {k.replace("mu.", "members.0."): v for k, v in getattr(td3.policy, name).state_dict().items()}
+        weights = {k.replace("mu.", "mu.0.", 1): v for k, v in getattr(td3.policy, name).state_dict().items()}
         getattr(ensemble_model.policy, name).load_state_dict({**weights, "active": th.ones(1, dtype=th.bool)})
     for name in ("critic", "critic_target"):
         getattr(ensemble_model.policy, name).load_state_dict(getattr(td3.policy, name).state_dict())
 
 
 def as_td3_actor(ensemble_state: dict[str, th.Tensor]) -> dict[str, th.Tensor]:
-    """Member 0 of an ensemble's state_dict under TD3's actor keys (``members.0.`` → ``mu.``)."""
-    return {k.replace("members.0.", "mu."): v for k, v in ensemble_state.items() if k != "active"}
+    """Actor 0 of an ensemble's state_dict under TD3's actor keys (``mu.0.`` → ``mu.``)."""
+    return {k.replace("mu.0.", "mu.", 1): v for k, v in ensemble_state.items() if k != "active"}
 
 
 def assert_same_update_as_td3(td3: Any, ensemble_model: Any, batch_size: int, steps: int = 4) -> None:

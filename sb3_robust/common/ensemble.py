@@ -155,9 +155,6 @@ class ActorEnsemble(BasePolicy):
         features = self.extract_features(obs, self.features_extractor)
         return self.mu[index](features)
 
-    #: the former name of :meth:`forward_actor`, kept for one release
-    forward_member = forward_actor
-
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         # Without a critic the ensemble has no greedy choice: the first active actor (the policy selects by Q)
         return self.forward_actor(observation, int(self.active_indices[0]))
@@ -317,9 +314,6 @@ class EnsembleTD3Policy(TD3Policy):
             return th.zeros(actions.shape[0], dtype=th.long, device=actions.device)
         return self.actor_values(obs, actions).argmax(dim=1)
 
-    #: the former name of :meth:`greedy_actors`, kept for one release
-    greedy_members = greedy_actors
-
     def random_actors(self, n_states: int) -> th.Tensor:
         """
         Actors drawn uniformly from the active set, one per state (torch's generator: seeded with the model).
@@ -366,10 +360,6 @@ def select_actors(actions: th.Tensor, indices: th.Tensor) -> th.Tensor:
     return actions.gather(1, index).squeeze(1)
 
 
-#: the former name of :func:`select_actors`, kept for one release
-select_members = select_actors
-
-
 class EnsembleCnnPolicy(EnsembleTD3Policy):
     """
     :class:`EnsembleTD3Policy` with SB3's NatureCNN features extractor (image observations).
@@ -408,5 +398,4 @@ __all__ = [
     "ensemble_q_values",
     "mean_pairwise_distance",
     "select_actors",
-    "select_members",
 ]

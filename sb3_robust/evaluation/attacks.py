@@ -23,16 +23,16 @@ The threat model is SA-MDP's: the agent acts on ``s + δ`` with ``|δ_i| <= ε_i
 - Deterministic actor with Q critics (SB3 TD3, DDPG, SAC with its deterministic action, ActionRobustDDPG's actor,
   GamidTD3, AEAP): ``fgsm``/``pgd`` maximise −min_k Q_k(s, μ(s+δ)), the value at the *true* state of the action
   played on s+δ; ``mad`` maximises ‖μ(s+δ) − μ(s)‖² (actions in SB3's [-1, 1] scale). ActionRobustDDPG plays its
-  actor (the adversary only acts in training). GamidTD3 and AEAP play the greedy member μ_{i*(s')}(s'),
-  i*(s') = argmax_i min_k Q_k(s', μ_i(s')) over the active members at the *seen* s' (``predict``'s evaluation
-  choice); the gradient flows through that member with i* held at the current iterate (the argmax is piecewise
+  actor (the adversary only acts in training). GamidTD3 and AEAP play the greedy actor μ_{i*(s')}(s'),
+  i*(s') = argmax_i min_k Q_k(s', μ_i(s')) over the active actors at the *seen* s' (``predict``'s evaluation
+  choice); the gradient flows through that actor with i* held at the current iterate (the argmax is piecewise
   constant), so the objective evaluated at each iterate is exactly the value of the action ``predict`` plays.
 - Stochastic ``ActorCriticPolicy`` (PPO, A2C, CVaRReinforce): ``mad`` only. Box actions: ‖m(s+δ) − m(s)‖² of the
   distribution's mode (the Gaussian mean, before ``predict``'s clipping to the action space); Discrete,
   MultiDiscrete, MultiBinary: KL(π(·|s) ‖ π(·|s+δ)). ``fgsm``/``pgd`` need a Q critic and raise a ``ValueError``.
 
 The critic term uses the minimum over the critics (one critic for DDPG and ActionRobustDDPG): the conservative
-estimate TD3 and SAC train their actors with, and the one the ensembles select their member with.
+estimate TD3 and SAC train their actors with, and the one the ensembles select their actor with.
 
 Choices:
 
@@ -82,7 +82,7 @@ from stable_baselines3.td3.policies import TD3Policy
 from torch.nn import functional as F
 
 from sb3_robust.common.checks import check_choice, check_float, check_int, check_str
-from sb3_robust.common.ensemble import EnsembleTD3Policy, select_members
+from sb3_robust.common.ensemble import EnsembleTD3Policy, select_actors
 
 #: The observation attacks :class:`ObservationAttack` knows.
 ATTACK_KINDS: tuple[str, ...] = ("uniform", "gaussian", "fgsm", "pgd", "mad")
@@ -235,11 +235,11 @@ def _categorical_kl(clean_logits: th.Tensor, seen_logits: th.Tensor) -> th.Tenso
 
 
 def _ensemble_action(policy: EnsembleTD3Policy, obs: th.Tensor) -> th.Tensor:
-    # EnsembleTD3Policy._predict(deterministic=True): the greedy member on the observation seen
+    # EnsembleTD3Policy._predict(deterministic=True): the greedy actor on the observation seen
     actions = policy.actor(obs)  # (n, K, action_dim)
     with th.no_grad():
-        members = policy.greedy_members(obs, actions)  # (n,)
-    return select_members(actions, members)  # (n, action_dim)
+        actors = policy.greedy_actors(obs, actions)  # (n,)
+    return select_actors(actions, actors)  # (n, action_dim)
 
 
 def _surrogate(policy: BasePolicy) -> _Surrogate | None:
@@ -526,7 +526,7 @@ def attacked_value(model: Any, obs_clean: np.ndarray, obs_seen: np.ndarray) -> n
 
     Q-network models (DQN, QRDQN): ``Q(s, argmax_a Q(obs_seen, a))`` (QRDQN: the mean quantile). Actor-critic
     models: ``min_k Q_k(s, μ(obs_seen))`` with the action ``predict(obs_seen, deterministic=True)`` plays (the
-    greedy member for GamidTD3 and AEAP, the deterministic action for SAC, the actor for ActionRobustDDPG).
+    greedy actor for GamidTD3 and AEAP, the deterministic action for SAC, the actor for ActionRobustDDPG).
 
     :param model: a Stable-Baselines3 algorithm or policy with a Q critic
     :param obs_clean: the true observations s, of the observation space's shape or batched ``(n, *shape)``

@@ -7,6 +7,8 @@
 # The Random Barrier world (sb3_robust): the direct route returns 470 but may crash into the red wall (about -65,
 # ~6% of the episodes); the detour returns 415 and never crashes. CVaR_0.95 of the direct route's cost is a
 # crash's: a threshold of -300 admits only the detour.
+# A starting point, not a tuned result: at 1e5 steps (seed 0) the policy had not learned the route yet (evaluation
+# return -466) while λ grew to ~4600 under the untrained policy's violation.
 sb3_robust/RandomBarrier-v0:
   n_timesteps: !!float 1e5
   policy: MlpPolicy
@@ -25,6 +27,7 @@ sb3_robust/RandomBarrier-v0:
 
 # CartPole with a CVaR bound on its episodes: the worst 10% must return at least 100 on average (a cost is a negated
 # reward, +1 per step). The constraint and the objective agree here: it is the quick check that the algorithm runs.
+# At 1e5 steps (seed 0): evaluation return 500 at 25k steps, then 134, 110 and 437 at 50k-100k while λ rose to ~95.
 CartPole-v1:
   n_timesteps: !!float 1e5
   policy: MlpPolicy

@@ -565,3 +565,14 @@ def test_plots_reject_bad_arguments(tmp_path) -> None:
     with pytest.raises(ValueError, match=r"path \(its folder\) must be a folder"):
         plot_attack_curves(make_table(attacks={"fgsm": (0.1,)}), blocker / "y.png")
     assert not list(tmp_path.glob("*.png"))  # nothing written
+
+
+def test_cvar_tail_fraction_and_its_former_name() -> None:
+    # One name per meaning: ``tail`` is the fraction 1 − α of the worst returns (α, the confidence level, is
+    # sb3_robust.common.risk's); the former keyword ``alpha`` (the same tail fraction) still works, with a warning
+    sample = np.arange(10.0)
+    assert cvar(sample, 0.2) == cvar(sample, tail=0.2) == 0.5
+    with pytest.warns(DeprecationWarning, match="tail"):
+        assert cvar(sample, alpha=0.2) == 0.5
+    with pytest.raises(ValueError, match="tail"):
+        cvar(sample, tail=0.0)

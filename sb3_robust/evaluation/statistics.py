@@ -28,6 +28,7 @@ import functools
 import inspect
 import itertools
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -217,26 +218,40 @@ def iqm(values: Any) -> float:
     return float(scipy.stats.trim_mean(_sample("values", values), 0.25))
 
 
-def cvar(values: Any, alpha: float = 0.1) -> float:
+def _tail_argument(tail: float, alpha: float | None, function: str) -> float:
+    """``tail``, or the deprecated ``alpha=`` keyword of the same meaning (with a ``DeprecationWarning``)."""
+    if alpha is None:
+        return check_float("tail", tail, 0.0, 1.0, low_open=True)
+    warnings.warn(
+        f"{function}(alpha=...) is deprecated: the tail fraction is now called tail (alpha is the confidence level "
+        "1 - tail in sb3_robust.common.risk); use tail=...",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return check_float("alpha", alpha, 0.0, 1.0, low_open=True)
+
+
+def cvar(values: Any, tail: float = 0.1, *, alpha: float | None = None) -> float:
     """
-    The conditional value at risk of a sample of RETURNS: the mean of its worst ``ceil(alpha * N)`` values, the
+    The conditional value at risk of a sample of RETURNS: the mean of its worst ``ceil(tail * N)`` values, the
     lower tail (a high return is good, the risk lies in the low returns).
 
     :func:`sb3_robust.common.risk.empirical_cvar` is the cost-side measure (upper tail, confidence level
-    ``1 - alpha``), which splits the atom at the VaR: ``cvar(x, alpha) == -empirical_cvar(-x, 1 - alpha)`` when
-    ``alpha * N`` is an integer; otherwise this one takes the ``ceil(alpha * N)``-th worst value whole, so it is
+    α = ``1 - tail``), which splits the atom at the VaR: ``cvar(x, tail) == -empirical_cvar(-x, 1 - tail)`` when
+    ``tail * N`` is an integer; otherwise this one takes the ``ceil(tail * N)``-th worst value whole, so it is
     >= the negated cost-side value (it averages in a slightly better return).
 
     :param values: The returns (any shape, flattened).
-    :param alpha: The tail fraction, in (0, 1]; ``alpha = 1`` gives the mean.
-    :return: The mean of the ``ceil(alpha * N)`` lowest returns (at least one).
-    :raises TypeError: if ``values`` is not a sequence of numbers or ``alpha`` not a number
-    :raises ValueError: if ``values`` is empty or non-finite, or ``alpha`` is outside (0, 1]
+    :param tail: The tail fraction 1 − α, in (0, 1]; ``tail = 1`` gives the mean.
+    :param alpha: Deprecated name of ``tail`` (same meaning).
+    :return: The mean of the ``ceil(tail * N)`` lowest returns (at least one).
+    :raises TypeError: if ``values`` is not a sequence of numbers or ``tail`` not a number
+    :raises ValueError: if ``values`` is empty or non-finite, or ``tail`` is outside (0, 1]
     """
-    alpha = check_float("alpha", alpha, 0.0, 1.0, low_open=True)
+    tail = _tail_argument(tail, alpha, "cvar")
     sample = np.sort(_sample("values", values))
-    # the tolerance keeps alpha * N = 2.0000000000000004 from rounding up to 3
-    count = max(1, math.ceil(alpha * sample.size - 1e-9))
+    # the tolerance keeps tail * N = 2.0000000000000004 from rounding up to 3
+    count = max(1, math.ceil(tail * sample.size - 1e-9))
     return float(sample[:count].mean())
 
 
@@ -428,7 +443,7 @@ def _search_metrics(rows: pd.DataFrame, axes: Sequence[str]) -> dict[str, float]
     return metrics | {f"search_worst_{axis}": float(value) for axis, value in zip(axes, point, strict=True)}
 
 
-def member_summary(df: pd.DataFrame, alpha: float = 0.1) -> pd.DataFrame:
+def member_summary(df: pd.DataFrame, tail: float = 0.1, *, alpha: float | None = None) -> pd.DataFrame:
     """
     The robustness metrics of every trained run, one row per ``(model, member)``, from its grid episodes without
     action noise nor attack (``source == "grid"``, ``noise_prob == 0``, ``attack == "none"``; the two noise modes
@@ -442,7 +457,7 @@ def member_summary(df: pd.DataFrame, alpha: float = 0.1) -> pd.DataFrame:
     - ``normalized_auc``: the trapezoid-rule integral of ``R`` over the box divided by the box's volume, the
       average return over the box (the tensor product of 1-D trapezoid weights; an axis with one value gets
       weight 1, so a 1-point grid gives ``R`` there);
-    - ``cvar_return``: :func:`cvar` of all the member's grid episode returns at ``alpha`` (the worst episodes
+    - ``cvar_return``: :func:`cvar` of all the member's grid episode returns at ``tail`` (the worst episodes
       anywhere on the grid, not the worst cells);
     - ``search_worst_return`` and ``search_worst_<axis>``: the lowest mean return among the points the
       worst-case search re-evaluated (``source == "search"``, taken as they are) and that point; NaN without a
@@ -452,18 +467,19 @@ def member_summary(df: pd.DataFrame, alpha: float = 0.1) -> pd.DataFrame:
     - ``n_cells`` and ``n_episodes``: the grid points and the episodes these metrics come from.
 
     :param df: Per-episode table from :func:`~sb3_robust.evaluation.grid.evaluate_robustness`.
-    :param alpha: Tail fraction of ``cvar_return``, in (0, 1].
+    :param tail: Tail fraction of ``cvar_return``, in (0, 1].
+    :param alpha: Deprecated name of ``tail`` (same meaning).
     :return: Columns ``model``, ``member``, ``nominal_return``, ``worst_case_return``, ``worst_case_<axis>`` for
         every axis, ``vertex_worst_return``, ``normalized_auc``, ``cvar_return``, ``search_worst_return``,
         ``search_worst_<axis>`` for every axis, ``overall_worst_return``, ``n_cells``, ``n_episodes``; sorted by
         model (in order of first appearance), then member.
-    :raises TypeError: if ``df`` is not a DataFrame, a column has the wrong type or ``alpha`` is not a number
+    :raises TypeError: if ``df`` is not a DataFrame, a column has the wrong type or ``tail`` is not a number
     :raises ValueError: if ``df`` is empty or lacks a column, if a member of a model that has noise-free grid
         episodes has none, if a member's grid misses a cell of the Cartesian product of its axis values, or if
-        ``alpha`` is outside (0, 1]
+        ``tail`` is outside (0, 1]
     """
     _check_episode_frame(df, ("model", "member", *CONDITION_COLUMNS, "return"))
-    alpha = check_float("alpha", alpha, 0.0, 1.0, low_open=True)
+    tail = _tail_argument(tail, alpha, "member_summary")
     axes = parameter_columns(df)
     grid_rows = _nominal_grid_rows(df)
     if len(grid_rows) == 0:
@@ -479,7 +495,7 @@ def member_summary(df: pd.DataFrame, alpha: float = 0.1) -> pd.DataFrame:
                 raise ValueError(f"df has no noise-free grid episode for {where}")
             values, grid = _dense_grid(rows, axes, where)
             record: dict[str, Any] = {"model": name, "member": member} | _grid_metrics(values, grid, axes)
-            record["cvar_return"] = cvar(rows["return"].to_numpy(dtype=float), alpha)
+            record["cvar_return"] = cvar(rows["return"].to_numpy(dtype=float), tail)
             own_search = search_rows[(search_rows["model"] == name).to_numpy() & (search_rows["member"] == member).to_numpy()]
             record |= _search_metrics(own_search, axes)
             record["overall_worst_return"] = float(np.fmin(record["worst_case_return"], record["search_worst_return"]))
@@ -555,9 +571,9 @@ def attack_summary(df: pd.DataFrame) -> pd.DataFrame:
 # ---------------------------------------------------------------------------------------------
 
 
-def _member_metrics_long(df: pd.DataFrame, alpha: float) -> pd.DataFrame:
+def _member_metrics_long(df: pd.DataFrame, tail: float) -> pd.DataFrame:
     """One row per (model, member, metric) with its value (NaN values dropped), metrics in report order."""
-    runs = member_summary(df, alpha)
+    runs = member_summary(df, tail)
     metrics = [m for m in _MEMBER_METRICS if m != "search_worst_return" or (df["source"] == "search").any()]
     long = runs.melt(id_vars=["model", "member"], value_vars=metrics, var_name="metric", value_name="value")
     parts = [long]
@@ -578,7 +594,13 @@ def _member_metrics_long(df: pd.DataFrame, alpha: float) -> pd.DataFrame:
 
 
 def contender_summary(
-    df: pd.DataFrame, alpha: float = 0.1, confidence: float = 0.95, n_resamples: int = 2000, seed: int = 0
+    df: pd.DataFrame,
+    tail: float = 0.1,
+    confidence: float = 0.95,
+    n_resamples: int = 2000,
+    seed: int = 0,
+    *,
+    alpha: float | None = None,
 ) -> pd.DataFrame:
     """
     The robustness metrics of every contender across its runs (members), with percentile-bootstrap intervals of
@@ -595,10 +617,11 @@ def contender_summary(
     claim a certainty it does not have (:func:`summarize` has the interval over the run's episodes).
 
     :param df: Per-episode table from :func:`~sb3_robust.evaluation.grid.evaluate_robustness`.
-    :param alpha: Tail fraction of ``cvar_return``, in (0, 1].
+    :param tail: Tail fraction of ``cvar_return``, in (0, 1].
     :param confidence: Confidence level of the intervals, in (0, 1).
     :param n_resamples: Bootstrap resamples per interval.
     :param seed: Seed of the bootstrap.
+    :param alpha: Deprecated name of ``tail`` (same meaning).
     :return: Columns :data:`CONTENDER_COLUMNS`: ``model``, ``metric``, ``n_members``, ``median``,
         ``median_ci_low``, ``median_ci_high``, ``iqm``, ``iqm_ci_low``, ``iqm_ci_high`` (NaN with one member),
         ``min``, ``max``, ``note`` (:data:`NO_INTERVAL` with one member, else empty); sorted by model (in order of
@@ -607,7 +630,7 @@ def contender_summary(
     :raises ValueError: as :func:`member_summary`, or for an out-of-range argument
     """
     _check_episode_frame(df, ("model", "member", *CONDITION_COLUMNS, "return"))
-    long = _member_metrics_long(df, alpha)
+    long = _member_metrics_long(df, _tail_argument(tail, alpha, "contender_summary"))
     records = []
     metric_order = list(pd.unique(long["metric"]))
     for name in _model_order(df):

@@ -49,7 +49,7 @@ CartPole-v1: &cartpole
   protagonist_steps: 4
   adversary_steps: 1
 
-# EPOpt on CartPole with the pole's mass and length scaled by U[0.5, 2] per episode (sb3_robust/envs/randomized.py):
+# EPOpt on CartPole with the pole's mass and length scaled by U[0.5, 2] per episode (sb3_robust/wrappers/randomized.py):
 # the CartPole block, and only the worst 20% of every 10 finished episodes enter the replay buffer after EPOpt's warm
 # start (every episode in the first half of the budget).
 sb3_robust/RandomizedCartPole-v1:

@@ -298,11 +298,16 @@ def test_robust_dqn_randomized_blocks(tmp_path, env_id, base, start):
 )
 def test_config_trains_within_its_budget(algo, env_id, block):
     """Every block makes gradient steps at its own n_timesteps: its warm-up (or the algorithm's default) ends first;
-    an episodic algorithm's budget holds at least 10 updates of episodes as long as the env's time limit."""
+    an episodic algorithm's budget holds at least 10 updates of episodes as long as the env's time limit, and an
+    n-step algorithm's at least 10 rollouts (n_steps per env, n_envs envs)."""
     parameters = inspect.signature(ALGOS[algo]).parameters
-    if "learning_starts" not in parameters:
+    if "n_episodes_per_update" in parameters:
         n_episodes = block.get("n_episodes_per_update", parameters["n_episodes_per_update"].default)
         assert 10 * n_episodes * gym.spec(env_id).max_episode_steps <= float(block["n_timesteps"]), env_id
+        return
+    if "learning_starts" not in parameters:
+        n_steps = block.get("n_steps", parameters["n_steps"].default)
+        assert 10 * n_steps * block.get("n_envs", 1) <= float(block["n_timesteps"]), env_id
         return
     learning_starts = block.get("learning_starts", parameters["learning_starts"].default)
     assert learning_starts < float(block["n_timesteps"]), f"{env_id}: learning_starts={learning_starts}"
@@ -350,6 +355,10 @@ SAMPLED: dict[str, tuple[set[str], Callable[[Any, dict[str, Any]], None]]] = {
             )
         ),
     ),
+    "cvar_ac": (
+        {"lagrange_lr", "var_lr", "spsa_delta"},
+        lambda model, params: all(getattr(model, key) == params[key] for key in ("lagrange_lr", "var_lr", "spsa_delta")),
+    ),
     "robust_dqn": (
         ROBUST_DQN_OWN,
         lambda model, params: all(getattr(model, key) == params[key] for key in ROBUST_DQN_OWN),
@@ -359,10 +368,11 @@ SAMPLED: dict[str, tuple[set[str], Callable[[Any, dict[str, Any]], None]]] = {
 #: bound (CVaR), the adversary's budget (RobustDQN's sampler leaves it to the config)
 SAMPLER_EXTRAS: dict[str, dict[str, Any]] = {
     "cvar_reinforce": dict(threshold=1000.0),
+    "cvar_ac": dict(threshold=-100.0),
     "robust_dqn": dict(adversary_budget=0.05),
 }
 #: the env each sampler is tried on: Pendulum-v1 (continuous actions) unless the algorithm needs another
-SAMPLER_ENVS: dict[str, str] = {"robust_dqn": "CartPole-v1"}
+SAMPLER_ENVS: dict[str, str] = {"robust_dqn": "CartPole-v1", "cvar_ac": "CartPole-v1"}
 
 
 @pytest.mark.parametrize("algo", sorted(SAMPLERS))
@@ -642,9 +652,10 @@ def test_trial_id_gate_matches_upstream():
 
 
 # ---------------------------------------------------------------------------------------------
-# CLI: train, enjoy, tune, --trial-id. One run of each command goes through the console script in a new process
-# (run_cli: trained_run, test_cli_enjoy, test_cli_tune); the others run the same main() in this process
-# (run_cli_here), which a new interpreter would only make slower.
+# CLI: train, enjoy, tune, --trial-id. One run of train and of enjoy goes through the console script in a new
+# process (run_cli: trained_run, test_cli_enjoy; tune's is test_tuning.py's kill test, robustness's is in
+# test_robustness_cli.py); the others run the same main() in this process (run_cli_here): a new interpreter would
+# only add seconds of imports to each.
 # ---------------------------------------------------------------------------------------------
 
 
@@ -667,7 +678,8 @@ def test_cli_train_fetch_with_her(tmp_path, algo):
     from stable_baselines3 import HerReplayBuffer
 
     args = ["train", "--algo", algo, "--env", "FetchReach-v4", "-n", "200", "-f", "logs", "--seed", "0"]
-    args += ["--eval-freq", "-1", "-params", "policy_kwargs:dict(net_arch=[16])", "batch_size:32", "--log-interval", "1"]
+    # a small replay buffer: HER's of the config's size (10^6) takes seconds to allocate
+    args += ["--eval-freq", "-1", "-params", *TINY, "batch_size:32", "buffer_size:1000", "--log-interval", "1"]
     result = run_cli_here(args, tmp_path)
     assert result.returncode == 0, explain(result)
     assert "success_rate" in result.stdout
@@ -842,7 +854,8 @@ def _add_fixed_trial(storage: Path, **overrides: Any) -> tuple[int, dict[str, An
 
 
 def _train_trial(cwd: Path, trial_id: int, folder: str) -> tuple[subprocess.CompletedProcess, Path]:
-    args = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "100", "--storage", "x.log", "--study-name", "s"]
+    # a short run: what is checked is the trial's parameters on the model (a trial may hold a batch of 2048)
+    args = ["train", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "30", "--storage", "x.log", "--study-name", "s"]
     args += ["--trial-id", str(trial_id), "-f", folder]
     return run_cli_here(args, cwd), cwd / folder / "ar_ddpg" / "Pendulum-v1_1" / "Pendulum-v1.zip"
 
@@ -909,10 +922,10 @@ def test_cli_tune_is_train_optimize(monkeypatch):
 
 
 def test_cli_tune(tmp_path):
-    """A real 1-trial ``sb3-robust tune``: the console script's end-to-end run of ``tune``."""
+    """A real 1-trial ``sb3-robust tune`` (its console script runs in test_tuning.py's kill test, marked crash)."""
     args = ["tune", "--algo", "ar_ddpg", "--env", "Pendulum-v1", "-n", "100", "--n-trials", "1", "--storage", "t.log"]
     args += ["--study-name", "t", "--n-evaluations", "1", "--eval-episodes", "1", "--seed", "0", "-params", *TINY]
-    result = run_cli(args, tmp_path)
+    result = run_cli_here(args, tmp_path)
     assert result.returncode == 0, explain(result)
     study = _load_study(tmp_path / "t.log", "t")
     assert [trial.state for trial in study.trials] == [TrialState.COMPLETE]

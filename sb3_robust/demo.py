@@ -125,7 +125,10 @@ def run_demo(
     print(text)
     # torch's CPU kernels (its vector instruction set) decide the last bits of every weight: the report records them
     metadata = dict(
-        methods=list(models), timesteps=timesteps, seed=seed, threads=threads, torch_cpu=th.backends.cpu.get_cpu_capability()
+        training_timesteps=timesteps,
+        training_seed=seed,
+        torch_threads=threads,
+        torch_cpu_capability=th.backends.cpu.get_cpu_capability(),
     )
     paths = write_report(df, out, prefix="demo", env_id=DEMO_ENV_ID, metadata=metadata, overwrite=overwrite)
     for kind, path in paths.items():

@@ -381,7 +381,22 @@ class CVaRReinforce(LagrangianMixin, RobustAlgorithmMixin, OnPolicyAlgorithm):
             new_obs, rewards, dones, infos = env.step(clipped_actions)
             self.num_timesteps += env.num_envs
 
-            callback.update_locals(locals())
+            # the names SB3's collect_rollouts gives its callbacks (self.locals), spelled out
+            callback.update_locals(
+                {
+                    "self": self,
+                    "env": env,
+                    "callback": callback,
+                    "rollout_buffer": rollout_buffer,
+                    "n_rollout_steps": n_rollout_steps,
+                    "actions": actions,
+                    "clipped_actions": clipped_actions,
+                    "new_obs": new_obs,
+                    "rewards": rewards,
+                    "dones": dones,
+                    "infos": infos,
+                }
+            )
             if not callback.on_step():
                 return False
             self._update_info_buffer(infos, dones)
@@ -396,7 +411,7 @@ class CVaRReinforce(LagrangianMixin, RobustAlgorithmMixin, OnPolicyAlgorithm):
         crashed = np.array(rollout_buffer.crashed)
         if not np.isnan(crashed).all():
             self.logger.record("rollout/crash_rate", float(np.nanmean(crashed)))
-        callback.update_locals(locals())
+        callback.update_locals({"self": self, "env": env, "rollout_buffer": rollout_buffer, "crashed": crashed})
         callback.on_rollout_end()
         return True
 

@@ -46,8 +46,8 @@ class RouteChoiceEnv(gym.Env[np.ndarray, np.int64]):
 
     Example:
         >>> import gymnasium as gym
-        >>> import sb3_robust  # registers sb3_robust/RouteChoice-v0
-        >>> env = gym.make("sb3_robust/RouteChoice-v0")
+        >>> from sb3_robust.envs.route_choice import ENV_ID
+        >>> env = gym.make(ENV_ID)  # "sb3_robust/RouteChoice-v0"
         >>> obs, info = env.reset(seed=0)
         >>> env.step(1)[1:4]
         (415.0, True, False)

@@ -39,12 +39,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import pandas as pd
 import torch as th
 import yaml
-from gymnasium import spaces
 from stable_baselines3 import A2C
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
@@ -52,39 +50,10 @@ from stable_baselines3.common.logger import configure
 import sb3_robust  # noqa: F401  (registers the Random Barrier ids)
 from sb3_robust import CVaRActorCritic, CVaRReinforce
 from sb3_robust.common.files import atomic_path
+from sb3_robust.envs.route_choice import RouteChoiceEnv
 from sb3_robust.zoo import config_path
 
 ENV_ID = "sb3_robust/RandomBarrier-v0"
-#: the world's two routes as returns: straight up (goal at step 7: 6 x -5 + 500), a crash into the hidden wall at
-#: step 4 (3 x -5 - 50), the detour through the left gap (goal at step 18: 17 x -5 + 500); tests/test_random_barrier.py
-#: drives both routes in RandomBarrierEnv and gets these returns
-DIRECT, CRASH, DETOUR = 470.0, -65.0, 415.0
-
-
-class RouteChoiceEnv(gym.Env):
-    """
-    The Random Barrier world reduced to its route decision: one step, action 0 takes the straight route (return 470,
-    or -65 when the wall lies on the floor, with probability ``wall_prob``), action 1 the detour (415).
-
-    :param wall_prob: the probability of the hidden wall (0.03, as in the world)
-    """
-
-    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
-    action_space = spaces.Discrete(2)
-
-    def __init__(self, wall_prob: float = 0.03) -> None:
-        self.wall_prob = wall_prob
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        return np.ones(1, dtype=np.float32), {}
-
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
-        crash = int(action) == 0 and bool(self.np_random.random() < self.wall_prob)
-        reward = CRASH if crash else (DIRECT if int(action) == 0 else DETOUR)
-        return np.ones(1, dtype=np.float32), reward, True, False, {"crash": crash, "is_success": not crash}
-
-
 #: task → (env factory, training steps)
 TASKS: dict[str, tuple[Any, int]] = {
     "world": (ENV_ID, 200_000),
@@ -93,7 +62,7 @@ TASKS: dict[str, tuple[Any, int]] = {
 METHODS: dict[str, dict[str, Any]] = {
     "reinforce": dict(constraint=None),
     "cvar": dict(constraint="cvar", confidence=0.95, threshold=-300.0),
-    # λ's step is a probability (the seed report's remark): a larger step size than the CVaR's
+    # λ's step is a probability's: a larger step size than the CVaR's
     "var": dict(constraint="var", confidence=0.99, threshold=-300.0, lagrange_lr=30.0),
 }
 DEFAULT_OUT = Path(__file__).parent / "results" / "random_barrier"

@@ -27,7 +27,7 @@ import torch as th
 from sb3_robust.ar_ddpg import ActionRobustDDPG
 from sb3_robust.common.files import atomic_path
 from sb3_robust.evaluation import evaluate_robustness, write_report
-from sb3_robust.recipes import DEMO_ENV_ID, DEMO_TIMESTEPS, VARIANTS, SplitRateDDPG, make_model
+from sb3_robust.recipes import ROBUSTNESS_ENV_ID, ROBUSTNESS_TIMESTEPS, VARIANTS, SplitRateDDPG, make_model
 
 #: The studies of ``evaluate``: the parameter axes (factors on the nominal values) and the search settings (their own
 #: episode counts: the search costs ``9 x 2 + 8 x 2 + 2`` episodes per run). InvertedDoublePendulum-v5 has no contacts
@@ -112,8 +112,8 @@ def report(args: argparse.Namespace) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("command", choices=["train", "evaluate", "report"])
-    parser.add_argument("--env", default=DEMO_ENV_ID)
-    parser.add_argument("--timesteps", type=int, default=DEMO_TIMESTEPS)
+    parser.add_argument("--env", default=ROBUSTNESS_ENV_ID)
+    parser.add_argument("--timesteps", type=int, default=ROBUSTNESS_TIMESTEPS)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
     parser.add_argument("--episodes", type=int, default=5, help="episodes per grid cell")

@@ -9,6 +9,7 @@ them). The parameter-randomised ids are registered here by entry-point string, t
 from gymnasium.envs.registration import register, registry
 
 from sb3_robust.envs.fetch import register_fetch_envs
+from sb3_robust.envs.route_choice import register_route_choice
 
 #: The Random Barrier world's ids → their constructor kwargs
 RANDOM_BARRIER_IDS: dict[str, dict[str, bool]] = {
@@ -29,11 +30,13 @@ def register_envs() -> None:
 
     ``DoubleIntegrator-v0``; ``sb3_robust/RandomBarrier-v0`` and ``sb3_robust/RandomBarrierContinuous-v0`` (the
     Random Barrier world, :class:`~sb3_robust.envs.random_barrier.RandomBarrierEnv`, with discrete and continuous
-    actions, 100-step time limit); ``sb3_robust/RandomizedCartPole-v1`` and ``sb3_robust/RandomizedRandomBarrier-v0``
-    (CartPole's pole mass and length, the Random Barrier's wall probability drawn anew per episode,
-    :mod:`sb3_robust.wrappers.randomized`); and, when gymnasium-robotics is installed, ``FetchReach-v4``, ``FetchPush-v4``,
-    ``FetchSlide-v4`` and ``FetchPickAndPlace-v4`` re-registered through our entry points, which make them work
-    under mujoco >= 3.12 (see :func:`~sb3_robust.envs.fetch.register_fetch_envs`).
+    actions, 100-step time limit); ``sb3_robust/RouteChoice-v0`` (the world reduced to its route decision,
+    :class:`~sb3_robust.envs.route_choice.RouteChoiceEnv`); ``sb3_robust/RandomizedCartPole-v1`` and
+    ``sb3_robust/RandomizedRandomBarrier-v0`` (CartPole's pole mass and length, the Random Barrier's wall
+    probability drawn anew per episode, :mod:`sb3_robust.wrappers.randomized`); and, when gymnasium-robotics is
+    installed, ``FetchReach-v4``, ``FetchPush-v4``, ``FetchSlide-v4`` and ``FetchPickAndPlace-v4`` re-registered
+    through our entry points, which make them work under mujoco >= 3.12 (see
+    :func:`~sb3_robust.envs.fetch.register_fetch_envs`).
     """
     if "DoubleIntegrator-v0" not in registry:
         register(
@@ -52,6 +55,7 @@ def register_envs() -> None:
                 max_episode_steps=100,
                 kwargs=dict(kwargs),
             )
+    register_route_choice()
     register_fetch_envs()
 
 

@@ -27,7 +27,9 @@ demo: install
 
 # The test suite. `make test-crash` runs the tests that kill processes mid-save or mid-trial and the PostgreSQL
 # tuning tests (CI runs both targets); `make test-all` runs everything, the slow learning tests included.
-PYTEST := $(PY) -m pytest -n 2 --durations=15
+# --dist loadgroup: the tests marked xdist_group that share an expensive module fixture (a CLI run, a study) run in
+# one worker, which builds the fixture once.
+PYTEST := $(PY) -m pytest -n 2 --dist loadgroup --durations=15
 test: install
 	$(PYTEST) -m "not slow and not crash" tests
 

@@ -34,6 +34,7 @@ def robustness_models(tmp_path_factory):
     return root, run_dir
 
 
+@pytest.mark.xdist_group("robustness_models")
 def test_cli_robustness_end_to_end(robustness_models):
     """Two zips, a zoo run folder and a glob group, a 2-axis grid with noise, attacks and a search, in one run."""
     root, run_dir = robustness_models
@@ -213,6 +214,7 @@ def test_cli_robustness_search_needs_a_box(tmp_path, capsys, monkeypatch, dummy_
     assert "--worst-case search needs a --param axis" in _robustness_error(args, capsys)
 
 
+@pytest.mark.xdist_group("robustness_models")
 def test_cli_robustness_attack_the_model_cannot_take(robustness_models, tmp_path, capsys):
     root, _ = robustness_models
     args = ["--env", ROBUST_ENV, "--model", f"ppo={root / 'ppo.zip'}", "--obs-attack", "fgsm", "--eps", "0.1"]
@@ -220,6 +222,7 @@ def test_cli_robustness_attack_the_model_cannot_take(robustness_models, tmp_path
     assert "--obs-attack: 'fgsm' cannot attack model 'ppo'" in line
 
 
+@pytest.mark.xdist_group("robustness_models")
 @pytest.mark.parametrize(
     "specs, message",
     [
@@ -293,6 +296,7 @@ def test_cli_robustness_never_replaces_a_report(tmp_path, capsys):
     assert not (tmp_path / "robustness_3").exists()
 
 
+@pytest.mark.xdist_group("robustness_models")
 def test_cli_robustness_attack_reference_is_on_the_attack_episodes(robustness_models, tmp_path):
     """--episodes 3, --attack-episodes 2: the ε = 0 reference is the 2 attacked seeds unattacked, not the grid's 3."""
     root, _ = robustness_models

@@ -659,6 +659,8 @@ def test_trial_id_gate_matches_upstream():
 # ---------------------------------------------------------------------------------------------
 
 
+# The tests of each module fixture below (a CLI run, a study) share an xdist_group: under `make test` (--dist
+# loadgroup) one worker runs them all and builds the fixture once.
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory):
     """``sb3-robust train`` without -conf on Pendulum-v1: (cwd, run folder, process result)."""
@@ -754,6 +756,7 @@ def robust_dqn_study(tmp_path_factory):
     return cwd, cwd / "x.log", run_cli_here(args, cwd)
 
 
+@pytest.mark.xdist_group("zoo_robust_dqn_study")
 def test_cli_optimize_robust_dqn(robust_dqn_study):
     """Two tuning trials of RobustDQN (the trial budget under the block's warm-up): its own parameters are stored."""
     _, storage, result = robust_dqn_study
@@ -764,6 +767,7 @@ def test_cli_optimize_robust_dqn(robust_dqn_study):
         assert ROBUST_DQN_OWN | {"batch_size_pow", "target_update_interval"} <= set(trial.params)
 
 
+@pytest.mark.xdist_group("zoo_robust_dqn_study")
 def test_cli_trial_id_robust_dqn(robust_dqn_study):
     """--trial-id retrains RobustDQN with a stored trial's parameters (our converter), the budget from the config."""
     cwd, storage, optimize_result = robust_dqn_study
@@ -780,6 +784,7 @@ def test_cli_trial_id_robust_dqn(robust_dqn_study):
     assert model.adversary_budget == _config("robust_dqn")["CartPole-v1"]["adversary_budget"]
 
 
+@pytest.mark.xdist_group("zoo_trained_run")
 def test_cli_train_uses_our_config(trained_run):
     _, run_dir, result = trained_run
     assert result.returncode == 0, explain(result)
@@ -798,6 +803,7 @@ def test_cli_train_uses_our_config(trained_run):
     assert model.num_timesteps == 300
 
 
+@pytest.mark.xdist_group("zoo_trained_run")
 def test_cli_train_scales_the_warm_up(trained_run):
     """-n 300 under the config's learning_starts=10000: scaled to 10% with a warning, and the run does train."""
     _, run_dir, result = trained_run
@@ -813,6 +819,7 @@ def test_cli_train_scales_the_warm_up(trained_run):
     assert saved["alpha"] == 0.1
 
 
+@pytest.mark.xdist_group("zoo_trained_run")
 def test_cli_enjoy(trained_run):
     cwd, _, train_result = trained_run
     assert train_result.returncode == 0, explain(train_result)
@@ -830,6 +837,7 @@ def optimized_study(tmp_path_factory):
     return cwd, cwd / "x.log", run_cli_here(args, cwd)
 
 
+@pytest.mark.xdist_group("zoo_optimized_study")
 def test_cli_optimize(optimized_study):
     cwd, storage, result = optimized_study
     assert result.returncode == 0, explain(result)
@@ -860,6 +868,7 @@ def _train_trial(cwd: Path, trial_id: int, folder: str) -> tuple[subprocess.Comp
     return run_cli_here(args, cwd), cwd / folder / "ar_ddpg" / "Pendulum-v1_1" / "Pendulum-v1.zip"
 
 
+@pytest.mark.xdist_group("zoo_optimized_study")
 def test_cli_trial_id(optimized_study):
     """--trial-id retrains with a stored trial's parameters (through our converter)."""
     cwd, storage, optimize_result = optimized_study
@@ -875,6 +884,7 @@ def test_cli_trial_id(optimized_study):
     assert model.policy.net_arch == [64, 64]
 
 
+@pytest.mark.xdist_group("zoo_optimized_study")
 def test_cli_trial_id_without_noise(optimized_study):
     cwd, storage, optimize_result = optimized_study
     assert optimize_result.returncode == 0, explain(optimize_result)
@@ -884,6 +894,7 @@ def test_cli_trial_id_without_noise(optimized_study):
     assert ActionRobustDDPG.load(model_file, device="cpu").alpha == params["alpha"]
 
 
+@pytest.mark.xdist_group("zoo_optimized_study")
 def test_cli_trial_id_zero_uses_the_trial(optimized_study):
     """rl_zoo3 2.9.2 tests ``if ... and self.trial_id:`` and ignores trial 0; our bridge honours it."""
     cwd, storage, optimize_result = optimized_study

@@ -104,7 +104,4 @@ def register_route_choice() -> None:
         register(id=ENV_ID, entry_point="sb3_robust.envs.route_choice:RouteChoiceEnv")
 
 
-# Registered on import too, so that importing this module is enough until sb3_robust.envs registers it.
-register_route_choice()
-
 __all__ = ["CRASH", "DETOUR", "DIRECT", "ENV_ID", "WALL_PROB", "RouteChoiceEnv", "register_route_choice"]

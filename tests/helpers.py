@@ -42,7 +42,7 @@ def assert_states_close(a: dict[str, th.Tensor], b: dict[str, th.Tensor], atol: 
     """Same keys, and every tensor within ``atol``."""
     assert a.keys() == b.keys()
     for key in a:
-        th.testing.assert_close(a[key], b[key], rtol=0, atol=atol, msg=lambda m, key=key: f"{key}: {m}")
+        th.testing.assert_close(a[key], b[key], rtol=0, atol=atol, msg=lambda m, key=key: f"{key}: {m}")  # type: ignore[misc]  # torch's stub types msg loosely
 
 
 def copy_td3_weights_into_ensemble(td3: Any, ensemble_model: Any) -> None:

@@ -39,7 +39,7 @@ from sb3_robust.zoo import ALGOS
 N_KILLS = 30
 #: the kill delays are drawn uniformly over this many save durations
 DELAY_SAVES = 3.0
-TINY = dict(policy_kwargs=dict(net_arch=[16]))
+TINY: dict[str, Any] = dict(policy_kwargs=dict(net_arch=[16]))
 #: the first ALGO_CASES row of each algorithm class
 CASE_OF = {case.algo: case for case in reversed(ALGO_CASES)}
 OFF_POLICY = [name for name, algo in ALGOS.items() if issubclass(algo, OffPolicyAlgorithm)]

@@ -23,20 +23,24 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_robust import AEAP, ActionRobustDDPG, CVaRReinforce, GamidTD3
 
 ENV_ID = "Pendulum-v1"
-TINY = dict(learning_starts=50, batch_size=16, buffer_size=1_000, policy_kwargs=dict(net_arch=[8]))
+TINY: dict[str, Any] = dict(learning_starts=50, batch_size=16, buffer_size=1_000, policy_kwargs=dict(net_arch=[8]))
 
 NAN = float("nan")
+
+#: a row: (constructor or load() keyword arguments, the exception, text the message must contain)
+Case = tuple[dict[str, Any], type[Exception], str]
 
 # (kwargs, exception, text the message must contain: the parameter's name). SB3's off-policy arguments: one table
 # (OFF_POLICY_CHECKS) that every off-policy algorithm runs, so every rule is tested on ActionRobustDDPG (one row per
 # rule and boundary: below, at, above, wrong type) and each other algorithm gets one row (SHARED_PROBE) proving that
 # it runs the table.
-SHARED_CASES = [
+SHARED_CASES: list[Case] = [
     (dict(learning_rate=-1e-3), ValueError, "learning_rate"),
     (dict(learning_rate="1e-3"), TypeError, "learning_rate"),
     (dict(learning_rate=NAN), ValueError, "learning_rate"),
@@ -76,10 +80,10 @@ SHARED_CASES = [
     (dict(tensorboard_log=3), TypeError, "tensorboard_log"),
 ]
 #: a value SB3 itself lets pass and only the shared table refuses
-SHARED_PROBE = (dict(batch_size=0), ValueError, "batch_size")
+SHARED_PROBE: Case = (dict(batch_size=0), ValueError, "batch_size")
 #: TD3's arguments and the ensemble's size, shared by GamidTD3 and AEAP (EnsembleTD3): every row on GamidTD3, and
 #: on AEAP one row per mechanism (TD3's table, the ensemble's size)
-TD3_CASES = [
+TD3_CASES: list[Case] = [
     (dict(policy_delay=0), ValueError, "policy_delay"),
     (dict(policy_delay=1.5), TypeError, "policy_delay"),
     (dict(target_policy_noise=-0.1), ValueError, "target_policy_noise"),
@@ -92,7 +96,7 @@ TD3_CASES = [
     (dict(n_actors=2, policy_kwargs=dict(n_actors=3)), ValueError, "n_actors"),
 ]
 #: each algorithm's own arguments
-OWN_CASES: dict[type, list[tuple[dict, type, str]]] = {
+OWN_CASES: dict[type, list[Case]] = {
     ActionRobustDDPG: [
         (dict(mixture="adversarial"), ValueError, "mixture"),
         (dict(mixture=None), ValueError, "mixture"),
@@ -146,7 +150,7 @@ OWN_CASES: dict[type, list[tuple[dict, type, str]]] = {
     ],
 }
 #: the on-policy CVaRReinforce: SB3's arguments it shares, then its own (a threshold is given unless tested)
-CVAR_CASES = [
+CVAR_CASES: list[Case] = [
     (dict(learning_rate=float("inf")), ValueError, "learning_rate"),
     (dict(learning_rate="1e-3"), TypeError, "learning_rate"),
     (dict(gamma=1.5), ValueError, "gamma"),
@@ -211,7 +215,7 @@ def test_constructor(algo: type, kwargs: dict[str, Any], error: type[Exception],
 
 #: load() re-runs the shared table on the saved values and the overrides, and refuses an unknown override: every
 #: row on ActionRobustDDPG, and on GamidTD3 and AEAP one row per mechanism (SHARED_LOAD_PROBES)
-SHARED_LOAD_CASES = [
+SHARED_LOAD_CASES: list[Case] = [
     (dict(batch_size=0), ValueError, "batch_size"),
     (dict(buffer_size=0), ValueError, "buffer_size"),
     (dict(tau=0.0), ValueError, "tau"),
@@ -224,14 +228,14 @@ SHARED_LOAD_CASES = [
     (dict(alpah=0.3), TypeError, "alpah"),  # a typo: SB3 alone would set an unused attribute
     (dict(replay_buffer_class=int), TypeError, "replay_buffer_class"),
 ]
-SHARED_LOAD_PROBES = [
+SHARED_LOAD_PROBES: list[Case] = [
     (dict(batch_size=0), ValueError, "batch_size"),
     (dict(alpah=0.3), TypeError, "alpah"),
 ]
 #: each algorithm's own table re-run by load() (one row: every rule of the table is in CONSTRUCTOR_CASES), and what
 #: only load() can get wrong: an argument fixed by the saved networks or by the algorithm, another algorithm's
 #: argument, a value that contradicts the saved ones, an attribute stored under another name, a numpy scalar
-OWN_LOAD_CASES: dict[type, list[tuple[dict, type, str]]] = {
+OWN_LOAD_CASES: dict[type, list[Case]] = {
     ActionRobustDDPG: [
         (dict(alpha=NAN), ValueError, "alpha"),
         (dict(policy_delay=5), TypeError, "policy_delay"),  # TD3's, fixed to 1 by ActionRobustDDPG
@@ -278,7 +282,7 @@ SAVED_KWARGS: dict[type, dict[str, Any]] = {
 @pytest.fixture(scope="module")
 def saved_models(tmp_path_factory) -> dict[type, Any]:
     folder = tmp_path_factory.mktemp("bad_inputs")
-    paths = {}
+    paths: dict[type, Any] = {}
     for algo in (ActionRobustDDPG, GamidTD3, AEAP, CVaRReinforce):
         paths[algo] = folder / f"{algo.__name__}.zip"
         algo("MlpPolicy", ENV_ID, seed=0, **SAVED_KWARGS.get(algo, TINY)).save(paths[algo])
@@ -292,7 +296,7 @@ def saved_model(saved_models: dict[type, Any]) -> Any:
 
 @pytest.mark.parametrize("algo, overrides, error, match", LOAD_CASES, ids=[_case_id(c) for c in LOAD_CASES])
 def test_load_overrides(
-    saved_models: dict[type, Any], algo: type, overrides: dict[str, Any], error: type[Exception], match: str, monkeypatch
+    saved_models: dict[type, Any], algo: Any, overrides: dict[str, Any], error: type[Exception], match: str, monkeypatch
 ) -> None:
     monkeypatch.setattr(algo, "train", lambda *args, **kwargs: pytest.fail("training started"))
     monkeypatch.setattr(algo, "collect_rollouts", lambda *args, **kwargs: pytest.fail("training started"))
@@ -438,7 +442,7 @@ MODEL_FILES: dict[str, tuple[Any, str, dict[str, Any]]] = {
 }
 
 
-def _model_class(spec: Any) -> type:
+def _model_class(spec: Any) -> type[BaseAlgorithm]:
     import stable_baselines3
 
     if isinstance(spec, str):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import pickle
 import warnings
 from collections.abc import Callable
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -38,8 +38,8 @@ from sb3_robust.common.callbacks import DivergenceGuardMixin
 
 NAN, INF = float("nan"), float("inf")
 #: tiny off-policy settings (tests/test_algorithms.py's TINY_OFF_POLICY, an earlier warm-up: faults come after training)
-TINY_OFF_POLICY = dict(learning_starts=50, batch_size=32, policy_kwargs=dict(net_arch=[16]))
-CVAR_KWARGS = dict(
+TINY_OFF_POLICY: dict[str, Any] = dict(learning_starts=50, batch_size=32, policy_kwargs=dict(net_arch=[16]))
+CVAR_KWARGS: dict[str, Any] = dict(
     constraint="cvar", threshold=-30.0, lagrange_init=1.0, n_episodes_per_update=2, policy_kwargs=dict(net_arch=[16])
 )
 #: id → (algorithm, env id, tiny kwargs): SB3's and ours, off- and on-policy, Box and Discrete actions
@@ -68,7 +68,7 @@ class BadReward(gym.Wrapper):
         super().__init__(env)
         self.at, self.value, self.steps = at, value, 0
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.steps += 1
         return obs, self.value if self.steps == self.at else reward, terminated, truncated, info
@@ -82,7 +82,7 @@ class BadObservation(gym.Wrapper):
         super().__init__(env)
         self.at, self.value, self.key, self.terminate, self.steps = at, value, key, terminate, 0
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.steps += 1
         if self.steps == self.at:
@@ -110,7 +110,7 @@ class DictPendulum(gym.ObservationWrapper):
         self.steps = 0
         return super().reset(**kwargs)
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         self.steps += 1
         return super().step(action)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -138,7 +139,7 @@ def model() -> TD3:
     return TD3("MlpPolicy", ENV_ID, policy_kwargs=dict(net_arch=[16]), seed=0)
 
 
-GRID = dict(params={"body_mass": [0.5, 1.0, 2.0]}, noise_probs=[0.0, 0.5], n_episodes=3, noise_n_episodes=2)
+GRID: dict[str, Any] = dict(params={"body_mass": [0.5, 1.0, 2.0]}, noise_probs=[0.0, 0.5], n_episodes=3, noise_n_episodes=2)
 
 
 @pytest.fixture(scope="module")
@@ -218,8 +219,8 @@ def test_rerun_reproduces_the_table(model: TD3, grid_df: pd.DataFrame) -> None:
 
 
 def test_worker_processes_give_the_same_table(model: TD3) -> None:
-    kwargs = dict(params={"body_mass": [0.5, 2.0]}, noise_probs=[0.0, 0.5], n_episodes=2, noise_n_episodes=1)
-    models = {"td3": model, "constant": ConstantPolicy(0.2)}
+    kwargs: dict[str, Any] = dict(params={"body_mass": [0.5, 2.0]}, noise_probs=[0.0, 0.5], n_episodes=2, noise_n_episodes=1)
+    models: dict[str, Any] = {"td3": model, "constant": ConstantPolicy(0.2)}
     here = evaluate_robustness(models, ENV_ID, **kwargs)
     pd.testing.assert_frame_equal(here, evaluate_robustness(models, ENV_ID, n_jobs=2, **kwargs))
 
@@ -319,7 +320,7 @@ def test_groups_of_members(model: TD3) -> None:
 
 
 def test_action_noise_modes() -> None:
-    kwargs = dict(noise_probs=[0.0, 0.5], n_episodes=1, noise_n_episodes=3)
+    kwargs: dict[str, Any] = dict(noise_probs=[0.0, 0.5], n_episodes=1, noise_n_episodes=3)
     pr = evaluate_robustness(ConstantPolicy(0.3), ENV_ID, noise_mode="pr", **kwargs)
     nr = evaluate_robustness(ConstantPolicy(0.3), ENV_ID, noise_mode="nr", **kwargs)
     assert set(pr["noise_mode"]) == {"pr"} and set(nr["noise_mode"]) == {"nr"}
@@ -599,7 +600,7 @@ def test_non_finite_action_rejected(action) -> None:
 
 
 def test_non_finite_action_names_the_broken_model() -> None:
-    models = {"good": ConstantPolicy(0.0), "ar_ddpg": ConstantActionPolicy([np.nan])}
+    models: dict[str, Any] = {"good": ConstantPolicy(0.0), "ar_ddpg": ConstantActionPolicy([np.nan])}
     with pytest.raises(ValueError, match="model 'ar_ddpg' returned a non-finite action"):
         evaluate_robustness(models, ENV_ID, n_episodes=1)
 
@@ -617,7 +618,7 @@ def test_progress_bar(model: TD3) -> None:
 
 # ---------------------------------------------------------------------------------------------------------- report
 def test_write_report(tmp_path, model: TD3) -> None:
-    setting = dict(
+    setting: dict[str, Any] = dict(
         params={"body_mass": [0.5, 1.0, 2.0], "dof_damping": [1.0, 3.0]},
         noise_probs=[0.0, 0.3],
         obs_attacks=["uniform"],
@@ -672,7 +673,7 @@ def test_write_report_never_replaces_an_earlier_report(tmp_path, grid_df: pd.Dat
     assert "comparison" not in paths and not first["comparison"].exists()
     assert pd.read_csv(paths["episodes"])["model"].unique().tolist() == ["td3"]
     with pytest.raises(TypeError, match="overwrite"):
-        write_report(grid_df, tmp_path / "r", overwrite="yes")
+        write_report(grid_df, tmp_path / "r", overwrite="yes")  # type: ignore[arg-type]  # a wrong type on purpose
 
 
 def test_write_report_checks_its_arguments(tmp_path, grid_df: pd.DataFrame) -> None:
@@ -682,7 +683,7 @@ def test_write_report_checks_its_arguments(tmp_path, grid_df: pd.DataFrame) -> N
     with pytest.raises(ValueError, match="out_dir"):
         write_report(grid_df, tmp_path / "file")
     with pytest.raises(TypeError, match="metadata"):
-        write_report(grid_df, tmp_path / "r", metadata=[1])
+        write_report(grid_df, tmp_path / "r", metadata=[1])  # type: ignore[arg-type]  # a wrong type on purpose
     with pytest.raises(ValueError, match="confidence"):
         write_report(grid_df, tmp_path / "r", confidence=1.5)
     assert not (tmp_path / "r").exists()

@@ -495,19 +495,19 @@ def test_bad_arguments() -> None:
     with pytest.raises(ValueError, match="statistic must be one of"):
         bootstrap_ci([1.0, 2.0], "trimmed")
     with pytest.raises(TypeError, match="statistic must be one of"):
-        bootstrap_ci([1.0, 2.0], 3)
+        bootstrap_ci([1.0, 2.0], 3)  # type: ignore[arg-type]  # a wrong type on purpose
     with pytest.raises(ValueError, match=r"confidence must be in \(0, 1\), got 1.0"):
         bootstrap_ci([1.0, 2.0], confidence=1.0)
     with pytest.raises(ValueError, match="n_resamples must be in"):
         bootstrap_ci([1.0, 2.0], n_resamples=0)
     with pytest.raises(TypeError, match="seed must be an int"):
-        bootstrap_ci([1.0, 2.0], seed=None)
+        bootstrap_ci([1.0, 2.0], seed=None)  # type: ignore[arg-type]  # a wrong type on purpose
     with pytest.raises(ValueError, match="contenders_table is missing the columns"):
         compare(pd.DataFrame({"model": ["x"], "metric": ["m"]}))
     with pytest.raises(TypeError, match="contenders_table must be a pandas DataFrame"):
         compare([])
     with pytest.raises(TypeError, match="precision must be an int"):
-        format_table(df, precision=1.5)
+        format_table(df, precision=1.5)  # type: ignore[arg-type]  # a wrong type on purpose
 
 
 # ---------------------------------------------------------------------------------------------
@@ -541,11 +541,11 @@ def test_plots_write_pngs(tmp_path) -> None:
 def test_plots_reject_bad_arguments(tmp_path) -> None:
     df = make_table(axes={"a": (0.5, 1.0), "b": (1.0, 2.0)}, noise_probs=(0.0, 0.5))
     with pytest.raises(TypeError, match="path must be a file path"):
-        plot_parameter_curves(df, 3)
+        plot_parameter_curves(df, 3)  # type: ignore[arg-type]  # a wrong type on purpose
     with pytest.raises(TypeError, match="env_id must be a string"):
-        plot_parameter_curves(df, tmp_path / "x.png", env_id=5)
+        plot_parameter_curves(df, tmp_path / "x.png", env_id=5)  # type: ignore[arg-type]  # a wrong type on purpose
     with pytest.raises(TypeError, match="title must be a string"):
-        plot_parameter_curves(df, tmp_path / "x.png", title=["t"])
+        plot_parameter_curves(df, tmp_path / "x.png", title=["t"])  # type: ignore[arg-type]  # a wrong type on purpose
     with pytest.raises(ValueError, match="df has no parameter axis"):
         plot_parameter_curves(make_table(axes={}), tmp_path / "x.png")
     with pytest.raises(TypeError, match="df must be a pandas DataFrame"):
@@ -557,7 +557,7 @@ def test_plots_reject_bad_arguments(tmp_path) -> None:
     with pytest.raises(ValueError, match="y must differ from x"):
         plot_heatmap(df, tmp_path / "x.png", "a", "a")
     with pytest.raises(TypeError, match="x must be a string"):
-        plot_heatmap(df, tmp_path / "x.png", 1, "b")
+        plot_heatmap(df, tmp_path / "x.png", 1, "b")  # type: ignore[arg-type]  # a wrong type on purpose
     with pytest.raises(ValueError, match="df has no attack episode"):
         plot_attack_curves(df, tmp_path / "x.png")
     blocker = tmp_path / "a_file"

@@ -323,7 +323,7 @@ def test_env_id_string_double_integrator():
 #: RobustDQN's own sampled parameters (constructor arguments, and model attributes, of the same names)
 ROBUST_DQN_OWN = {"loss_alpha", "loss_scale", "protagonist_steps", "attenuation", "adversary_temperature"}
 #: algorithm → (names of its own sampled parameters, check of a model built from a trial's arguments)
-SAMPLED: dict[str, tuple[set[str], Callable[[Any, dict[str, Any]], None]]] = {
+SAMPLED: dict[str, tuple[set[str], Callable[[Any, dict[str, Any]], bool]]] = {
     "ar_ddpg": (
         {"alpha", "n_actor_steps"},
         lambda model, params: (model.alpha, model.n_actor_steps) == (params["alpha"], params["n_actor_steps"]),
@@ -382,7 +382,7 @@ def test_sampler_and_converter(algo: str):
     own, check = SAMPLED[algo]
     env = gym.make(SAMPLER_ENVS.get(algo, "Pendulum-v1"))
     continuous = isinstance(env.action_space, spaces.Box)
-    n_actions = env.action_space.shape[0] if continuous else 0  # as rl_zoo3's ExperimentManager sets it
+    n_actions = env.action_space.shape[0] if isinstance(env.action_space, spaces.Box) else 0  # as rl_zoo3 sets it
     additional_args = {"using_her_replay_buffer": False, "her_kwargs": {}}
     off_policy = issubclass(ALGOS[algo], OffPolicyAlgorithm)
     # rl_zoo3's TD3 space samples τ; its DQN space the target network's period and the exploration schedule

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import ast
 import pkgutil
+import subprocess
+import sys
 from pathlib import Path
 
 import sb3_robust
@@ -171,3 +173,17 @@ def test_envs_never_import_wrappers() -> None:
                 raise AssertionError(f"{path.name} imports {node.module} (line {node.lineno})")
             if isinstance(node, ast.Import):
                 assert not any(alias.name.startswith("sb3_robust.wrappers") for alias in node.names), path.name
+
+
+def test_an_evaluation_worker_imports_no_report_modules() -> None:
+    """``sb3_robust.evaluation`` imports its modules on first use: a grid worker does not load the plots or statistics."""
+    code = (
+        "import sys; import sb3_robust.evaluation.grid; "
+        "print(sorted(m for m in ('matplotlib', 'sb3_robust.evaluation.statistics', 'sb3_robust.evaluation.plots', "
+        "'sb3_robust.evaluation.report') if m in sys.modules))"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "[]"
+    from sb3_robust.evaluation import cvar, evaluate_robustness  # the public names still resolve
+
+    assert callable(cvar) and callable(evaluate_robustness)

@@ -21,8 +21,18 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# Train ActionRobustDDPG (PR-MDP) and DDPG, evaluate both over a body-mass grid: table, CSV and PNG in demo_output/
-demo: install
+# The demo needs the package alone (no MuJoCo, no zoo): a lighter install, unless `make install` has run
+DEMO_STAMP := $(VENV)/.sb3_robust-demo-installed
+$(DEMO_STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	test -f $(STAMP) || $(PY) -m pip install --upgrade pip
+	test -f $(STAMP) || $(PY) -m pip install $(TORCH_SPEC)
+	test -f $(STAMP) || $(PY) -m pip install -e .
+	touch $(DEMO_STAMP)
+
+# CVaRReinforce with and without its VaR constraint on the Random Barrier's route decision, 30 000 steps each,
+# both evaluated as the wall turns up more often: table, CSV and PNG in demo_output/ (about two minutes)
+demo: $(DEMO_STAMP)
 	$(PY) -m sb3_robust.demo --out demo_output
 
 # The test suite. `make test-crash` runs the tests that kill processes mid-save or mid-trial and the PostgreSQL
@@ -42,6 +52,7 @@ test-all: install
 lint: install
 	$(VENV)/bin/ruff check sb3_robust tests benchmarks
 	$(VENV)/bin/ruff format --check sb3_robust tests benchmarks
+	$(VENV)/bin/mypy sb3_robust
 
 format: install
 	$(VENV)/bin/ruff check --fix sb3_robust tests benchmarks

@@ -17,7 +17,6 @@ from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
 from sb3_robust import ActionRobustDDPG
-from sb3_robust.common.callbacks import DivergenceError
 
 ENV_ID = "Pendulum-v1"
 TINY = dict(learning_starts=100, batch_size=32, policy_kwargs=dict(net_arch=[16]))
@@ -380,28 +379,6 @@ def test_budget_below_warm_up_warns() -> None:
 def test_zero_width_layer_is_refused() -> None:
     with pytest.raises(ValueError, match=r"net_arch.*got 0"):
         ActionRobustDDPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[0]))
-
-
-class _NaNRewardAt(gym.Wrapper):
-    """A NaN reward at the env's ``at``-th step."""
-
-    def __init__(self, env: gym.Env, at: int) -> None:
-        super().__init__(env)
-        self.at, self.steps = at, 0
-
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self.steps += 1
-        return obs, float("nan") if self.steps == self.at else reward, terminated, truncated, info
-
-
-def test_nan_reward_stops_learn_without_asking() -> None:
-    """The divergence guard is on by default: a NaN reward stops learn() (no callback given) before it is trained on."""
-    model = ActionRobustDDPG("MlpPolicy", _NaNRewardAt(gym.make(ENV_ID), at=150), alpha=0.3, seed=0, **TINY)
-    with pytest.raises(DivergenceError, match=r"reward .* is nan") as info:
-        model.learn(300)
-    assert info.value.quantity == "reward" and model._n_updates > 0
-    assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 
 def test_policy_kwargs_of_the_caller_are_not_changed() -> None:

@@ -396,12 +396,17 @@ def test_numpy_arguments_are_accepted():
 
 @pytest.mark.parametrize("algo", OURS)
 def test_guard_is_on_by_default(algo):
-    """Plain ``learn()``, no callback: every sb3_robust algorithm stops on the NaN reward, naming it."""
+    """Plain ``learn()``, no callback: every sb3_robust algorithm stops on the NaN reward, naming it, after it has
+    trained (step 70) and before it trains on the NaN: every parameter of its policy is finite."""
     model = _model(algo, _vec_env(ALGOS[algo][1], lambda env: BadReward(env, at=70)))
     assert isinstance(model, DivergenceGuardMixin) and model.divergence_guard is True
+    initial = {name: param.detach().clone() for name, param in model.policy.named_parameters()}
     with pytest.raises(DivergenceError, match=r"^reward from env 0 at step 70 is nan: the environment"):
         model.learn(200)
     assert model.num_timesteps == 70
+    parameters = dict(model.policy.named_parameters())
+    assert any(not th.equal(initial[name], param) for name, param in parameters.items())  # it trained before the stop
+    assert [name for name, param in parameters.items() if not th.isfinite(param).all()] == []
 
 
 @pytest.mark.parametrize("algo", ["ar_ddpg", "robust_dqn"])

@@ -19,6 +19,7 @@ from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import BitFlippingEnv, FakeImageEnv
 from stable_baselines3.common.logger import configure
+from test_divergence_guard import BadReward
 from torch.nn import functional as F
 
 from sb3_robust import RobustDQN
@@ -606,26 +607,15 @@ def test_trains_finite_at_the_bounds(kwargs: dict[str, Any]) -> None:
     assert all(th.isfinite(param).all() for param in model.policy.parameters())
 
 
-class _NaNRewardAt(gym.Wrapper):
-    """A NaN reward at the env's ``at``-th step."""
-
-    def __init__(self, env: gym.Env, at: int) -> None:
-        super().__init__(env)
-        self.at, self.steps = at, 0
-
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self.steps += 1
-        return obs, float("nan") if self.steps == self.at else reward, terminated, truncated, info
-
-
-def test_nan_reward_stops_learn_without_asking() -> None:
-    """The divergence guard is on by default: a NaN reward stops learn() (no callback given) before it is trained on."""
-    env = _NaNRewardAt(gym.make("CartPole-v1"), at=120)
-    model = RobustDQN("MlpPolicy", env, seed=0, train_freq=1, **TINY, **ADVERSARY)
-    with pytest.raises(DivergenceError, match=r"reward .* is nan") as info:
+def test_nan_reward_stops_learn_with_the_adversary_playing() -> None:
+    """The default guard with the observation adversary on (tests/test_divergence_guard.py runs RobustDQN without it):
+    the NaN reward at step 120 stops learn() after both players have trained, before either trains on it."""
+    model = RobustDQN("MlpPolicy", BadReward(gym.make("CartPole-v1"), at=120), seed=0, train_freq=1, **TINY, **ADVERSARY)
+    initial = _state(model.adversary)
+    with pytest.raises(DivergenceError, match=r"^reward from env 0 at step 120 is nan") as info:
         model.learn(300)
-    assert info.value.quantity == "reward" and model._n_updates > 0
+    assert info.value.quantity == "reward" and model._n_updates == 69  # steps 51–119: none after the NaN step
+    assert any(not th.equal(value, initial[key]) for key, value in _state(model.adversary).items())  # it trained
     assert all(th.isfinite(param).all() for param in model.policy.parameters())
 
 

@@ -42,7 +42,7 @@ CONFIG_DIR = Path(config_path("ar_ddpg")).parent
 CONFIG_FILES = sorted(CONFIG_DIR.glob("*.yml"))
 #: config keys that are not env ids but YAML anchors for a block of the user's own (file stem → keys): no run
 #: reads them by themselves; test_config_keys_are_env_ids_or_anchors checks that nothing else is skipped
-ANCHOR_KEYS: dict[str, set[str]] = {"robust_dqn": {"seed-table-4"}}
+ANCHOR_KEYS: dict[str, set[str]] = {"robust_dqn": {"paper-table-4"}}
 # Our algorithms' own config keys that land on the model as attributes of the same name
 OWN_CONFIG_KEYS = (
     "mixture",
@@ -242,9 +242,9 @@ def test_config_builds_model(algo, env_id, block):
     model.env.close()
 
 
-def test_seed_table_4_anchor_builds_robust_dqn():
-    """The seed paper's Table 4 block (an anchor, not an env id) builds RobustDQN on CartPole-v1 with its values."""
-    block = _config("robust_dqn")["seed-table-4"]
+def test_paper_table_4_anchor_builds_robust_dqn():
+    """The paper's Table 4 block (an anchor, not an env id) builds RobustDQN on CartPole-v1 with its values."""
+    block = _config("robust_dqn")["paper-table-4"]
     kwargs = {key: value for key, value in block.items() if key not in ZOO_ONLY_KEYS}
     assert kwargs == dict(
         batch_size=32, buffer_size=100000, tau=0.01, target_update_interval=1, learning_rate=2.5e-4, gamma=0.98
@@ -255,11 +255,12 @@ def test_seed_table_4_anchor_builds_robust_dqn():
     model.env.close()
 
 
-def test_seed_table_4_anchor_merges_into_a_user_block(tmp_path):
-    """The documented use: a copy of robust_dqn.yml with ``MyEnv-v0: {<<: *seed-table-4, ...}`` appended, read by the
+def test_paper_table_4_anchor_merges_into_a_user_block(tmp_path):
+    """The documented use: a copy of robust_dqn.yml with ``MyEnv-v0: {<<: *paper-table-4, ...}`` appended, read by the
     zoo (its loader resolves the merge key), gives Table 4's values and the block's own."""
     config = tmp_path / "mine.yml"
-    config.write_text(config_path("robust_dqn").read_text() + "\nAcrobot-v1:\n  <<: *seed-table-4\n  adversary_budget: 0.05\n")
+    block = "\nAcrobot-v1:\n  <<: *paper-table-4\n  adversary_budget: 0.05\n"
+    config.write_text(config_path("robust_dqn").read_text() + block)
     hyperparams = _processed(_manager(tmp_path, -1, config=config, algo="robust_dqn", env_id="Acrobot-v1"))
     assert (hyperparams["batch_size"], hyperparams["tau"], hyperparams["gamma"]) == (32, 0.01, 0.98)
     model = RobustDQN(env=gym.make("Acrobot-v1"), **{**hyperparams, "buffer_size": 1000})

@@ -7,14 +7,14 @@
 # run (-n, or a tuning trial) whose budget does not pass learning_starts gets the warm-up scaled to 10% of its budget,
 # with a warning (sb3_robust/zoo/experiment.py); set learning_starts in -params to choose it yourself.
 
-# The seed paper's DDQN hyperparameters (Table 4; its AirSim env is not available here). "seed-table-4" is not an
-# env id: no run uses this block by itself. It is a YAML anchor for a block of your own; anchors only work within
-# one file, so copy this file, add your env's block below and pass the copy with -conf:
+# The paper's DDQN hyperparameters (Ince, Shin & Tsourdos 2023, Table 4; its AirSim env is not available here).
+# "paper-table-4" is not an env id: no run uses this block by itself. It is a YAML anchor for a block of your own;
+# anchors only work within one file, so copy this file, add your env's block below and pass the copy with -conf:
 #   MyEnv-v0:
-#     <<: *seed-table-4
+#     <<: *paper-table-4
 #     adversary_budget: 0.05
 # target_update_interval: 1 with tau: 0.01 is a soft (Polyak) target update at every step.
-seed-table-4: &seed-table-4
+paper-table-4: &paper-table-4
   n_timesteps: !!float 5e5
   policy: MlpPolicy
   batch_size: 32

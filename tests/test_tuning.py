@@ -401,7 +401,7 @@ def test_storage_that_is_a_folder(tmp_path):
 
 def _running_trial_of_a_worker(journal: Path, study_name: str, timeout: float = 120.0) -> tuple[int, int]:
     """Wait for a RUNNING trial that a worker has claimed and that is training (its parameters sampled: the same
-    ones on two polls 1 s apart); return (trial number, worker pid)."""
+    ones on two polls 0.25 s apart); return (trial number, worker pid)."""
     deadline = time.monotonic() + timeout
     seen: dict[int, dict] = {}
     while time.monotonic() < deadline:
@@ -415,7 +415,7 @@ def _running_trial_of_a_worker(journal: Path, study_name: str, timeout: float = 
                 if WORKER_ATTR in trial.user_attrs and trial.params and seen.get(trial.number) == trial.params:
                     return trial.number, int(trial.user_attrs[WORKER_ATTR].rsplit(":", 1)[1])
             seen = {trial.number: trial.params for trial in running}
-        time.sleep(1.0)
+        time.sleep(0.25)
     raise AssertionError("no worker started a trial in time")
 
 
@@ -431,8 +431,10 @@ def test_cli_tune_with_two_workers_survives_a_killed_worker(tmp_path):
         "a2c",
         "--env",
         "CartPole-v1",
+        # trials of a few seconds: long enough for the poll to see one running on a quiet machine (1 000 steps
+        # take under a second, and the whole study could end between two polls)
         "-n",
-        "1000",
+        "6000",
         "--n-trials",
         "3",
         "--eval-episodes",

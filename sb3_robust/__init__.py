@@ -17,6 +17,7 @@ if TYPE_CHECKING:
     from sb3_robust.cvar_ac import CVaRActorCritic
     from sb3_robust.cvar_reinforce import CVaRReinforce
     from sb3_robust.gamid_td3 import GamidTD3
+    from sb3_robust.multiseed import MultiSeed
     from sb3_robust.robust_dqn import RobustDQN
 
 # Read version from file
@@ -35,6 +36,7 @@ _LAZY = {
     "DivergenceError": "sb3_robust.common.callbacks",
     "DivergenceGuard": "sb3_robust.common.callbacks",
     "GamidTD3": "sb3_robust.gamid_td3",
+    "MultiSeed": "sb3_robust.multiseed",
     "RobustDQN": "sb3_robust.robust_dqn",
 }
 
@@ -59,6 +61,7 @@ __all__ = [
     "DivergenceError",
     "DivergenceGuard",
     "GamidTD3",
+    "MultiSeed",
     "RobustDQN",
     "__version__",
     "register_envs",

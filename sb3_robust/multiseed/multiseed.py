@@ -1,0 +1,511 @@
+"""
+:class:`MultiSeed`: S independent agents of one algorithm, trained in one process on stacked networks.
+
+Each agent is an ordinary single-agent model (built with its own seed and its own env, so its initial weights are
+the ones a separate run with that seed starts from); training stacks their networks along a leading axis of size S
+(:mod:`sb3_robust.multiseed.stacked`), so that one vectorised forward and backward pass serves every agent, and
+transcribes the algorithm's ``collect_rollouts``/``train`` loop (SB3's off_policy_algorithm.py) for S agents at once:
+one VecEnv of S envs (env i is agent i's, seeded from seed i), one replay buffer whose column i only agent i samples,
+per-agent exploration noise and random streams, one element-wise optimizer over the stacked parameters (S independent
+optimizers). The agents never exchange information. :meth:`MultiSeed.models` hands back S ordinary models.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import time
+import zipfile
+from collections import deque
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import DDPG, DQN, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.type_aliases import MaybeCallback
+from stable_baselines3.common.utils import configure_logger, safe_mean
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+from sb3_robust.common.callbacks import DivergenceError
+from sb3_robust.common.checks import check_int
+from sb3_robust.common.files import atomic_path
+from sb3_robust.multiseed.buffer import StackedReplayBuffer
+from sb3_robust.multiseed.updates import DQNUpdate, StackedUpdate, TD3Update
+
+#: The algorithms MultiSeed stacks, and the update that transcribes each one's ``train()``
+UPDATES: dict[type[BaseAlgorithm], type[StackedUpdate]] = {DDPG: TD3Update, TD3: TD3Update, DQN: DQNUpdate}
+#: Why the other algorithms of the package are refused (until their stacked update exists)
+NOT_YET = (
+    "ActionRobustDDPG, RobustDQN, GamidTD3, AEAP, CVaRReinforce and CVaRActorCritic are not stacked yet: train them "
+    "one seed per process"
+)
+#: Constructor arguments that MultiSeed sets itself
+OWN_ARGUMENTS = ("seed", "env", "_init_setup_model")
+ARCHIVE_META = "multiseed.json"
+
+
+def check_seeds(seeds: Any) -> list[int]:
+    """
+    The seeds as a list of distinct non-negative ints.
+
+    :param seeds: what the user gave as ``seeds``
+    :return: the seeds, as ints
+
+    :raises TypeError: for something that is not a sequence of ints
+    :raises ValueError: for an empty list, a negative seed or a duplicate
+    """
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence | np.ndarray):
+        raise TypeError(f"seeds: need a list of ints, got {seeds!r}")
+    values = [check_int("seeds", seed, 0) for seed in seeds]
+    if not values:
+        raise ValueError("seeds: need at least one seed, got []")
+    duplicates = sorted({seed for seed in values if values.count(seed) > 1})
+    if duplicates:
+        raise ValueError(f"seeds: each seed trains one agent, so no seed twice; {duplicates} repeated in {values}")
+    return values
+
+
+def check_algorithm(algorithm: Any) -> type[BaseAlgorithm]:
+    """
+    One of the algorithm classes MultiSeed stacks (exactly: a subclass may change ``train()``).
+
+    :param algorithm: what the user gave as ``algorithm``
+    :return: the class
+
+    :raises TypeError: for anything else
+    """
+    if algorithm not in UPDATES:
+        supported = ", ".join(cls.__name__ for cls in UPDATES)
+        name = getattr(algorithm, "__name__", repr(algorithm))
+        raise TypeError(f"algorithm: MultiSeed trains {supported}; got {name} ({NOT_YET})")
+    return algorithm
+
+
+def _returning(env: gym.Env) -> Callable[[], gym.Env]:
+    """A DummyVecEnv factory that hands over an env that exists already."""
+    return lambda: env
+
+
+class _ProgressBar(ProgressBarCallback):
+    """SB3's progress bar counting the agents' steps (one per step of the S envs), not the envs' transitions."""
+
+    def _on_step(self) -> bool:
+        self.pbar.update(1)
+        return True
+
+
+class MultiSeed:
+    """
+    S independent agents of ``algorithm``, one per seed, trained in one process on stacked networks.
+
+    :param algorithm: ``DDPG``, ``TD3`` or ``DQN`` (stable_baselines3)
+    :param policy: the policy, as for the algorithm (``"MlpPolicy"``)
+    :param env: an env id, or a function returning a new env (called once per agent); every agent gets its own
+    :param seeds: one agent per seed (distinct, non-negative): agent i's model, env, exploration and sampling streams
+        all derive from ``seeds[i]``
+    :param env_kwargs: keyword arguments of the env (``make_vec_env``'s)
+    :param wrapper_class: a wrapper applied to each agent's env (``make_vec_env``'s), e.g. a parameter randomisation
+    :param wrapper_kwargs: its keyword arguments
+    :param tensorboard_log: the log folder for tensorboard (one run for all agents: a ``seed_<s>/`` key per agent)
+    :param verbose: 0 silent, 1 the logger's table
+    :param device: where the stacked networks live (``"cpu"``, ``"cuda"``, ``"auto"``)
+    :param algorithm_kwargs: the algorithm's other constructor arguments, shared by every agent
+    """
+
+    def __init__(
+        self,
+        algorithm: type[BaseAlgorithm],
+        policy: str | type,
+        env: str | Callable[[], gym.Env],
+        seeds: Sequence[int],
+        env_kwargs: dict[str, Any] | None = None,
+        wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
+        wrapper_kwargs: dict[str, Any] | None = None,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        device: th.device | str = "cpu",
+        **algorithm_kwargs: Any,
+    ):
+        self.algorithm = check_algorithm(algorithm)
+        self.seeds = check_seeds(seeds)
+        if isinstance(env, gym.Env | VecEnv) or not (isinstance(env, str) or callable(env)):
+            raise TypeError(f"env: need an env id or a function returning a new env (each agent gets its own), got {env!r}")
+        for name in OWN_ARGUMENTS:
+            if name in algorithm_kwargs:
+                raise ValueError(f"{name}: MultiSeed sets it for each agent; give the seeds as seeds=[...]")
+        self.env_id = env if isinstance(env, str) else None
+        self._env_settings = dict(env_kwargs=env_kwargs, wrapper_class=wrapper_class, wrapper_kwargs=wrapper_kwargs)
+        self._env_factory = env
+        self.tensorboard_log = tensorboard_log
+        self.verbose = check_int("verbose", verbose, 0)
+        self._models = [
+            algorithm(policy, self._agent_env(seed), seed=seed, device=device, **algorithm_kwargs) for seed in self.seeds
+        ]
+        self.num_timesteps = 0
+        self._setup()
+
+    # ----------------------------------------------------------------------------------------------------------------
+    # Set-up (again after load)
+
+    def _agent_env(self, seed: int) -> VecEnv:
+        """Agent ``seed``'s own env: a one-env DummyVecEnv with SB3's Monitor, seeded as a separate run is."""
+        return make_vec_env(self._env_factory, n_envs=1, seed=seed, **self._env_settings)  # type: ignore[arg-type]
+
+    def _setup(self) -> None:
+        """Check what stacking needs, then stack the networks and build the buffer, the VecEnv and the streams."""
+        model: Any = self._models[0]
+        self._check_stackable(model)
+        self.n_agents = len(self._models)
+        self.device = model.device
+        self.update = UPDATES[self.algorithm](self._models)
+        self.replay_buffer = StackedReplayBuffer(
+            model.buffer_size,
+            model.observation_space,
+            model.action_space,
+            self.n_agents,
+            device=self.device,
+            handle_timeout_termination=model.replay_buffer_kwargs.get("handle_timeout_termination", True),
+        )
+        # One VecEnv over the agents' own envs (env i is agent i's; its Monitor records agent i's episodes)
+        self.env: VecEnv = DummyVecEnv([_returning(self._own_env(agent).envs[0]) for agent in self._models])
+        # Per-agent streams: replay rows and ε-greedy draws (numpy), exploration noise (numpy), target noise (torch)
+        self._np_rngs = [np.random.default_rng([seed, 0x5A3]) for seed in self.seeds]
+        self._noise_rngs = [np.random.default_rng([seed, 0xA015E]) for seed in self.seeds]
+        self._th_generators = [th.Generator(device=self.device).manual_seed(seed) for seed in self.seeds]
+        self._last_obs: np.ndarray | None = None
+        self._episode_num = 0
+        self._n_calls = getattr(model, "_n_calls", 0)
+        self.ep_info_buffers: list[deque] = [deque(maxlen=model._stats_window_size) for _ in self._models]
+        self._logger: Logger | None = None
+
+    @staticmethod
+    def _own_env(agent: BaseAlgorithm) -> DummyVecEnv:
+        env = agent.get_env()
+        assert isinstance(env, DummyVecEnv)  # built by _agent_env
+        return env
+
+    def _check_stackable(self, model: Any) -> None:
+        if model.train_freq.unit.value != "step":
+            raise ValueError(f"train_freq: MultiSeed trains every n steps; got {model.train_freq} (unit episode)")
+        if model.replay_buffer_class is not ReplayBuffer:
+            raise ValueError(
+                f"replay_buffer_class: MultiSeed keeps one stacked ReplayBuffer; got {model.replay_buffer_class.__name__}"
+            )
+        if model.optimize_memory_usage:
+            raise ValueError("optimize_memory_usage: not supported by MultiSeed's stacked replay buffer; got True")
+        if model.action_noise is not None and type(model.action_noise) is not NormalActionNoise:
+            raise TypeError(
+                f"action_noise: MultiSeed draws each agent's noise from its own stream and supports NormalActionNoise; "
+                f"got {type(model.action_noise).__name__}"
+            )
+        if not isinstance(model.observation_space, spaces.Box):
+            raise TypeError(f"observation_space: MultiSeed needs a Box observation space; got {model.observation_space}")
+
+    # ----------------------------------------------------------------------------------------------------------------
+    # Acting
+
+    @property
+    def logger(self) -> Logger:
+        """The logger of the current (or last) ``learn()``."""
+        if self._logger is None:
+            self._logger = configure_logger(self.verbose, None, "", True)
+        return self._logger
+
+    def get_env(self) -> VecEnv:
+        """The VecEnv of the S agents' envs (env i is agent i's)."""
+        return self.env
+
+    def predict(self, observations: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """
+        Every agent's action for its own observation: ``observations[i]`` (shape ``(S, *obs_shape)``) is agent i's.
+
+        :param observations: one observation per agent
+        :param deterministic: the greedy action (exploration noise and ε are training-time only)
+        :return: the actions in the env's units, ``(S, *action_shape)``
+        """
+        del deterministic  # the stacked algorithms' policies are deterministic
+        return self._policy_actions(np.asarray(observations))
+
+    def _policy_actions(self, observations: np.ndarray) -> np.ndarray:
+        obs = th.as_tensor(observations, device=self.device).unsqueeze(1)  # (S, 1, *obs_shape)
+        actions = self.update.act(obs)
+        if isinstance(actions, np.ndarray):  # discrete: (S, 1)
+            return actions[:, 0]
+        policy: Any = self._models[0].policy
+        return policy.unscale_action(actions[:, 0].cpu().numpy())  # as predict() of a squashing policy
+
+    def _sample_actions(self) -> tuple[np.ndarray, np.ndarray]:
+        """SB3's ``_sample_action`` for every agent: the env actions and the actions stored in the buffer."""
+        model: Any = self._models[0]
+        warm_up = self.num_timesteps < model.learning_starts
+        assert self._last_obs is not None
+        if warm_up:
+            actions = np.stack([agent.action_space.sample() for agent in self._models])
+        else:
+            actions = self._policy_actions(self._last_obs)
+        if isinstance(model.action_space, spaces.Box):
+            scaled = model.policy.scale_action(actions)
+            if model.action_noise is not None:
+                noise = model.action_noise
+                draws = np.stack([rng.normal(noise._mu, noise._sigma) for rng in self._noise_rngs])
+                scaled = np.clip(scaled + draws, -1, 1)
+            return model.policy.unscale_action(scaled), scaled
+        if not warm_up:  # DQN's ε-greedy, ε from its schedule, one draw per agent
+            explore = np.array([rng.random() < self._exploration_rate for rng in self._np_rngs])
+            for index in np.flatnonzero(explore):
+                actions[index] = self._models[index].action_space.sample()
+        return actions, actions
+
+    # ----------------------------------------------------------------------------------------------------------------
+    # Training
+
+    @property
+    def _exploration_rate(self) -> float:
+        model: Any = self._models[0]
+        return float(model.exploration_schedule(self._progress_remaining))
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool) -> BaseCallback:
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        if not isinstance(callback, BaseCallback):
+            callback = ConvertCallback(callback)
+        if progress_bar:
+            callback = CallbackList([callback, _ProgressBar()])
+        callback.init_callback(self)  # type: ignore[arg-type]
+        return callback
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "MultiSeed",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> MultiSeed:
+        """
+        Train every agent for ``total_timesteps`` steps of its own env (so S × total_timesteps transitions in all).
+
+        :param total_timesteps: steps per agent
+        :param callback: SB3 callbacks, called once per step of the S envs (``self.num_timesteps`` counts steps per
+            agent; ``locals()["rewards"]`` etc. hold the S agents' values)
+        :param log_interval: dump the logs every ``log_interval`` episodes per agent
+        :param tb_log_name: the tensorboard run's name
+        :param reset_num_timesteps: start the step count (and the envs) afresh
+        :param progress_bar: show a progress bar (tqdm and rich)
+        :return: this object
+        """
+        total_timesteps = check_int("total_timesteps", total_timesteps, 1)
+        log_interval = check_int("log_interval", log_interval, 1)
+        model: Any = self._models[0]
+        if reset_num_timesteps or self._last_obs is None:
+            if reset_num_timesteps:
+                self.num_timesteps = 0
+                self._episode_num = 0
+            self._last_obs = np.concatenate([np.asarray(self._own_env(agent).reset()) for agent in self._models])
+        self._total_timesteps = total_timesteps + (0 if reset_num_timesteps else self.num_timesteps)
+        self._progress_remaining = 1.0
+        self._logger = configure_logger(self.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps)
+        self._start_time = time.time_ns()
+        self._start_steps = self.num_timesteps
+        callback = self._init_callback(callback, progress_bar)
+        callback.on_training_start(locals(), globals())
+        train_freq = model.train_freq.frequency
+        while self.num_timesteps < self._total_timesteps:
+            callback.on_rollout_start()
+            for _ in range(train_freq):
+                if not self._step(callback, log_interval):
+                    callback.on_training_end()
+                    return self
+            callback.on_rollout_end()
+            if self.num_timesteps > model.learning_starts:
+                gradient_steps = model.gradient_steps if model.gradient_steps >= 0 else train_freq
+                if gradient_steps > 0:
+                    self._train(gradient_steps)
+        callback.on_training_end()
+        return self
+
+    def _step(self, callback: BaseCallback, log_interval: int) -> bool:
+        """One step of the S envs, the transitions stored; False when a callback stops training."""
+        model: Any = self._models[0]
+        assert self._last_obs is not None  # set by learn()
+        actions, buffer_actions = self._sample_actions()
+        step_obs, rewards, dones, infos = self.env.step(actions)
+        new_obs = np.asarray(step_obs)  # a Box observation space: one array
+        self.num_timesteps += 1
+        callback.update_locals(locals())
+        if not callback.on_step():
+            return False
+        self._check_finite("reward", rewards)
+        self._check_finite("observation", new_obs)
+        next_obs = new_obs.copy()
+        for index, done in enumerate(dones):
+            if done and infos[index].get("terminal_observation") is not None:
+                next_obs[index] = infos[index]["terminal_observation"]
+                self._check_finite("terminal observation", next_obs[index : index + 1], index)
+        self.replay_buffer.add(self._last_obs, next_obs, buffer_actions, rewards, dones, infos)
+        self._last_obs = new_obs
+        self._progress_remaining = 1.0 - self.num_timesteps / self._total_timesteps
+        if isinstance(self.update, DQNUpdate):  # DQN's _on_step: the target network's schedule
+            self._n_calls += 1
+            if self._n_calls % max(model.target_update_interval, 1) == 0:
+                self.update.update_target()
+        for index, done in enumerate(dones):
+            if done:
+                episode = infos[index].get("episode")
+                if episode is not None:
+                    self.ep_info_buffers[index].append(episode)
+                self._episode_num += 1
+                if self._episode_num % (log_interval * self.n_agents) == 0:
+                    self._dump_logs()
+        return True
+
+    def _check_finite(self, quantity: str, values: np.ndarray, index: int | None = None) -> None:
+        """The divergence guard: a non-finite value of agent i stops every agent, naming agent i's seed."""
+        values = np.asarray(values, dtype=np.float64).reshape(len(values), -1)
+        bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+        if bad.size:
+            agent = int(bad[0]) if index is None else index
+            value = float(values[bad[0]][~np.isfinite(values[bad[0]])][0])
+            raise DivergenceError(
+                f"{quantity} of the agent with seed {self.seeds[agent]} is {value} at step {self.num_timesteps}: "
+                "its env (or a wrapper) returned it; every agent stopped before training on it",
+                quantity,
+                value,
+                self.num_timesteps,
+                env_index=agent,
+            )
+
+    def _train(self, gradient_steps: int) -> None:
+        model: Any = self._models[0]
+        learning_rate = float(model.lr_schedule(self._progress_remaining))
+        self.update.set_learning_rate(learning_rate)
+        totals: dict[str, list[th.Tensor]] = {}
+        for _ in range(gradient_steps):
+            batch = self.replay_buffer.sample(model.batch_size, self._np_rngs)
+            for key, losses in self.update.gradient_step(batch, self._th_generators).items():
+                totals.setdefault(key, []).append(losses)
+        self.logger.record("train/learning_rate", learning_rate)
+        self.logger.record("train/n_updates", self.update.n_updates, exclude="tensorboard")
+        for key, values in totals.items():
+            per_agent = th.stack(values).mean(dim=0).cpu().numpy()
+            bad = np.flatnonzero(~np.isfinite(per_agent))
+            if bad.size:
+                raise DivergenceError(
+                    f"train/{key} of the agent with seed {self.seeds[bad[0]]} is {per_agent[bad[0]]} at step "
+                    f"{self.num_timesteps}: every agent stopped",
+                    f"train/{key}",
+                    float(per_agent[bad[0]]),
+                    self.num_timesteps,
+                    env_index=int(bad[0]),
+                )
+            self.logger.record(f"train/{key}", float(per_agent.mean()))
+
+    def _dump_logs(self) -> None:
+        elapsed = max((time.time_ns() - self._start_time) / 1e9, 1e-9)
+        steps = self.num_timesteps - self._start_steps
+        self.logger.record("time/episodes", self._episode_num, exclude="tensorboard")
+        self.logger.record("time/fps", int(steps / elapsed), exclude="tensorboard")
+        self.logger.record("time/agent_steps_per_second", int(steps * self.n_agents / elapsed), exclude="tensorboard")
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        means = []
+        for seed, buffer in zip(self.seeds, self.ep_info_buffers, strict=True):
+            if buffer:
+                mean = safe_mean([info["r"] for info in buffer])
+                means.append(mean)
+                self.logger.record(f"seed_{seed}/ep_rew_mean", mean)
+                self.logger.record(f"seed_{seed}/ep_len_mean", safe_mean([info["l"] for info in buffer]))
+        if means:
+            self.logger.record("rollout/ep_rew_mean", float(np.mean(means)))
+        self.logger.dump(step=self.num_timesteps)
+
+    # ----------------------------------------------------------------------------------------------------------------
+    # The agents as ordinary models; save and load
+
+    def models(self) -> list[BaseAlgorithm]:
+        """
+        The S agents as ordinary models of ``algorithm`` (agent i's weights, optimizer states, step and update
+        counts), each with its own env; they save, load and predict as agent i does.
+        """
+        for index, agent in enumerate(self._models):
+            self.update.export(index, agent)
+            agent.num_timesteps = self.num_timesteps
+            if hasattr(agent, "_n_calls"):
+                agent._n_calls = self._n_calls
+        return list(self._models)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """
+        Save every agent (one SB3 zip each, inside one zip, written atomically) with the seeds and the algorithm.
+
+        :param path: the file (``.zip`` is appended when missing)
+        :return: the path written
+        """
+        target = Path(path)
+        if target.suffix != ".zip":
+            target = target.with_name(target.name + ".zip")
+        meta = {
+            "algorithm": self.algorithm.__name__,
+            "seeds": self.seeds,
+            "env_id": self.env_id,
+            "num_timesteps": self.num_timesteps,
+        }
+        with atomic_path(target) as temporary, zipfile.ZipFile(temporary, "w") as archive:
+            archive.writestr(ARCHIVE_META, json.dumps(meta, indent=2))
+            for seed, agent in zip(self.seeds, self.models(), strict=True):
+                buffer = io.BytesIO()
+                agent.save(buffer)
+                archive.writestr(f"seed_{seed}.zip", buffer.getvalue())
+        return target
+
+    @classmethod
+    def load(
+        cls,
+        path: str | os.PathLike,
+        env: str | Callable[[], gym.Env] | None = None,
+        device: th.device | str = "cpu",
+        **env_settings: Any,
+    ) -> MultiSeed:
+        """
+        Load what :meth:`save` wrote; every agent gets a fresh env of its own.
+
+        :param path: the saved zip
+        :param env: the env id or factory (default: the saved env id; required when a factory was used)
+        :param device: where the stacked networks go
+        :param env_settings: ``env_kwargs``, ``wrapper_class``, ``wrapper_kwargs`` as for the constructor
+        :return: the MultiSeed, ready to ``learn`` on (its replay buffer empty) or to export its models
+        """
+        with zipfile.ZipFile(path) as archive:
+            meta = json.loads(archive.read(ARCHIVE_META))
+            algorithm = {algo.__name__: algo for algo in UPDATES}.get(meta["algorithm"])
+            if algorithm is None:
+                raise ValueError(f"path: {path} holds {meta['algorithm']}, which MultiSeed does not stack")
+            env = env if env is not None else meta["env_id"]
+            if env is None:
+                raise ValueError(f"env: {path} was trained on an env factory; pass it as env=")
+            self = cls.__new__(cls)
+            self.algorithm = algorithm
+            self.seeds = check_seeds(meta["seeds"])
+            self.env_id = env if isinstance(env, str) else None
+            self._env_factory = env
+            self._env_settings = {key: env_settings.get(key) for key in ("env_kwargs", "wrapper_class", "wrapper_kwargs")}
+            self.tensorboard_log = None
+            self.verbose = 0
+            self._models = [
+                algorithm.load(io.BytesIO(archive.read(f"seed_{seed}.zip")), env=self._agent_env(seed), device=device)
+                for seed in self.seeds
+            ]
+        self.num_timesteps = int(meta["num_timesteps"])
+        self._setup()
+        return self

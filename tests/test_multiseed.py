@@ -1,0 +1,304 @@
+"""MultiSeed: S agents on stacked networks make each agent's single-agent update, never talk, and export as models."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+import pytest
+import torch as th
+from helpers import use_fixed_batch
+from stable_baselines3 import DDPG, DQN, SAC, TD3
+from stable_baselines3.common.buffers import ReplayBufferSamples
+from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+from sb3_robust import ActionRobustDDPG, GamidTD3
+from sb3_robust.common.callbacks import DivergenceError
+from sb3_robust.multiseed import MultiSeed
+from sb3_robust.multiseed.buffer import StackedSamples
+from sb3_robust.multiseed.stacked import StackedModule
+
+
+def tiny() -> dict[str, Any]:
+    """Small networks and a short warm-up (a new dict each time: DDPG adds n_critics to its policy_kwargs)."""
+    return dict(policy_kwargs=dict(net_arch=[16]), learning_starts=50, batch_size=16)
+
+
+#: algorithm, env, extra arguments
+CASES = {
+    "ddpg": (DDPG, "Pendulum-v1", {}),
+    "td3": (TD3, "Pendulum-v1", dict(policy_delay=2)),
+    "dqn": (DQN, "CartPole-v1", dict(max_grad_norm=0.5)),
+}
+
+
+def _batches(model: Any, n_agents: int, batch_size: int = 16, seed: int = 0) -> list[ReplayBufferSamples]:
+    """One batch per agent, different for each, in the model's spaces (DQN: integer actions)."""
+    gen = th.Generator().manual_seed(seed)
+    obs_dim = model.observation_space.shape[0]
+    batches = []
+    for _ in range(n_agents):
+        if isinstance(model, DQN):
+            actions = th.randint(0, model.action_space.n, (batch_size, 1), generator=gen).float()
+        else:
+            actions = th.rand(batch_size, model.action_space.shape[0], generator=gen) * 2 - 1
+        batches.append(
+            ReplayBufferSamples(
+                observations=th.randn(batch_size, obs_dim, generator=gen),
+                actions=actions,
+                next_observations=th.randn(batch_size, obs_dim, generator=gen),
+                dones=(th.rand(batch_size, 1, generator=gen) < 0.2).float(),
+                rewards=th.randn(batch_size, 1, generator=gen),
+            )
+        )
+    return batches
+
+
+def _stacked(batches: list[ReplayBufferSamples]) -> StackedSamples:
+    return StackedSamples(*(th.stack([getattr(b, field) for b in batches]) for field in StackedSamples._fields))
+
+
+def _optimizers(model: Any) -> list[th.optim.Optimizer]:
+    policy = model.policy
+    return [policy.optimizer] if isinstance(model, DQN) else [policy.actor.optimizer, policy.critic.optimizer]
+
+
+def _max_difference(a: th.nn.Module, b: th.nn.Module) -> float:
+    sa, sb = a.state_dict(), b.state_dict()
+    assert sa.keys() == sb.keys()
+    return max(float((sa[k] - sb[k]).abs().max()) for k in sa)
+
+
+@pytest.mark.parametrize("n_agents", [1, 4])
+@pytest.mark.parametrize("name", list(CASES))
+def test_each_agent_makes_the_single_agent_update(name, n_agents):
+    """From the same weights and its own batch, agent i's three gradient steps are the algorithm's own train()."""
+    algorithm, env, extra = CASES[name]
+    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=list(range(10, 10 + n_agents)), **tiny(), **extra)
+    references = [copy.deepcopy(model) for model in multi._models]
+    batches = _batches(references[0], n_agents)
+    for index, generator in enumerate(multi._th_generators):
+        generator.manual_seed(100 + index)
+    for _ in range(3):
+        multi.update.gradient_step(_stacked(batches), multi._th_generators)
+    exported = multi.models()
+    for index, (reference, batch) in enumerate(zip(references, batches, strict=True)):
+        use_fixed_batch(reference, batch)
+        th.manual_seed(100 + index)  # TD3's target noise: the same draws as agent i's generator
+        reference.train(gradient_steps=3, batch_size=16)
+        assert _max_difference(reference.policy, exported[index].policy) < 1e-6
+        assert exported[index]._n_updates == reference._n_updates == 3
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_agents_never_exchange_information(name):
+    """Perturbing agent 1's weights and batch leaves every other agent's update bitwise unchanged."""
+    algorithm, env, extra = CASES[name]
+    kwargs = dict(seeds=[0, 1, 2], **tiny(), **extra)
+    runs = [MultiSeed(algorithm, "MlpPolicy", env, **kwargs) for _ in range(2)]
+    batches = _batches(runs[0]._models[0], 3)
+    for generator_set in (runs[0]._th_generators, runs[1]._th_generators):
+        for index, generator in enumerate(generator_set):
+            generator.manual_seed(index)
+    perturbed = _stacked(batches)
+    perturbed = perturbed._replace(rewards=perturbed.rewards.clone(), observations=perturbed.observations.clone())
+    perturbed.rewards[1] += 1e3
+    perturbed.observations[1] *= -5
+    with th.no_grad():
+        for tensor in runs[1].update.modules[next(iter(runs[1].update.modules))].params.values():
+            tensor[1].add_(0.5)
+    for _ in range(2):
+        runs[0].update.gradient_step(_stacked(batches), runs[0]._th_generators)
+        runs[1].update.gradient_step(perturbed, runs[1]._th_generators)
+    for module_name, module in runs[0].update.modules.items():
+        other = runs[1].update.modules[module_name]
+        for key, tensor in module.params.items():
+            for agent in (0, 2):
+                assert th.equal(tensor[agent], other.params[key][agent]), (module_name, key, agent)
+            assert not th.equal(tensor[1], other.params[key][1]) or module_name.endswith("target")
+
+
+def test_stacked_adam_is_independent_adams():
+    """One Adam over stacked parameters = S Adams, one per agent (Adam is element-wise): checked over 5 steps with
+    gradients of very different scales per agent (a coupled optimizer would mix them)."""
+    layers = [th.nn.Linear(3, 4) for _ in range(3)]
+    stacked = StackedModule(layers)
+    from sb3_robust.multiseed.updates import stacked_optimizer
+
+    singles = [th.optim.Adam(layer.parameters(), lr=1e-2) for layer in layers]
+    optimizer = stacked_optimizer(singles, stacked)
+    gen = th.Generator().manual_seed(0)
+    for _ in range(5):
+        grads = {
+            name: th.randn(tensor.shape, generator=gen) * th.tensor([1e-4, 1.0, 1e3]).reshape(-1, *[1] * (tensor.dim() - 1))
+            for name, tensor in stacked.params.items()
+        }
+        for name, tensor in stacked.params.items():
+            tensor.grad = grads[name].clone()
+        optimizer.step()
+        for index, (layer, single) in enumerate(zip(layers, singles, strict=True)):
+            for name, param in layer.named_parameters():
+                param.grad = grads[name][index].clone()
+            single.step()
+    for index, layer in enumerate(layers):
+        for name, param in layer.named_parameters():
+            assert th.allclose(stacked.params[name][index], param, atol=1e-7, rtol=1e-6)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_fast_path_is_the_modules_own_computation(name):
+    """SB3's MLP networks take the batched-product path; it gives what vmap over the module's own forward gives."""
+    algorithm, env, extra = CASES[name]
+    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=[0, 1], **tiny(), **extra)
+    batch = _stacked(_batches(multi._models[0], 2))
+    for module_name, module in multi.update.modules.items():
+        assert module.fast is not None, module_name
+        args = (
+            (batch.observations,) if "q_net" in module_name or "actor" in module_name else (batch.observations, batch.actions)
+        )
+        fast, general = module(*args), module.vmap_call(*args)
+        for a, b in zip(
+            fast if isinstance(fast, tuple) else (fast,), general if isinstance(general, tuple) else (general,), strict=True
+        ):
+            assert th.allclose(a, b, atol=1e-6)
+        # agent i's slice of the fast path is agent i's own module (to rounding: a batched product may sum in
+        # another order than F.linear)
+        own = getattr(multi._models[1].policy, module_name)
+        single = own(*(arg[1] for arg in args))
+        first = fast[0] if isinstance(fast, tuple) else fast
+        assert th.allclose(first[1], single[0] if isinstance(single, tuple) else single, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_learn_save_load_and_export(name, tmp_path):
+    """learn() runs every agent; the saved file loads with the same weights; exported models predict as the agents."""
+    algorithm, env, extra = CASES[name]
+    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=[3, 7], **tiny(), **extra)
+    before = [copy.deepcopy(model.policy) for model in multi._models]
+    multi.learn(120)
+    assert multi.num_timesteps == 120 and multi.update.n_updates > 0
+    assert multi.replay_buffer.size() == 120
+    observations = np.stack([multi._models[0].observation_space.sample() for _ in range(2)])
+    actions = multi.predict(observations)
+    path = multi.save(tmp_path / "agents")
+    assert path.name == "agents.zip"
+    for index, model in enumerate(multi.models()):
+        assert _max_difference(before[index], model.policy) > 0  # it trained
+        own, _ = model.predict(observations[index], deterministic=True)
+        assert np.array_equal(own, actions[index])
+        model.save(tmp_path / f"agent_{index}.zip")
+        reloaded = algorithm.load(tmp_path / f"agent_{index}.zip")
+        assert np.array_equal(reloaded.predict(observations[index], deterministic=True)[0], actions[index])
+    again = MultiSeed.load(path)
+    assert again.seeds == [3, 7] and again.num_timesteps == 120
+    assert np.array_equal(again.predict(observations), actions)
+    for model, other in zip(multi.models(), again.models(), strict=True):
+        assert _max_difference(model.policy, other.policy) == 0
+        for optimizer, other_optimizer in zip(_optimizers(model), _optimizers(other), strict=True):
+            moments = [state["exp_avg"] for state in optimizer.state_dict()["state"].values()]
+            assert moments and all(
+                th.equal(a["exp_avg"], b["exp_avg"])
+                for a, b in zip(
+                    optimizer.state_dict()["state"].values(), other_optimizer.state_dict()["state"].values(), strict=True
+                )
+            )
+    again.learn(60, reset_num_timesteps=False)
+    assert again.num_timesteps == 180
+
+
+def test_agents_follow_their_own_streams():
+    """Two agents with the same architecture but different seeds start from different weights and see different
+    episodes; the same seeds give the same run."""
+    runs = [
+        MultiSeed(
+            DDPG,
+            "MlpPolicy",
+            "Pendulum-v1",
+            seeds=[0, 1],
+            action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)),
+            **tiny(),
+        )
+        for _ in range(2)
+    ]
+    for run in runs:
+        run.learn(80)
+    first, second = runs
+    assert not np.array_equal(first.replay_buffer.observations[:, 0], first.replay_buffer.observations[:, 1])
+    assert np.array_equal(first.replay_buffer.observations, second.replay_buffer.observations)
+    assert np.array_equal(first.replay_buffer.actions, second.replay_buffer.actions)
+
+
+BAD = [
+    (dict(seeds=[]), ValueError, r"seeds: need at least one seed"),
+    (dict(seeds=[1, 2, 1]), ValueError, r"seeds: .*\[1\] repeated"),
+    (dict(seeds=[-1]), ValueError, r"seeds"),
+    (dict(seeds="012"), TypeError, r"seeds: need a list of ints"),
+    (dict(seeds=[0], seed=3), ValueError, r"seed: MultiSeed sets it"),
+    (dict(seeds=[0], algorithm=SAC), TypeError, r"algorithm: MultiSeed trains DDPG, TD3, DQN; got SAC"),
+    (dict(seeds=[0], algorithm=ActionRobustDDPG), TypeError, r"algorithm: .*got ActionRobustDDPG"),
+    (dict(seeds=[0], algorithm=GamidTD3), TypeError, r"algorithm: .*got GamidTD3"),
+    (dict(seeds=[0], train_freq=(1, "episode")), ValueError, r"train_freq: MultiSeed trains every n steps"),
+    (
+        dict(seeds=[0], optimize_memory_usage=True, replay_buffer_kwargs=dict(handle_timeout_termination=False)),
+        ValueError,
+        r"optimize_memory_usage",
+    ),
+    (
+        dict(seeds=[0], action_noise=OrnsteinUhlenbeckActionNoise(np.zeros(1), np.ones(1))),
+        TypeError,
+        r"action_noise: .*OrnsteinUhlenbeckActionNoise",
+    ),
+    (dict(seeds=[0], optimizer_class=th.optim.LBFGS), TypeError, r"optimizer_class: LBFGS is not element-wise"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "error", "message"), BAD, ids=[m for _, _, m in BAD])
+def test_bad_input_is_one_clear_error(kwargs, error, message):
+    kwargs = dict(kwargs)
+    algorithm = kwargs.pop("algorithm", DDPG)
+    optimizer_class = kwargs.pop("optimizer_class", None)
+    if optimizer_class is not None:
+        kwargs["policy_kwargs"] = dict(net_arch=[16], optimizer_class=optimizer_class)
+    with pytest.raises(error, match=message):
+        MultiSeed(algorithm, "MlpPolicy", "Pendulum-v1", learning_starts=50, **kwargs)
+
+
+def test_env_must_be_an_id_or_a_factory():
+    import gymnasium as gym
+
+    with pytest.raises(TypeError, match=r"env: need an env id or a function"):
+        MultiSeed(DDPG, "MlpPolicy", gym.make("Pendulum-v1"), seeds=[0])
+
+
+def test_a_non_finite_reward_names_the_seed_and_stops_every_agent():
+    import gymnasium as gym
+
+    class NaNAt(gym.Wrapper):
+        def __init__(self, env):
+            super().__init__(env)
+            self.steps = 0
+
+        def step(self, action):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            self.steps += 1
+            # only the agent whose env was seeded 5 breaks: its first observation differs from the others'
+            return (
+                obs,
+                (float("nan") if self.steps == 30 and self.env.unwrapped.seed_marker else reward),
+                terminated,
+                truncated,
+                info,
+            )
+
+    def make() -> gym.Env:
+        env = gym.make("Pendulum-v1")
+        env.unwrapped.seed_marker = make.count == 1
+        make.count += 1
+        return NaNAt(env)
+
+    make.count = 0
+    multi = MultiSeed(DDPG, "MlpPolicy", make, seeds=[4, 5, 6], **tiny())
+    with pytest.raises(DivergenceError, match=r"reward of the agent with seed 5 is nan at step 30"):
+        multi.learn(100)
+    assert multi.replay_buffer.size() == 29  # the NaN transition was not stored

@@ -30,6 +30,14 @@ CASES = {
     "ddpg": (DDPG, "Pendulum-v1", {}),
     "td3": (TD3, "Pendulum-v1", dict(policy_delay=2)),
     "dqn": (DQN, "CartPole-v1", dict(max_grad_norm=0.5)),
+    # N = 1: the adversary's steps alternate with the actor's, so three steps exercise both players
+    "ar_ddpg_pr": (ActionRobustDDPG, "Pendulum-v1", dict(alpha=0.3, n_actor_steps=1)),
+    "ar_ddpg_nr": (ActionRobustDDPG, "Pendulum-v1", dict(mixture="noisy", alpha=0.3, n_actor_steps=1)),
+    "ar_ddpg_nr_online": (
+        ActionRobustDDPG,
+        "Pendulum-v1",
+        dict(mixture="noisy", alpha=0.2, n_actor_steps=1, other_player="online", actor_learning_rate=3e-4),
+    ),
 }
 
 
@@ -106,8 +114,9 @@ def test_agents_never_exchange_information(name):
     perturbed.rewards[1] += 1e3
     perturbed.observations[1] *= -5
     with th.no_grad():
-        for tensor in runs[1].update.modules[next(iter(runs[1].update.modules))].params.values():
-            tensor[1].add_(0.5)
+        for module in runs[1].update.modules.values():
+            for tensor in module.params.values():
+                tensor[1].add_(0.5)
     for _ in range(2):
         runs[0].update.gradient_step(_stacked(batches), runs[0]._th_generators)
         runs[1].update.gradient_step(perturbed, runs[1]._th_generators)
@@ -116,7 +125,7 @@ def test_agents_never_exchange_information(name):
         for key, tensor in module.params.items():
             for agent in (0, 2):
                 assert th.equal(tensor[agent], other.params[key][agent]), (module_name, key, agent)
-            assert not th.equal(tensor[1], other.params[key][1]) or module_name.endswith("target")
+            assert not th.equal(tensor[1], other.params[key][1])  # the perturbation did reach agent 1
 
 
 def test_stacked_adam_is_independent_adams():
@@ -154,9 +163,7 @@ def test_fast_path_is_the_modules_own_computation(name):
     batch = _stacked(_batches(multi._models[0], 2))
     for module_name, module in multi.update.modules.items():
         assert module.fast is not None, module_name
-        args = (
-            (batch.observations,) if "q_net" in module_name or "actor" in module_name else (batch.observations, batch.actions)
-        )
+        args = (batch.observations, batch.actions) if "critic" in module_name else (batch.observations,)
         fast, general = module(*args), module.vmap_call(*args)
         for a, b in zip(
             fast if isinstance(fast, tuple) else (fast,), general if isinstance(general, tuple) else (general,), strict=True
@@ -235,8 +242,7 @@ BAD = [
     (dict(seeds=[-1]), ValueError, r"seeds"),
     (dict(seeds="012"), TypeError, r"seeds: need a list of ints"),
     (dict(seeds=[0], seed=3), ValueError, r"seed: MultiSeed sets it"),
-    (dict(seeds=[0], algorithm=SAC), TypeError, r"algorithm: MultiSeed trains DDPG, TD3, DQN; got SAC"),
-    (dict(seeds=[0], algorithm=ActionRobustDDPG), TypeError, r"algorithm: .*got ActionRobustDDPG"),
+    (dict(seeds=[0], algorithm=SAC), TypeError, r"algorithm: MultiSeed trains DDPG, TD3, DQN, ActionRobustDDPG; got SAC"),
     (dict(seeds=[0], algorithm=GamidTD3), TypeError, r"algorithm: .*got GamidTD3"),
     (dict(seeds=[0], train_freq=(1, "episode")), ValueError, r"train_freq: MultiSeed trains every n steps"),
     (

@@ -37,19 +37,22 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.utils import configure_logger, safe_mean
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
+from sb3_robust.ar_ddpg import ActionRobustDDPG
 from sb3_robust.common.callbacks import DivergenceError
 from sb3_robust.common.checks import check_int
 from sb3_robust.common.files import atomic_path
 from sb3_robust.multiseed.buffer import StackedReplayBuffer
-from sb3_robust.multiseed.updates import DQNUpdate, StackedUpdate, TD3Update
+from sb3_robust.multiseed.updates import ActionRobustUpdate, DQNUpdate, StackedUpdate, TD3Update
 
 #: The algorithms MultiSeed stacks, and the update that transcribes each one's ``train()``
-UPDATES: dict[type[BaseAlgorithm], type[StackedUpdate]] = {DDPG: TD3Update, TD3: TD3Update, DQN: DQNUpdate}
+UPDATES: dict[type[BaseAlgorithm], type[StackedUpdate]] = {
+    DDPG: TD3Update,
+    TD3: TD3Update,
+    DQN: DQNUpdate,
+    ActionRobustDDPG: ActionRobustUpdate,
+}
 #: Why the other algorithms of the package are refused (until their stacked update exists)
-NOT_YET = (
-    "ActionRobustDDPG, RobustDQN, GamidTD3, AEAP, CVaRReinforce and CVaRActorCritic are not stacked yet: train them "
-    "one seed per process"
-)
+NOT_YET = "RobustDQN, GamidTD3, AEAP, CVaRReinforce and CVaRActorCritic are not stacked yet: train them one seed per process"
 #: Constructor arguments that MultiSeed sets itself
 OWN_ARGUMENTS = ("seed", "env", "_init_setup_model")
 ARCHIVE_META = "multiseed.json"
@@ -109,7 +112,7 @@ class MultiSeed:
     """
     S independent agents of ``algorithm``, one per seed, trained in one process on stacked networks.
 
-    :param algorithm: ``DDPG``, ``TD3`` or ``DQN`` (stable_baselines3)
+    :param algorithm: ``DDPG``, ``TD3``, ``DQN`` (stable_baselines3) or :class:`~sb3_robust.ActionRobustDDPG`
     :param policy: the policy, as for the algorithm (``"MlpPolicy"``)
     :param env: an env id, or a function returning a new env (called once per agent); every agent gets its own
     :param seeds: one agent per seed (distinct, non-negative): agent i's model, env, exploration and sampling streams
@@ -229,21 +232,35 @@ class MultiSeed:
     def predict(self, observations: np.ndarray, deterministic: bool = True) -> np.ndarray:
         """
         Every agent's action for its own observation: ``observations[i]`` (shape ``(S, *obs_shape)``) is agent i's.
+        Each agent's action is computed by its own network alone, so that agent i's exported model predicts the same,
+        bit for bit (training acts through the batched networks, equal to rounding).
 
         :param observations: one observation per agent
         :param deterministic: the greedy action (exploration noise and ε are training-time only)
         :return: the actions in the env's units, ``(S, *action_shape)``
         """
         del deterministic  # the stacked algorithms' policies are deterministic
-        return self._policy_actions(np.asarray(observations))
+        obs = th.as_tensor(np.asarray(observations), device=self.device)
+        actions = [self.update.act(obs[index : index + 1], agent=index) for index in range(self.n_agents)]
+        return self._env_actions(actions, stacked=False)
 
     def _policy_actions(self, observations: np.ndarray) -> np.ndarray:
+        """Every agent's action from the batched networks (training)."""
         obs = th.as_tensor(observations, device=self.device).unsqueeze(1)  # (S, 1, *obs_shape)
-        actions = self.update.act(obs)
-        if isinstance(actions, np.ndarray):  # discrete: (S, 1)
-            return actions[:, 0]
+        return self._env_actions(self.update.act(obs), stacked=True)
+
+    def _env_actions(self, actions: Any, stacked: bool) -> np.ndarray:
+        """The agents' actions in the env's units, ``(S, *action_shape)``."""
+        if stacked:
+            actions = actions[:, 0]
+        elif isinstance(actions[0], th.Tensor):
+            actions = th.cat(actions)
+        else:
+            actions = np.concatenate(actions)
+        if isinstance(actions, np.ndarray):  # discrete
+            return actions
         policy: Any = self._models[0].policy
-        return policy.unscale_action(actions[:, 0].cpu().numpy())  # as predict() of a squashing policy
+        return policy.unscale_action(actions.cpu().numpy())  # as predict() of a squashing policy
 
     def _sample_actions(self) -> tuple[np.ndarray, np.ndarray]:
         """SB3's ``_sample_action`` for every agent: the env actions and the actions stored in the buffer."""
@@ -260,6 +277,8 @@ class MultiSeed:
                 noise = model.action_noise
                 draws = np.stack([rng.normal(noise._mu, noise._sigma) for rng in self._noise_rngs])
                 scaled = np.clip(scaled + draws, -1, 1)
+            if not warm_up:
+                scaled = self.update.behaviour(self._last_obs, scaled)
             return model.policy.unscale_action(scaled), scaled
         if not warm_up:  # DQN's ε-greedy, ε from its schedule, one draw per agent
             explore = np.array([rng.random() < self._exploration_rate for rng in self._np_rngs])
@@ -389,8 +408,7 @@ class MultiSeed:
 
     def _train(self, gradient_steps: int) -> None:
         model: Any = self._models[0]
-        learning_rate = float(model.lr_schedule(self._progress_remaining))
-        self.update.set_learning_rate(learning_rate)
+        learning_rate = self.update.set_learning_rates(self._progress_remaining)
         totals: dict[str, list[th.Tensor]] = {}
         for _ in range(gradient_steps):
             batch = self.replay_buffer.sample(model.batch_size, self._np_rngs)

@@ -205,6 +205,21 @@ class StackedModule:
         """
         return self._call(method)(self.params, self.buffers, *args)
 
+    def agent_call(self, index: int, *args: th.Tensor, method: str = "forward") -> Any:
+        """
+        The module's own ``method`` with agent ``index``'s tensors, on unstacked inputs: the computation of agent
+        ``index``'s exported module, bit for bit.
+
+        :param index: the agent
+        :param args: its inputs (no agent axis)
+        :param method: the module's method to run
+        :return: its outputs
+        """
+        module: nn.Module = self.template if method == "forward" else _Method(self.template, method)
+        prefix = "" if method == "forward" else "module."
+        tensors = {prefix + name: tensor[index] for name, tensor in {**self.params, **self.buffers}.items()}
+        return functional_call(module, tensors, args)
+
     def agent(self, index: int) -> dict[str, th.Tensor]:
         """
         Agent ``index``'s parameters and buffers, as a state dict of the module.

@@ -51,6 +51,7 @@ def stacked_optimizer(optimizers: list[th.optim.Optimizer], stacked: StackedModu
             f"would couple the agents; use one of {', '.join(cls.__name__ for cls in ELEMENTWISE_OPTIMIZERS)}"
         )
     settings = dict(first.defaults)
+    settings["lr"] = first.param_groups[0]["lr"]  # the current rate (a model may have set it after construction)
     if settings.get("fused") is None and settings.get("foreach") is None and isinstance(first, th.optim.Adam | th.optim.AdamW):
         # A few large stacked tensors: Adam's fused kernel (the same update, element by element) is several times
         # faster than its per-tensor loop on these sizes
@@ -122,6 +123,8 @@ class StackedUpdate:
                 own = [self._optimizer(model, optimizer_name) for model in models]
                 self.optimizers[name] = stacked_optimizer(own, self.modules[name])
         self.n_updates = models[0]._n_updates
+        self.lr_schedule = models[0].lr_schedule
+        self.device = models[0].device
 
     @staticmethod
     def _optimizer(model: BaseAlgorithm, optimizer_path: str) -> th.optim.Optimizer:
@@ -131,15 +134,29 @@ class StackedUpdate:
             owner = getattr(owner, name)
         return owner
 
-    def set_learning_rate(self, learning_rate: float) -> None:
+    def set_learning_rates(self, progress_remaining: float) -> float:
         """
-        SB3's ``update_learning_rate`` on every optimizer.
+        SB3's ``_update_learning_rate``: every optimizer at the learning-rate schedule's value.
 
-        :param learning_rate: the schedule's value now
+        :param progress_remaining: from 1 (start) to 0 (end of training)
+        :return: the learning rate set (logged as ``train/learning_rate``)
         """
+        learning_rate = float(self.lr_schedule(progress_remaining))
         for optimizer in self.optimizers.values():
             for group in optimizer.param_groups:
                 group["lr"] = learning_rate
+        return learning_rate
+
+    def behaviour(self, observations: np.ndarray, scaled_actions: np.ndarray) -> np.ndarray:
+        """
+        The actions the agents play, from their policies' (noisy, clipped) actions in [-1, 1]; the policy's own
+        actions unless the algorithm mixes in another player.
+
+        :param observations: every agent's observation, ``(S, *obs_shape)``
+        :param scaled_actions: every agent's action in [-1, 1], ``(S, action_dim)``
+        :return: the actions played, ``(S, action_dim)``
+        """
+        return scaled_actions
 
     def export(self, index: int, model: BaseAlgorithm) -> None:
         """
@@ -166,14 +183,33 @@ class StackedUpdate:
         """
         raise NotImplementedError
 
-    def act(self, observations: th.Tensor) -> th.Tensor | np.ndarray:
-        """
-        Every agent's greedy action for its own observations.
+    #: the network that acts (the actor, or the Q-network of a greedy policy)
+    acting_network = "actor"
 
-        :param observations: ``(S, n, *obs_shape)``
-        :return: a tensor in [-1, 1], ``(S, n, action_dim)``, or discrete actions ``(S, n)``
+    def act(self, observations: th.Tensor, agent: int | None = None) -> th.Tensor | np.ndarray:
         """
-        raise NotImplementedError
+        The greedy actions of every agent on its own observations (batched, as in training), or of one agent alone
+        through its own network (exactly the computation of its exported model's ``predict``).
+
+        :param observations: ``(S, n, *obs_shape)``; with ``agent``, that agent's ``(n, *obs_shape)``
+        :param agent: the agent (None: all, stacked)
+        :return: a tensor in [-1, 1] (``(S, n, action_dim)``, or ``(n, action_dim)`` for one agent), or discrete
+            actions as an array (``(S, n)`` or ``(n,)``)
+        """
+        network = self.modules[self.acting_network]
+        with th.no_grad():
+            if agent is None:
+                return self.output_to_action(network(observations, detach=True))
+            return self.output_to_action(network.agent_call(agent, observations))
+
+    def output_to_action(self, output: th.Tensor) -> th.Tensor | np.ndarray:
+        """
+        The action the acting network's output stands for (the actor's output itself).
+
+        :param output: the network's output
+        :return: the action
+        """
+        return output
 
 
 class TD3Update(StackedUpdate):
@@ -183,11 +219,11 @@ class TD3Update(StackedUpdate):
     :param models: the S single-agent models (weights, optimizers and settings are read from them)
     """
 
-    networks = (
-        ("actor", True, "actor.optimizer"),
-        ("actor_target", False, None),
+    networks: tuple[tuple[str, bool, str | None], ...] = (
         ("critic", True, "critic.optimizer"),
         ("critic_target", False, None),
+        ("actor", True, "actor.optimizer"),
+        ("actor_target", False, None),
     )
 
     def __init__(self, models: list[BaseAlgorithm]):
@@ -200,12 +236,38 @@ class TD3Update(StackedUpdate):
         self.target_noise_clip = model.target_noise_clip
 
     def gradient_step(self, batch: StackedSamples, generators: list[th.Generator]) -> dict[str, th.Tensor]:
-        actor, critic = self.modules["actor"], self.modules["critic"]
         self.n_updates += 1
+        losses = {"critic_loss": self.critic_step(batch, self.target_q(batch, generators))}
+        if self.n_updates % self.policy_delay == 0:
+            # Deterministic policy gradient through Q_1 (the critic's parameters are not trained by this loss)
+            losses["actor_loss"] = self.player_step(
+                "actor", -self.q1(batch.observations, self.modules["actor"](batch.observations))
+            )
+            self.update_targets()
+        return losses
+
+    def next_q(self, next_observations: th.Tensor, next_actions: th.Tensor) -> th.Tensor:
+        """
+        The next state's value under the target policy, before the min over critics.
+
+        :param next_observations: s′, ``(S, B, obs_dim)``
+        :param next_actions: a′ = μ′(s′) (smoothed), ``(S, B, action_dim)``
+        :return: Q′_k(s′, a′) of every target critic, ``(S, B, n_critics)``
+        """
+        return th.cat(self.modules["critic_target"](next_observations, next_actions), dim=-1)
+
+    def target_q(self, batch: StackedSamples, generators: list[th.Generator]) -> th.Tensor:
+        """
+        TD3's regression target y = r + γ (1 - d) min_k Q′_k(s′, clip(μ′(s′) + clip(ε))), no gradient.
+
+        :param batch: the agents' batches
+        :param generators: one torch generator per agent (the target policy noise ε)
+        :return: y, ``(S, B, 1)``
+        """
         with th.no_grad():
+            next_actions = self.modules["actor_target"](batch.next_observations)
             # Target policy smoothing: each agent's noise from its own generator, drawn as TD3 draws it (DDPG's
             # σ = 0 adds zeros: skipped)
-            next_actions = self.modules["actor_target"](batch.next_observations)
             if self.target_policy_noise > 0:
                 noise = th.stack(
                     [
@@ -214,40 +276,164 @@ class TD3Update(StackedUpdate):
                     ]
                 )
                 next_actions = next_actions + noise.clamp(-self.target_noise_clip, self.target_noise_clip)
-            next_actions = next_actions.clamp(-1, 1)
-            # Clipped double Q: min over the critics, (S, B, 1)
-            next_q = th.cat(self.modules["critic_target"](batch.next_observations, next_actions), dim=-1)
-            next_q, _ = th.min(next_q, dim=-1, keepdim=True)
-            target_q = batch.rewards + (1 - batch.dones) * self.gamma * next_q
-        # Each critic's mean squared TD error over the agent's batch, summed over the critics: (S,)
-        current_q = critic(batch.observations, batch.actions)
-        critic_loss = sum(((q - target_q) ** 2).mean(dim=(1, 2)) for q in current_q)
-        assert isinstance(critic_loss, th.Tensor)
+            # Clipped double Q: min over the critics
+            next_q, _ = th.min(self.next_q(batch.next_observations, next_actions.clamp(-1, 1)), dim=-1, keepdim=True)
+            return batch.rewards + (1 - batch.dones) * self.gamma * next_q
+
+    def critic_step(self, batch: StackedSamples, target_q: th.Tensor) -> th.Tensor:
+        """
+        One step of every critic on Σ_k MSE(Q_k(s, a), y), each agent's mean over its own batch.
+
+        :param batch: the agents' batches
+        :param target_q: y, ``(S, B, 1)``
+        :return: the per-agent losses, ``(S,)``
+        """
+        current_q = self.modules["critic"](batch.observations, batch.actions)
+        critic_loss = th.stack([((q - target_q) ** 2).mean(dim=(1, 2)) for q in current_q]).sum(dim=0)
         self.optimizers["critic"].zero_grad()
         critic_loss.sum().backward()
         self.optimizers["critic"].step()
-        losses = {"critic_loss": critic_loss.detach()}
-        if self.n_updates % self.policy_delay == 0:
-            # Deterministic policy gradient through Q_1 (the critic's parameters are not trained by this loss)
-            q_actor = critic(batch.observations, actor(batch.observations), method="q1_forward", detach=True)
-            actor_loss = -q_actor.mean(dim=(1, 2))
-            self.optimizers["actor"].zero_grad()
-            actor_loss.sum().backward()
-            self.optimizers["actor"].step()
-            polyak(critic, self.modules["critic_target"], self.tau)
-            polyak(actor, self.modules["actor_target"], self.tau)
-            losses["actor_loss"] = actor_loss.detach()
+        return critic_loss.detach()
+
+    def q1(self, observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """
+        Q_1(s, a) per agent, averaged over its batch; gradients reach the actions, not the critic.
+
+        :param observations: s, ``(S, B, obs_dim)``
+        :param actions: a, ``(S, B, action_dim)``
+        :return: ``(S,)``
+        """
+        return self.modules["critic"](observations, actions, method="q1_forward", detach=True).mean(dim=(1, 2))
+
+    def player_step(self, name: str, loss: th.Tensor) -> th.Tensor:
+        """
+        One optimizer step of network ``name`` on the per-agent losses ``loss`` (``(S,)``).
+
+        :param name: ``"actor"`` (or ``"adversary"``)
+        :param loss: the per-agent losses
+        :return: them, detached
+        """
+        self.optimizers[name].zero_grad()
+        loss.sum().backward()
+        self.optimizers[name].step()
+        return loss.detach()
+
+    def update_targets(self) -> None:
+        """Every trained network's Polyak step towards it (the critic first, as SB3)."""
+        for name, trained, _ in self.networks:
+            if trained:
+                polyak(self.modules[name], self.modules[f"{name}_target"], self.tau)
+
+
+class ActionRobustUpdate(TD3Update):
+    """
+    :class:`~sb3_robust.ActionRobustDDPG`'s ``train()`` for one batch (ar_ddpg.py: ``_critic_target``,
+    ``_actor_loss``, ``_adversary_loss``): the critic on the joint target policy's value, then one player (N actor
+    steps per adversary step), then all three targets.
+
+    :param models: the S single-agent models (weights, optimizers and settings are read from them)
+    """
+
+    networks = (
+        *TD3Update.networks,
+        ("adversary", True, "adversary.optimizer"),
+        ("adversary_target", False, None),
+    )
+
+    def __init__(self, models: list[BaseAlgorithm]):
+        super().__init__(models)
+        model: Any = models[0]
+        self.alpha = model.alpha
+        self.mixture = model.mixture
+        self.robust_updates = model.robust_updates
+        self.other_player = model.other_player
+        self.acting_mixture = model.behaviour == "mixture"
+        self.is_adversary_step = model.is_adversary_step  # reads only α, N and flip_schedule, shared by all agents
+        self.actor_lr_schedule = model.actor_lr_schedule
+        # The PR coin flips: one stream per agent, from its seed
+        self.mixture_rngs = [np.random.default_rng([int(model.seed or 0), 0xA11]) for model in models]
+
+    def set_learning_rates(self, progress_remaining: float) -> float:
+        learning_rate = super().set_learning_rates(progress_remaining)
+        actor_lr = float(self.actor_lr_schedule(progress_remaining))  # the actor and the adversary
+        for name in ("actor", "adversary"):
+            for group in self.optimizers[name].param_groups:
+                group["lr"] = actor_lr
+        return learning_rate
+
+    def behaviour(self, observations: np.ndarray, scaled_actions: np.ndarray) -> np.ndarray:
+        """
+        The joint behaviour policy (ar_ddpg.py ``_sample_action``): PR plays clip(μ̄(s)) with probability α per
+        agent, NR plays (1 - α) a + α clip(μ̄(s)); with ``behaviour="actor"`` the actor's own action.
+
+        :param observations: every agent's observation, ``(S, *obs_shape)``
+        :param scaled_actions: every agent's (noisy, clipped) actor action in [-1, 1], ``(S, action_dim)``
+        :return: the actions played, ``(S, action_dim)``
+        """
+        if not self.acting_mixture:
+            return scaled_actions
+
+        def adversary_actions() -> np.ndarray:
+            obs = th.as_tensor(observations, device=self.device).unsqueeze(1)
+            with th.no_grad():
+                actions = self.modules["adversary"](obs, detach=True)[:, 0].cpu().numpy()
+            return np.clip(actions, -1, 1)
+
+        if self.mixture == "probabilistic":
+            plays = np.array([rng.random() < self.alpha for rng in self.mixture_rngs])
+            if not plays.any():
+                return scaled_actions
+            return np.where(plays[:, None], adversary_actions(), scaled_actions)
+        return (1.0 - self.alpha) * scaled_actions + self.alpha * adversary_actions()
+
+    def next_q(self, next_observations: th.Tensor, next_actions: th.Tensor) -> th.Tensor:
+        if not self.robust_updates:  # the reverse ablation: DDPG's target
+            return super().next_q(next_observations, next_actions)
+        critic_target = self.modules["critic_target"]
+        next_adversary = self.modules["adversary_target"](next_observations)  # μ̄′(s′)
+        if self.mixture == "probabilistic":
+            # PR: (1 − α) Q′(s′, μ′(s′)) + α Q′(s′, μ̄′(s′)), both on one stacked (S, 2B) batch
+            batch_size = next_actions.shape[1]
+            q = th.cat(
+                critic_target(th.cat([next_observations] * 2, dim=1), th.cat([next_actions, next_adversary], dim=1)),
+                dim=-1,
+            )
+            return (1.0 - self.alpha) * q[:, :batch_size] + self.alpha * q[:, batch_size:]
+        # NR: Q′(s′, (1 − α) μ′(s′) + α μ̄′(s′))
+        return th.cat(
+            critic_target(next_observations, (1.0 - self.alpha) * next_actions + self.alpha * next_adversary), dim=-1
+        )
+
+    def gradient_step(self, batch: StackedSamples, generators: list[th.Generator]) -> dict[str, th.Tensor]:
+        self.n_updates += 1
+        # The critic on every step (DDPG's target: no target noise, one critic unless configured)
+        losses = {"critic_loss": self.critic_step(batch, self.target_q(batch, generators))}
+        obs = batch.observations
+        if self.is_adversary_step(self.n_updates):
+            adversary = self.modules["adversary"](obs)  # μ̄_φ(s)
+            if self.mixture == "probabilistic":  # PR: +α Q(s, μ̄_φ(s))
+                loss = self.alpha * self.q1(obs, adversary)
+            else:  # NR: +Q(s, (1 − α) μ(s) + α μ̄_φ(s)), the actor without gradient
+                with th.no_grad():
+                    other = self.modules["actor_target" if self.other_player == "target" else "actor"](obs, detach=True)
+                loss = self.q1(obs, (1.0 - self.alpha) * other + self.alpha * adversary)
+            losses["adversary_loss"] = self.player_step("adversary", loss)
+        else:
+            actions = self.modules["actor"](obs)  # μ_θ(s)
+            if not self.robust_updates:
+                loss = -self.q1(obs, actions)
+            elif self.mixture == "probabilistic":  # PR: −(1 − α) Q(s, μ_θ(s))
+                loss = -(1.0 - self.alpha) * self.q1(obs, actions)
+            else:  # NR: −Q(s, (1 − α) μ_θ(s) + α μ̄(s)), the adversary without gradient
+                with th.no_grad():
+                    other = self.modules["adversary_target" if self.other_player == "target" else "adversary"](
+                        obs, detach=True
+                    )
+                loss = -self.q1(obs, (1.0 - self.alpha) * actions + self.alpha * other)
+            losses["actor_loss"] = self.player_step("actor", loss)
+        # All three targets after every gradient step
+        self.update_targets()
         return losses
-
-    def act(self, observations: th.Tensor) -> th.Tensor:
-        """
-        Every agent's deterministic action in [-1, 1] for its own observations.
-
-        :param observations: ``(S, n, *obs_shape)``
-        :return: ``(S, n, action_dim)``
-        """
-        with th.no_grad():
-            return self.modules["actor"](observations, detach=True)
 
 
 def clip_grad_norms(parameters: list[th.Tensor], max_norm: float) -> th.Tensor:
@@ -302,12 +488,13 @@ class DQNUpdate(StackedUpdate):
         """The target network's Polyak step (DQN's ``_on_step`` every ``target_update_interval`` steps)."""
         polyak(self.modules["q_net"], self.modules["q_net_target"], self.tau)
 
-    def act(self, observations: th.Tensor) -> np.ndarray:
-        """
-        Every agent's greedy action for its own observations.
+    acting_network = "q_net"
 
-        :param observations: ``(S, n, *obs_shape)``
-        :return: ``(S, n)``
+    def output_to_action(self, output: th.Tensor) -> th.Tensor | np.ndarray:
         """
-        with th.no_grad():
-            return self.modules["q_net"](observations, detach=True).argmax(dim=-1).cpu().numpy()
+        The greedy action: argmax over the Q-values (``QNetwork._predict``).
+
+        :param output: the Q-values, ``(..., n_actions)``
+        :return: the actions, an integer array
+        """
+        return output.argmax(dim=-1).cpu().numpy()

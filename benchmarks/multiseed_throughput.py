@@ -45,6 +45,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 
 import sb3_robust
+from sb3_robust import ActionRobustDDPG
 from sb3_robust.common.files import atomic_path
 from sb3_robust.multiseed import MultiSeed
 
@@ -52,6 +53,7 @@ from sb3_robust.multiseed import MultiSeed
 ALGOS: dict[str, tuple[type[BaseAlgorithm], str]] = {
     "ddpg": (DDPG, "InvertedDoublePendulum-v5"),
     "td3": (TD3, "InvertedDoublePendulum-v5"),
+    "ar_ddpg": (ActionRobustDDPG, "InvertedDoublePendulum-v5"),
     "dqn": (DQN, "CartPole-v1"),
 }
 FIELDS = ["algo", "env", "net_arch", "contender", "seeds", "round", "steps", "seconds", "agent_steps_per_s"]

@@ -308,3 +308,28 @@ def test_a_non_finite_reward_names_the_seed_and_stops_every_agent():
     with pytest.raises(DivergenceError, match=r"reward of the agent with seed 5 is nan at step 30"):
         multi.learn(100)
     assert multi.replay_buffer.size() == 29  # the NaN transition was not stored
+
+
+def test_pr_behaviour_plays_the_adversary_with_probability_alpha():
+    """ActionRobustDDPG's PR mixture per agent: after the warm-up, agent i's stored action is its adversary's
+    clip(μ̄(s)) on about α of the steps (one coin per agent and step, from the agent's own stream)."""
+    multi = MultiSeed(ActionRobustDDPG, "MlpPolicy", "Pendulum-v1", seeds=[0, 1], alpha=0.4, **tiny())
+    observations = np.stack([multi._models[0].observation_space.sample() for _ in range(2)]).astype(np.float32)
+    actor = np.zeros((2, 1), dtype=np.float32)  # the adversary never plays exactly 0.0 here
+    played = np.stack([multi.update.behaviour(observations, actor) for _ in range(400)])  # (400, S, 1)
+    adversary = multi.update.modules["adversary"](th.as_tensor(observations).unsqueeze(1), detach=True)[:, 0]
+    for agent in range(2):
+        plays = played[:, agent, 0] != 0.0
+        assert 0.3 < plays.mean() < 0.5
+        assert np.allclose(played[plays, agent, 0], np.clip(adversary[agent].numpy(), -1, 1))
+    assert not np.array_equal(played[:, 0] != 0, played[:, 1] != 0)  # independent coins
+
+
+@pytest.mark.skipif(not th.cuda.is_available(), reason="no CUDA device")
+@pytest.mark.parametrize("name", ["td3", "dqn"])
+def test_cuda(name):
+    algorithm, env, extra = CASES[name]
+    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=[0, 1], device="cuda", **tiny(), **extra)
+    multi.learn(100)
+    assert multi.update.modules[multi.update.acting_network].parameters()[0].is_cuda
+    assert multi.models()[1].policy.device.type == "cuda"

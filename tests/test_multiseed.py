@@ -333,3 +333,49 @@ def test_cuda(name):
     multi.learn(100)
     assert multi.update.modules[multi.update.acting_network].parameters()[0].is_cuda
     assert multi.models()[1].policy.device.type == "cuda"
+
+
+def test_cli_train_with_seeds(tmp_path):
+    """``sb3-robust train --seeds 0 1``: one process trains both agents; each is saved as its own run's model (which
+    the evaluator's run-folder globs read), and all of them in one MultiSeed file."""
+    from helpers import run_cli_here
+
+    args = ["train", "--algo", "ddpg", "--env", "Pendulum-v1", "-n", "200", "--seeds", "4", "9", "-f", "logs"]
+    args += ["-params", "learning_starts:100", "policy_kwargs:dict(net_arch=[16])", "--eval-freq", "-1"]
+    result = run_cli_here(args, tmp_path)
+    assert result.returncode == 0, result.stderr
+    run = tmp_path / "logs" / "ddpg" / "Pendulum-v1_1"
+    stacked = MultiSeed.load(run / "Pendulum-v1_seeds.zip")
+    assert stacked.seeds == [4, 9] and stacked.num_timesteps == 200
+    observation = np.zeros((2, 3), dtype=np.float32)
+    for index, seed in enumerate((4, 9)):
+        model = DDPG.load(run / f"seed_{seed}" / "Pendulum-v1.zip")
+        assert model.num_timesteps == 200
+        assert np.array_equal(model.predict(observation[index], deterministic=True)[0], stacked.predict(observation)[index])
+
+
+CLI_BAD = [
+    (["--seeds", "0", "0"], "argument --seeds: each seed trains one agent, so no seed twice; [0] repeated in [0, 0]"),
+    (["--seeds", "0", "1", "--seed", "3"], "argument --seeds: not with --seed (each agent's seed is one of --seeds)"),
+    (
+        ["--seeds", "0", "1", "--save-freq", "100"],
+        "argument --seeds: not with --save-freq (a stacked run has no checkpoints yet)",
+    ),
+    (
+        ["--seeds", "0", "--algo", "gamid_td3"],
+        "argument --seeds: gamid_td3 is not stacked (MultiSeed trains ar_ddpg, ddpg, dqn, td3)",
+    ),
+]
+
+
+@pytest.mark.parametrize(("extra", "message"), CLI_BAD, ids=[m for _, m in CLI_BAD])
+def test_cli_seeds_errors_are_one_line(extra, message, tmp_path):
+    from helpers import run_cli_here
+
+    algo = extra[extra.index("--algo") + 1] if "--algo" in extra else "ddpg"
+    extra = [a for i, a in enumerate(extra) if a != "--algo" and (i == 0 or extra[i - 1] != "--algo")]
+    result = run_cli_here(["train", "--algo", algo, "--env", "Pendulum-v1", "-n", "200", "-f", "logs", *extra], tmp_path)
+    assert result.returncode == 2
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert lines[-1] == f"sb3-robust train: error: {message}"
+    assert not (tmp_path / "logs" / algo).exists() or not any((tmp_path / "logs" / algo).iterdir())

@@ -115,6 +115,7 @@ def _train_options(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument("--resume", default=None)
     parser.add_argument("--keep-checkpoints", type=int, default=2)
     parser.add_argument("--no-divergence-guard", action="store_true")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None)
     return parser.parse_known_args(argv)
 
 
@@ -131,6 +132,16 @@ _OWN_OPTIONS: dict[str, list[tuple[tuple[str, ...], dict[str, Any]]]] = {
         ),
         (("--keep-checkpoints",), {"type": int, "default": 2, "help": "how many --save-freq checkpoints to keep"}),
         (("--no-divergence-guard",), {"action": "store_true", "help": "do not stop on a non-finite loss or input"}),
+        (
+            ("--seeds",),
+            {
+                "type": int,
+                "nargs": "+",
+                "metavar": "SEED",
+                "help": "train one agent per seed in this process, on stacked networks (sb3_robust.MultiSeed: ddpg, "
+                "td3, dqn, ar_ddpg); each agent's model is saved in <run>/seed_<SEED>/",
+            },
+        ),
     ],
     "tune": [
         (
@@ -529,7 +540,11 @@ def _train(argv: list[str]) -> None:
         trained = _peek(rest, _ALGO, (("-i", "--trained-agent"), {"default": ""}))
         if trained.trained_agent:
             _check_model_file(trained.trained_agent, trained.algo, "-i/--trained-agent")
-    run_options(RunOptions(divergence_guard=not ours.no_divergence_guard, keep_checkpoints=ours.keep_checkpoints))
+    if ours.seeds is not None:
+        _check_seeds_run(ours, rest)
+    run_options(
+        RunOptions(divergence_guard=not ours.no_divergence_guard, keep_checkpoints=ours.keep_checkpoints, seeds=ours.seeds)
+    )
     from sb3_robust.common.callbacks import DivergenceError
 
     try:
@@ -538,6 +553,37 @@ def _train(argv: list[str]) -> None:
         # The run stops and saves no model: the last --save-freq checkpoint is the last good state
         print(f"{PROG} train: stopped, the run diverged: {error}", file=sys.stderr)
         sys.exit(1)
+
+
+def _check_seeds_run(ours: argparse.Namespace, rest: list[str]) -> None:
+    """
+    ``--seeds``: the seeds themselves, and the options that a stacked run does not take (yet), as usage errors.
+
+    :param ours: our options
+    :param rest: rl_zoo3's arguments
+    """
+    from sb3_robust.multiseed.multiseed import check_seeds
+    from sb3_robust.zoo import UsageError
+
+    try:
+        check_seeds(ours.seeds)
+    except (TypeError, ValueError) as error:
+        raise UsageError(f"argument --seeds: {str(error).removeprefix('seeds: ')}") from None
+    given = _peek(
+        rest,
+        (("--seed",), {"type": int, "default": None}),
+        (("--save-freq",), {"type": int, "default": -1}),
+        (("-i", "--trained-agent"), {"default": ""}),
+    )
+    refused = [
+        ("--seed", given.seed is not None, "each agent's seed is one of --seeds"),
+        ("--resume", ours.resume is not None, "a stacked run has no checkpoints yet"),
+        ("--save-freq", given.save_freq > 0, "a stacked run has no checkpoints yet"),
+        ("-i/--trained-agent", bool(given.trained_agent), "a stacked run starts from new agents"),
+    ]
+    for flag, present, why in refused:
+        if present:
+            raise UsageError(f"argument --seeds: not with {flag} ({why})")
 
 
 def _tune(argv: list[str]) -> None:

@@ -199,6 +199,8 @@ class RobustExperimentManager(ExperimentManager):
             self.tuning_storage()  # a bad --storage is reported before anything runs
             # rl_zoo3 loads --trial-id only when self.storage is set: the embedded default counts
             self.storage = self.storage_given or str(Path(self.log_folder) / self.algo / "optuna.log")
+        if self.options.seeds is not None:
+            self._check_stacked_algorithm()
         # rl_zoo3 reads -n <= 0 as "not given" and trains the config's budget: -n is checked for every run
         # (-1, rl_zoo3's "not given", is caught by the CLI, which sees whether -n was given)
         if self.n_timesteps != -1 and self.n_timesteps < 1:
@@ -451,11 +453,62 @@ class RobustExperimentManager(ExperimentManager):
             if isinstance(error, UsageError):
                 raise
             raise self._hyperparameter_error(error) from error
+        if result is not None and self.options.seeds is not None:
+            return self._multiseed(*result)
         if result is not None:
             self._guard_saved = vars(result[0]).get("divergence_guard", _MISSING)
             if not self.options.divergence_guard:
                 _set_divergence_guard(result[0], False)
         return result
+
+    def _check_stacked_algorithm(self) -> None:
+        """``--seeds`` with an algorithm that MultiSeed does not stack: a usage error before any folder is made."""
+        from sb3_robust.multiseed.multiseed import UPDATES
+
+        if ALGOS[self.algo] not in UPDATES:
+            names = ", ".join(sorted(key for key, value in ALGOS.items() if value in UPDATES))
+            raise UsageError(f"argument --seeds: {self.algo} is not stacked (MultiSeed trains {names})")
+
+    def _multiseed(self, model: BaseAlgorithm, saved_hyperparams: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+        """
+        ``--seeds``: the run's hyperparameters and env, as a :class:`~sb3_robust.MultiSeed` of one agent per seed.
+        Its own checks replace the divergence guard; evaluation during training (one model at a time) is dropped.
+
+        :param model: the single model rl_zoo3 built (its env is closed; it only checked the hyperparameters)
+        :param saved_hyperparams: the hyperparameters saved with the run
+        :return: the MultiSeed and the saved hyperparameters
+        """
+        from sb3_robust.multiseed import MultiSeed
+
+        algorithm = ALGOS[self.algo]
+        stacked_only = [
+            (self.n_envs != 1, f"n_envs {self.n_envs} (one env per agent)"),
+            (bool(self.normalize), "normalize (VecNormalize)"),
+            (bool(self.frame_stack), "frame_stack"),
+            (self.vec_env_wrapper is not None, "a vec_env_wrapper"),
+        ]
+        for present, what in stacked_only:
+            if present:
+                raise UsageError(f"argument --seeds: the config block sets {what}, which a stacked run does not take")
+        assert model.env is not None
+        model.env.close()
+        hyperparams = dict(self._hyperparams)
+        policy = hyperparams.pop("policy")
+        multi = MultiSeed(
+            algorithm,
+            policy,
+            self.env_name.gym_id,
+            seeds=list(self.options.seeds or ()),
+            env_kwargs=self.env_kwargs,
+            wrapper_class=self.env_wrapper,
+            tensorboard_log=self.tensorboard_log,
+            verbose=self.verbose,
+            device=self.device,
+            **hyperparams,
+        )
+        self.callbacks = [callback for callback in self.callbacks if not isinstance(callback, EvalCallback | DivergenceGuard)]
+        print(f"Training {len(multi.seeds)} agents in one process (seeds {multi.seeds})")
+        return multi, saved_hyperparams
 
     def _check_trial_arguments(self) -> None:
         """Build the model of the config and ``-params`` without its networks (the algorithm's checks run)."""
@@ -611,6 +664,13 @@ class RobustExperimentManager(ExperimentManager):
         :param model: the model
         """
         print(f"Saving to {self.save_path}")
+        if self.options.seeds is not None:  # a MultiSeed: all agents in one file, and each as its own run's model
+            stacked: Any = model
+            stacked.save(f"{self.save_path}/{self.env_name}_seeds.zip")
+            for seed, agent in zip(stacked.seeds, stacked.models(), strict=True):
+                os.makedirs(f"{self.save_path}/seed_{seed}", exist_ok=True)
+                atomic_save(agent.save, f"{self.save_path}/seed_{seed}/{self.env_name}", "zip")
+            return
         # the saved model keeps its own guard setting (not --no-divergence-guard of this run)
         saved = getattr(self, "_guard_saved", _MISSING)
         if "divergence_guard" in vars(model) or saved is not _MISSING:

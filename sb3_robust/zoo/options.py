@@ -63,11 +63,13 @@ class RunOptions:
     :param divergence_guard: add :class:`~sb3_robust.common.callbacks.DivergenceGuard` to training and to every
         trial (``--no-divergence-guard`` turns it off)
     :param keep_checkpoints: how many ``--save-freq`` checkpoints to keep
+    :param seeds: ``--seeds``: train one agent per seed in one process (:class:`~sb3_robust.MultiSeed`)
     """
 
     tuning: TuningOptions = field(default_factory=TuningOptions)
     divergence_guard: bool = True
     keep_checkpoints: int = 2
+    seeds: list[int] | None = None
 
 
 __all__ = ["RunOptions", "TuningOptions"]

@@ -12,8 +12,11 @@ from helpers import use_fixed_batch
 from stable_baselines3 import DDPG, DQN, SAC, TD3
 from stable_baselines3.common.buffers import ReplayBufferSamples
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+from stable_baselines3.common.policies import ContinuousCritic
+from stable_baselines3.dqn.policies import QNetwork
+from stable_baselines3.td3.policies import Actor
 
-from sb3_robust import ActionRobustDDPG, GamidTD3
+from sb3_robust import ActionRobustDDPG, GamidTD3, RobustDQN
 from sb3_robust.common.callbacks import DivergenceError
 from sb3_robust.multiseed import MultiSeed
 from sb3_robust.multiseed.buffer import StackedSamples
@@ -23,6 +26,13 @@ from sb3_robust.multiseed.stacked import StackedModule
 def tiny() -> dict[str, Any]:
     """Small networks and a short warm-up (a new dict each time: DDPG adds n_critics to its policy_kwargs)."""
     return dict(policy_kwargs=dict(net_arch=[16]), learning_starts=50, batch_size=16)
+
+
+def arguments(extra: dict[str, Any]) -> dict[str, Any]:
+    """:func:`tiny` with a case's own arguments (its policy_kwargs merged into the tiny ones)."""
+    merged = {**tiny(), **extra}
+    merged["policy_kwargs"] = {**tiny()["policy_kwargs"], **extra.get("policy_kwargs", {})}
+    return merged
 
 
 #: algorithm, env, extra arguments
@@ -38,6 +48,17 @@ CASES = {
         "Pendulum-v1",
         dict(mixture="noisy", alpha=0.2, n_actor_steps=1, other_player="online", actor_learning_rate=3e-4),
     ),
+    # one protagonist step, then one adversary step, ...; the dueling network takes the vmap path
+    "robust_dqn": (
+        RobustDQN,
+        "CartPole-v1",
+        dict(adversary_budget=0.1, protagonist_steps=1, adversary_steps=1, loss_alpha=1.0, max_grad_norm=0.5),
+    ),
+    "robust_dqn_no_adversary": (
+        RobustDQN,
+        "CartPole-v1",
+        dict(loss_alpha=0.5, policy_kwargs=dict(net_arch=[16], dueling=False)),
+    ),
 }
 
 
@@ -47,7 +68,7 @@ def _batches(model: Any, n_agents: int, batch_size: int = 16, seed: int = 0) -> 
     obs_dim = model.observation_space.shape[0]
     batches = []
     for _ in range(n_agents):
-        if isinstance(model, DQN):
+        if isinstance(model, DQN | RobustDQN):
             actions = th.randint(0, model.action_space.n, (batch_size, 1), generator=gen).float()
         else:
             actions = th.rand(batch_size, model.action_space.shape[0], generator=gen) * 2 - 1
@@ -69,7 +90,9 @@ def _stacked(batches: list[ReplayBufferSamples]) -> StackedSamples:
 
 def _optimizers(model: Any) -> list[th.optim.Optimizer]:
     policy = model.policy
-    return [policy.optimizer] if isinstance(model, DQN) else [policy.actor.optimizer, policy.critic.optimizer]
+    if isinstance(model, DQN | RobustDQN):
+        return [policy.optimizer]
+    return [policy.actor.optimizer, policy.critic.optimizer]
 
 
 def _max_difference(a: th.nn.Module, b: th.nn.Module) -> float:
@@ -83,7 +106,7 @@ def _max_difference(a: th.nn.Module, b: th.nn.Module) -> float:
 def test_each_agent_makes_the_single_agent_update(name, n_agents):
     """From the same weights and its own batch, agent i's three gradient steps are the algorithm's own train()."""
     algorithm, env, extra = CASES[name]
-    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=list(range(10, 10 + n_agents)), **tiny(), **extra)
+    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=list(range(10, 10 + n_agents)), **arguments(extra))
     references = [copy.deepcopy(model) for model in multi._models]
     batches = _batches(references[0], n_agents)
     for index, generator in enumerate(multi._th_generators):
@@ -93,6 +116,7 @@ def test_each_agent_makes_the_single_agent_update(name, n_agents):
     exported = multi.models()
     for index, (reference, batch) in enumerate(zip(references, batches, strict=True)):
         use_fixed_batch(reference, batch)
+        reference.replay_buffer.size = lambda: 1  # RobustDQN's train() skips an empty buffer
         th.manual_seed(100 + index)  # TD3's target noise: the same draws as agent i's generator
         reference.train(gradient_steps=3, batch_size=16)
         assert _max_difference(reference.policy, exported[index].policy) < 1e-6
@@ -103,7 +127,7 @@ def test_each_agent_makes_the_single_agent_update(name, n_agents):
 def test_agents_never_exchange_information(name):
     """Perturbing agent 1's weights and batch leaves every other agent's update bitwise unchanged."""
     algorithm, env, extra = CASES[name]
-    kwargs = dict(seeds=[0, 1, 2], **tiny(), **extra)
+    kwargs = dict(seeds=[0, 1, 2], **arguments(extra))
     runs = [MultiSeed(algorithm, "MlpPolicy", env, **kwargs) for _ in range(2)]
     batches = _batches(runs[0]._models[0], 3)
     for generator_set in (runs[0]._th_generators, runs[1]._th_generators):
@@ -157,12 +181,15 @@ def test_stacked_adam_is_independent_adams():
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_fast_path_is_the_modules_own_computation(name):
-    """SB3's MLP networks take the batched-product path; it gives what vmap over the module's own forward gives."""
+    """SB3's MLP networks take the batched-product path, which gives what vmap over the module's own forward gives;
+    every network's stacked output is each agent's own module's."""
     algorithm, env, extra = CASES[name]
-    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=[0, 1], **tiny(), **extra)
+    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=[0, 1], **arguments(extra))
     batch = _stacked(_batches(multi._models[0], 2))
     for module_name, module in multi.update.modules.items():
-        assert module.fast is not None, module_name
+        # SB3's own MLP classes take the batched-product path, others (dueling, the observation adversary) vmap
+        own_class = type(getattr(multi._models[0].policy, module_name))
+        assert (module.fast is not None) == (own_class in (Actor, ContinuousCritic, QNetwork)), module_name
         args = (batch.observations, batch.actions) if "critic" in module_name else (batch.observations,)
         fast, general = module(*args), module.vmap_call(*args)
         for a, b in zip(
@@ -181,7 +208,7 @@ def test_fast_path_is_the_modules_own_computation(name):
 def test_learn_save_load_and_export(name, tmp_path):
     """learn() runs every agent; the saved file loads with the same weights; exported models predict as the agents."""
     algorithm, env, extra = CASES[name]
-    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=[3, 7], **tiny(), **extra)
+    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=[3, 7], **arguments(extra))
     before = [copy.deepcopy(model.policy) for model in multi._models]
     multi.learn(120)
     assert multi.num_timesteps == 120 and multi.update.n_updates > 0
@@ -242,7 +269,11 @@ BAD = [
     (dict(seeds=[-1]), ValueError, r"seeds"),
     (dict(seeds="012"), TypeError, r"seeds: need a list of ints"),
     (dict(seeds=[0], seed=3), ValueError, r"seed: MultiSeed sets it"),
-    (dict(seeds=[0], algorithm=SAC), TypeError, r"algorithm: MultiSeed trains DDPG, TD3, DQN, ActionRobustDDPG; got SAC"),
+    (
+        dict(seeds=[0], algorithm=SAC),
+        TypeError,
+        r"algorithm: MultiSeed trains DDPG, TD3, DQN, ActionRobustDDPG, RobustDQN; got SAC",
+    ),
     (dict(seeds=[0], algorithm=GamidTD3), TypeError, r"algorithm: .*got GamidTD3"),
     (dict(seeds=[0], train_freq=(1, "episode")), ValueError, r"train_freq: MultiSeed trains every n steps"),
     (
@@ -329,7 +360,7 @@ def test_pr_behaviour_plays_the_adversary_with_probability_alpha():
 @pytest.mark.parametrize("name", ["td3", "dqn"])
 def test_cuda(name):
     algorithm, env, extra = CASES[name]
-    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=[0, 1], device="cuda", **tiny(), **extra)
+    multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=[0, 1], device="cuda", **arguments(extra))
     multi.learn(100)
     assert multi.update.modules[multi.update.acting_network].parameters()[0].is_cuda
     assert multi.models()[1].policy.device.type == "cuda"
@@ -363,7 +394,7 @@ CLI_BAD = [
     ),
     (
         ["--seeds", "0", "--algo", "gamid_td3"],
-        "argument --seeds: gamid_td3 is not stacked (MultiSeed trains ar_ddpg, ddpg, dqn, td3)",
+        "argument --seeds: gamid_td3 is not stacked (MultiSeed trains ar_ddpg, ddpg, dqn, robust_dqn, td3)",
     ),
 ]
 

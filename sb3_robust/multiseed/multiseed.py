@@ -42,7 +42,8 @@ from sb3_robust.common.callbacks import DivergenceError
 from sb3_robust.common.checks import check_int
 from sb3_robust.common.files import atomic_path
 from sb3_robust.multiseed.buffer import StackedReplayBuffer
-from sb3_robust.multiseed.updates import ActionRobustUpdate, DQNUpdate, StackedUpdate, TD3Update
+from sb3_robust.multiseed.updates import ActionRobustUpdate, DQNUpdate, RobustDQNUpdate, StackedUpdate, TD3Update
+from sb3_robust.robust_dqn import RobustDQN
 
 #: The algorithms MultiSeed stacks, and the update that transcribes each one's ``train()``
 UPDATES: dict[type[BaseAlgorithm], type[StackedUpdate]] = {
@@ -50,6 +51,7 @@ UPDATES: dict[type[BaseAlgorithm], type[StackedUpdate]] = {
     TD3: TD3Update,
     DQN: DQNUpdate,
     ActionRobustDDPG: ActionRobustUpdate,
+    RobustDQN: RobustDQNUpdate,
 }
 #: Why the other algorithms of the package are refused (until their stacked update exists)
 NOT_YET = "RobustDQN, GamidTD3, AEAP, CVaRReinforce and CVaRActorCritic are not stacked yet: train them one seed per process"
@@ -112,7 +114,8 @@ class MultiSeed:
     """
     S independent agents of ``algorithm``, one per seed, trained in one process on stacked networks.
 
-    :param algorithm: ``DDPG``, ``TD3``, ``DQN`` (stable_baselines3) or :class:`~sb3_robust.ActionRobustDDPG`
+    :param algorithm: ``DDPG``, ``TD3``, ``DQN`` (stable_baselines3), :class:`~sb3_robust.ActionRobustDDPG` or
+        :class:`~sb3_robust.RobustDQN` (with ``worst_fraction=1``)
     :param policy: the policy, as for the algorithm (``"MlpPolicy"``)
     :param env: an env id, or a function returning a new env (called once per agent); every agent gets its own
     :param seeds: one agent per seed (distinct, non-negative): agent i's model, env, exploration and sampling streams
@@ -199,6 +202,11 @@ class MultiSeed:
         return env
 
     def _check_stackable(self, model: Any) -> None:
+        if getattr(model, "worst_fraction", 1.0) < 1.0:
+            raise ValueError(
+                f"worst_fraction: EPOpt's worst-fraction replay is not stacked yet; got {model.worst_fraction} "
+                "(worst_fraction=1 stacks, or train one seed per process)"
+            )
         if model.train_freq.unit.value != "step":
             raise ValueError(f"train_freq: MultiSeed trains every n steps; got {model.train_freq} (unit episode)")
         if model.replay_buffer_class is not ReplayBuffer:
@@ -244,10 +252,10 @@ class MultiSeed:
         actions = [self.update.act(obs[index : index + 1], agent=index) for index in range(self.n_agents)]
         return self._env_actions(actions, stacked=False)
 
-    def _policy_actions(self, observations: np.ndarray) -> np.ndarray:
+    def _policy_actions(self, observations: np.ndarray, exploring: bool) -> np.ndarray:
         """Every agent's action from the batched networks (training)."""
         obs = th.as_tensor(observations, device=self.device).unsqueeze(1)  # (S, 1, *obs_shape)
-        return self._env_actions(self.update.act(obs), stacked=True)
+        return self._env_actions(self.update.act(obs, exploring=exploring), stacked=True)
 
     def _env_actions(self, actions: Any, stacked: bool) -> np.ndarray:
         """The agents' actions in the env's units, ``(S, *action_shape)``."""
@@ -270,7 +278,7 @@ class MultiSeed:
         if warm_up:
             actions = np.stack([agent.action_space.sample() for agent in self._models])
         else:
-            actions = self._policy_actions(self._last_obs)
+            actions = self._policy_actions(self._last_obs, exploring=True)
         if isinstance(model.action_space, spaces.Box):
             scaled = model.policy.scale_action(actions)
             if model.action_noise is not None:

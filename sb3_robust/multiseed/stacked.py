@@ -115,17 +115,18 @@ def fast_methods(module: nn.Module) -> dict[str, Callable[..., Any]] | None:
 
     if not isinstance(getattr(module, "features_extractor", None), FlattenExtractor):
         return None
-    if isinstance(module, Actor):
+    # Exact classes: a subclass (a dueling Q-network, ...) may compute something else, and takes the vmap path
+    if type(module) is Actor:
         plan = sequential_plan(module.mu, "mu.")
         if plan is None:
             return None
         return {"forward": lambda params, obs: run_plan(plan, params, _flat_features(module, obs))}
-    if isinstance(module, QNetwork):
+    if type(module) is QNetwork:
         plan = sequential_plan(module.q_net, "q_net.")
         if plan is None:
             return None
         return {"forward": lambda params, obs: run_plan(plan, params, _flat_features(module, obs))}
-    if isinstance(module, ContinuousCritic):
+    if type(module) is ContinuousCritic:
         plans = [sequential_plan(q_net, f"qf{index}.") for index, q_net in enumerate(module.q_networks)]
         if any(plan is None for plan in plans):
             return None
@@ -159,6 +160,7 @@ class StackedModule:
         self.buffers: dict[str, th.Tensor] = buffers
         # The architecture without tensors of its own: functional_call supplies every parameter and buffer
         self.template = copy.deepcopy(modules[0]).to("meta")
+        self.state_keys = list(modules[0].state_dict())  # without non-persistent buffers
         self.n_agents = len(modules)
         self._calls: dict[str, Callable[..., Any]] = {}
         #: SB3's MLP networks: their methods as batched products (None: every call goes through vmap)
@@ -227,7 +229,8 @@ class StackedModule:
         :param index: the agent
         :return: copies of its tensors
         """
-        return {name: tensor[index].detach().clone() for name, tensor in {**self.params, **self.buffers}.items()}
+        tensors = {**self.params, **self.buffers}
+        return {name: tensors[name][index].detach().clone() for name in self.state_keys}
 
     def load_agent(self, index: int, module: nn.Module) -> None:
         """
@@ -237,6 +240,7 @@ class StackedModule:
         :param module: a module of the same architecture
         """
         state = module.state_dict()
+        tensors = {**self.params, **self.buffers}
         with th.no_grad():
-            for name, tensor in {**self.params, **self.buffers}.items():
-                tensor[index].copy_(state[name])
+            for name in self.state_keys:
+                tensors[name][index].copy_(state[name])

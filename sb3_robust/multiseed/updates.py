@@ -15,6 +15,7 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from torch import nn
 
+from sb3_robust.common.losses import barron_loss
 from sb3_robust.multiseed.buffer import StackedSamples
 from sb3_robust.multiseed.stacked import StackedModule
 
@@ -186,16 +187,18 @@ class StackedUpdate:
     #: the network that acts (the actor, or the Q-network of a greedy policy)
     acting_network = "actor"
 
-    def act(self, observations: th.Tensor, agent: int | None = None) -> th.Tensor | np.ndarray:
+    def act(self, observations: th.Tensor, agent: int | None = None, exploring: bool = False) -> th.Tensor | np.ndarray:
         """
         The greedy actions of every agent on its own observations (batched, as in training), or of one agent alone
         through its own network (exactly the computation of its exported model's ``predict``).
 
         :param observations: ``(S, n, *obs_shape)``; with ``agent``, that agent's ``(n, *obs_shape)``
         :param agent: the agent (None: all, stacked)
+        :param exploring: whether the action is a training rollout's (RobustDQN acts on perturbed observations there)
         :return: a tensor in [-1, 1] (``(S, n, action_dim)``, or ``(n, action_dim)`` for one agent), or discrete
             actions as an array (``(S, n)`` or ``(n,)``)
         """
+        del exploring  # the policy's own action in rollouts and in predict()
         network = self.modules[self.acting_network]
         with th.no_grad():
             if agent is None:
@@ -461,7 +464,7 @@ class DQNUpdate(StackedUpdate):
     :param models: the S single-agent models (weights, optimizers and settings are read from them)
     """
 
-    networks = (("q_net", True, "optimizer"), ("q_net_target", False, None))
+    networks: tuple[tuple[str, bool, str | None], ...] = (("q_net", True, "optimizer"), ("q_net_target", False, None))
 
     def __init__(self, models: list[BaseAlgorithm]):
         super().__init__(models)
@@ -498,3 +501,101 @@ class DQNUpdate(StackedUpdate):
         :return: the actions, an integer array
         """
         return output.argmax(dim=-1).cpu().numpy()
+
+
+class RobustDQNUpdate(DQNUpdate):
+    """
+    :class:`~sb3_robust.RobustDQN`'s ``train()`` for one batch (robust_dqn.py ``_td_loss``, ``_adversary_loss``):
+    in a protagonist phase Barron's ρ of the double-DQN TD error on s + w(s) and s′ + w(s′), the adversary frozen; in
+    an adversary phase minus the adversary's reward, the protagonist frozen; each player's gradient clipped to its own
+    norm per agent. EPOpt's worst-fraction replay (``worst_fraction < 1``) is not stacked.
+
+    :param models: the S single-agent models (weights, optimizers and settings are read from them)
+    """
+
+    def __init__(self, models: list[BaseAlgorithm]):
+        model: Any = models[0]
+        self.adversary_active = model.adversary_active
+        if self.adversary_active:
+            self.networks = (*DQNUpdate.networks, ("adversary", True, "adversary.optimizer"))
+        super().__init__(models)
+        self.loss_alpha = model.loss_alpha
+        self.loss_scale = model.loss_scale
+        self.temperature = model.adversary_temperature
+        self.attenuation = model.attenuation
+        self.is_adversary_step = model.is_adversary_step  # reads only the phase lengths and the budget
+        self.adversary_lr_schedule = model.adversary_lr_schedule
+        # ε_w as RobustDQN.perturbation scales it (rounded down to float32)
+        budget = np.float32(model.adversary_budget)
+        if float(budget) > model.adversary_budget:
+            budget = np.nextafter(budget, np.float32(0.0))
+        self.budget = float(budget)
+
+    def set_learning_rates(self, progress_remaining: float) -> float:
+        learning_rate = super().set_learning_rates(progress_remaining)
+        if self.adversary_active:
+            for group in self.optimizers["adversary"].param_groups:
+                group["lr"] = float(self.adversary_lr_schedule(progress_remaining))
+        return learning_rate
+
+    def perturbation(self, observations: th.Tensor, detach: bool = False) -> th.Tensor:
+        """
+        w(s) = ε_w · u(s) of every agent's adversary on its own observations (zero without an adversary).
+
+        :param observations: ``(S, B, *obs_shape)``
+        :param detach: without gradients to the adversary
+        :return: w, the shape of ``observations``
+        """
+        if not self.adversary_active:
+            return th.zeros_like(observations, dtype=th.float32)
+        return self.budget * self.modules["adversary"](observations, detach=detach)
+
+    def act(self, observations: th.Tensor, agent: int | None = None, exploring: bool = False) -> th.Tensor | np.ndarray:
+        if exploring and self.adversary_active and agent is None:
+            # rollouts: argmax_a Q(s + w(s), a), the observation the adversary lets the protagonist see
+            with th.no_grad():
+                observations = observations + self.perturbation(observations, detach=True)
+        return super().act(observations, agent)
+
+    def gradient_step(self, batch: StackedSamples, generators: list[th.Generator]) -> dict[str, th.Tensor]:
+        self.n_updates += 1
+        if self.is_adversary_step(self.n_updates):
+            return {"adversary_loss": self._adversary_step(batch.observations)}
+        q_net = self.modules["q_net"]
+        observations, next_observations = batch.observations, batch.next_observations
+        if self.adversary_active:
+            with th.no_grad():  # s + w(s), s′ + w(s′) of the frozen adversary, in one forward
+                both = th.cat([observations, next_observations], dim=1)
+                observations, next_observations = (both + self.perturbation(both, detach=True)).split(
+                    observations.shape[1], dim=1
+                )
+        with th.no_grad():
+            # Double DQN: a* = argmax_a Q(s′, a) from the online network, evaluated by the target Q′(s′, a*)
+            next_actions = q_net(next_observations, detach=True).argmax(dim=-1, keepdim=True)
+            next_q = th.gather(self.modules["q_net_target"](next_observations), dim=-1, index=next_actions)
+            target_q = batch.rewards + (1 - batch.dones) * self.gamma * next_q
+        current_q = th.gather(q_net(observations), dim=-1, index=batch.actions.long())
+        # Barron's ρ of the TD error, each agent's mean over its batch
+        loss = barron_loss(current_q - target_q, self.loss_alpha, self.loss_scale).mean(dim=(1, 2))
+        self.optimizers["q_net"].zero_grad()
+        loss.sum().backward()
+        clip_grad_norms(q_net.parameters(), self.max_grad_norm)
+        self.optimizers["q_net"].step()
+        return {"loss": loss.detach()}
+
+    def _adversary_step(self, observations: th.Tensor) -> th.Tensor:
+        """The adversary's step: minus r₂ = −(Σ_a softmax(Q(s + w, ·)/T)_a Q(s, a) + γ_H² wᵀw), per agent."""
+        q_net = self.modules["q_net"]
+        perturbation = self.perturbation(observations)  # w(s), with gradients to the adversary
+        with th.no_grad():
+            true_q = q_net(observations, detach=True)  # Q(s, ·)
+        seen_q = q_net(observations + perturbation, detach=True)  # Q(s + w, ·): gradients reach w only
+        choice = nn.functional.softmax(seen_q / self.temperature, dim=-1)
+        protagonist_value = (choice * true_q).sum(dim=-1)  # (S, B)
+        disturbance = self.attenuation**2 * perturbation.flatten(2).pow(2).sum(dim=-1)  # γ_H² wᵀw, (S, B)
+        loss = (protagonist_value + disturbance).mean(dim=1)  # −r₂, averaged over the batch
+        self.optimizers["adversary"].zero_grad()
+        loss.sum().backward()
+        clip_grad_norms(self.modules["adversary"].parameters(), self.max_grad_norm)
+        self.optimizers["adversary"].step()
+        return loss.detach()

@@ -139,7 +139,7 @@ _OWN_OPTIONS: dict[str, list[tuple[tuple[str, ...], dict[str, Any]]]] = {
                 "nargs": "+",
                 "metavar": "SEED",
                 "help": "train one agent per seed in this process, on stacked networks (sb3_robust.MultiSeed: ddpg, "
-                "td3, dqn, ar_ddpg); each agent's model is saved in <run>/seed_<SEED>/",
+                "td3, dqn, ar_ddpg, robust_dqn); each agent's model is saved in <run>/seed_<SEED>/",
             },
         ),
     ],

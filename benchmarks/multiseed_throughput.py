@@ -45,7 +45,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 
 import sb3_robust
-from sb3_robust import ActionRobustDDPG
+from sb3_robust import ActionRobustDDPG, RobustDQN
 from sb3_robust.common.files import atomic_path
 from sb3_robust.multiseed import MultiSeed
 
@@ -55,6 +55,7 @@ ALGOS: dict[str, tuple[type[BaseAlgorithm], str]] = {
     "td3": (TD3, "InvertedDoublePendulum-v5"),
     "ar_ddpg": (ActionRobustDDPG, "InvertedDoublePendulum-v5"),
     "dqn": (DQN, "CartPole-v1"),
+    "robust_dqn": (RobustDQN, "CartPole-v1"),
 }
 FIELDS = ["algo", "env", "net_arch", "contender", "seeds", "round", "steps", "seconds", "agent_steps_per_s"]
 FIELDS += ["ratio_to_sb3", "params_optim_bytes_per_agent", "replay_bytes_per_agent"]
@@ -104,7 +105,7 @@ def contenders(algo: str, net_arch: list[int], args: argparse.Namespace) -> list
         policy_kwargs=dict(net_arch=net_arch),
         device="cpu",
     )
-    if algorithm is not DQN:
+    if algorithm not in (DQN, RobustDQN):
         kwargs["action_noise"] = NormalActionNoise(np.zeros(1), 0.1 * np.ones(1))  # the env's one action
     models = [("sb3", 1, algorithm("MlpPolicy", env_id, seed=0, **kwargs))]
     for n in args.seeds_list:

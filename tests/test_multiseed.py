@@ -389,10 +389,6 @@ CLI_BAD = [
     (["--seeds", "0", "0"], "argument --seeds: each seed trains one agent, so no seed twice; [0] repeated in [0, 0]"),
     (["--seeds", "0", "1", "--seed", "3"], "argument --seeds: not with --seed (each agent's seed is one of --seeds)"),
     (
-        ["--seeds", "0", "1", "--save-freq", "100"],
-        "argument --seeds: not with --save-freq (a stacked run has no checkpoints yet)",
-    ),
-    (
         ["--seeds", "0", "--algo", "gamid_td3"],
         "argument --seeds: gamid_td3 is not stacked (MultiSeed trains ar_ddpg, ddpg, dqn, robust_dqn, td3)",
     ),
@@ -410,3 +406,52 @@ def test_cli_seeds_errors_are_one_line(extra, message, tmp_path):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert lines[-1] == f"sb3-robust train: error: {message}"
     assert not (tmp_path / "logs" / algo).exists() or not any((tmp_path / "logs" / algo).iterdir())
+
+
+def test_cli_seeds_checkpoints_and_resume(tmp_path):
+    """``--seeds`` with ``--save-freq``: checkpoints hold every agent, the stacked replay buffer and the streams;
+    ``--resume`` continues the newest one (step counter, updates, buffer) and refuses other seeds."""
+    from helpers import run_cli_here
+
+    from sb3_robust.common.checkpoints import latest_checkpoint, read_checkpoint_state
+
+    base = ["train", "--algo", "ddpg", "--env", "Pendulum-v1", "--seeds", "0", "1", "-f", "logs", "--eval-freq", "-1"]
+    base += ["-params", "learning_starts:100", "policy_kwargs:dict(net_arch=[16])", "--save-freq", "200"]
+    assert run_cli_here([*base, "-n", "500"], tmp_path).returncode == 0
+    run = tmp_path / "logs" / "ddpg" / "Pendulum-v1_1"
+    checkpoint = latest_checkpoint(run / "checkpoints")
+    state = read_checkpoint_state(checkpoint)
+    assert state["seeds"] == [0, 1] and state["num_timesteps"] == 400 and state["buffer_pos"] == 400
+    assert state["algorithm"] == "stable_baselines3.ddpg.ddpg.DDPG" and state["n_updates"] == 300
+    # the run "was killed" after its checkpoint at step 400: no final models
+    (run / "Pendulum-v1_seeds.zip").unlink()
+    refused = run_cli_here([*base[:6], "0", "2", *base[8:], "-n", "700", "--resume", str(run)], tmp_path)
+    assert refused.returncode == 2 and "trained seeds [0, 1], not [0, 2]" in refused.stderr
+    result = run_cli_here([*base, "-n", "700", "--resume", str(run)], tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert not (tmp_path / "logs" / "ddpg" / "Pendulum-v1_2").exists()  # continued in its own folder
+    final = MultiSeed.load(run / "Pendulum-v1_seeds.zip")
+    assert final.num_timesteps == 700 and final.update.n_updates == 600  # 300 before the checkpoint, 300 after
+    assert read_checkpoint_state(latest_checkpoint(run / "checkpoints"))["buffer_pos"] == 600  # the buffer went on
+    again = run_cli_here([*base, "-n", "700", "--resume", str(run)], tmp_path)
+    assert again.returncode == 0 and "nothing to resume" in again.stdout
+
+
+def test_save_keeps_the_streams_and_the_buffer(tmp_path):
+    multi = MultiSeed(TD3, "MlpPolicy", "Pendulum-v1", seeds=[2, 3], **tiny())
+    multi.learn(120)
+    multi.save(tmp_path / "agents.zip")
+    multi.save_replay_buffer(tmp_path / "buffer.pkl")
+    loaded = MultiSeed.load(tmp_path / "agents.zip")
+    loaded.load_replay_buffer(tmp_path / "buffer.pkl")
+    assert loaded._episode_num == multi._episode_num and loaded.update.n_updates == multi.update.n_updates
+    assert [r.random() for r in loaded._np_rngs] == [r.random() for r in multi._np_rngs]
+    assert [r.random() for r in loaded._noise_rngs] == [r.random() for r in multi._noise_rngs]
+    assert all(
+        th.equal(a.get_state(), b.get_state()) for a, b in zip(loaded._th_generators, multi._th_generators, strict=True)
+    )
+    assert np.array_equal(loaded.replay_buffer.observations, multi.replay_buffer.observations)
+    assert loaded.replay_buffer.pos == multi.replay_buffer.pos
+    other = MultiSeed(TD3, "MlpPolicy", "Pendulum-v1", seeds=[2, 3, 4], **tiny())
+    with pytest.raises(ValueError, match="holds no replay buffer of these 3 agents"):
+        other.load_replay_buffer(tmp_path / "buffer.pkl")

@@ -54,18 +54,28 @@ def checkpoint_state(model: BaseAlgorithm) -> dict[str, Any]:
     :return: ``num_timesteps``, ``n_updates``, ``episode_num``, the algorithm's class and the replay buffer's
         fill (``buffer_pos``, ``buffer_full``; absent for on-policy algorithms)
     """
+    # A MultiSeed (sb3_robust.multiseed) records the algorithm of its agents, and their seeds
+    algorithm = getattr(model, "algorithm", type(model))
     state: dict[str, Any] = {
-        "algorithm": f"{type(model).__module__}.{type(model).__qualname__}",
+        "algorithm": f"{algorithm.__module__}.{algorithm.__qualname__}",
         "num_timesteps": int(model.num_timesteps),
         "n_updates": int(getattr(model, "_n_updates", 0)),
         "episode_num": int(getattr(model, "_episode_num", 0)),
         "time": time.time(),
     }
+    if hasattr(model, "seeds"):
+        state["seeds"] = [int(seed) for seed in model.seeds]
     buffer = getattr(model, "replay_buffer", None)
     if buffer is not None:
         state["buffer_pos"] = int(buffer.pos)
         state["buffer_full"] = bool(buffer.full)
     return state
+
+
+def _has_replay_buffer(model: Any) -> bool:
+    """An off-policy algorithm's (or a MultiSeed's) replay buffer, which a checkpoint keeps."""
+    saves = isinstance(model, OffPolicyAlgorithm) or hasattr(model, "save_replay_buffer")
+    return saves and getattr(model, "replay_buffer", None) is not None
 
 
 def save_checkpoint(model: BaseAlgorithm, folder: str | os.PathLike, env_name: str = "env", keep: int = 2) -> Path:
@@ -89,8 +99,8 @@ def save_checkpoint(model: BaseAlgorithm, folder: str | os.PathLike, env_name: s
     tmp = Path(tempfile.mkdtemp(dir=folder, prefix=f".{target.name}."))
     try:
         model.save(tmp / MODEL_FILE)
-        if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
-            model.save_replay_buffer(tmp / REPLAY_BUFFER_FILE)
+        if _has_replay_buffer(model):
+            model.save_replay_buffer(tmp / REPLAY_BUFFER_FILE)  # type: ignore[attr-defined]
         vec_normalize = model.get_vec_normalize_env()
         if vec_normalize is not None:
             (tmp / env_name).mkdir()
@@ -216,8 +226,8 @@ def load_checkpoint(
     if env is not None and stats.is_file() and not isinstance(env, VecNormalize):
         env = VecNormalize.load(str(stats), env)
     model = algorithm.load(checkpoint / MODEL_FILE, env=env, **kwargs)
-    if (checkpoint / REPLAY_BUFFER_FILE).is_file() and isinstance(model, OffPolicyAlgorithm):
-        model.load_replay_buffer(checkpoint / REPLAY_BUFFER_FILE)
+    if (checkpoint / REPLAY_BUFFER_FILE).is_file() and _has_replay_buffer(model):
+        model.load_replay_buffer(checkpoint / REPLAY_BUFFER_FILE)  # type: ignore[attr-defined]
     return model
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import pickle
 import time
 import zipfile
 from collections import deque
@@ -459,6 +460,66 @@ class MultiSeed:
     # ----------------------------------------------------------------------------------------------------------------
     # The agents as ordinary models; save and load
 
+    @property
+    def _n_updates(self) -> int:
+        """Gradient steps made by each agent (SB3's counter, read by checkpoints)."""
+        return self.update.n_updates
+
+    def get_vec_normalize_env(self) -> None:
+        """No ``VecNormalize``: each agent's env is its own (SB3's API, read by checkpoints)."""
+        return None
+
+    def save_replay_buffer(self, path: str | os.PathLike) -> None:
+        """
+        Save the stacked replay buffer (every agent's column), atomically.
+
+        :param path: the file
+        """
+        with atomic_path(Path(path)) as temporary, open(temporary, "wb") as file:
+            pickle.dump(self.replay_buffer, file)
+
+    def load_replay_buffer(self, path: str | os.PathLike) -> None:
+        """
+        Load a replay buffer that :meth:`save_replay_buffer` wrote (the same number of agents and spaces).
+
+        :param path: the file
+        :raises ValueError: for a buffer of another shape
+        """
+        with open(path, "rb") as file:
+            buffer = pickle.load(file)
+        if (
+            not isinstance(buffer, StackedReplayBuffer)
+            or buffer.observations.shape[1:] != self.replay_buffer.observations.shape[1:]
+        ):
+            raise ValueError(f"path: {path} holds no replay buffer of these {self.n_agents} agents")
+        self.replay_buffer = buffer
+
+    def _streams(self) -> dict[str, Any]:
+        """The agents' random streams (numpy generators' states; torch generators' states as lists of bytes)."""
+        streams: dict[str, Any] = {
+            "replay": [rng.bit_generator.state for rng in self._np_rngs],
+            "noise": [rng.bit_generator.state for rng in self._noise_rngs],
+            "torch": [generator.get_state().tolist() for generator in self._th_generators],
+            "episode_num": self._episode_num,
+            "n_calls": self._n_calls,
+        }
+        mixture = getattr(self.update, "mixture_rngs", None)
+        if mixture is not None:
+            streams["mixture"] = [rng.bit_generator.state for rng in mixture]
+        return streams
+
+    def _restore_streams(self, streams: dict[str, Any]) -> None:
+        for rng, state in zip(self._np_rngs, streams["replay"], strict=True):
+            rng.bit_generator.state = state
+        for rng, state in zip(self._noise_rngs, streams["noise"], strict=True):
+            rng.bit_generator.state = state
+        for generator, state in zip(self._th_generators, streams["torch"], strict=True):
+            generator.set_state(th.tensor(state, dtype=th.uint8))
+        for rng, state in zip(getattr(self.update, "mixture_rngs", []), streams.get("mixture", []), strict=True):
+            rng.bit_generator.state = state
+        self._episode_num = int(streams["episode_num"])
+        self._n_calls = int(streams["n_calls"])
+
     def models(self) -> list[BaseAlgorithm]:
         """
         The S agents as ordinary models of ``algorithm`` (agent i's weights, optimizer states, step and update
@@ -486,6 +547,7 @@ class MultiSeed:
             "seeds": self.seeds,
             "env_id": self.env_id,
             "num_timesteps": self.num_timesteps,
+            "streams": self._streams(),
         }
         with atomic_path(target) as temporary, zipfile.ZipFile(temporary, "w") as archive:
             archive.writestr(ARCHIVE_META, json.dumps(meta, indent=2))
@@ -534,4 +596,6 @@ class MultiSeed:
             ]
         self.num_timesteps = int(meta["num_timesteps"])
         self._setup()
+        if "streams" in meta:
+            self._restore_streams(meta["streams"])
         return self

@@ -283,8 +283,9 @@ def _finished_run(argv: list[str], run: str) -> Path | None:
         folder = folder.parent.parent  # a checkpoint: its run folder
     elif folder.name == "checkpoints":
         folder = folder.parent
-    final = folder / f"{_env_name(_peek(argv, _ENV).env)}.zip"
-    return final if final.is_file() else None
+    name = _env_name(_peek(argv, _ENV).env)
+    finals = [folder / f"{name}.zip", folder / f"{name}_seeds.zip"]  # one model, or a --seeds run's agents
+    return next((final for final in finals if final.is_file()), None)
 
 
 def _resume_argv(argv: list[str], run: str) -> list[str]:
@@ -324,7 +325,8 @@ def _resume_argv(argv: list[str], run: str) -> list[str]:
         check_checkpoint(checkpoint)
     except ValueError as error:
         raise UsageError(f"argument --resume: {error}") from None
-    _check_model_file(str(checkpoint / MODEL_FILE), known.algo, "--resume")
+    if "seeds" not in state:  # a --seeds run's model.zip holds every agent's model (MultiSeed.load reads it)
+        _check_model_file(str(checkpoint / MODEL_FILE), known.algo, "--resume")
     return [*argv, "-i", str(checkpoint / MODEL_FILE)]
 
 
@@ -529,6 +531,8 @@ def _train(argv: list[str]) -> None:
         raise UsageError(f"argument --keep-checkpoints: must be >= 1, got {ours.keep_checkpoints}")
     _check_budget(rest)
     _check_params(rest)
+    if ours.seeds is not None:
+        _check_seeds_run(ours, rest)
     if ours.resume is not None:
         final = _finished_run(rest, ours.resume)
         if final is not None:
@@ -540,8 +544,6 @@ def _train(argv: list[str]) -> None:
         trained = _peek(rest, _ALGO, (("-i", "--trained-agent"), {"default": ""}))
         if trained.trained_agent:
             _check_model_file(trained.trained_agent, trained.algo, "-i/--trained-agent")
-    if ours.seeds is not None:
-        _check_seeds_run(ours, rest)
     run_options(
         RunOptions(divergence_guard=not ours.no_divergence_guard, keep_checkpoints=ours.keep_checkpoints, seeds=ours.seeds)
     )
@@ -572,14 +574,11 @@ def _check_seeds_run(ours: argparse.Namespace, rest: list[str]) -> None:
     given = _peek(
         rest,
         (("--seed",), {"type": int, "default": None}),
-        (("--save-freq",), {"type": int, "default": -1}),
         (("-i", "--trained-agent"), {"default": ""}),
     )
     refused = [
         ("--seed", given.seed is not None, "each agent's seed is one of --seeds"),
-        ("--resume", ours.resume is not None, "a stacked run has no checkpoints yet"),
-        ("--save-freq", given.save_freq > 0, "a stacked run has no checkpoints yet"),
-        ("-i/--trained-agent", bool(given.trained_agent), "a stacked run starts from new agents"),
+        ("-i/--trained-agent", bool(given.trained_agent), "a stacked run starts from new agents or --resume"),
     ]
     for flag, present, why in refused:
         if present:

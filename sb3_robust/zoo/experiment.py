@@ -461,6 +461,32 @@ class RobustExperimentManager(ExperimentManager):
                 _set_divergence_guard(result[0], False)
         return result
 
+    def _load_multiseed(self, env: Any) -> Any:
+        """``--resume`` of a ``--seeds`` run: the MultiSeed of its checkpoint, with the replay buffer and streams."""
+        from sb3_robust.common.checkpoints import REPLAY_BUFFER_FILE
+        from sb3_robust.multiseed import MultiSeed
+
+        env.close()
+        if self.checkpoint is None:
+            raise UsageError("argument --seeds: not with -i/--trained-agent (a stacked run starts from new agents)")
+        state = read_checkpoint_state(self.checkpoint)
+        if state.get("seeds") != self.options.seeds:
+            raise UsageError(
+                f"argument --seeds: the checkpoint {str(self.checkpoint)!r} trained seeds {state.get('seeds')}, "
+                f"not {self.options.seeds}"
+            )
+        multi = MultiSeed.load(
+            self.checkpoint / "model.zip",
+            env=self.env_name.gym_id,
+            device=self.device,
+            env_kwargs=self.env_kwargs,
+            wrapper_class=self.env_wrapper,
+        )
+        multi.load_replay_buffer(self.checkpoint / REPLAY_BUFFER_FILE)
+        multi.tensorboard_log = self.tensorboard_log
+        multi.verbose = self.verbose
+        return multi
+
     def _check_stacked_algorithm(self) -> None:
         """``--seeds`` with an algorithm that MultiSeed does not stack: a usage error before any folder is made."""
         from sb3_robust.multiseed.multiseed import UPDATES
@@ -480,6 +506,9 @@ class RobustExperimentManager(ExperimentManager):
         """
         from sb3_robust.multiseed import MultiSeed
 
+        self.callbacks = [callback for callback in self.callbacks if not isinstance(callback, EvalCallback | DivergenceGuard)]
+        if isinstance(model, MultiSeed):  # resumed from its checkpoint
+            return model, saved_hyperparams
         algorithm = ALGOS[self.algo]
         stacked_only = [
             (self.n_envs != 1, f"n_envs {self.n_envs} (one env per agent)"),
@@ -506,7 +535,6 @@ class RobustExperimentManager(ExperimentManager):
             device=self.device,
             **hyperparams,
         )
-        self.callbacks = [callback for callback in self.callbacks if not isinstance(callback, EvalCallback | DivergenceGuard)]
         print(f"Training {len(multi.seeds)} agents in one process (seeds {multi.seeds})")
         return multi, saved_hyperparams
 
@@ -646,6 +674,8 @@ class RobustExperimentManager(ExperimentManager):
                 model.env.close()
 
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: Any) -> BaseAlgorithm:
+        if self.options.seeds is not None:
+            return self._load_multiseed(env)
         model = super()._load_pretrained_agent(hyperparams, env)
         if self.checkpoint is not None:
             state = read_checkpoint_state(self.checkpoint)

@@ -455,3 +455,21 @@ def test_save_keeps_the_streams_and_the_buffer(tmp_path):
     other = MultiSeed(TD3, "MlpPolicy", "Pendulum-v1", seeds=[2, 3, 4], **tiny())
     with pytest.raises(ValueError, match="holds no replay buffer of these 3 agents"):
         other.load_replay_buffer(tmp_path / "buffer.pkl")
+
+
+def test_agents_that_differ_are_refused_naming_the_setting(tmp_path):
+    """A saved MultiSeed whose agents do not share a setting (edited by hand, or mixed files) is refused on load."""
+    import io
+    import zipfile
+
+    multi = MultiSeed(DDPG, "MlpPolicy", "Pendulum-v1", seeds=[0, 1], **tiny())
+    path = multi.save(tmp_path / "agents.zip")
+    other = DDPG("MlpPolicy", "Pendulum-v1", seed=1, gamma=0.9, **tiny())
+    buffer = io.BytesIO()
+    other.save(buffer)
+    mixed = tmp_path / "mixed.zip"
+    with zipfile.ZipFile(path) as source, zipfile.ZipFile(mixed, "w") as target:
+        for name in source.namelist():
+            target.writestr(name, buffer.getvalue() if name == "seed_1.zip" else source.read(name))
+    with pytest.raises(ValueError, match=r"gamma: every agent must share it .* seed 0 has 0.99, the agent of seed 1 0.9"):
+        MultiSeed.load(mixed)

@@ -58,6 +58,29 @@ UPDATES: dict[type[BaseAlgorithm], type[StackedUpdate]] = {
 NOT_YET = "RobustDQN, GamidTD3, AEAP, CVaRReinforce and CVaRActorCritic are not stacked yet: train them one seed per process"
 #: Constructor arguments that MultiSeed sets itself
 OWN_ARGUMENTS = ("seed", "env", "_init_setup_model")
+#: Settings every agent must share: one stacked update runs them all (checked again after load)
+SHARED_SETTINGS = (
+    "gamma",
+    "tau",
+    "batch_size",
+    "buffer_size",
+    "learning_starts",
+    "gradient_steps",
+    "policy_kwargs",
+    "observation_space",
+    "action_space",
+    "target_update_interval",
+    "max_grad_norm",
+    "policy_delay",
+    "target_policy_noise",
+    "target_noise_clip",
+    "alpha",
+    "mixture",
+    "n_actor_steps",
+    "adversary_budget",
+    "loss_alpha",
+    "loss_scale",
+)
 ARCHIVE_META = "multiseed.json"
 
 
@@ -173,6 +196,7 @@ class MultiSeed:
         """Check what stacking needs, then stack the networks and build the buffer, the VecEnv and the streams."""
         model: Any = self._models[0]
         self._check_stackable(model)
+        self._check_shared()
         self.n_agents = len(self._models)
         self.device = model.device
         self.update = UPDATES[self.algorithm](self._models)
@@ -201,6 +225,25 @@ class MultiSeed:
         env = agent.get_env()
         assert isinstance(env, DummyVecEnv)  # built by _agent_env
         return env
+
+    def _check_shared(self) -> None:
+        """The settings every agent must share (a file whose agents differ is refused, naming the setting)."""
+        first: Any = self._models[0]
+        for agent, seed in zip(self._models[1:], self.seeds[1:], strict=True):
+            if type(agent) is not type(first):
+                raise TypeError(
+                    f"algorithm: the agent of seed {seed} is a {type(agent).__name__}, not a {type(first).__name__}"
+                )
+            for name in SHARED_SETTINGS:
+                mine, theirs = getattr(first, name, None), getattr(agent, name, None)
+                if mine != theirs:
+                    raise ValueError(
+                        f"{name}: every agent must share it (one stacked update trains them all); the agent of seed "
+                        f"{self.seeds[0]} has {mine!r}, the agent of seed {seed} {theirs!r}"
+                    )
+            for schedule in ("lr_schedule", "exploration_schedule", "actor_lr_schedule", "adversary_lr_schedule"):
+                if hasattr(first, schedule) and getattr(first, schedule)(1.0) != getattr(agent, schedule)(1.0):
+                    raise ValueError(f"learning_rate: every agent must share {schedule}; the agent of seed {seed} differs")
 
     def _check_stackable(self, model: Any) -> None:
         if getattr(model, "worst_fraction", 1.0) < 1.0:

@@ -10,8 +10,8 @@ SGD, RMSprop: every state entry and every update of an element depends on that e
 
 SB3's MLP networks on flat observations (the TD3/DDPG ``Actor`` and ``ContinuousCritic``, DQN's ``QNetwork``, each
 with a ``FlattenExtractor``) take a faster path with the same arithmetic: each ``nn.Linear`` of agent i becomes slice
-i of one ``torch.baddbmm`` (bias + x Wᵀ), which on the CPU gives agent i's ``F.linear`` result bit for bit, without
-vmap's per-call cost (tests/test_multiseed.py checks both paths against the modules).
+i of one ``torch.baddbmm`` (bias + x Wᵀ, :class:`StackedLinear`), equal to agent i's ``F.linear`` to rounding,
+without vmap's per-call cost (tests/test_multiseed.py checks both paths against the modules).
 """
 
 from __future__ import annotations
@@ -74,6 +74,28 @@ def sequential_plan(sequential: nn.Module, prefix: str) -> Plan | None:
     return plan
 
 
+class StackedLinear(th.autograd.Function):
+    """
+    ``nn.Linear`` of S agents at once, y_i = x_i W_iᵀ + b_i, as one ``torch.baddbmm``, with the backward pass of
+    ``F.linear`` written out (∂x = g W, ∂W = gᵀ x, ∂b = Σ_batch g): autograd's own backward of a product with
+    ``W.mT`` returns ∂W transposed, and copying it back into W's layout costs as much as a product on large layers.
+    """
+
+    @staticmethod
+    def forward(ctx: Any, x: th.Tensor, weight: th.Tensor, bias: th.Tensor | None) -> th.Tensor:
+        ctx.save_for_backward(x, weight)
+        ctx.has_bias = bias is not None
+        return th.bmm(x, weight.mT) if bias is None else th.baddbmm(bias.unsqueeze(1), x, weight.mT)
+
+    @staticmethod
+    def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, ...]:
+        x, weight = ctx.saved_tensors
+        grad_x = th.bmm(grad, weight) if ctx.needs_input_grad[0] else None
+        grad_weight = th.bmm(grad.mT, x) if ctx.needs_input_grad[1] else None  # (S, out, in): W's own layout
+        grad_bias = grad.sum(dim=1) if ctx.has_bias and ctx.needs_input_grad[2] else None
+        return grad_x, grad_weight, grad_bias
+
+
 def run_plan(plan: Plan, params: dict[str, th.Tensor], x: th.Tensor) -> th.Tensor:
     """
     A stacked MLP: agent i's ``x[i]`` through agent i's layers; each Linear is one batched product.
@@ -84,12 +106,7 @@ def run_plan(plan: Plan, params: dict[str, th.Tensor], x: th.Tensor) -> th.Tenso
     :return: the outputs, ``(S, B, m)``
     """
     for kind, item in plan:
-        if kind == "linear":
-            weight = params[item + "weight"]
-            bias = params.get(item + "bias")
-            x = th.bmm(x, weight.mT) if bias is None else th.baddbmm(bias.unsqueeze(1), x, weight.mT)
-        else:
-            x = item(x)
+        x = StackedLinear.apply(x, params[item + "weight"], params.get(item + "bias")) if kind == "linear" else item(x)
     return x
 
 

@@ -21,6 +21,7 @@ from sb3_robust.common.callbacks import DivergenceError
 from sb3_robust.multiseed import MultiSeed
 from sb3_robust.multiseed.buffer import StackedSamples
 from sb3_robust.multiseed.stacked import StackedModule
+from sb3_robust.robust_dqn.policies import DuelingQNetwork, ObservationAdversary
 
 
 def tiny() -> dict[str, Any]:
@@ -187,9 +188,10 @@ def test_fast_path_is_the_modules_own_computation(name):
     multi = MultiSeed(algorithm, "MlpPolicy", env, seeds=[0, 1], **arguments(extra))
     batch = _stacked(_batches(multi._models[0], 2))
     for module_name, module in multi.update.modules.items():
-        # SB3's own MLP classes take the batched-product path, others (dueling, the observation adversary) vmap
+        # SB3's own MLP classes and RobustDQN's take the batched-product path (a subclass would take vmap's)
         own_class = type(getattr(multi._models[0].policy, module_name))
-        assert (module.fast is not None) == (own_class in (Actor, ContinuousCritic, QNetwork)), module_name
+        fast_classes = (Actor, ContinuousCritic, QNetwork, DuelingQNetwork, ObservationAdversary)
+        assert (module.fast is not None) == (own_class in fast_classes), module_name
         args = (batch.observations, batch.actions) if "critic" in module_name else (batch.observations,)
         fast, general = module(*args), module.vmap_call(*args)
         for a, b in zip(

@@ -117,9 +117,10 @@ def _flat_features(module: nn.Module, obs: th.Tensor) -> th.Tensor:
 
 def fast_methods(module: nn.Module) -> dict[str, Callable[..., Any]] | None:
     """
-    The methods of SB3's MLP actor, critic and Q-network as stacked computations. Each mirrors the module's own
-    code: td3/policies.py ``Actor.forward``, common/policies.py ``ContinuousCritic.forward``/``q1_forward``,
-    dqn/policies.py ``QNetwork.forward``.
+    The methods of SB3's MLP actor, critic and Q-network, and of RobustDQN's dueling Q-network and observation
+    adversary, as stacked computations. Each mirrors the module's own code: td3/policies.py ``Actor.forward``,
+    common/policies.py ``ContinuousCritic.forward``/``q1_forward``, dqn/policies.py ``QNetwork.forward``,
+    robust_dqn/policies.py ``DuelingQNetwork.forward`` and ``ObservationAdversary.forward``.
 
     :param module: the network (its architecture is read, not its tensors)
     :return: method name → function of (stacked parameters, stacked inputs); None for other modules, which take the
@@ -143,6 +144,26 @@ def fast_methods(module: nn.Module) -> dict[str, Callable[..., Any]] | None:
         if plan is None:
             return None
         return {"forward": lambda params, obs: run_plan(plan, params, _flat_features(module, obs))}
+    from sb3_robust.robust_dqn.policies import DuelingQNetwork, ObservationAdversary
+
+    if type(module) is ObservationAdversary:  # robust_dqn/policies.py: u(s) = mu(features), the observation's shape
+        plan = sequential_plan(module.mu, "mu.")
+        if plan is None:
+            return None
+        return {"forward": lambda params, obs: run_plan(plan, params, _flat_features(module, obs)).reshape(obs.shape)}
+    if type(module) is DuelingQNetwork:  # the trunk, the (V, A) layer, then Q = (V, A) Mᵀ with M = [1 | I − 1/n]
+        trunk = sequential_plan(module.q_net, "q_net.")
+        if trunk is None:
+            return None
+        n_actions = int(module.action_space.n)  # type: ignore[attr-defined]
+        aggregation = th.cat([th.ones(n_actions, 1), th.eye(n_actions) - 1.0 / n_actions], dim=1)
+
+        def dueling(params: dict[str, th.Tensor], obs: th.Tensor) -> th.Tensor:
+            hidden = run_plan(trunk, params, _flat_features(module, obs))
+            streams = StackedLinear.apply(hidden, params["value_advantage.weight"], params["value_advantage.bias"])
+            return th.nn.functional.linear(streams, aggregation.to(streams.device))
+
+        return {"forward": dueling}
     if type(module) is ContinuousCritic:
         plans = [sequential_plan(q_net, f"qf{index}.") for index, q_net in enumerate(module.q_networks)]
         if any(plan is None for plan in plans):

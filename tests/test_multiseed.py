@@ -475,3 +475,37 @@ def test_agents_that_differ_are_refused_naming_the_setting(tmp_path):
             target.writestr(name, buffer.getvalue() if name == "seed_1.zip" else source.read(name))
     with pytest.raises(ValueError, match=r"gamma: every agent must share it .* seed 0 has 0.99, the agent of seed 1 0.9"):
         MultiSeed.load(mixed)
+
+
+def test_callbacks_progress_bar_and_logs(tmp_path):
+    """SB3 callbacks see the MultiSeed, one call per step of the S envs; the logger writes a column per seed."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Count(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.steps: list[int] = []
+            self.rollouts = 0
+
+        def _on_step(self) -> bool:
+            self.steps.append(self.num_timesteps)
+            assert self.locals["rewards"].shape == (2,)  # the agents' rewards of this step
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.rollouts += 1
+
+    count = Count()
+    multi = MultiSeed(DQN, "MlpPolicy", "CartPole-v1", seeds=[0, 1], tensorboard_log=None, verbose=0, **tiny())
+    from stable_baselines3.common.logger import configure
+
+    multi.learn(80, callback=count, progress_bar=True, log_interval=1)
+    assert (
+        count.model is multi
+        and count.steps == list(range(1, 81))
+        and count.rollouts == 80 // multi._models[0].train_freq.frequency
+    )
+    multi.set_logger(configure(str(tmp_path), ["csv"]))
+    multi.learn(200, reset_num_timesteps=False, log_interval=1)
+    text = (tmp_path / "progress.csv").read_text()
+    assert "seed_0/ep_rew_mean" in text and "seed_1/ep_rew_mean" in text and "rollout/ep_rew_mean" in text

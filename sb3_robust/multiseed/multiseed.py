@@ -219,6 +219,7 @@ class MultiSeed:
         self._n_calls = getattr(model, "_n_calls", 0)
         self.ep_info_buffers: list[deque] = [deque(maxlen=model._stats_window_size) for _ in self._models]
         self._logger: Logger | None = None
+        self._custom_logger = False
 
     @staticmethod
     def _own_env(agent: BaseAlgorithm) -> DummyVecEnv:
@@ -276,6 +277,15 @@ class MultiSeed:
         if self._logger is None:
             self._logger = configure_logger(self.verbose, None, "", True)
         return self._logger
+
+    def set_logger(self, logger: Logger) -> None:
+        """
+        Log to ``logger`` from now on (SB3's ``set_logger``: ``learn()`` then keeps it).
+
+        :param logger: the logger
+        """
+        self._logger = logger
+        self._custom_logger = True
 
     def get_env(self) -> VecEnv:
         """The VecEnv of the S agents' envs (env i is agent i's)."""
@@ -386,8 +396,10 @@ class MultiSeed:
                 self._episode_num = 0
             self._last_obs = np.concatenate([np.asarray(self._own_env(agent).reset()) for agent in self._models])
         self._total_timesteps = total_timesteps + (0 if reset_num_timesteps else self.num_timesteps)
+        total_timesteps = self._total_timesteps  # the callbacks' locals, as SB3's _setup_learn leaves them
         self._progress_remaining = 1.0
-        self._logger = configure_logger(self.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps)
+        if not self._custom_logger:
+            self._logger = configure_logger(self.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps)
         self._start_time = time.time_ns()
         self._start_steps = self.num_timesteps
         callback = self._init_callback(callback, progress_bar)

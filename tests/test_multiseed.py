@@ -509,3 +509,39 @@ def test_callbacks_progress_bar_and_logs(tmp_path):
     multi.learn(200, reset_num_timesteps=False, log_interval=1)
     text = (tmp_path / "progress.csv").read_text()
     assert "seed_0/ep_rew_mean" in text and "seed_1/ep_rew_mean" in text and "rollout/ep_rew_mean" in text
+
+
+def test_stacked_linear_backward_is_autograds():
+    """StackedLinear (large layers) gives the gradients autograd gives for the same batched product."""
+    from sb3_robust.multiseed.stacked import StackedLinear
+
+    gen = th.Generator().manual_seed(0)
+    x = th.randn(3, 5, 4, generator=gen, requires_grad=True)
+    weight = th.randn(3, 6, 4, generator=gen, requires_grad=True)
+    bias = th.randn(3, 6, generator=gen, requires_grad=True)
+    upstream = th.randn(3, 5, 6, generator=gen)
+    (StackedLinear.apply(x, weight, bias) * upstream).sum().backward()
+    ours = [tensor.grad.clone() for tensor in (x, weight, bias)]
+    for tensor in (x, weight, bias):
+        tensor.grad = None
+    (th.baddbmm(bias.unsqueeze(1), x, weight.mT) * upstream).sum().backward()
+    for mine, theirs in zip(ours, (x.grad, weight.grad, bias.grad), strict=True):
+        assert th.allclose(mine, theirs, atol=1e-6)
+    assert ours[1].is_contiguous()  # the weight's own layout
+
+
+def test_large_layers_make_the_single_agent_update():
+    """With [128, 128] networks the 128 x 128 layers take StackedLinear: still TD3's own update."""
+    extra = dict(policy_kwargs=dict(net_arch=[128, 128]), learning_starts=50, batch_size=16)
+    multi = MultiSeed(TD3, "MlpPolicy", "Pendulum-v1", seeds=[0, 1], **extra)
+    references = [copy.deepcopy(model) for model in multi._models]
+    batches = _batches(references[0], 2)
+    for index, generator in enumerate(multi._th_generators):
+        generator.manual_seed(100 + index)
+    for _ in range(2):
+        multi.update.gradient_step(_stacked(batches), multi._th_generators)
+    for index, (reference, batch, exported) in enumerate(zip(references, batches, multi.models(), strict=True)):
+        use_fixed_batch(reference, batch)
+        th.manual_seed(100 + index)
+        reference.train(gradient_steps=2, batch_size=16)
+        assert _max_difference(reference.policy, exported.policy) < 1e-6

@@ -74,6 +74,10 @@ def sequential_plan(sequential: nn.Module, prefix: str) -> Plan | None:
     return plan
 
 
+#: Weights of at least this many entries per agent (128 × 128) use :class:`StackedLinear`'s backward
+LARGE_LAYER = 128 * 128
+
+
 class StackedLinear(th.autograd.Function):
     """
     ``nn.Linear`` of S agents at once, y_i = x_i W_iᵀ + b_i, as one ``torch.baddbmm``, with the backward pass of
@@ -106,7 +110,14 @@ def run_plan(plan: Plan, params: dict[str, th.Tensor], x: th.Tensor) -> th.Tenso
     :return: the outputs, ``(S, B, m)``
     """
     for kind, item in plan:
-        x = StackedLinear.apply(x, params[item + "weight"], params.get(item + "bias")) if kind == "linear" else item(x)
+        if kind != "linear":
+            x = item(x)
+            continue
+        weight, bias = params[item + "weight"], params.get(item + "bias")
+        if weight.shape[1] * weight.shape[2] >= LARGE_LAYER:
+            x = StackedLinear.apply(x, weight, bias)
+        else:  # small layers: autograd's own backward (a Python backward costs more than the copy it saves)
+            x = th.bmm(x, weight.mT) if bias is None else th.baddbmm(bias.unsqueeze(1), x, weight.mT)
     return x
 
 

@@ -87,12 +87,28 @@ class StackedLinear(th.autograd.Function):
 
     @staticmethod
     def forward(ctx: Any, x: th.Tensor, weight: th.Tensor, bias: th.Tensor | None) -> th.Tensor:
+        """
+        y = bias + x Wᵀ for every agent.
+
+        :param ctx: autograd's context
+        :param x: the inputs, ``(S, B, in)``
+        :param weight: the weights, ``(S, out, in)``
+        :param bias: the biases, ``(S, out)``, or None
+        :return: y, ``(S, B, out)``
+        """
         ctx.save_for_backward(x, weight)
         ctx.has_bias = bias is not None
         return th.bmm(x, weight.mT) if bias is None else th.baddbmm(bias.unsqueeze(1), x, weight.mT)
 
     @staticmethod
     def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, ...]:
+        """
+        The gradients of ``F.linear``, per agent.
+
+        :param ctx: autograd's context
+        :param grad: ∂L/∂y, ``(S, B, out)``
+        :return: ∂L/∂x, ∂L/∂W (in W's layout), ∂L/∂b (None where not needed)
+        """
         x, weight = ctx.saved_tensors
         grad_x = th.bmm(grad, weight) if ctx.needs_input_grad[0] else None
         grad_weight = th.bmm(grad.mT, x) if ctx.needs_input_grad[1] else None  # (S, out, in): W's own layout

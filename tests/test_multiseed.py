@@ -545,3 +545,14 @@ def test_large_layers_make_the_single_agent_update():
         th.manual_seed(100 + index)
         reference.train(gradient_steps=2, batch_size=16)
         assert _max_difference(reference.policy, exported.policy) < 1e-6
+
+
+def test_load_of_the_wrong_file_is_one_clear_error(tmp_path):
+    DDPG("MlpPolicy", "Pendulum-v1", **tiny()).save(tmp_path / "single.zip")
+    with pytest.raises(ValueError, match=r"holds no multiseed.json: it is not a MultiSeed file"):
+        MultiSeed.load(tmp_path / "single.zip")
+    (tmp_path / "notes.txt").write_text("not a zip")
+    with pytest.raises(ValueError, match=r"is not a zip file that MultiSeed.save wrote"):
+        MultiSeed.load(tmp_path / "notes.txt")
+    with pytest.raises(ValueError, match=r"total_timesteps"):
+        MultiSeed(DDPG, "MlpPolicy", "Pendulum-v1", seeds=[np.int64(0)], **tiny()).learn(0)

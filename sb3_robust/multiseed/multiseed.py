@@ -380,7 +380,7 @@ class MultiSeed:
 
         :param total_timesteps: steps per agent
         :param callback: SB3 callbacks, called once per step of the S envs (``self.num_timesteps`` counts steps per
-            agent; ``locals()["rewards"]`` etc. hold the S agents' values)
+            agent; ``self.locals["rewards"]`` etc. hold the S agents' values)
         :param log_interval: dump the logs every ``log_interval`` episodes per agent
         :param tb_log_name: the tensorboard run's name
         :param reset_num_timesteps: start the step count (and the envs) afresh
@@ -403,7 +403,8 @@ class MultiSeed:
         self._start_time = time.time_ns()
         self._start_steps = self.num_timesteps
         callback = self._init_callback(callback, progress_bar)
-        callback.on_training_start(locals(), globals())
+        # what SB3's learn() hands its callbacks (ProgressBarCallback reads total_timesteps)
+        callback.on_training_start({"self": self, "total_timesteps": total_timesteps, "callback": callback}, globals())
         train_freq = model.train_freq.frequency
         while self.num_timesteps < self._total_timesteps:
             callback.on_rollout_start()
@@ -427,7 +428,18 @@ class MultiSeed:
         step_obs, rewards, dones, infos = self.env.step(actions)
         new_obs = np.asarray(step_obs)  # a Box observation space: one array
         self.num_timesteps += 1
-        callback.update_locals(locals())
+        # the names SB3's collect_rollouts hands its callbacks after env.step, for the S agents
+        callback.update_locals(
+            {
+                "self": self,
+                "actions": actions,
+                "buffer_actions": buffer_actions,
+                "new_obs": new_obs,
+                "rewards": rewards,
+                "dones": dones,
+                "infos": infos,
+            }
+        )
         if not callback.on_step():
             return False
         self._check_finite("reward", rewards)
@@ -629,7 +641,14 @@ class MultiSeed:
         :param env_settings: ``env_kwargs``, ``wrapper_class``, ``wrapper_kwargs`` as for the constructor
         :return: the MultiSeed, ready to ``learn`` on (its replay buffer empty) or to export its models
         """
+        if not zipfile.is_zipfile(path):
+            raise ValueError(f"path: {str(path)!r} is not a zip file that MultiSeed.save wrote")
         with zipfile.ZipFile(path) as archive:
+            if ARCHIVE_META not in archive.namelist():
+                raise ValueError(
+                    f"path: {str(path)!r} holds no {ARCHIVE_META}: it is not a MultiSeed file (a single model loads "
+                    "with its algorithm's load())"
+                )
             meta = json.loads(archive.read(ARCHIVE_META))
             algorithm = {algo.__name__: algo for algo in UPDATES}.get(meta["algorithm"])
             if algorithm is None:

@@ -556,3 +556,20 @@ def test_load_of_the_wrong_file_is_one_clear_error(tmp_path):
         MultiSeed.load(tmp_path / "notes.txt")
     with pytest.raises(ValueError, match=r"total_timesteps"):
         MultiSeed(DDPG, "MlpPolicy", "Pendulum-v1", seeds=[np.int64(0)], **tiny()).learn(0)
+
+
+def test_hostile_arguments_at_construction_load_and_predict(tmp_path):
+    with pytest.raises(ValueError, match=r"gamma: must be a number in \[0, 1\], got nan"):
+        MultiSeed(DDPG, "MlpPolicy", "Pendulum-v1", seeds=[0], gamma=float("nan"), **tiny())
+    with pytest.raises(ValueError, match=r"device: 'tpu' is not a torch device"):
+        MultiSeed(DDPG, "MlpPolicy", "Pendulum-v1", seeds=[0], device="tpu", **tiny())
+    multi = MultiSeed(DDPG, "MlpPolicy", "Pendulum-v1", seeds=[0, 1], **tiny())
+    with pytest.raises(ValueError, match=r"observations: need one observation per agent, shape \(2, 3\), got \(3, 3\)"):
+        multi.predict(np.zeros((3, 3), dtype=np.float32))
+    path = multi.save(tmp_path / "agents")
+    with pytest.raises(TypeError, match=r"env: need an env id or a function"):
+        MultiSeed.load(path, env=123)
+    with pytest.raises(ValueError, match=r"device: 'tpu'"):
+        MultiSeed.load(path, device="tpu")
+    with pytest.raises(ValueError, match=r"path: no file"):
+        MultiSeed.load(tmp_path / "missing.zip")

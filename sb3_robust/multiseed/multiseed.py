@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 import json
+import numbers
 import os
 import pickle
 import time
@@ -121,6 +122,35 @@ def check_algorithm(algorithm: Any) -> type[BaseAlgorithm]:
     return algorithm
 
 
+def check_env(env: Any) -> str | Callable[[], gym.Env]:
+    """
+    An env id or a function returning a new env (each agent builds its own).
+
+    :param env: what the user gave as ``env``
+    :return: it
+    :raises TypeError: for an env instance, a VecEnv or anything else
+    """
+    if isinstance(env, gym.Env | VecEnv) or not (isinstance(env, str) or callable(env)):
+        raise TypeError(f"env: need an env id or a function returning a new env (each agent gets its own), got {env!r}")
+    return env
+
+
+def check_device(device: Any) -> th.device | str:
+    """
+    A torch device, or ``"auto"``.
+
+    :param device: what the user gave as ``device``
+    :return: it
+    :raises ValueError: for a string torch does not read as a device
+    """
+    if device == "auto":
+        return device
+    try:
+        return th.device(device)
+    except (RuntimeError, TypeError) as error:
+        raise ValueError(f"device: {device!r} is not a torch device ({error})") from None
+
+
 def _returning(env: gym.Env) -> Callable[[], gym.Env]:
     """A DummyVecEnv factory that hands over an env that exists already."""
     return lambda: env
@@ -169,8 +199,8 @@ class MultiSeed:
     ):
         self.algorithm = check_algorithm(algorithm)
         self.seeds = check_seeds(seeds)
-        if isinstance(env, gym.Env | VecEnv) or not (isinstance(env, str) or callable(env)):
-            raise TypeError(f"env: need an env id or a function returning a new env (each agent gets its own), got {env!r}")
+        env = check_env(env)
+        device = check_device(device)
         for name in OWN_ARGUMENTS:
             if name in algorithm_kwargs:
                 raise ValueError(f"{name}: MultiSeed sets it for each agent; give the seeds as seeds=[...]")
@@ -247,6 +277,10 @@ class MultiSeed:
                     raise ValueError(f"learning_rate: every agent must share {schedule}; the agent of seed {seed} differs")
 
     def _check_stackable(self, model: Any) -> None:
+        for name in ("gamma", "tau"):  # SB3's DDPG, TD3 and DQN take any float here; a NaN would train silently
+            value = getattr(model, name)
+            if isinstance(value, bool) or not (isinstance(value, numbers.Real) and 0.0 <= value <= 1.0):
+                raise ValueError(f"{name}: must be a number in [0, 1], got {value!r}")
         if getattr(model, "worst_fraction", 1.0) < 1.0:
             raise ValueError(
                 f"worst_fraction: EPOpt's worst-fraction replay is not stacked yet; got {model.worst_fraction} "
@@ -302,7 +336,11 @@ class MultiSeed:
         :return: the actions in the env's units, ``(S, *action_shape)``
         """
         del deterministic  # the stacked algorithms' policies are deterministic
-        obs = th.as_tensor(np.asarray(observations), device=self.device)
+        observations = np.asarray(observations)
+        expected = (self.n_agents, *self._models[0].observation_space.shape)  # type: ignore[misc]
+        if observations.shape != expected:
+            raise ValueError(f"observations: need one observation per agent, shape {expected}, got {observations.shape}")
+        obs = th.as_tensor(observations, device=self.device)
         actions = [self.update.act(obs[index : index + 1], agent=index) for index in range(self.n_agents)]
         return self._env_actions(actions, stacked=False)
 
@@ -641,6 +679,11 @@ class MultiSeed:
         :param env_settings: ``env_kwargs``, ``wrapper_class``, ``wrapper_kwargs`` as for the constructor
         :return: the MultiSeed, ready to ``learn`` on (its replay buffer empty) or to export its models
         """
+        device = check_device(device)
+        if env is not None:
+            env = check_env(env)
+        if not os.path.isfile(path):
+            raise ValueError(f"path: no file {str(path)!r}")
         if not zipfile.is_zipfile(path):
             raise ValueError(f"path: {str(path)!r} is not a zip file that MultiSeed.save wrote")
         with zipfile.ZipFile(path) as archive:

@@ -279,7 +279,7 @@ class MultiSeed:
     def _check_stackable(self, model: Any) -> None:
         for name in ("gamma", "tau"):  # SB3's DDPG, TD3 and DQN take any float here; a NaN would train silently
             value = getattr(model, name)
-            if isinstance(value, bool) or not (isinstance(value, numbers.Real) and 0.0 <= value <= 1.0):
+            if isinstance(value, bool) or not (isinstance(value, numbers.Real) and 0.0 <= float(value) <= 1.0):
                 raise ValueError(f"{name}: must be a number in [0, 1], got {value!r}")
         if getattr(model, "worst_fraction", 1.0) < 1.0:
             raise ValueError(

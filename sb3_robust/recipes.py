@@ -144,6 +144,54 @@ def common_kwargs(seed: int | None) -> dict[str, Any]:
     )
 
 
+#: The original ActionRobustRL code's settings as zoo hyperparameters, shared by every contender of the robustness
+#: studies: networks [64, 64], batch 128, a 1 000-step warm-up, the critic's learning rate 1e-3, τ = 0.01 and
+#: Gaussian exploration noise σ = 0.1 (in SB3's [-1, 1] action units).
+TESSLER_HYPERPARAMS: dict[str, Any] = {
+    "learning_starts": 1_000,
+    "batch_size": 128,
+    "learning_rate": CRITIC_LEARNING_RATE,
+    "tau": TAU,
+    "policy_kwargs": "dict(net_arch=[64, 64])",
+    "noise_type": "normal",
+    "noise_std": 0.1,
+}
+
+#: Named recipes of ``sb3-robust benchmark`` specs (``recipe:`` of a contender): the zoo key they train, its
+#: hyperparameters (zoo-config syntax, under the contender's own) and, where SB3 has no such algorithm, the class
+#: that trains them (``"module:Name"``). These are the contenders :func:`make_model` builds.
+RECIPES: dict[str, dict[str, Any]] = {
+    # PR-MDP: α = 0.1, N = 10 actor steps per adversary step, actor and adversary on 1e-4
+    "tessler_pr": {
+        "algo": "ar_ddpg",
+        "hyperparams": {
+            **TESSLER_HYPERPARAMS,
+            "mixture": "probabilistic",
+            "alpha": 0.1,
+            "n_actor_steps": 10,
+            "actor_learning_rate": ACTOR_LEARNING_RATE,
+        },
+    },
+    # NR-MDP: α = 0.1, N = 1
+    "tessler_nr": {
+        "algo": "ar_ddpg",
+        "hyperparams": {
+            **TESSLER_HYPERPARAMS,
+            "mixture": "noisy",
+            "alpha": 0.1,
+            "n_actor_steps": 1,
+            "actor_learning_rate": ACTOR_LEARNING_RATE,
+        },
+    },
+    # DDPG with the actor on 1e-4 and the critic on 1e-3 (SB3's DDPG has one rate: SplitRateDDPG)
+    "tessler_ddpg": {
+        "algo": "ddpg",
+        "class": "sb3_robust.recipes:SplitRateDDPG",
+        "hyperparams": {**TESSLER_HYPERPARAMS, "actor_learning_rate": ACTOR_LEARNING_RATE},
+    },
+}
+
+
 def make_model(variant: str, env_id: str = ROBUSTNESS_ENV_ID, seed: int | None = 0) -> BaseAlgorithm:
     """
     Build one contender of the robustness benchmark.
@@ -188,11 +236,13 @@ __all__ = [
     "DEMO_ENV_ID",
     "DEMO_TIMESTEPS",
     "DEMO_WALL_FACTORS",
+    "RECIPES",
     "ROBUSTNESS_ENV_ID",
     "ROBUSTNESS_MASSES",
     "ROBUSTNESS_TIMESTEPS",
     "ROUTE_CHOICE_METHODS",
     "TAU",
+    "TESSLER_HYPERPARAMS",
     "VARIANTS",
     "SplitRateDDPG",
     "common_kwargs",

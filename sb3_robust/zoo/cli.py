@@ -65,6 +65,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "Evaluate trained models over physical-parameter grids x action perturbations and under observation attacks, "
         "with an optional worst-case search; write CSVs, PNGs and a summary to --out.",
     ),
+    "benchmark": (
+        "run a study spec once across workers and machines, and report it",
+        "Run a study spec (contenders x envs x seeds, trained then evaluated) as one optuna trial per cell; "
+        "'benchmark report SPEC' writes its report. See 'sb3-robust benchmark --help'.",
+    ),
 }
 
 
@@ -506,6 +511,10 @@ def main(argv: Sequence[str] | None = None) -> None:
             _train(rest)
         elif command == "tune":
             _tune(rest)
+        elif command == "benchmark":
+            from sb3_robust.benchmark.cli import main as benchmark
+
+            benchmark(rest)
         else:
             _other(command, rest)
     except UsageError as error:

@@ -515,6 +515,7 @@ def run_study(
     total: int,
     n_jobs: int = 1,
     sampler_seed: int | None = None,
+    catch: tuple[type[Exception], ...] = (),
 ) -> None:
     """
     Run trials of ``study`` until it has ``total`` finished trials (:class:`StudyTotal`), as one worker of many.
@@ -529,6 +530,7 @@ def run_study(
     :param total: the study total
     :param n_jobs: threads (optuna's ``n_jobs``)
     :param sampler_seed: this worker's sampler seed, recorded with each trial
+    :param catch: the exceptions of ``objective`` that fail its trial and let the worker go on (optuna's ``catch``)
     """
 
     quiet = _SurplusLogFilter()
@@ -551,7 +553,7 @@ def run_study(
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", ".*beyond the study total.*")
             callbacks = [StudyTotal(total)]
-            study.optimize(run, n_jobs=n_jobs, callbacks=callbacks, catch=(SurplusTrial,), gc_after_trial=True)
+            study.optimize(run, n_jobs=n_jobs, callbacks=callbacks, catch=(SurplusTrial, *catch), gc_after_trial=True)
     finally:
         logger.removeFilter(quiet)
 

@@ -1,0 +1,264 @@
+"""
+One cell of a benchmark study: train a contender on an env with its seed (or its packed seeds) through
+``sb3-robust train``, then evaluate each trained model with :func:`~sb3_robust.evaluation.evaluate_robustness`.
+
+A cell's folder, ``<out>/cells/<contender>/<env>/seed_<s>-<key>`` (``seeds_<a>-<b>-...`` when packed), holds its
+config (``config.yml``), the zoo's run folders (``train/<algo>/<env>_<n>/``: the model, saved atomically, and the
+``--save-freq`` checkpoints) and the log of its training (``train.log``). ``<key>`` is a hash of what the training
+depends on (algorithm, hyperparameters, wrappers, budget, env, seeds, checkpoints): a spec whose evaluation changes
+keeps its trained models; one whose training changes trains into new folders.
+
+What a retried cell does (its worker was killed): a final model that exists is complete (the zoo saves it through
+a temporary file), so it is evaluated without training; a run with checkpoints and no final model resumes from the
+newest (``sb3-robust train --resume``); anything else trains again from the start. A resumed run is not bitwise the
+run that was killed (the env's and torch's random states are not in a checkpoint); a run started again from
+scratch is (one torch thread, the same seed).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib
+import io
+import json
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import yaml
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from sb3_robust.benchmark.spec import Cell, Spec
+from sb3_robust.common.files import atomic_path
+
+
+@dataclass
+class TrainedModel:
+    """
+    A trained model of a cell.
+
+    :param seed: its training seed
+    :param model: its file
+    :param vec_normalize: its ``VecNormalize`` statistics, if the env was normalised
+    """
+
+    seed: int
+    model: Path
+    vec_normalize: Path | None
+
+
+def hyperparameters(cell: Cell) -> dict[str, Any]:
+    """
+    The zoo config block a cell trains with: the zoo config's block for the env (if ``zoo_configs/<algo>.yml`` has
+    one), then the recipe's hyperparameters, then the contender's own, then the wrappers, the env's keyword
+    arguments and the budget.
+
+    :param cell: the cell
+    :return: the block (rl_zoo3 syntax: ``policy_kwargs`` may be a string it evaluates)
+    """
+    from sb3_robust.recipes import RECIPES
+    from sb3_robust.zoo import config_path
+
+    block: dict[str, Any] = {}
+    try:
+        with open(config_path(cell.contender.algo)) as file:
+            block = dict((yaml.safe_load(file) or {}).get(cell.env.id, {}))
+    except (FileNotFoundError, ValueError):
+        block = {}  # an SB3 algorithm (ddpg, td3, dqn): rl_zoo3's own configs are not used
+    if cell.contender.recipe is not None:
+        block.update(RECIPES[cell.contender.recipe]["hyperparams"])
+    block.update(cell.contender.hyperparams)
+    if cell.contender.wrappers:
+        block["env_wrapper"] = cell.contender.wrappers
+    if cell.env.env_kwargs:
+        block["env_kwargs"] = cell.env.env_kwargs
+    block.setdefault("policy", "MlpPolicy")
+    block["n_timesteps"] = cell.env.budget
+    return block
+
+
+def training_key(cell: Cell, spec: Spec) -> str:
+    """
+    A short hash of everything a cell's training depends on.
+
+    :param cell: the cell
+    :param spec: its spec (for the checkpoint frequency)
+    :return: 8 hexadecimal digits
+    """
+    what = {
+        "algo": cell.contender.algo,
+        "class": algorithm_class(cell).__qualname__,
+        "hyperparams": hyperparameters(cell),
+        "env": cell.env.id,
+        "seeds": list(cell.seeds),
+        "checkpoint_freq": spec.checkpoint_freq,
+    }
+    return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:8]
+
+
+def cell_folder(out: Path, cell: Cell, spec: Spec) -> Path:
+    """
+    The folder of a cell's training.
+
+    :param out: the study's output folder
+    :param cell: the cell
+    :param spec: its spec
+    :return: ``<out>/cells/<contender>/<env>/seed_<s>-<key>``
+    """
+    seeds = f"seed_{cell.seeds[0]}" if len(cell.seeds) == 1 else "seeds_" + "-".join(map(str, cell.seeds))
+    return out / "cells" / cell.contender.name / cell.env.folder / f"{seeds}-{training_key(cell, spec)}"
+
+
+def algorithm_class(cell: Cell) -> type[BaseAlgorithm]:
+    """
+    The class a cell trains: the zoo key's, or the recipe's own (``"class": "module:Name"``).
+
+    :param cell: the cell
+    :return: the algorithm class
+    """
+    from sb3_robust.recipes import RECIPES
+    from sb3_robust.zoo import register_zoo
+
+    register_zoo()
+    from rl_zoo3.utils import ALGOS
+
+    recipe = RECIPES.get(cell.contender.recipe or "", {})
+    if "class" in recipe:
+        module, _, name = recipe["class"].partition(":")
+        return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
+    return ALGOS[cell.contender.algo]
+
+
+@contextlib.contextmanager
+def _zoo_algorithm(key: str, algorithm: type[BaseAlgorithm]) -> Iterator[None]:
+    """rl_zoo3's ``ALGOS[key]`` is ``algorithm`` for the duration (a recipe's own class); restored after."""
+    from rl_zoo3.utils import ALGOS
+
+    saved = ALGOS[key]
+    ALGOS[key] = algorithm
+    try:
+        yield
+    finally:
+        ALGOS[key] = saved
+
+
+def _run_folders(train: Path, cell: Cell) -> list[Path]:
+    """The zoo's run folders of a cell, oldest first (``<algo>/<env>_<n>``, by ``n``)."""
+    folder = train / cell.contender.algo
+    runs = [path for path in folder.glob(f"{cell.env.folder}_*") if path.name.rsplit("_", 1)[-1].isdigit()]
+    return sorted(runs, key=lambda path: int(path.name.rsplit("_", 1)[-1]))
+
+
+def _final_models(run: Path, cell: Cell) -> list[TrainedModel] | None:
+    """The models of a finished run folder (``None``: it has not finished)."""
+    name = cell.env.folder
+    if len(cell.seeds) == 1 and not (run / f"{name}_seeds.zip").is_file():
+        model = run / f"{name}.zip"
+        stats = run / name / "vecnormalize.pkl"
+        return [TrainedModel(cell.seeds[0], model, stats if stats.is_file() else None)] if model.is_file() else None
+    if not (run / f"{name}_seeds.zip").is_file():
+        return None
+    models = []
+    for seed in cell.seeds:
+        folder = run / f"seed_{seed}"
+        stats = folder / name / "vecnormalize.pkl"
+        models.append(TrainedModel(seed, folder / f"{name}.zip", stats if stats.is_file() else None))
+    return models
+
+
+def train_cell(cell: Cell, spec: Spec, folder: Path) -> tuple[list[TrainedModel], dict[str, Any]]:
+    """
+    Train a cell (or find its finished training, or resume it from its newest checkpoint).
+
+    :param cell: the cell
+    :param spec: its spec
+    :param folder: its folder (:func:`cell_folder`)
+    :return: the trained models, and what happened (``"trained"``: steps trained here, ``"resumed_from"``: the
+        checkpoint's step, ``"train_seconds"``)
+    """
+    from sb3_robust.common.checkpoints import latest_checkpoint, read_checkpoint_state
+    from sb3_robust.zoo.cli import main as cli_main
+
+    train = folder / "train"
+    for run in reversed(_run_folders(train, cell)):
+        models = _final_models(run, cell)
+        if models is not None:
+            return models, {"trained": 0, "resumed_from": None, "train_seconds": 0.0}
+    folder.mkdir(parents=True, exist_ok=True)
+    config = folder / "config.yml"
+    with atomic_path(config) as tmp:
+        tmp.write_text(yaml.safe_dump({cell.env.id: hyperparameters(cell)}, sort_keys=True))
+    argv = [
+        "train",
+        *("--algo", cell.contender.algo, "--env", cell.env.id, "-f", str(train), "--conf-file", str(config)),
+        *("-n", str(cell.env.budget), "--eval-freq", "-1", "--num-threads", "1", "--log-interval", "-1"),
+    ]
+    argv += ["--seeds", *map(str, cell.seeds)] if spec.pack_seeds else ["--seed", str(cell.seeds[0])]
+    resumed_from = None
+    if spec.checkpoint_freq > 0:
+        argv += ["--save-freq", str(spec.checkpoint_freq)]
+        for run in reversed(_run_folders(train, cell)):
+            try:
+                checkpoint = latest_checkpoint(run / "checkpoints")
+            except (FileNotFoundError, ValueError):
+                continue
+            resumed_from = int(read_checkpoint_state(checkpoint)["num_timesteps"])
+            argv += ["--resume", str(run)]
+            break
+    start = time.perf_counter()
+    log = io.StringIO()
+    try:
+        with _zoo_algorithm(cell.contender.algo, algorithm_class(cell)), contextlib.redirect_stdout(log):
+            cli_main(argv)
+    finally:
+        with open(folder / "train.log", "a") as file:
+            file.write(log.getvalue())
+    seconds = time.perf_counter() - start
+    models = _final_models(_run_folders(train, cell)[-1], cell)
+    if models is None:
+        raise RuntimeError(f"cell {cell.id}: the training saved no final model (see {folder / 'train.log'})")
+    trained = cell.env.budget - (resumed_from or 0)
+    return models, {"trained": trained, "resumed_from": resumed_from, "train_seconds": round(seconds, 3)}
+
+
+def evaluate_cell(cell: Cell, spec: Spec, models: list[TrainedModel]) -> pd.DataFrame:
+    """
+    Evaluate a cell's trained models with the spec's evaluation, each model its own run (``member``: its seed's
+    index among the spec's seeds), on the env without the training wrappers.
+
+    :param cell: the cell
+    :param spec: its spec
+    :param models: its trained models
+    :return: the per-episode table (the evaluator's columns)
+    """
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from sb3_robust.evaluation import evaluate_robustness
+
+    algorithm = algorithm_class(cell)
+    frames = []
+    for trained in models:
+        model = algorithm.load(trained.model, device="cpu")
+        stats = None
+        if trained.vec_normalize is not None:
+            env = DummyVecEnv([lambda: gym.make(cell.env.id, **cell.env.env_kwargs)])
+            stats = VecNormalize.load(str(trained.vec_normalize), env)
+            stats.training = False
+        df = evaluate_robustness(
+            {cell.contender.name: model},
+            cell.env.id,
+            env_kwargs=cell.env.env_kwargs,
+            vec_normalize={cell.contender.name: stats} if stats is not None else None,
+            **spec.evaluation.arguments,
+        )
+        df["member"] = spec.seeds.index(trained.seed)
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True)
+
+
+__all__ = ["TrainedModel", "cell_folder", "evaluate_cell", "hyperparameters", "train_cell", "training_key"]

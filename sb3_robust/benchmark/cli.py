@@ -1,0 +1,201 @@
+"""
+``sb3-robust benchmark``: run a study spec (:mod:`sb3_robust.benchmark.spec`) once across workers and machines, and
+write its report.
+
+::
+
+    sb3-robust benchmark SPEC.yml [--n-workers K] [--storage URL] [--out DIR] [--resume]
+    sb3-robust benchmark report SPEC.yml [--storage URL] [--out DIR] [--overwrite]
+    sb3-robust benchmark check SPEC.yml
+
+A run creates the study (or loads it), trains and evaluates every cell that is missing with ``--n-workers``
+processes, and writes the report when every cell is COMPLETE. A study that has trials already is continued only
+with ``--resume`` (on another machine too: it joins the study on the same ``--storage``); a finished study trains
+nothing. ``check`` reads the spec and lists its cells, training nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from sb3_robust.zoo.parsers import DefaultsHelpFormatter, OneLineParser
+
+PROG = "sb3-robust benchmark"
+DESCRIPTION = (
+    "Run a study spec (benchmarks/specs/*.yml): every (contender, env, seed) is one trial of an optuna study over "
+    "those cells (GridSampler), on the journal file <out>/benchmark.log or --storage postgresql://... for several "
+    "machines. Each cell trains with sb3-robust train, saves its model, is evaluated with the evaluator and stores "
+    "its episodes in the study; a cell whose worker died is retried (from its last checkpoint with "
+    "checkpoint_freq). 'report' writes the report (IQM with bootstrap intervals per contender and env, "
+    "comparisons, curves) to <out>/report/; 'check' reads the spec and lists its cells."
+)
+
+
+class UsageError(ValueError):
+    """A command-line error: printed on one line, exit status 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``sb3-robust benchmark``."""
+    parser = OneLineParser(prog=PROG, description=DESCRIPTION, formatter_class=DefaultsHelpFormatter, allow_abbrev=False)
+    parser.add_argument("spec", metavar="SPEC.yml", help="the study spec")
+    parser.add_argument("--out", default=None, help="the study's folder (default: runs/benchmark/<spec name>)")
+    parser.add_argument(
+        "--storage",
+        default=None,
+        help="the study's storage: a journal file (default: <out>/benchmark.log) or postgresql://user:pw@host/db",
+    )
+    parser.add_argument("--n-workers", type=int, default=1, help="worker processes on this machine")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a study that has trials (a cell failed or a launcher was killed; on another machine: join it)",
+    )
+    parser.add_argument("--overwrite", action="store_true", help="report: replace <out>/report instead of a new folder")
+    parser.add_argument("--heartbeat-interval", type=int, default=10, help="seconds between heartbeats of a running cell")
+    parser.add_argument(
+        "--grace-period",
+        type=int,
+        default=None,
+        help="seconds without a heartbeat after which a cell is retried "
+        "(default: 3 heartbeats; a dead worker of this machine is noticed at once on the journal file)",
+    )
+    parser.add_argument("--max-retry", type=int, default=3, help="how many times a cell whose worker died is retried")
+    parser.add_argument("--worker-index", type=int, default=None, help=argparse.SUPPRESS)
+    return parser
+
+
+def _options(args: argparse.Namespace) -> object:
+    from sb3_robust.zoo import UsageError as ZooUsageError
+    from sb3_robust.zoo.options import TuningOptions
+
+    options = TuningOptions(
+        n_workers=args.n_workers,
+        worker_index=args.worker_index,
+        heartbeat_interval=args.heartbeat_interval,
+        grace_period=args.grace_period,
+        max_retry=args.max_retry,
+    )
+    try:
+        options.check()
+    except ZooUsageError as error:
+        raise UsageError(str(error)) from None
+    return options
+
+
+def _up_to_date(out: Path, spec_hash: str, trials: dict[str, int]) -> Path | None:
+    """A report in ``out`` of this spec over these trials, if one is there."""
+    for summary in sorted(out.glob("report*/summary.json")):
+        try:
+            data = json.loads(summary.read_text())
+        except (OSError, ValueError):
+            continue
+        if data.get("spec_hash") == spec_hash and {c["cell"]: c["trial"] for c in data.get("cells", [])} == trials:
+            return summary.parent
+    return None
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """
+    Entry point of ``sb3-robust benchmark`` (and of its worker processes).
+
+    :param argv: the arguments after ``benchmark``
+    """
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    mode = "run"
+    if args_list and args_list[0] in ("report", "check"):
+        mode, args_list = args_list[0], args_list[1:]
+    parser = build_parser()
+    parser.prog = PROG if mode == "run" else f"{PROG} {mode}"
+    args = parser.parse_args(args_list)
+    try:
+        _main(mode, args, args_list)
+    except UsageError as error:
+        parser.error(str(error))
+
+
+def _main(mode: str, args: argparse.Namespace, argv: list[str]) -> None:
+    from sb3_robust.benchmark.spec import SpecError, load_spec
+    from sb3_robust.zoo import UsageError as ZooUsageError
+
+    try:
+        spec = load_spec(args.spec)
+    except SpecError as error:
+        raise UsageError(f"{args.spec}: {error}") from None
+    if mode == "check":
+        cells = spec.cells()
+        print(f"{spec.name}: {len(cells)} cells (study {spec.study_name})")
+        for cell in cells:
+            print(f"  {cell.id} ({cell.env.budget} steps)")
+        return
+    out = Path(args.out) if args.out is not None else Path("runs") / "benchmark" / spec.name
+    options = _options(args)
+    from sb3_robust.benchmark import study as studies
+    from sb3_robust.zoo.tuning import mask_url
+
+    try:
+        if args.worker_index is not None:
+            studies.run_worker(spec, args.storage, out, options)  # type: ignore[arg-type]
+            return
+        study = studies.open_study(spec, args.storage, out, options)  # type: ignore[arg-type]
+    except ZooUsageError as error:
+        raise UsageError(str(error)) from None
+    storage = mask_url(args.storage) if args.storage else str(studies.default_storage_path(out))
+    command = ["sb3-robust", "benchmark", *([mode] if mode != "run" else []), *argv]
+    if mode == "report":
+        _report(spec, study, out, command, storage, args.overwrite)
+        return
+    cells = spec.cells()
+    missing = studies.missing_cells(spec, study)
+    if not missing:
+        print(f"{PROG}: all {len(cells)} cells of {spec.name!r} are finished: nothing to train")
+    else:
+        if study.get_trials(deepcopy=False) and not args.resume:
+            raise UsageError(
+                f"the study {study.study_name!r} in {storage} has {len(cells) - len(missing)} of {len(cells)} cells "
+                "finished; --resume finishes the missing ones"
+            )
+        if args.resume:
+            queued = studies.enqueue_failed(spec, study)
+            if queued:
+                print(f"{PROG}: cells that failed, queued again: {', '.join(queued)}")
+        print(f"{PROG}: {spec.name!r}: {len(missing)} of {len(cells)} cells to run, {args.n_workers} worker(s)", flush=True)
+        if args.n_workers == 1:
+            studies.run_worker(spec, args.storage, out, options)  # type: ignore[arg-type]
+            missing = studies.missing_cells(spec, study)
+        else:
+            worker_argv = [args.spec, "--out", str(out), *_storage_argv(args)]
+            missing = studies.run_launcher(spec, worker_argv, args.storage, out, options)  # type: ignore[arg-type]
+        if missing:
+            print(f"{PROG}: {len(missing)} cell(s) not finished: {', '.join(missing)}", file=sys.stderr)
+            sys.exit(1)
+    trials = {cell: trial.number for cell, trial in studies.completed(study).items()}
+    existing = _up_to_date(out, spec.hash, trials)
+    if existing is not None:
+        print(f"{PROG}: the report of these cells is in {existing}")
+        return
+    _report(spec, study, out, command, storage, overwrite=False)
+
+
+def _storage_argv(args: argparse.Namespace) -> list[str]:
+    argv = [] if args.storage is None else ["--storage", args.storage]
+    argv += ["--heartbeat-interval", str(args.heartbeat_interval), "--max-retry", str(args.max_retry)]
+    return argv + ([] if args.grace_period is None else ["--grace-period", str(args.grace_period)])
+
+
+def _report(spec: object, study: object, out: Path, command: list[str], storage: str, overwrite: bool) -> None:
+    from sb3_robust.benchmark.report import IncompleteStudy, write_benchmark_report
+
+    try:
+        folder = write_benchmark_report(spec, study, out, command, storage, overwrite=overwrite)  # type: ignore[arg-type]
+    except IncompleteStudy as error:
+        raise UsageError(str(error)) from None
+    print(f"{PROG}: report written to {folder} ({folder / 'summary.md'})")
+
+
+if __name__ == "__main__":
+    main()

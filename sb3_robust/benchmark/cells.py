@@ -210,13 +210,18 @@ def train_cell(cell: Cell, spec: Spec, folder: Path) -> tuple[list[TrainedModel]
             argv += ["--resume", str(run)]
             break
     start = time.perf_counter()
-    log = io.StringIO()
+    log, errors = io.StringIO(), io.StringIO()
     try:
-        with _zoo_algorithm(cell.contender.algo, algorithm_class(cell)), contextlib.redirect_stdout(log):
-            cli_main(argv)
+        with _zoo_algorithm(cell.contender.algo, algorithm_class(cell)):
+            with contextlib.redirect_stdout(log), contextlib.redirect_stderr(errors):
+                cli_main(argv)
+    except SystemExit as exit_:  # sb3-robust train's usage error (2) or divergence (1): this cell fails, not the worker
+        if exit_.code:
+            lines = errors.getvalue().strip().splitlines() or [f"exit status {exit_.code}"]
+            raise RuntimeError(f"sb3-robust train: {lines[-1]} (see {folder / 'train.log'})") from None
     finally:
         with open(folder / "train.log", "a") as file:
-            file.write(log.getvalue())
+            file.write(log.getvalue() + errors.getvalue())
     seconds = time.perf_counter() - start
     models = _final_models(_run_folders(train, cell)[-1], cell)
     if models is None:

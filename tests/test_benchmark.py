@@ -1,0 +1,432 @@
+"""
+``sb3-robust benchmark``: study specs checked up front (a table of bad specs, one line each), a study run once
+(every cell COMPLETE exactly once), a rerun that trains nothing, the report, and, marked ``crash``: workers and
+launchers SIGKILLed mid-cell on the journal file and on PostgreSQL, the cells retried once, and the same report as a
+one-worker run.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import optuna
+import pandas as pd
+import pytest
+import yaml
+from optuna.trial import TrialState
+
+from sb3_robust.benchmark import SpecError, load_spec, parse_spec
+from sb3_robust.benchmark.cli import main as benchmark
+from sb3_robust.benchmark.study import CELL_PARAM, INFO_ATTR, completed, open_study
+from sb3_robust.zoo.options import TuningOptions
+from sb3_robust.zoo.tuning import WORKER_ATTR
+
+POSTGRES_URL = os.environ.get("SB3_ROBUST_POSTGRES_URL", "postgresql://sb3_robust:sb3_robust@127.0.0.1:5432/sb3_robust")
+NET = "dict(net_arch=[16])"
+
+
+def tiny_spec(**changes: Any) -> dict[str, Any]:
+    """Two contenders x one env x three seeds at a few hundred steps."""
+    spec: dict[str, Any] = {
+        "name": "tiny",
+        "envs": ["Pendulum-v1"],
+        "seeds": [0, 1, 2],
+        "budget": 300,
+        "contenders": [
+            {"name": "ddpg", "algo": "ddpg", "hyperparams": {"learning_starts": 100, "batch_size": 32, "policy_kwargs": NET}},
+            {"name": "td3", "algo": "td3", "hyperparams": {"learning_starts": 100, "batch_size": 32, "policy_kwargs": NET}},
+        ],
+        "evaluation": {"episodes": 2, "params": {"m": [0.5, 1.0, 2.0]}},
+    }
+    spec.update(changes)
+    return spec
+
+
+def write_spec(folder: Path, spec: dict[str, Any], name: str = "spec.yml") -> Path:
+    path = folder / name
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return path
+
+
+def run_cli(*argv: str) -> int:
+    """``sb3-robust benchmark ARGV`` in this process; its exit status."""
+    try:
+        benchmark(list(argv))
+    except SystemExit as exit_:
+        return int(exit_.code or 0)
+    return 0
+
+
+def study_of(spec_path: Path, out: Path, storage: str | None = None) -> optuna.Study:
+    return open_study(load_spec(spec_path), storage, out, TuningOptions())
+
+
+def complete_counts(study: optuna.Study) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for trial in study.get_trials(states=(TrialState.COMPLETE,)):
+        counts[trial.params[CELL_PARAM]] = counts.get(trial.params[CELL_PARAM], 0) + 1
+    return counts
+
+
+def contenders_table(out: Path, folder: str = "report") -> pd.DataFrame:
+    return pd.read_csv(out / folder / "Pendulum-v1" / "benchmark_contenders.csv")
+
+
+# --- bad specs: one line each, before anything trains --------------------------------------------------------------
+
+
+def _contender(**changes: Any) -> list[dict[str, Any]]:
+    return [{**tiny_spec()["contenders"][0], **changes}]
+
+
+BAD_SPECS = {
+    "unknown contender": (dict(contenders=_contender(algo="ddpgg")), "contenders[0].algo: unknown zoo key 'ddpgg'"),
+    "unknown env": (dict(envs=["Pendulum-v9"]), "envs[0].id: unknown env 'Pendulum-v9'"),
+    "empty seeds": (dict(seeds=[]), "seeds must contain at least 1 value"),
+    "axis not on the env": (dict(evaluation={"params": {"body_mass": [1.0, 2.0]}}), "evaluation.params on Pendulum-v1"),
+    "budget 0": (dict(budget=0), "budget must be"),
+    "duplicate contenders": (
+        dict(contenders=[*_contender(), *_contender()]),
+        "contenders[1].name: two contenders are named 'ddpg'",
+    ),
+    "unknown key": (dict(episodes=3), "the spec: unknown key 'episodes'"),
+    "unknown evaluation key": (dict(evaluation={"episode": 3}), "evaluation: unknown key 'episode'"),
+    "unknown hyperparameter": (
+        dict(contenders=_contender(hyperparams={"learning_rat": 1e-3})),
+        "contenders[0].hyperparams: unknown key 'learning_rat'",
+    ),
+    "budget in hyperparams": (dict(contenders=_contender(hyperparams={"n_timesteps": 10})), "set budget instead"),
+    "recipe of another algorithm": (dict(contenders=_contender(recipe="tessler_pr")), "'tessler_pr' is a recipe of 'ar_ddpg'"),
+    "unknown recipe": (dict(contenders=_contender(recipe="nope")), "contenders[0].recipe: unknown recipe 'nope'"),
+    "unknown wrapper": (
+        dict(contenders=_contender(wrappers=["sb3_robust.wrappers.Nope"])),
+        "no wrapper 'sb3_robust.wrappers.Nope'",
+    ),
+    "evaluation seeds hold a training seed": (dict(seeds=[10_001]), "hold the training seed 10001"),
+    "pack_seeds with an unstacked algorithm": (
+        dict(pack_seeds=True, contenders=_contender(algo="gamid_td3", hyperparams={})),
+        "pack_seeds trains",
+    ),
+    "negative seed": (dict(seeds=[0, -1]), "seeds[1] must be"),
+    "duplicate seeds": (dict(seeds=[0, 0]), "seeds must not contain duplicates"),
+    "bad attack": (dict(evaluation={"attacks": {"kinds": ["fgsmm"], "eps": [0.1]}}), "evaluation.attacks.kinds"),
+    "search without a box": (dict(evaluation={"search": True}), "the worst-case search needs a box"),
+    "bad name": (dict(name="a/b"), "name must be letters"),
+    "env listed twice": (dict(envs=["Pendulum-v1", "Pendulum-v1"]), "envs: 'Pendulum-v1' is listed twice"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_SPECS))
+def test_bad_spec_is_one_line_before_anything_trains(case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    changes, expected = BAD_SPECS[case]
+    path = write_spec(tmp_path, tiny_spec(**changes))
+    out = tmp_path / "out"
+    assert run_cli(str(path), "--out", str(out)) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert expected in err, err
+    assert not out.exists()  # no study, no folder: nothing trained
+
+
+def test_a_key_written_twice_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "spec.yml"
+    path.write_text(yaml.safe_dump(tiny_spec(), sort_keys=False) + "budget: 400\n")
+    with pytest.raises(SpecError, match="the key 'budget' is written twice"):
+        load_spec(path)
+
+
+def test_missing_and_broken_spec_files(tmp_path: Path) -> None:
+    with pytest.raises(SpecError, match="cannot read the spec"):
+        load_spec(tmp_path / "none.yml")
+    (tmp_path / "bad.yml").write_text("envs: [\n")
+    with pytest.raises(SpecError, match="is not YAML"):
+        load_spec(tmp_path / "bad.yml")
+    with pytest.raises(SpecError, match="the spec must be a mapping"):
+        parse_spec(["envs"])
+
+
+def test_the_hash_ignores_layout_and_a_changed_spec_is_a_new_study(tmp_path: Path) -> None:
+    first = load_spec(write_spec(tmp_path, tiny_spec(), "a.yml"))
+    text = "# a comment\n" + yaml.safe_dump(tiny_spec(), sort_keys=True, default_flow_style=True)
+    (tmp_path / "b.yml").write_text(text)
+    assert load_spec(tmp_path / "b.yml").hash == first.hash
+    assert load_spec(write_spec(tmp_path, tiny_spec(budget=400), "c.yml")).study_name != first.study_name
+    assert [cell.id for cell in first.cells()][:2] == ["ddpg:Pendulum-v1:0", "ddpg:Pendulum-v1:1"]
+    packed = parse_spec(tiny_spec(pack_seeds=True))
+    assert [cell.id for cell in packed.cells()] == ["ddpg:Pendulum-v1:0-1-2", "td3:Pendulum-v1:0-1-2"]
+
+
+def test_check_lists_the_cells(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run_cli("check", str(write_spec(tmp_path, tiny_spec()))) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("tiny: 6 cells")
+    assert "  td3:Pendulum-v1:2 (300 steps)" in lines
+
+
+# --- one machine, one worker --------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def one_worker(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """The tiny study run by one worker, in this process."""
+    folder = tmp_path_factory.mktemp("one_worker")
+    spec = write_spec(folder, tiny_spec())
+    out = folder / "out"
+    assert run_cli(str(spec), "--out", str(out)) == 0
+    return spec, out
+
+
+@pytest.mark.xdist_group("benchmark_one_worker")
+def test_every_cell_completes_once_and_the_report_has_every_part(one_worker: tuple[Path, Path]) -> None:
+    spec, out = one_worker
+    study = study_of(spec, out)
+    assert complete_counts(study) == {cell.id: 1 for cell in load_spec(spec).cells()}
+    assert not study.get_trials(states=(TrialState.FAIL, TrialState.RUNNING, TrialState.WAITING))
+    contenders = contenders_table(out)
+    nominal = contenders[contenders["metric"] == "nominal_return"].set_index("model")
+    assert list(nominal.index) == ["ddpg", "td3"]
+    assert (nominal["n_members"] == 3).all()
+    assert (nominal["iqm_ci_low"] <= nominal["iqm"]).all() and (nominal["iqm"] <= nominal["iqm_ci_high"]).all()
+    report = out / "report"
+    for name in ("summary.md", "summary.json", "spec.yml", "Pendulum-v1/benchmark_parameter_curves.png"):
+        assert (report / name).is_file(), name
+    summary = (report / "summary.md").read_text()
+    assert f"sb3-robust benchmark {spec} --out {out}" in summary
+    assert "| ddpg | 3 |" in summary and "nominal: ddpg and td3 overlap" in summary or "nominal: " in summary
+    # the episodes: each seed's model its own member, evaluated on the evaluation seeds
+    episodes = pd.read_csv(report / "Pendulum-v1" / "benchmark_episodes.csv")
+    assert sorted(episodes["member"].unique()) == [0, 1, 2]
+    assert episodes["seed"].min() == 10_000
+    assert len(episodes) == 2 * 3 * 3 * 2  # contenders x seeds x masses x episodes
+
+
+@pytest.mark.xdist_group("benchmark_one_worker")
+def test_a_rerun_of_a_finished_study_trains_nothing(one_worker: tuple[Path, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    spec, out = one_worker
+    models = sorted(out.glob("cells/*/*/*/train/*/*/*.zip"))
+    assert len(models) == 6
+    stamps = [path.stat().st_mtime_ns for path in models]
+    n_trials = len(study_of(spec, out).trials)
+    assert run_cli(str(spec), "--out", str(out)) == 0
+    printed = capsys.readouterr().out
+    assert "all 6 cells of 'tiny' are finished: nothing to train" in printed
+    assert f"the report of these cells is in {out / 'report'}" in printed
+    assert len(study_of(spec, out).trials) == n_trials
+    assert [path.stat().st_mtime_ns for path in models] == stamps
+    assert not (out / "report_2").exists()
+
+
+@pytest.mark.xdist_group("benchmark_one_worker")
+def test_report_never_replaces_an_earlier_one_silently(one_worker: tuple[Path, Path]) -> None:
+    spec, out = one_worker
+    before = (out / "report" / "summary.json").read_text()
+    assert run_cli("report", str(spec), "--out", str(out)) == 0
+    assert (out / "report" / "summary.json").read_text() == before
+    pd.testing.assert_frame_equal(contenders_table(out, "report_2"), contenders_table(out))
+    assert run_cli("report", str(spec), "--out", str(out), "--overwrite") == 0
+    assert not (out / "report_3").exists()
+
+
+def test_an_unfinished_study_needs_resume_and_its_report_names_the_missing_cells(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec = write_spec(tmp_path, tiny_spec(budget=200, seeds=[0]))
+    out = tmp_path / "out"
+    study = study_of(spec, out)
+    study.enqueue_trial({CELL_PARAM: "ddpg:Pendulum-v1:0"})  # a study with a trial and no finished cell
+    assert run_cli("report", str(spec), "--out", str(out)) == 2
+    err = capsys.readouterr().err
+    assert "2 of 2 cells are not finished: ddpg:Pendulum-v1:0; td3:Pendulum-v1:0" in err
+    assert run_cli(str(spec), "--out", str(out)) == 2
+    assert "has 0 of 2 cells finished; --resume finishes the missing ones" in capsys.readouterr().err
+    assert run_cli(str(spec), "--out", str(out), "--resume") == 0
+    assert complete_counts(study_of(spec, out)) == {"ddpg:Pendulum-v1:0": 1, "td3:Pendulum-v1:0": 1}
+
+
+def test_a_failing_cell_is_reported_and_queued_again_by_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # batch_size 0 passes the spec (a key DDPG has) and fails when the model is built
+    bad = {"name": "bad", "algo": "ddpg", "hyperparams": {"batch_size": 0, "policy_kwargs": NET}}
+    spec = write_spec(tmp_path, tiny_spec(budget=200, seeds=[0], contenders=[tiny_spec()["contenders"][0], bad]))
+    out = tmp_path / "out"
+    assert run_cli(str(spec), "--out", str(out)) == 1
+    assert "1 cell(s) not finished: bad:Pendulum-v1:0" in capsys.readouterr().err
+    assert run_cli("report", str(spec), "--out", str(out)) == 2
+    assert "bad:Pendulum-v1:0 (failed: " in capsys.readouterr().err
+    assert run_cli(str(spec), "--out", str(out), "--resume") == 1
+    assert "cells that failed, queued again: bad:Pendulum-v1:0" in capsys.readouterr().out
+    study = study_of(spec, out)
+    assert complete_counts(study) == {"ddpg:Pendulum-v1:0": 1}
+    assert len(study.get_trials(states=(TrialState.FAIL,))) == 2
+
+
+def test_recipes_wrappers_and_packed_seeds_train(tmp_path: Path) -> None:
+    """A recipe with its own class (SplitRateDDPG), a training wrapper, and MultiSeed's packed seeds."""
+    contenders = [
+        {
+            "name": "ddpg_split",
+            "algo": "ddpg",
+            "recipe": "tessler_ddpg",
+            "hyperparams": {"learning_starts": 50, "policy_kwargs": NET},
+        },
+        {
+            "name": "td3_packed_mass",
+            "algo": "td3",
+            "hyperparams": {"learning_starts": 50, "batch_size": 16, "policy_kwargs": NET},
+            "wrappers": [{"sb3_robust.wrappers.ParameterRandomizationWrapper": {"scale_ranges": {"m": [0.5, 2.0]}}}],
+        },
+    ]
+    spec = write_spec(tmp_path, tiny_spec(budget=150, seeds=[0, 1], contenders=contenders, pack_seeds=False))
+    out = tmp_path / "out"
+    assert run_cli(str(spec), "--out", str(out)) == 0
+    from sb3_robust.recipes import SplitRateDDPG
+
+    model = SplitRateDDPG.load(next(out.glob("cells/ddpg_split/*/seed_0-*/train/ddpg/*/Pendulum-v1.zip")))
+    assert model.actor_learning_rate == 1e-4 and model.batch_size == 128
+    config = yaml.safe_load(next(out.glob("cells/td3_packed_mass/*/seed_0-*/config.yml")).read_text())
+    assert config["Pendulum-v1"]["env_wrapper"] == contenders[1]["wrappers"]
+    packed = write_spec(tmp_path, tiny_spec(budget=150, seeds=[0, 1], contenders=contenders[1:], pack_seeds=True), "p.yml")
+    assert run_cli(str(packed), "--out", str(tmp_path / "packed")) == 0
+    (trial,) = study_of(packed, tmp_path / "packed").get_trials(states=(TrialState.COMPLETE,))
+    assert trial.user_attrs[INFO_ATTR]["seeds"] == [0, 1]
+    assert len(list((tmp_path / "packed").glob("cells/*/*/seeds_0-1-*/train/td3/*/seed_*/Pendulum-v1.zip"))) == 2
+
+
+# --- workers and launchers killed (crash) -------------------------------------------------------------------------
+
+
+def launcher(spec: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
+    command = [sys.executable, "-m", "sb3_robust.zoo.cli", "benchmark", str(spec), "--out", str(out), *extra]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _worker_mid_cell(study: optuna.Study, out: Path, timeout: float = 90.0) -> tuple[int, str]:
+    """A worker pid whose cell is training (its run folder exists, its model does not), and that cell."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for trial in study.get_trials(states=(TrialState.RUNNING,)):
+            worker, cell = trial.user_attrs.get(WORKER_ATTR), trial.params.get(CELL_PARAM)
+            if worker is None or cell is None:
+                continue
+            contender, env, seed = cell.split(":")
+            runs = list(out.glob(f"cells/{contender}/{env}/seed_{seed}-*/train/*/{env}_*"))
+            if runs and not any((run / f"{env}.zip").exists() for run in runs):
+                return int(worker.rsplit(":", 1)[1]), cell
+        time.sleep(0.05)
+    raise AssertionError("no worker was seen mid-cell")
+
+
+def _check_killed_worker_study(spec: Path, out: Path, storage: str | None, extra: tuple[str, ...]) -> tuple[str, Any]:
+    process = launcher(spec, out, "--n-workers", "2", *extra)
+    study = study_of(spec, out, storage)
+    pid, cell = _worker_mid_cell(study, out)
+    os.kill(pid, signal.SIGKILL)
+    output = process.communicate(timeout=180)[0]
+    assert process.returncode == 0, output
+    assert "killed by SIGKILL" in output and "started again" in output
+    counts = complete_counts(study)
+    assert counts == {c.id: 1 for c in load_spec(spec).cells()}  # every cell COMPLETE exactly once
+    failed = [t for t in study.get_trials(states=(TrialState.FAIL,)) if t.params.get(CELL_PARAM) == cell]
+    assert len(failed) == 1  # the killed trial, failed as stale ...
+    assert completed(study)[cell].number > failed[0].number  # ... and its retry completed the cell
+    return cell, study
+
+
+@pytest.fixture
+def kill_spec(tmp_path: Path) -> Path:
+    return write_spec(tmp_path, tiny_spec(budget=2500))
+
+
+@pytest.fixture(scope="module")
+def kill_reference(tmp_path_factory: pytest.TempPathFactory) -> pd.DataFrame:
+    """The kill tests' spec run by one worker: the report they must equal."""
+    folder = tmp_path_factory.mktemp("kill_reference")
+    out = folder / "out"
+    assert run_cli(str(write_spec(folder, tiny_spec(budget=2500))), "--out", str(out)) == 0
+    return contenders_table(out)
+
+
+@pytest.mark.crash
+@pytest.mark.xdist_group("benchmark_kill")
+def test_killed_worker_on_the_journal_file(kill_spec: Path, tmp_path: Path, kill_reference: pd.DataFrame) -> None:
+    out = tmp_path / "journal"
+    _check_killed_worker_study(kill_spec, out, None, ())
+    pd.testing.assert_frame_equal(contenders_table(out), kill_reference)
+
+
+@pytest.fixture
+def postgres_url() -> str:
+    import sqlalchemy
+
+    try:
+        engine = sqlalchemy.create_engine(POSTGRES_URL)
+        with engine.connect():
+            pass
+        engine.dispose()
+    except Exception as error:
+        reason = f"no PostgreSQL server: {str(error).splitlines()[0]}"
+        if os.environ.get("SB3_ROBUST_REQUIRE_POSTGRES") == "1":
+            pytest.fail(reason + " (SB3_ROBUST_REQUIRE_POSTGRES=1)")
+        pytest.skip(reason + " (.ci/postgres.sh starts one)")
+    return POSTGRES_URL
+
+
+@pytest.mark.crash
+@pytest.mark.xdist_group("benchmark_kill")
+def test_killed_worker_on_postgresql(tmp_path: Path, postgres_url: str, kill_reference: pd.DataFrame) -> None:
+    # a study of its own (a unique name): the server's database is shared with other tests
+    spec = write_spec(tmp_path, tiny_spec(budget=2500, name=f"tiny_{uuid.uuid4().hex[:8]}"))
+    out = tmp_path / "postgres"
+    extra = ("--storage", postgres_url, "--heartbeat-interval", "1", "--grace-period", "3")
+    _check_killed_worker_study(spec, out, postgres_url, extra)
+    assert not (out / "benchmark.log").exists()  # the study is on the server
+    pd.testing.assert_frame_equal(contenders_table(out), kill_reference)
+
+
+def _children(pid: int) -> list[int]:
+    text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    return [int(child) for child in text.split()]
+
+
+@pytest.mark.crash
+def test_resume_after_the_launcher_is_killed_runs_only_the_missing_cells(tmp_path: Path) -> None:
+    spec = write_spec(tmp_path, tiny_spec(budget=3000, checkpoint_freq=1000, seeds=[0, 1]))
+    out = tmp_path / "out"
+    process = launcher(spec, out, "--n-workers", "2")
+    study = study_of(spec, out)
+    deadline = time.monotonic() + 120
+    checkpoint = None
+    while checkpoint is None and time.monotonic() < deadline:  # a cell is past a checkpoint and not finished
+        for path in out.glob("cells/*/*/*/train/*/*/checkpoints/step_*"):
+            if not list(path.parent.parent.glob("*.zip")):
+                checkpoint = path
+        time.sleep(0.05)
+    assert checkpoint is not None
+    workers = _children(process.pid)
+    process.kill()
+    process.communicate()
+    for worker in workers:  # the workers die with their launcher
+        for _ in range(100):
+            if not Path(f"/proc/{worker}").exists() or "Z" in Path(f"/proc/{worker}/stat").read_text().split()[2]:
+                break
+            time.sleep(0.05)
+        else:
+            raise AssertionError(f"worker {worker} outlived its launcher")
+    done_before = {cell: trial.number for cell, trial in completed(study).items()}
+    assert len(done_before) < 4
+    again = launcher(spec, out)
+    output = again.communicate(timeout=60)[0]
+    assert again.returncode == 2 and "--resume finishes the missing ones" in output
+    resumed = launcher(spec, out, "--resume")
+    output = resumed.communicate(timeout=180)[0]
+    assert resumed.returncode == 0, output
+    after = completed(study)
+    assert set(after) == {c.id for c in load_spec(spec).cells()}
+    assert all(after[cell].number == number for cell, number in done_before.items())  # not trained again
+    infos = [trial.user_attrs[INFO_ATTR] for trial in after.values()]
+    step = int(checkpoint.name.removeprefix("step_"))
+    assert any(info["resumed_from"] is not None and info["resumed_from"] >= step for info in infos), infos

@@ -197,7 +197,9 @@ def test_every_cell_completes_once_and_the_report_has_every_part(one_worker: tup
         assert (report / name).is_file(), name
     summary = (report / "summary.md").read_text()
     assert f"sb3-robust benchmark {spec} --out {out}" in summary
-    assert "| ddpg | 3 |" in summary and "nominal: ddpg and td3 overlap" in summary or "nominal: " in summary
+    assert "| ddpg | 3 | " in summary and "| td3 | 3 | " in summary
+    comparison = [line for line in summary.splitlines() if line.startswith("- nominal: ")]
+    assert len(comparison) == 1 and "ddpg" in comparison[0] and "td3" in comparison[0]
     # the episodes: each seed's model its own member, evaluated on the evaluation seeds
     episodes = pd.read_csv(report / "Pendulum-v1" / "benchmark_episodes.csv")
     assert sorted(episodes["member"].unique()) == [0, 1, 2]

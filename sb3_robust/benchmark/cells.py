@@ -212,9 +212,13 @@ def train_cell(cell: Cell, spec: Spec, folder: Path) -> tuple[list[TrainedModel]
     start = time.perf_counter()
     log, errors = io.StringIO(), io.StringIO()
     try:
-        with _zoo_algorithm(cell.contender.algo, algorithm_class(cell)):
-            with contextlib.redirect_stdout(log), contextlib.redirect_stderr(errors):
-                cli_main(argv)
+        algorithm = algorithm_class(cell)
+        with (
+            _zoo_algorithm(cell.contender.algo, algorithm),
+            contextlib.redirect_stdout(log),
+            contextlib.redirect_stderr(errors),
+        ):
+            cli_main(argv)
     except SystemExit as exit_:  # sb3-robust train's usage error (2) or divergence (1): this cell fails, not the worker
         if exit_.code:
             lines = errors.getvalue().strip().splitlines() or [f"exit status {exit_.code}"]

@@ -74,7 +74,7 @@ def complete_counts(study: optuna.Study) -> dict[str, int]:
 
 
 def contenders_table(out: Path, folder: str = "report") -> pd.DataFrame:
-    return pd.read_csv(out / folder / "Pendulum-v1" / "benchmark_contenders.csv")
+    return pd.read_csv(out / folder / "Pendulum-v1" / "main" / "benchmark_contenders.csv")
 
 
 # --- bad specs: one line each, before anything trains --------------------------------------------------------------
@@ -118,6 +118,17 @@ BAD_SPECS = {
     "search without a box": (dict(evaluation={"search": True}), "the worst-case search needs a box"),
     "bad name": (dict(name="a/b"), "name must be letters"),
     "env listed twice": (dict(envs=["Pendulum-v1", "Pendulum-v1"]), "envs: 'Pendulum-v1' is listed twice"),
+    "evaluation and evaluations": (dict(evaluations={"a": {}}), "give evaluation (one) or evaluations"),
+    "unknown reference": (dict(reference="lqr"), "reference: 'lqr' is not a contender"),
+    "a policy with an algo": (
+        dict(contenders=_contender(policy="sb3_robust.envs.double_integrator:optimal_predictor")),
+        "a policy is not trained: 'algo' does not apply to it",
+    ),
+    "a policy that does not import": (dict(contenders=[{"name": "p", "policy": "sb3_robust:nope"}]), "no policy factory"),
+    "neither algo nor policy": (dict(contenders=[{"name": "p"}]), "give algo (a zoo key to train) or policy"),
+    "curves with packed seeds": (dict(pack_seeds=True, training={"eval_freq": 100}), "training.eval_freq: the learning"),
+    "discount 0": (dict(evaluation={"discount": 0}), "evaluation.discount must be"),
+    "bad evaluation name": (dict(evaluation=None, evaluations={"a b": {}}), "evaluations must be letters"),
 }
 
 
@@ -193,7 +204,7 @@ def test_every_cell_completes_once_and_the_report_has_every_part(one_worker: tup
     assert (nominal["n_members"] == 3).all()
     assert (nominal["iqm_ci_low"] <= nominal["iqm"]).all() and (nominal["iqm"] <= nominal["iqm_ci_high"]).all()
     report = out / "report"
-    for name in ("summary.md", "summary.json", "spec.yml", "Pendulum-v1/benchmark_parameter_curves.png"):
+    for name in ("summary.md", "summary.json", "spec.yml", "Pendulum-v1/main/benchmark_parameter_curves.png"):
         assert (report / name).is_file(), name
     summary = (report / "summary.md").read_text()
     assert f"sb3-robust benchmark {spec} --out {out}" in summary
@@ -201,7 +212,7 @@ def test_every_cell_completes_once_and_the_report_has_every_part(one_worker: tup
     comparison = [line for line in summary.splitlines() if line.startswith("- nominal: ")]
     assert len(comparison) == 1 and "ddpg" in comparison[0] and "td3" in comparison[0]
     # the episodes: each seed's model its own member, evaluated on the evaluation seeds
-    episodes = pd.read_csv(report / "Pendulum-v1" / "benchmark_episodes.csv")
+    episodes = pd.read_csv(report / "Pendulum-v1" / "main" / "benchmark_episodes.csv")
     assert sorted(episodes["member"].unique()) == [0, 1, 2]
     assert episodes["seed"].min() == 10_000
     assert len(episodes) == 2 * 3 * 3 * 2  # contenders x seeds x masses x episodes
@@ -296,6 +307,68 @@ def test_recipes_wrappers_and_packed_seeds_train(tmp_path: Path) -> None:
     (trial,) = study_of(packed, tmp_path / "packed").get_trials(states=(TrialState.COMPLETE,))
     assert trial.user_attrs[INFO_ATTR]["seeds"] == [0, 1]
     assert len(list((tmp_path / "packed").glob("cells/*/*/seeds_0-1-*/train/td3/*/seed_*/Pendulum-v1.zip"))) == 2
+
+
+def test_fixed_policy_reference_named_evaluations_and_learning_curves(tmp_path: Path) -> None:
+    """The double integrator's LQR optimum as a fixed-policy reference, discounted returns, two evaluations."""
+    ddpg = {"name": "ddpg", "algo": "ddpg", "hyperparams": {"learning_starts": 100, "batch_size": 32, "policy_kwargs": NET}}
+    lqr = {"name": "lqr", "policy": "sb3_robust.envs.double_integrator:optimal_predictor"}
+    spec = tiny_spec(
+        envs=[{"id": "DoubleIntegrator-v0", "env_kwargs": {"truncate_state_norm": 3.0}}],
+        seeds=[0, 1],
+        budget=400,
+        contenders=[ddpg, lqr],
+        reference="lqr",
+        training={"eval_freq": 200, "eval_episodes": 2},
+        evaluation=None,
+        evaluations={
+            "cost": {"episodes": 4, "discount": 0.99, "env_kwargs": {"truncate_state_norm": None}},
+            "dt": {"episodes": 2, "params": {"dt": [0.5, 1.0]}},
+        },
+    )
+    path = write_spec(tmp_path, spec)
+    assert [cell.id for cell in load_spec(path).cells()] == [
+        "ddpg:DoubleIntegrator-v0:0",
+        "ddpg:DoubleIntegrator-v0:1",
+        "lqr:DoubleIntegrator-v0:policy",
+    ]
+    out = tmp_path / "out"
+    assert run_cli(str(path), "--out", str(out)) == 0
+    report = out / "report" / "DoubleIntegrator-v0"
+    reference = pd.read_csv(report / "cost" / "benchmark_reference.csv").set_index("model")
+    assert reference.loc["lqr", "iqm"] == pytest.approx(1.0)
+    assert reference.loc["ddpg", "n_members"] == 2 and reference.loc["ddpg", "iqm"] > 1.0  # 400 steps: worse than LQR
+    episodes = pd.read_csv(report / "cost" / "benchmark_episodes.csv")
+    lqr_episodes = episodes[episodes["model"] == "lqr"]
+    assert len(lqr_episodes) == 4 and (lqr_episodes["episode_length"] == 200).all()  # not truncated
+    from sb3_robust.envs.double_integrator import optimal_predictor
+    from sb3_robust.evaluation import evaluate_robustness
+
+    direct = evaluate_robustness(
+        {"lqr": optimal_predictor("DoubleIntegrator-v0")}, "DoubleIntegrator-v0", n_episodes=4, seed=10_000, discount=0.99
+    )
+    assert lqr_episodes["return"].tolist() == pytest.approx(direct["return"].tolist(), rel=1e-12)
+    assert set(pd.read_csv(report / "dt" / "benchmark_episodes.csv")["dt"]) == {0.5, 1.0}
+    curves = pd.read_csv(report / "learning_curves.csv")
+    assert sorted(curves["timesteps"].unique()) == [200, 400] and sorted(curves["seed"].unique()) == [0, 1]
+    assert (report / "learning_curves.png").is_file()
+    summary = (out / "report" / "summary.md").read_text()
+    assert "### cost" in summary and "### dt" in summary and "nominal / lqr's" in summary
+    assert "returns discounted by 0.99" in summary
+
+
+def test_discounted_return_is_the_discounted_sum() -> None:
+    from sb3_robust.evaluation import evaluate_robustness
+
+    class Left:
+        def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
+            return 0, state
+
+    df = evaluate_robustness({"left": Left()}, "CartPole-v1", n_episodes=3, discount=0.9)
+    expected = [(1 - 0.9**length) / (1 - 0.9) for length in df["episode_length"]]  # reward 1 per step
+    assert df["return"].tolist() == pytest.approx(expected)
+    with pytest.raises(ValueError, match="discount must be in"):
+        evaluate_robustness({"left": Left()}, "CartPole-v1", n_episodes=1, discount=1.5)
 
 
 # --- workers and launchers killed (crash) -------------------------------------------------------------------------

@@ -89,6 +89,8 @@ def training_key(cell: Cell, spec: Spec) -> str:
     :param spec: its spec (for the checkpoint frequency)
     :return: 8 hexadecimal digits
     """
+    if cell.contender.policy is not None:
+        return hashlib.sha256(cell.contender.policy.encode()).hexdigest()[:8]
     what = {
         "algo": cell.contender.algo,
         "class": algorithm_class(cell).__qualname__,
@@ -96,6 +98,8 @@ def training_key(cell: Cell, spec: Spec) -> str:
         "env": cell.env.id,
         "seeds": list(cell.seeds),
         "checkpoint_freq": spec.checkpoint_freq,
+        "eval_freq": spec.eval_freq,
+        "eval_episodes": spec.eval_episodes,
     }
     return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:8]
 
@@ -109,7 +113,10 @@ def cell_folder(out: Path, cell: Cell, spec: Spec) -> Path:
     :param spec: its spec
     :return: ``<out>/cells/<contender>/<env>/seed_<s>-<key>``
     """
-    seeds = f"seed_{cell.seeds[0]}" if len(cell.seeds) == 1 else "seeds_" + "-".join(map(str, cell.seeds))
+    if not cell.seeds:
+        seeds = "policy"
+    else:
+        seeds = f"seed_{cell.seeds[0]}" if len(cell.seeds) == 1 else "seeds_" + "-".join(map(str, cell.seeds))
     return out / "cells" / cell.contender.name / cell.env.folder / f"{seeds}-{training_key(cell, spec)}"
 
 
@@ -195,7 +202,8 @@ def train_cell(cell: Cell, spec: Spec, folder: Path) -> tuple[list[TrainedModel]
     argv = [
         "train",
         *("--algo", cell.contender.algo, "--env", cell.env.id, "-f", str(train), "--conf-file", str(config)),
-        *("-n", str(cell.env.budget), "--eval-freq", "-1", "--num-threads", "1", "--log-interval", "-1"),
+        *("-n", str(cell.env.budget), "--num-threads", "1", "--log-interval", "-1"),
+        *("--eval-freq", str(spec.eval_freq or -1), "--eval-episodes", str(spec.eval_episodes)),
     ]
     argv += ["--seeds", *map(str, cell.seeds)] if spec.pack_seeds else ["--seed", str(cell.seeds[0])]
     resumed_from = None
@@ -234,40 +242,87 @@ def train_cell(cell: Cell, spec: Spec, folder: Path) -> tuple[list[TrainedModel]
     return models, {"trained": trained, "resumed_from": resumed_from, "train_seconds": round(seconds, 3)}
 
 
-def evaluate_cell(cell: Cell, spec: Spec, models: list[TrainedModel]) -> pd.DataFrame:
+def learning_curves(cell: Cell, folder: Path) -> dict[str, dict[str, list[float]]]:
     """
-    Evaluate a cell's trained models with the spec's evaluation, each model its own run (``member``: its seed's
-    index among the spec's seeds), on the env without the training wrappers.
+    The learning curve of each of a cell's seeds: the zoo's evaluations during training (``evaluations.npz`` of
+    its run folders, a resumed run's after the killed one's), mean return per evaluation.
 
     :param cell: the cell
-    :param spec: its spec
-    :param models: its trained models
-    :return: the per-episode table (the evaluator's columns)
+    :param folder: its folder
+    :return: seed → ``{"timesteps": [...], "returns": [...]}`` (empty without ``training.eval_freq``)
     """
+    import numpy as np
+
+    points: dict[int, float] = {}
+    for run in _run_folders(folder / "train", cell):
+        path = run / "evaluations.npz"
+        if path.is_file():
+            with np.load(path) as data:
+                for step, results in zip(data["timesteps"], data["results"], strict=True):
+                    points[int(step)] = float(np.mean(results))
+    if not points:
+        return {}
+    steps = sorted(points)
+    return {str(cell.seeds[0]): {"timesteps": [float(t) for t in steps], "returns": [points[t] for t in steps]}}
+
+
+def _predictors(cell: Cell, spec: Spec, models: list[TrainedModel], env_kwargs: dict[str, Any]) -> list[tuple[int, Any, Any]]:
+    """(member, predictor, VecNormalize or None) of each model, or of the contender's fixed policy."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from sb3_robust.evaluation import evaluate_robustness
-
+    if cell.contender.policy is not None:
+        module, _, name = cell.contender.policy.partition(":")
+        factory = getattr(importlib.import_module(module), name)
+        return [(0, factory(cell.env.id, env_kwargs), None)]
     algorithm = algorithm_class(cell)
-    frames = []
+    loaded = []
     for trained in models:
-        model = algorithm.load(trained.model, device="cpu")
         stats = None
         if trained.vec_normalize is not None:
-            env = DummyVecEnv([lambda: gym.make(cell.env.id, **cell.env.env_kwargs)])
+            env = DummyVecEnv([lambda: gym.make(cell.env.id, **env_kwargs)])
             stats = VecNormalize.load(str(trained.vec_normalize), env)
             stats.training = False
-        df = evaluate_robustness(
-            {cell.contender.name: model},
-            cell.env.id,
-            env_kwargs=cell.env.env_kwargs,
-            vec_normalize={cell.contender.name: stats} if stats is not None else None,
-            **spec.evaluation.arguments,
-        )
-        df["member"] = spec.seeds.index(trained.seed)
-        frames.append(df)
-    return pd.concat(frames, ignore_index=True)
+        loaded.append((spec.seeds.index(trained.seed), algorithm.load(trained.model, device="cpu"), stats))
+    return loaded
 
 
-__all__ = ["TrainedModel", "cell_folder", "evaluate_cell", "hyperparameters", "train_cell", "training_key"]
+def evaluate_cell(cell: Cell, spec: Spec, models: list[TrainedModel]) -> dict[str, pd.DataFrame]:
+    """
+    Evaluate a cell's trained models (or its fixed policy) with each of the spec's evaluations, each model its own
+    run (``member``: its seed's index among the spec's seeds), on the env without the training wrappers.
+
+    :param cell: the cell
+    :param spec: its spec
+    :param models: its trained models (none for a fixed policy)
+    :return: evaluation name → the per-episode table (the evaluator's columns)
+    """
+    from sb3_robust.evaluation import evaluate_robustness
+
+    tables = {}
+    for name, evaluation in spec.evaluations.items():
+        env_kwargs = {**cell.env.env_kwargs, **evaluation.env_kwargs}
+        frames = []
+        for member, predictor, stats in _predictors(cell, spec, models, env_kwargs):
+            df = evaluate_robustness(
+                {cell.contender.name: predictor},
+                cell.env.id,
+                env_kwargs=env_kwargs,
+                vec_normalize={cell.contender.name: stats} if stats is not None else None,
+                **evaluation.arguments,
+            )
+            df["member"] = member
+            frames.append(df)
+        tables[name] = pd.concat(frames, ignore_index=True)
+    return tables
+
+
+__all__ = [
+    "TrainedModel",
+    "cell_folder",
+    "evaluate_cell",
+    "hyperparameters",
+    "learning_curves",
+    "train_cell",
+    "training_key",
+]

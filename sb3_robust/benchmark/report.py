@@ -5,11 +5,14 @@ trial holds its cell's per-episode table, so any machine that reaches the storag
 The report folder (``<out>/report/``; ``report_2/``, ... when one is there already: an earlier report is never
 replaced silently, ``--overwrite`` replaces it):
 
-- ``<env>/benchmark_*``: per env, :func:`~sb3_robust.evaluation.write_report`'s files over every contender's
+- ``<env>/<evaluation>/benchmark_*``: per env and evaluation, :func:`~sb3_robust.evaluation.write_report`'s files
+  over every contender's
   seeds: ``contenders.csv`` (per contender and metric, the median and the interquartile mean across seeds with 95 %
   bootstrap intervals: nominal return, worst case on the grid, at the box's vertices and by search, normalised
   area, CVaR, strongest attack per ε), ``comparison.csv`` (each pair: do the IQM intervals overlap), the
-  per-episode, per-cell and per-run tables, the parameter and attack curves with their bands (PNG);
+  per-episode, per-cell and per-run tables, the parameter and attack curves with their bands (PNG), and
+  ``reference.csv`` (each contender's nominal return over the ``reference`` contender's, run by run);
+- ``<env>/learning_curves.csv``/``.png``: the evaluations during training (``training.eval_freq``);
 - ``summary.json`` and ``summary.md``: the spec (its name, hash and text), the exact command, the package
   versions, the source commit, the seeds, the budgets, every cell (its trial, worker, seconds, retries, the
   checkpoint it resumed from), and per env the contenders' table and the comparisons.
@@ -22,7 +25,9 @@ from __future__ import annotations
 import datetime
 import json
 import math
+import os
 import shlex
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -53,13 +58,13 @@ class IncompleteStudy(ValueError):
     """A report asked for while cells are missing: the message names them."""
 
 
-def study_tables(spec: Spec, study: optuna.Study) -> dict[str, pd.DataFrame]:
+def study_tables(spec: Spec, study: optuna.Study) -> dict[tuple[str, str], pd.DataFrame]:
     """
-    The per-episode table of each env: every cell's episodes, in the spec's order of cells.
+    The per-episode table of each env and evaluation: every cell's episodes, in the spec's order of cells.
 
     :param spec: the spec
     :param study: its study
-    :return: env id → table
+    :return: (env id, evaluation name) → table
     :raises IncompleteStudy: naming the cells without a COMPLETE trial (and the error of those that failed)
     """
     missing = missing_cells(spec, study)
@@ -77,35 +82,129 @@ def study_tables(spec: Spec, study: optuna.Study) -> dict[str, pd.DataFrame]:
     done = completed(study)
     tables = {}
     for env in spec.envs:
-        frames = [episodes_table(done[cell.id]) for cell in spec.cells() if cell.env.id == env.id]
-        tables[env.id] = pd.concat(frames, ignore_index=True)
+        for name in spec.evaluations:
+            frames = [episodes_table(done[cell.id], name) for cell in spec.cells() if cell.env.id == env.id]
+            tables[env.id, name] = pd.concat(frames, ignore_index=True)
     return tables
 
 
-def _interval(row: pd.Series) -> str:
+def reference_table(per_member: pd.DataFrame, reference: str, confidence: float = 0.95) -> pd.DataFrame:
+    """
+    Each contender's nominal return divided by the reference contender's, run by run (the same evaluation
+    episodes, so the ratio is paired), with the IQM across runs and its bootstrap interval.
+
+    :param per_member: an env's ``benchmark_per_member.csv``
+    :param reference: the reference contender
+    :param confidence: the intervals' level
+    :return: one row per contender: ``model``, ``n_members``, ``iqm``, ``iqm_ci_low``, ``iqm_ci_high``, ``min``, ``max``
+    """
+    from sb3_robust.evaluation import bootstrap_ci, iqm
+
+    base = float(per_member.loc[per_member["model"] == reference, "nominal_return"].mean())
+    records = []
+    for model, rows in per_member.groupby("model", sort=False):
+        ratios = rows["nominal_return"].to_numpy(dtype=float) / base
+        low, high = bootstrap_ci(ratios, "iqm", confidence) if len(ratios) >= 2 else (math.nan, math.nan)
+        records.append(
+            {
+                "model": model,
+                "n_members": len(ratios),
+                "iqm": iqm(ratios),
+                "iqm_ci_low": low,
+                "iqm_ci_high": high,
+                "min": float(ratios.min()),
+                "max": float(ratios.max()),
+            }
+        )
+    return pd.DataFrame.from_records(records)
+
+
+def curves_table(spec: Spec, study: optuna.Study, env_id: str) -> pd.DataFrame:
+    """
+    The learning curves of an env's cells (``training.eval_freq``): one row per contender, seed and evaluation.
+
+    :param spec: the spec
+    :param study: its study
+    :param env_id: the env
+    :return: columns ``model``, ``seed``, ``timesteps``, ``return`` (empty without curves)
+    """
+    done = completed(study)
+    rows = []
+    for cell in spec.cells():
+        if cell.env.id != env_id:
+            continue
+        for seed, curve in done[cell.id].user_attrs.get(INFO_ATTR, {}).get("curves", {}).items():
+            for step, value in zip(curve["timesteps"], curve["returns"], strict=True):
+                rows.append((cell.contender.name, int(seed), int(step), float(value)))
+    return pd.DataFrame(rows, columns=["model", "seed", "timesteps", "return"])
+
+
+def plot_curves(curves: pd.DataFrame, path: Path, env_id: str) -> Path:
+    """
+    The learning curves: per contender, the IQM across seeds at each evaluation, with its 95 % bootstrap band.
+
+    :param curves: :func:`curves_table`
+    :param path: the PNG to write (atomically)
+    :param env_id: the env, for the title
+    :return: the path
+    """
+    from matplotlib.figure import Figure
+
+    from sb3_robust.evaluation import bootstrap_ci, iqm
+
+    fig = Figure(figsize=(6.4, 4.0))
+    axis = fig.add_subplot()
+    for model, rows in curves.groupby("model", sort=False):
+        steps, centre, lows, highs = [], [], [], []
+        for step, group in rows.groupby("timesteps"):
+            values = group["return"].to_numpy(dtype=float)
+            steps.append(step)
+            centre.append(iqm(values))
+            low, high = bootstrap_ci(values, "iqm") if len(values) >= 2 else (values.min(), values.max())
+            lows.append(low)
+            highs.append(high)
+        axis.plot(steps, centre, label=str(model))
+        axis.fill_between(steps, lows, highs, alpha=0.2)
+    axis.set_xlabel("environment steps")
+    axis.set_ylabel("evaluation return (IQM across seeds)")
+    axis.set_title(f"{env_id}: learning curves")
+    axis.legend()
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+    return path
+
+
+def _interval(row: pd.Series, digits: int = 1) -> str:
     """``IQM [low, high]`` of a contenders row (no interval with one seed)."""
-    value = f"{row['iqm']:.1f}"
+    value = f"{row['iqm']:.{digits}f}"
     if math.isfinite(row["iqm_ci_low"]) and math.isfinite(row["iqm_ci_high"]):
-        value += f" [{row['iqm_ci_low']:.1f}, {row['iqm_ci_high']:.1f}]"
+        value += f" [{row['iqm_ci_low']:.{digits}f}, {row['iqm_ci_high']:.{digits}f}]"
     return value
 
 
-def contenders_markdown(contenders: pd.DataFrame) -> str:
+def contenders_markdown(contenders: pd.DataFrame, reference: dict[str, Any] | None = None) -> str:
     """
-    The summary's table of one env: a row per contender, a column per metric (IQM across seeds with its 95 %
-    bootstrap interval), the strongest attack's return at each ε last.
+    The summary's table of one env and evaluation: a row per contender, a column per metric (IQM across seeds with
+    its 95 % bootstrap interval), the strongest attack's return at each ε, then the ratio to the reference.
 
-    :param contenders: the env's ``benchmark_contenders.csv``
+    :param contenders: the ``benchmark_contenders.csv`` of the env and evaluation
+    :param reference: the reference ratios (``{"contender": name, "ratios": [rows of benchmark_reference.csv]}``)
     :return: a Markdown table
     """
     metrics = [m for m in METRICS if m in set(contenders["metric"])]
     metrics += [m for m in pd.unique(contenders["metric"]) if str(m).startswith("strongest_attack_return")]
     headers = ["contender", "seeds", *(METRICS.get(m, str(m).replace("strongest_attack_return@", "attack ")) for m in metrics)]
+    ratios = {row["model"]: row for row in reference["ratios"]} if reference else {}
+    if reference:
+        headers.append(f"nominal / {reference['contender']}'s")
     lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
     for model, rows in contenders.groupby("model", sort=False):
         by_metric = {row["metric"]: row for _, row in rows.iterrows()}
         cells = [str(model), str(int(rows["n_members"].max()))]
         cells += [_interval(by_metric[m]) if m in by_metric else "–" for m in metrics]
+        if reference:
+            cells.append(_interval(pd.Series(ratios[model]), digits=3) if model in ratios else "–")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -185,41 +284,39 @@ def write_benchmark_report(
     :return: the report folder
     :raises IncompleteStudy: while cells are missing
     """
-    from sb3_robust.evaluation import write_report
     from sb3_robust.evaluation.report import package_versions, source_commit
 
     tables = study_tables(spec, study)
-    folder = out / "report" if overwrite else free_folder(out)
-    folder.mkdir(parents=True, exist_ok=True)
+    target = out / "report" if overwrite else free_folder(out)
+    folder = out / f".report-{os.getpid()}"  # written whole, then renamed: a killed report leaves no half folder
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
     results: dict[str, Any] = {}
     sections = []
     for env in spec.envs:
-        seeds = {index: seed for index, seed in enumerate(spec.seeds)}
-        paths = write_report(
-            tables[env.id],
-            folder / env.folder,
-            prefix=PREFIX,
-            env_id=env.id,
-            metadata={"spec": spec.name, "spec_hash": spec.hash, "member_seeds": seeds},
-            overwrite=True,
-        )
-        contenders = pd.read_csv(paths["contenders"]) if "contenders" in paths else pd.DataFrame()
-        comparison = pd.read_csv(paths["comparison"]) if "comparison" in paths else pd.DataFrame()
-        results[env.id] = {
-            "budget": env.budget,
-            "contenders": contenders.to_dict(orient="records"),
-            "comparison": comparison.to_dict(orient="records"),
-            "files": {key: str(path.relative_to(folder)) for key, path in paths.items()},
-        }
+        results[env.id] = {"budget": env.budget, "evaluations": {}}
         section = [f"## {env.id} ({env.budget} steps per run)", ""]
-        if len(contenders):
-            section += [contenders_markdown(contenders), ""]
-        if len(comparison):
-            section += [*comparison_sentences(comparison), ""]
-        section += [f"- `{env.folder}/{Path(path).name}`" for path in results[env.id]["files"].values()]
+        for name, evaluation in spec.evaluations.items():
+            where = Path(env.folder) / name
+            found = _evaluation_report(spec, tables[env.id, name], folder / where, env.id, evaluation.arguments)
+            found["files"] = {key: str(where / Path(path).name) for key, path in found["files"].items()}
+            results[env.id]["evaluations"][name] = found
+            section += [f"### {name}", "", _settings_line(evaluation), ""]
+            contenders = pd.DataFrame.from_records(found["contenders"])
+            if len(contenders):
+                section += [contenders_markdown(contenders, found.get("reference")), ""]
+            section += [*comparison_sentences(pd.DataFrame.from_records(found["comparison"])), ""]
+        curves = curves_table(spec, study, env.id)
+        if len(curves):
+            (folder / env.folder).mkdir(parents=True, exist_ok=True)
+            with atomic_path(folder / env.folder / "learning_curves.csv") as tmp:
+                curves.to_csv(tmp, index=False)
+            plot_curves(curves, folder / env.folder / "learning_curves.png", env.id)
+            results[env.id]["learning_curves"] = [f"{env.folder}/learning_curves.csv", f"{env.folder}/learning_curves.png"]
+            section += [f"Learning curves: `{env.folder}/learning_curves.png`", ""]
         sections.append("\n".join(section))
     source = source_commit()
-    summary = {
+    summary: dict[str, Any] = {
         "spec": spec.name,
         "description": spec.description,
         "spec_hash": spec.hash,
@@ -232,7 +329,7 @@ def write_benchmark_report(
         "source": source,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "seeds": list(spec.seeds),
-        "evaluation_seed": spec.evaluation.arguments["seed"],
+        "evaluation_seeds": {name: e.arguments["seed"] for name, e in spec.evaluations.items()},
         "cells": _cells(spec, study),
         "results": results,
     }
@@ -245,7 +342,8 @@ def write_benchmark_report(
         *([spec.description, ""] if spec.description else []),
         f"- command: `{summary['command']}`",
         f"- spec: `{summary['spec_file']}` (hash {spec.hash[:12]}), study `{study.study_name}` on {storage}",
-        f"- seeds: {', '.join(map(str, spec.seeds))}; evaluation episodes from seed {summary['evaluation_seed']}",
+        f"- training seeds: {', '.join(map(str, spec.seeds))}; evaluation episodes from seed "
+        + ", ".join(f"{seed} ({name})" for name, seed in summary["evaluation_seeds"].items()),
         f"- source commit: {commit}",
         "- versions: " + ", ".join(f"{k} {v}" for k, v in summary["versions"].items() if v),
         f"- date: {summary['date']}",
@@ -272,7 +370,63 @@ def write_benchmark_report(
     if spec.path is not None:
         with atomic_path(folder / "spec.yml") as tmp:
             tmp.write_text(Path(spec.path).read_text())
-    return folder
+    if target.exists():  # --overwrite: the earlier report goes once the new one is complete
+        aside = out / f".report-old-{os.getpid()}"
+        target.rename(aside)
+        folder.rename(target)
+        shutil.rmtree(aside)
+    else:
+        folder.rename(target)
+    return target
+
+
+def _settings_line(evaluation: Any) -> str:
+    """What an evaluation plays, in one line."""
+    arguments = evaluation.arguments
+    parts = [f"{arguments['n_episodes']} episodes per cell from seed {arguments['seed']}"]
+    if arguments["params"]:
+        parts.append("params " + ", ".join(f"{axis} x {values}" for axis, values in arguments["params"].items()))
+    if arguments.get("noise_probs"):
+        parts.append(f"action noise {arguments['noise_probs']} ({arguments['noise_mode']})")
+    if arguments.get("obs_attacks"):
+        parts.append(f"attacks {arguments['obs_attacks']} at eps {arguments['eps']}")
+    if arguments["worst_case_search"]:
+        parts.append(f"worst-case search ({arguments['search_trials']} trials)")
+    if not arguments["deterministic"]:
+        parts.append("sampled actions")
+    if arguments["discount"] != 1.0:
+        parts.append(f"returns discounted by {arguments['discount']}")
+    if evaluation.env_kwargs:
+        parts.append(f"env_kwargs {evaluation.env_kwargs}")
+    return "Evaluation: " + "; ".join(parts) + "."
+
+
+def _evaluation_report(spec: Spec, df: pd.DataFrame, folder: Path, env_id: str, arguments: dict[str, Any]) -> dict[str, Any]:
+    """One env's and one evaluation's files (:func:`~sb3_robust.evaluation.write_report`), and what they hold."""
+    from sb3_robust.evaluation import write_report
+
+    seeds = {index: seed for index, seed in enumerate(spec.seeds)}
+    paths = write_report(
+        df,
+        folder,
+        prefix=PREFIX,
+        env_id=env_id,
+        metadata={"spec": spec.name, "spec_hash": spec.hash, "member_seeds": seeds},
+        overwrite=True,
+    )
+    found: dict[str, Any] = {"settings": arguments, "contenders": [], "comparison": []}
+    if "contenders" in paths:
+        found["contenders"] = pd.read_csv(paths["contenders"]).to_dict(orient="records")
+    if "comparison" in paths:
+        found["comparison"] = pd.read_csv(paths["comparison"]).to_dict(orient="records")
+    if spec.reference is not None and "per_member" in paths:
+        table = reference_table(pd.read_csv(paths["per_member"]), spec.reference)
+        paths["reference"] = folder / f"{PREFIX}_reference.csv"
+        with atomic_path(paths["reference"]) as tmp:
+            table.to_csv(tmp, index=False)
+        found["reference"] = {"contender": spec.reference, "ratios": table.to_dict(orient="records")}
+    found["files"] = {key: str(path) for key, path in paths.items()}
+    return found
 
 
 __all__ = [

@@ -58,14 +58,27 @@ TOP_KEYS: dict[str, Any] = {
     "pack_seeds": False,
     "checkpoint_freq": 0,
     "contenders": ...,
-    "evaluation": {},
+    "evaluation": None,
+    "evaluations": None,
+    "reference": None,
+    "training": None,
 }
 ENV_KEYS: dict[str, Any] = {"id": ..., "env_kwargs": {}, "budget": None}
-CONTENDER_KEYS: dict[str, Any] = {"name": ..., "algo": ..., "recipe": None, "hyperparams": {}, "wrappers": []}
+CONTENDER_KEYS: dict[str, Any] = {
+    "name": ...,
+    "algo": None,
+    "policy": None,
+    "recipe": None,
+    "hyperparams": {},
+    "wrappers": [],
+}
+TRAINING_KEYS: dict[str, Any] = {"eval_freq": 0, "eval_episodes": 5}
 EVALUATION_KEYS: dict[str, Any] = {
     "episodes": 20,
     "seed": 10_000,
     "deterministic": True,
+    "discount": 1.0,
+    "env_kwargs": {},
     "params": {},
     "noise": None,
     "attacks": None,
@@ -122,10 +135,12 @@ class ContenderSpec:
     One contender of a study.
 
     :param name: its name in folders and the report
-    :param algo: the zoo key
+    :param algo: the zoo key (``""`` for a ``policy``)
     :param recipe: the named recipe its hyperparameters start from, if any
     :param hyperparams: its own hyperparameters (zoo-config syntax)
     :param wrappers: training-env wrappers (the zoo's ``env_wrapper``)
+    :param policy: a factory ``"module:function"`` of a fixed policy, ``function(env_id, env_kwargs)`` returning an
+        object with SB3's ``predict`` (e.g. an oracle): evaluated beside the trained models, never trained
     """
 
     name: str
@@ -133,17 +148,22 @@ class ContenderSpec:
     recipe: str | None
     hyperparams: dict[str, Any]
     wrappers: list[Any]
+    policy: str | None = None
 
 
 @dataclass(frozen=True)
 class EvaluationSpec:
     """
-    The evaluation of every trained model: the arguments of :func:`~sb3_robust.evaluation.evaluate_robustness`.
+    One evaluation of every trained model: the arguments of :func:`~sb3_robust.evaluation.evaluate_robustness`.
 
+    :param name: its name (a spec's single ``evaluation`` is ``"main"``)
     :param arguments: its keyword arguments (``params``, ``n_episodes``, ``seed``, ...)
+    :param env_kwargs: ``gym.make`` keyword arguments of the evaluated env, over the env's own
     """
 
+    name: str
     arguments: dict[str, Any]
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     @property
     def seed_range(self) -> range:
@@ -170,8 +190,8 @@ class Cell:
 
     @property
     def id(self) -> str:
-        """The cell's name, the value of the study's grid parameter ``cell``."""
-        return f"{self.contender.name}:{self.env.id}:{'-'.join(map(str, self.seeds))}"
+        """The cell's name, the value of the study's grid parameter ``cell`` (a fixed policy's ends in ``policy``)."""
+        return f"{self.contender.name}:{self.env.id}:{'-'.join(map(str, self.seeds)) or 'policy'}"
 
 
 @dataclass(frozen=True)
@@ -186,9 +206,12 @@ class Spec:
     :param seeds: the training seeds
     :param pack_seeds: train a contender's seeds in one process
     :param checkpoint_freq: steps between checkpoints (0: none)
-    :param evaluation: the evaluation
+    :param evaluations: the evaluations, by name
     :param data: the spec with every default filled in (what the hash covers)
     :param path: the file it was read from
+    :param reference: the contender each one's nominal return is divided by (``ratio_to_reference`` in the report)
+    :param eval_freq: steps between the learning-curve evaluations during training (0: none)
+    :param eval_episodes: episodes of each of them
     """
 
     name: str
@@ -198,9 +221,12 @@ class Spec:
     seeds: tuple[int, ...]
     pack_seeds: bool
     checkpoint_freq: int
-    evaluation: EvaluationSpec
+    evaluations: dict[str, EvaluationSpec]
     data: dict[str, Any] = field(repr=False)
     path: Path | None = None
+    reference: str | None = None
+    eval_freq: int = 0
+    eval_episodes: int = 5
 
     @property
     def hash(self) -> str:
@@ -213,9 +239,17 @@ class Spec:
         return f"benchmark_{self.name}_{self.hash[:10]}"
 
     def cells(self) -> list[Cell]:
-        """Every (contender, env, seed) of the study; one cell per contender and env when seeds are packed."""
+        """
+        Every (contender, env, seed) of the study; one cell per contender and env when seeds are packed, and for
+        a fixed policy (it has no seed).
+        """
         groups = [self.seeds] if self.pack_seeds else [(seed,) for seed in self.seeds]
-        return [Cell(c, e, seeds) for c in self.contenders for e in self.envs for seeds in groups]
+        return [
+            Cell(c, e, seeds)
+            for c in self.contenders
+            for e in self.envs
+            for seeds in ([()] if c.policy is not None else groups)
+        ]
 
     def cell(self, cell_id: str) -> Cell:
         """
@@ -321,12 +355,9 @@ def _str(where: str, value: Any) -> str:
 
 
 def _contenders(values: Any, pack_seeds: bool) -> list[ContenderSpec]:
-    from sb3_robust.recipes import RECIPES
     from sb3_robust.zoo import register_zoo
 
     register_zoo()
-    from rl_zoo3.utils import ALGOS
-
     if isinstance(values, (str, Mapping)) or not isinstance(values, Sequence) or not values:
         raise SpecError(f"contenders must be a non-empty list of {{name: ..., algo: ...}} mappings, got {values!r}")
     contenders: list[ContenderSpec] = []
@@ -336,34 +367,60 @@ def _contenders(values: Any, pack_seeds: bool) -> list[ContenderSpec]:
         name = _name(f"{where}.name", entry["name"])
         if any(other.name == name for other in contenders):
             raise SpecError(f"{where}.name: two contenders are named {name!r}")
-        algo = entry["algo"]
-        if algo not in ALGOS:
-            raise SpecError(f"{where}.algo: unknown zoo key {algo!r} (choose from {', '.join(sorted(ALGOS))})")
-        recipe = entry["recipe"]
-        if recipe is not None:
-            if recipe not in RECIPES:
-                raise SpecError(f"{where}.recipe: unknown recipe {recipe!r} (choose from {', '.join(sorted(RECIPES))})")
-            if RECIPES[recipe]["algo"] != algo:
-                raise SpecError(f"{where}.recipe: {recipe!r} is a recipe of {RECIPES[recipe]['algo']!r}, not of {algo!r}")
-        hyperparams = entry["hyperparams"]
-        if not isinstance(hyperparams, Mapping):
-            raise SpecError(f"{where}.hyperparams must be a mapping, got {hyperparams!r}")
-        _check_hyperparams(f"{where}.hyperparams", ALGOS[algo], dict(hyperparams))
-        wrappers = entry["wrappers"]
-        if not isinstance(wrappers, list) or not all(_is_wrapper(wrapper) for wrapper in wrappers):
-            raise SpecError(f"{where}.wrappers must be a list of wrapper paths or {{path: kwargs}} mappings, got {wrappers!r}")
-        if "env_wrapper" in hyperparams and wrappers:
-            raise SpecError(f"{where}: give the training-env wrappers once, in wrappers or in hyperparams.env_wrapper")
-        for wrapper in wrappers:
-            _import_path(f"{where}.wrappers", next(iter(wrapper)) if isinstance(wrapper, Mapping) else wrapper)
-        if pack_seeds:
-            from sb3_robust.multiseed.multiseed import UPDATES
-
-            if ALGOS[algo] not in UPDATES or (recipe is not None and "class" in RECIPES[recipe]):
-                names = ", ".join(sorted(cls.__name__ for cls in UPDATES))
-                raise SpecError(f"{where}.algo: pack_seeds trains {names} only, not {ALGOS[algo].__name__} ({algo!r})")
-        contenders.append(ContenderSpec(name, algo, recipe, dict(hyperparams), list(wrappers)))
+        if entry["policy"] is not None:
+            contenders.append(_policy_contender(where, name, entry))
+        else:
+            contenders.append(_trained_contender(where, name, entry, pack_seeds))
     return contenders
+
+
+def _trained_contender(where: str, name: str, entry: dict[str, Any], pack_seeds: bool) -> ContenderSpec:
+    """A contender to train: its zoo key, recipe, hyperparameters and wrappers exist."""
+    from rl_zoo3.utils import ALGOS
+
+    from sb3_robust.recipes import RECIPES
+
+    algo, recipe = entry["algo"], entry["recipe"]
+    if algo is None:
+        raise SpecError(f"{where}: give algo (a zoo key to train) or policy (a fixed policy's factory)")
+    if algo not in ALGOS:
+        raise SpecError(f"{where}.algo: unknown zoo key {algo!r} (choose from {', '.join(sorted(ALGOS))})")
+    if recipe is not None:
+        if recipe not in RECIPES:
+            raise SpecError(f"{where}.recipe: unknown recipe {recipe!r} (choose from {', '.join(sorted(RECIPES))})")
+        if RECIPES[recipe]["algo"] != algo:
+            raise SpecError(f"{where}.recipe: {recipe!r} is a recipe of {RECIPES[recipe]['algo']!r}, not of {algo!r}")
+    hyperparams = entry["hyperparams"]
+    if not isinstance(hyperparams, Mapping):
+        raise SpecError(f"{where}.hyperparams must be a mapping, got {hyperparams!r}")
+    _check_hyperparams(f"{where}.hyperparams", ALGOS[algo], dict(hyperparams))
+    wrappers = entry["wrappers"]
+    if not isinstance(wrappers, list) or not all(_is_wrapper(wrapper) for wrapper in wrappers):
+        raise SpecError(f"{where}.wrappers must be a list of wrapper paths or {{path: kwargs}} mappings, got {wrappers!r}")
+    if "env_wrapper" in hyperparams and wrappers:
+        raise SpecError(f"{where}: give the training-env wrappers once, in wrappers or in hyperparams.env_wrapper")
+    for wrapper in wrappers:
+        _import_path(f"{where}.wrappers", next(iter(wrapper)) if isinstance(wrapper, Mapping) else wrapper)
+    if pack_seeds:
+        from sb3_robust.multiseed.multiseed import UPDATES
+
+        if ALGOS[algo] not in UPDATES or (recipe is not None and "class" in RECIPES[recipe]):
+            names = ", ".join(sorted(cls.__name__ for cls in UPDATES))
+            raise SpecError(f"{where}.algo: pack_seeds trains {names} only, not {ALGOS[algo].__name__} ({algo!r})")
+    return ContenderSpec(name, algo, recipe, dict(hyperparams), list(wrappers))
+
+
+def _policy_contender(where: str, name: str, entry: dict[str, Any]) -> ContenderSpec:
+    """A fixed policy: its factory imports, and it has nothing to train."""
+    policy = entry["policy"]
+    given = [key for key in ("algo", "recipe") if entry[key] is not None]
+    given += [key for key in ("hyperparams", "wrappers") if entry[key]]
+    if given:
+        raise SpecError(f"{where}: a policy is not trained: {given[0]!r} does not apply to it")
+    if not isinstance(policy, str) or ":" not in policy:
+        raise SpecError(f"{where}.policy must be 'module:function', got {policy!r}")
+    _import_path(f"{where}.policy", policy.replace(":", "."), "policy factory")
+    return ContenderSpec(name, "", None, {}, [], policy)
 
 
 def _check_hyperparams(where: str, algorithm: type, hyperparams: dict[str, Any]) -> None:
@@ -384,74 +441,98 @@ def _is_wrapper(value: Any) -> bool:
     return isinstance(value, str) or (isinstance(value, Mapping) and len(value) == 1 and isinstance(next(iter(value)), str))
 
 
-def _import_path(where: str, path: str) -> None:
+def _import_path(where: str, path: str, what: str = "wrapper") -> None:
     import importlib
 
     module, _, name = path.rpartition(".")
     try:
         getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError, ValueError):
-        raise SpecError(f"{where}: no wrapper {path!r} (a dotted path such as sb3_robust.wrappers.MassShiftWrapper)") from None
+        example = "sb3_robust.wrappers.MassShiftWrapper" if what == "wrapper" else "module:function"
+        raise SpecError(f"{where}: no {what} {path!r} (such as {example})") from None
 
 
-def _evaluation(value: Any, envs: Sequence[EnvSpec], seeds: Sequence[int]) -> EvaluationSpec:
-    from sb3_robust.common.checks import check_bool, check_choice, check_float_sequence, check_int, check_str_sequence
+def _evaluations(entry: Mapping[str, Any], envs: Sequence[EnvSpec], seeds: Sequence[int]) -> dict[str, EvaluationSpec]:
+    """``evaluation`` (one, named ``main``) or ``evaluations`` (several, by name)."""
+    if entry["evaluation"] is not None and entry["evaluations"] is not None:
+        raise SpecError("give evaluation (one) or evaluations (several, by name), not both")
+    if entry["evaluations"] is None:
+        return {"main": _evaluation("evaluation", "main", entry["evaluation"], envs, seeds)}
+    named = entry["evaluations"]
+    if not isinstance(named, Mapping) or not named:
+        raise SpecError(f"evaluations must be a non-empty mapping of name -> evaluation, got {named!r}")
+    return {
+        _name("evaluations", name): _evaluation(f"evaluations.{name}", name, value, envs, seeds)
+        for name, value in named.items()
+    }
+
+
+def _evaluation(where: str, name: str, value: Any, envs: Sequence[EnvSpec], seeds: Sequence[int]) -> EvaluationSpec:
+    from sb3_robust.common.checks import (
+        check_bool,
+        check_choice,
+        check_float,
+        check_float_sequence,
+        check_int,
+        check_mapping,
+        check_str_sequence,
+    )
     from sb3_robust.evaluation.episodes import NOISE_MODES, make_plan, parse_axis
     from sb3_robust.evaluation.grid import ATTACK_SCALES, EPS_RANGE, FACTOR_RANGE, OBS_ATTACKS, SEARCH_SAMPLERS
 
-    entry = _fields("evaluation", value if value is not None else {}, EVALUATION_KEYS)
+    entry = _fields(where, value if value is not None else {}, EVALUATION_KEYS)
     arguments: dict[str, Any] = {
-        "n_episodes": _check("evaluation.episodes", check_int, entry["episodes"], low=1),
-        "seed": _check("evaluation.seed", check_int, entry["seed"], low=0),
-        "deterministic": _check("evaluation.deterministic", check_bool, entry["deterministic"]),
+        "n_episodes": _check(f"{where}.episodes", check_int, entry["episodes"], low=1),
+        "seed": _check(f"{where}.seed", check_int, entry["seed"], low=0),
+        "deterministic": _check(f"{where}.deterministic", check_bool, entry["deterministic"]),
+        "discount": _check(f"{where}.discount", check_float, entry["discount"], 0.0, 1.0, low_open=True),
     }
+    env_kwargs = _check(f"{where}.env_kwargs", check_mapping, entry["env_kwargs"])
     params = entry["params"]
     if not isinstance(params, Mapping):
-        raise SpecError(f"evaluation.params must be a mapping of axis -> factors, got {params!r}")
+        raise SpecError(f"{where}.params must be a mapping of axis -> factors, got {params!r}")
     arguments["params"] = {
         axis: list(
-            _check(
-                f"evaluation.params[{axis!r}]", check_float_sequence, factors, *FACTOR_RANGE, allow_scalar=True, unique=True
-            )
+            _check(f"{where}.params[{axis!r}]", check_float_sequence, factors, *FACTOR_RANGE, allow_scalar=True, unique=True)
         )
         for axis, factors in params.items()
     }
-    noise = _fields("evaluation.noise", entry["noise"], NOISE_KEYS) if entry["noise"] is not None else None
+    noise = _fields(f"{where}.noise", entry["noise"], NOISE_KEYS) if entry["noise"] is not None else None
     if noise is not None:
-        arguments["noise_probs"] = list(_check("evaluation.noise.probs", check_float_sequence, noise["probs"], 0.0, 1.0))
-        arguments["noise_mode"] = _check("evaluation.noise.mode", check_choice, noise["mode"], NOISE_MODES)
+        arguments["noise_probs"] = list(_check(f"{where}.noise.probs", check_float_sequence, noise["probs"], 0.0, 1.0))
+        arguments["noise_mode"] = _check(f"{where}.noise.mode", check_choice, noise["mode"], NOISE_MODES)
     arguments["noise_n_episodes"] = _check(
-        "evaluation.noise.episodes", check_int, noise["episodes"] if noise else NOISE_KEYS["episodes"], low=1
+        f"{where}.noise.episodes", check_int, noise["episodes"] if noise else NOISE_KEYS["episodes"], low=1
     )
-    attacks = _fields("evaluation.attacks", entry["attacks"], ATTACK_KEYS) if entry["attacks"] is not None else None
+    attacks = _fields(f"{where}.attacks", entry["attacks"], ATTACK_KEYS) if entry["attacks"] is not None else None
     if attacks is not None:
-        kinds = _check("evaluation.attacks.kinds", check_str_sequence, attacks["kinds"])
+        kinds = _check(f"{where}.attacks.kinds", check_str_sequence, attacks["kinds"])
         for kind in kinds:
-            _check("evaluation.attacks.kinds", check_choice, kind, (*OBS_ATTACKS, "random"))
+            _check(f"{where}.attacks.kinds", check_choice, kind, (*OBS_ATTACKS, "random"))
         arguments["obs_attacks"] = list(kinds)
-        arguments["eps"] = list(_check("evaluation.attacks.eps", check_float_sequence, attacks["eps"], *EPS_RANGE))
-        arguments["attack_steps"] = _check("evaluation.attacks.steps", check_int, attacks["steps"], low=1)
-        arguments["attack_scale"] = _check("evaluation.attacks.scale", check_choice, attacks["scale"], ATTACK_SCALES)
+        arguments["eps"] = list(_check(f"{where}.attacks.eps", check_float_sequence, attacks["eps"], *EPS_RANGE))
+        arguments["attack_steps"] = _check(f"{where}.attacks.steps", check_int, attacks["steps"], low=1)
+        arguments["attack_scale"] = _check(f"{where}.attacks.scale", check_choice, attacks["scale"], ATTACK_SCALES)
     arguments["attack_n_episodes"] = _check(
-        "evaluation.attacks.episodes", check_int, attacks["episodes"] if attacks else ATTACK_KEYS["episodes"], low=1
+        f"{where}.attacks.episodes", check_int, attacks["episodes"] if attacks else ATTACK_KEYS["episodes"], low=1
     )
     search = entry["search"]
     if search is not None and search is not False:
-        search = _fields("evaluation.search", {} if search is True else search, SEARCH_KEYS)
+        search = _fields(f"{where}.search", {} if search is True else search, SEARCH_KEYS)
         arguments["worst_case_search"] = True
-        arguments["search_trials"] = _check("evaluation.search.trials", check_int, search["trials"], low=1)
-        arguments["search_episodes"] = _check("evaluation.search.episodes", check_int, search["episodes"], low=1)
-        arguments["search_sampler"] = _check("evaluation.search.sampler", check_choice, search["sampler"], SEARCH_SAMPLERS)
+        arguments["search_trials"] = _check(f"{where}.search.trials", check_int, search["trials"], low=1)
+        arguments["search_episodes"] = _check(f"{where}.search.episodes", check_int, search["episodes"], low=1)
+        arguments["search_sampler"] = _check(f"{where}.search.sampler", check_choice, search["sampler"], SEARCH_SAMPLERS)
         if not arguments["params"]:
-            raise SpecError("evaluation.search: the worst-case search needs a box (evaluation.params with two values)")
+            raise SpecError(f"{where}.search: the worst-case search needs a box (evaluation.params with two values)")
     else:
         arguments["worst_case_search"] = False
-    evaluation = EvaluationSpec(arguments)
+    evaluation = EvaluationSpec(name, arguments, env_kwargs)
     overlap = sorted(set(seeds) & set(evaluation.seed_range))
     if overlap:
         span = evaluation.seed_range
         raise SpecError(
-            f"evaluation.seed: the evaluation episodes' seeds {span.start}..{span.stop - 1} hold the training seed "
+            f"{where}.seed: the evaluation episodes' seeds {span.start}..{span.stop - 1} hold the training seed "
             f"{overlap[0]}; move evaluation.seed past the training seeds"
         )
     axes = []
@@ -459,12 +540,14 @@ def _evaluation(value: Any, envs: Sequence[EnvSpec], seeds: Sequence[int]) -> Ev
         try:
             axes.append(parse_axis(name))
         except (TypeError, ValueError) as error:
-            raise SpecError(f"evaluation.params: {error}") from None
+            raise SpecError(f"{where}.params: {error}") from None
     for env in envs:
         try:
-            make_plan(env.id, env.env_kwargs, axes)  # makes the env once: an axis it does not have is refused here
+            make_plan(
+                env.id, {**env.env_kwargs, **env_kwargs}, axes
+            )  # makes the env once: an axis it does not have is refused here
         except (TypeError, ValueError) as error:
-            raise SpecError(f"evaluation.params on {env.id}: {str(error).splitlines()[0]}") from None
+            raise SpecError(f"{where}.params on {env.id}: {str(error).splitlines()[0]}") from None
     return evaluation
 
 
@@ -490,7 +573,17 @@ def parse_spec(data: Any, path: Path | None = None) -> Spec:
     checkpoint_freq = _check("checkpoint_freq", check_int, entry["checkpoint_freq"], low=0)
     envs = _envs(entry["envs"], budget)
     contenders = _contenders(entry["contenders"], pack_seeds)
-    evaluation = _evaluation(entry["evaluation"], envs, seeds)
+    evaluations = _evaluations(entry, envs, seeds)
+    reference = entry["reference"]
+    if reference is not None and reference not in [c.name for c in contenders]:
+        raise SpecError(
+            f"reference: {reference!r} is not a contender (the contenders: {', '.join(c.name for c in contenders)})"
+        )
+    training = _fields("training", entry["training"] if entry["training"] is not None else {}, TRAINING_KEYS)
+    eval_freq = _check("training.eval_freq", check_int, training["eval_freq"], low=0)
+    eval_episodes = _check("training.eval_episodes", check_int, training["eval_episodes"], low=1)
+    if eval_freq and pack_seeds:
+        raise SpecError("training.eval_freq: the learning curves need one seed per process (pack_seeds: false)")
     filled = {
         "name": name,
         "description": description,
@@ -499,12 +592,35 @@ def parse_spec(data: Any, path: Path | None = None) -> Spec:
         "pack_seeds": pack_seeds,
         "checkpoint_freq": checkpoint_freq,
         "contenders": [
-            {"name": c.name, "algo": c.algo, "recipe": c.recipe, "hyperparams": c.hyperparams, "wrappers": c.wrappers}
+            {
+                "name": c.name,
+                "algo": c.algo,
+                "recipe": c.recipe,
+                "hyperparams": c.hyperparams,
+                "wrappers": c.wrappers,
+                "policy": c.policy,
+            }
             for c in contenders
         ],
-        "evaluation": evaluation.arguments,
+        "evaluations": {key: {**e.arguments, "env_kwargs": e.env_kwargs} for key, e in evaluations.items()},
+        "reference": reference,
+        "training": {"eval_freq": eval_freq, "eval_episodes": eval_episodes},
     }
-    return Spec(name, description, envs, contenders, tuple(seeds), pack_seeds, checkpoint_freq, evaluation, filled, path)
+    return Spec(
+        name,
+        description,
+        envs,
+        contenders,
+        tuple(seeds),
+        pack_seeds,
+        checkpoint_freq,
+        evaluations,
+        filled,
+        path,
+        reference,
+        eval_freq,
+        eval_episodes,
+    )
 
 
 def load_spec(path: str | Path) -> Spec:

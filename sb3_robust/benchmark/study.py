@@ -32,7 +32,7 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_robust.benchmark.cells import cell_folder, evaluate_cell, train_cell
+from sb3_robust.benchmark.cells import TrainedModel, cell_folder, evaluate_cell, learning_curves, train_cell
 from sb3_robust.benchmark.spec import Spec
 from sb3_robust.common.files import atomic_path
 from sb3_robust.zoo.options import TuningOptions
@@ -172,26 +172,34 @@ def make_objective(spec: Spec, study: optuna.Study, out: Path) -> Callable[[optu
         folder = cell_folder(out, cell, spec)
         print(f"trial {trial.number}: cell {cell_id} ({folder})", flush=True)
         try:
-            models, info = train_cell(cell, spec, folder)
+            models: list[TrainedModel] = []
+            info: dict[str, Any] = {"trained": 0, "resumed_from": None, "train_seconds": 0.0}
+            if cell.contender.policy is None:
+                models, info = train_cell(cell, spec, folder)
             start = time.perf_counter()
-            df = evaluate_cell(cell, spec, models)
+            tables = evaluate_cell(cell, spec, models)
             info["eval_seconds"] = round(time.perf_counter() - start, 3)
         except Exception as error:
-            trial.set_user_attr(
-                ERROR_ATTR, f"{type(error).__name__}: {str(error).strip().splitlines()[0] if str(error).strip() else ''}"
-            )
+            first = str(error).strip().splitlines()[0] if str(error).strip() else ""
+            trial.set_user_attr(ERROR_ATTR, f"{type(error).__name__}: {first}")
             raise CellError(f"cell {cell_id}: {type(error).__name__}: {error}") from error
-        with atomic_path(folder / "episodes.csv") as tmp:
-            df.to_csv(tmp, index=False)
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, df in tables.items():
+            with atomic_path(folder / f"episodes_{name}.csv") as tmp:
+                df.to_csv(tmp, index=False)
         info["models"] = [str(model.model) for model in models]
         info["seeds"] = [model.seed for model in models]
+        info["curves"] = learning_curves(cell, folder) if models else {}
         trial.set_user_attr(INFO_ATTR, info)
-        trial.set_user_attr(EPISODES_ATTR, {"columns": list(df.columns), "rows": df.to_numpy().tolist()})
+        stored = {name: {"columns": list(df.columns), "rows": df.to_numpy().tolist()} for name, df in tables.items()}
+        trial.set_user_attr(EPISODES_ATTR, stored)
+        df = next(iter(tables.values()))
         value = _nominal_mean(df)
         resumed = f", resumed from step {info['resumed_from']}" if info["resumed_from"] is not None else ""
+        n_episodes = sum(len(table) for table in tables.values())
         print(
             f"trial {trial.number}: cell {cell_id} done: trained {info['trained']} steps in {info['train_seconds']:.1f} s"
-            f"{resumed}, {len(df)} evaluation episodes in {info['eval_seconds']:.1f} s, nominal mean {value:.2f}",
+            f"{resumed}, {n_episodes} evaluation episodes in {info['eval_seconds']:.1f} s, nominal mean {value:.2f}",
             flush=True,
         )
         return value
@@ -352,16 +360,17 @@ def _unstarted(spec: Spec, study: optuna.Study) -> list[str]:
     return [cell.id for cell in spec.cells() if cell.id not in taken and not _has_failed(study, cell.id)]
 
 
-def episodes_table(trial: FrozenTrial) -> Any:
+def episodes_table(trial: FrozenTrial, evaluation: str) -> Any:
     """
-    The per-episode table a COMPLETE trial stored.
+    The per-episode table a COMPLETE trial stored for one evaluation.
 
     :param trial: the trial
+    :param evaluation: the evaluation's name
     :return: a DataFrame with the evaluator's columns and dtypes
     """
     import pandas as pd
 
-    stored = trial.user_attrs[EPISODES_ATTR]
+    stored = trial.user_attrs[EPISODES_ATTR][evaluation]
     df = pd.DataFrame(stored["rows"], columns=stored["columns"])
     ints = [key for key in ("member", "trial", "episode", "seed", "episode_length") if key in df]
     floats = [key for key in df.columns if key not in ints and key not in ("model", "noise_mode", "attack", "source")]

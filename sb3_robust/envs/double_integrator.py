@@ -354,3 +354,62 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         mean = (self.init_low + self.init_high) / 2
         variance = (self.init_high - self.init_low) ** 2 / 12
         return float(np.sum(np.diag(P) * variance) + mean @ P @ mean)
+
+
+class LQRPredictor:
+    """
+    The env's optimal policy with the ``predict`` of an SB3 model, so that the evaluator (and a benchmark spec's
+    ``policy:`` contender) can play it beside learned policies on the same episodes: ``u_t = -K_t x_t`` with the
+    finite-horizon discounted LQR gains, the step ``t`` carried in ``predict``'s ``state`` (reset by
+    ``episode_start``, as the evaluator passes it).
+
+    The action is clipped by the env to ``[-action_limit, action_limit]``; where the clip binds, the played policy
+    is not the unconstrained optimum whose cost :meth:`DoubleIntegratorEnv.optimal_expected_return` gives.
+
+    :param env: the env whose gains to use (its ``horizon`` and ``gamma`` unless given)
+    :param horizon: number of steps ``H``
+    :param gamma: discount
+    """
+
+    def __init__(self, env: DoubleIntegratorEnv, horizon: int | None = None, gamma: float | None = None) -> None:
+        self.gains = env.lqr_gain(horizon, gamma)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """
+        The action of the optimal policy at this step.
+
+        :param observation: the state ``x`` (one observation)
+        :param state: ``(t,)`` from the previous call (``None`` or ``episode_start``: t = 0)
+        :param episode_start: whether the episode starts here
+        :param deterministic: unused (the policy is deterministic)
+        :return: the action and the next state ``(t + 1,)``
+        """
+        start = state is None or (episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]))
+        t = 0 if start or state is None else int(state[0][0])
+        gain = self.gains[min(t, len(self.gains) - 1)]
+        action = -gain @ np.asarray(observation, dtype=np.float64).reshape(-1)
+        return action.astype(np.float32), (np.array([t + 1]),)
+
+
+def optimal_predictor(env_id: str, env_kwargs: dict[str, Any] | None = None) -> LQRPredictor:
+    """
+    The :class:`LQRPredictor` of ``gym.make(env_id, **env_kwargs)`` (a benchmark spec's ``policy:`` factory).
+
+    :param env_id: a double-integrator id (``DoubleIntegrator-v0``)
+    :param env_kwargs: its keyword arguments
+    :return: the optimal policy as a predictor
+    :raises TypeError: if the env is not a :class:`DoubleIntegratorEnv`
+    """
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        if not isinstance(env.unwrapped, DoubleIntegratorEnv):
+            raise TypeError(f"optimal_predictor needs a DoubleIntegratorEnv, got {type(env.unwrapped).__name__} ({env_id!r})")
+        return LQRPredictor(env.unwrapped)
+    finally:
+        env.close()

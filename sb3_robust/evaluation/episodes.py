@@ -378,12 +378,14 @@ class EpisodeSettings:
     :param deterministic: the models' ``predict(deterministic=...)``
     :param attack_scale: ``"raw"`` or ``"normalized"`` (see :meth:`Contender.attack_bound`)
     :param attack_steps: gradient steps of PGD and MAD
+    :param discount: γ of the episode's return ``sum_t γ^t r_t`` (1: the undiscounted return)
     """
 
     seed: int = 0
     deterministic: bool = True
     attack_scale: str = "raw"
     attack_steps: int = 10
+    discount: float = 1.0
 
 
 Row = tuple[Any, ...]
@@ -421,12 +423,14 @@ def run_cell(
             for episode in range(cell.n_episodes) if episodes is None else episodes:
                 seed = settings.seed + episode
                 if settings.deterministic:
-                    episode_return, length = _run_episode(plan, contender, model_env, cell, episode, seed, attack, bound, True)
+                    episode_return, length = _run_episode(
+                        plan, contender, model_env, cell, episode, seed, attack, bound, True, settings.discount
+                    )
                 else:
                     with th.random.fork_rng(devices=[]):
                         th.manual_seed(seed)
                         episode_return, length = _run_episode(
-                            plan, contender, model_env, cell, episode, seed, attack, bound, False
+                            plan, contender, model_env, cell, episode, seed, attack, bound, False, settings.discount
                         )
                 rows.append(
                     (
@@ -460,8 +464,9 @@ def _run_episode(
     attack: Any,
     bound: float | np.ndarray,
     deterministic: bool,
+    discount: float = 1.0,
 ) -> tuple[float, int]:
-    """Play one episode from ``env.reset(seed=seed)``; return its undiscounted return and its length."""
+    """Play one episode from ``env.reset(seed=seed)``; return its return (discounted by ``discount``) and length."""
     where = f"{cell.describe(plan.axes)}, episode {episode} (seed {seed})"
     name, model, normalizer = contender.name, contender.model, contender.normalizer
     obs, _ = env.reset(seed=seed)
@@ -489,7 +494,7 @@ def _run_episode(
             raise ValueError(
                 f"env {plan.env_id!r} returned a non-finite reward {reward!r} {where}, step {length} (model {name!r})"
             )
-        episode_return += reward
+        episode_return += reward if discount == 1.0 else discount**length * reward
         length += 1
         done = bool(terminated or truncated)
     return episode_return, length

@@ -38,6 +38,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from sb3_robust.common.checks import (
     check_bool,
     check_choice,
+    check_float,
     check_float_sequence,
     check_int,
     check_mapping,
@@ -240,6 +241,7 @@ def evaluate_robustness(
     env_kwargs: Mapping[str, Any] | None = None,
     seed: int = 0,
     deterministic: bool = True,
+    discount: float = 1.0,
     vec_normalize: VecNormalize | Mapping[str, VecNormalize | Sequence[VecNormalize | None] | None] | None = None,
     n_jobs: int = 1,
     progress_bar: bool = False,
@@ -320,6 +322,8 @@ def evaluate_robustness(
     :param env_kwargs: keyword arguments of ``gym.make``.
     :param seed: seed of episode 0, in ``[0, 2**32)``; episode ``i`` is reset with ``seed + i``.
     :param deterministic: use the models' deterministic action (keep ``True`` for the protocols).
+    :param discount: γ in (0, 1] of the ``return`` column, ``sum_t γ^t r_t`` (default 1: the undiscounted return; a
+        task whose optimum is a discounted cost, such as the double integrator's, is scored with its own γ).
     :param vec_normalize: for models trained with VecNormalize observation normalisation: one VecNormalize for all
         models, or a mapping ``{name: VecNormalize or [one per member]}``; ``normalize_obs`` is applied before
         ``predict`` (statistics are not updated). Returns are always the raw env rewards.
@@ -358,6 +362,7 @@ def evaluate_robustness(
     env_kwargs = check_mapping("env_kwargs", env_kwargs)
     seed = check_int("seed", seed, low=0, high=2**32 - 1)
     deterministic = check_bool("deterministic", deterministic)
+    discount = check_float("discount", discount, 0.0, 1.0, low_open=True)
     progress_bar = check_bool("progress_bar", progress_bar)
     normalizers = _resolve_vec_normalize(vec_normalize, groups)
     box = [(min(values), max(values)) for values in axes.values()]
@@ -411,7 +416,7 @@ def evaluate_robustness(
     if attacks:
         # the attacks' reference: the same episodes (seeds seed .. seed + attack_n_episodes - 1) unattacked
         cells.append(Cell(nominal, noise_mode, source="attack", n_episodes=counts["attack_n_episodes"]))
-    settings = EpisodeSettings(seed, deterministic, attack_scale, counts["attack_steps"])
+    settings = EpisodeSettings(seed, deterministic, attack_scale, counts["attack_steps"], discount)
     # with workers, each run's cell is shared out in chunks of episodes (each episode's seeds are its own: the table
     # does not depend on the split)
     tasks: list[tuple[Callable[..., list[Row]], tuple[Any, ...], int]] = [
@@ -463,6 +468,7 @@ def evaluate_robustness(
         "search": search if worst_case_search else None,
         "seed": seed,
         "deterministic": deterministic,
+        "discount": discount,
         "n_jobs": counts["n_jobs"],
     }
     return df

@@ -157,10 +157,83 @@ TESSLER_HYPERPARAMS: dict[str, Any] = {
     "noise_std": 0.1,
 }
 
-#: Named recipes of ``sb3-robust benchmark`` specs (``recipe:`` of a contender): the zoo key they train, its
-#: hyperparameters (zoo-config syntax, under the contender's own) and, where SB3 has no such algorithm, the class
-#: that trains them (``"module:Name"``). These are the contenders :func:`make_model` builds.
+def _constraint_defaults() -> dict[str, Any]:
+    """CVaRReinforce's own defaults of :data:`CONSTRAINT_KEYS`: a method sets those it needs, over these (as
+    :func:`route_choice_config` leaves them out of the config block)."""
+    import inspect
+
+    from sb3_robust.cvar_reinforce import CVaRReinforce
+
+    parameters = inspect.signature(CVaRReinforce).parameters
+    return {key: parameters[key].default for key in CONSTRAINT_KEYS}
+
+
+#: rl_zoo3's tuned DQN settings for CartPole-v1 (its hyperparams/dqn.yml) with a [64, 64] network: RobustDQN's
+#: benchmark (Ince et al.) and its ablations share them
+INCE_CARTPOLE: dict[str, Any] = {
+    "learning_rate": 2.3e-3,
+    "batch_size": 64,
+    "buffer_size": 100_000,
+    "learning_starts": 1000,
+    "gamma": 0.99,
+    "target_update_interval": 10,
+    "train_freq": 256,
+    "gradient_steps": 128,
+    "exploration_fraction": 0.16,
+    "exploration_final_eps": 0.04,
+    "policy_kwargs": "dict(net_arch=[64, 64])",
+}
+#: The Random Barrier world's DQN settings: 100-step episodes, four actions, one gradient step every 4 env steps
+INCE_BARRIER: dict[str, Any] = {
+    **INCE_CARTPOLE,
+    "learning_rate": 1e-3,
+    "train_freq": 4,
+    "gradient_steps": 1,
+    "exploration_fraction": 0.2,
+    "exploration_final_eps": 0.05,
+}
+#: RobustDQN's observation adversary (L-inf budget 0.05), and EPOpt's worst fraction with its warm start (every
+#: episode admitted in the first half of 50 000 steps)
+INCE_ADVERSARY: dict[str, Any] = {"adversary_budget": 0.05, "attenuation": 1.0, "protagonist_steps": 4, "adversary_steps": 1}
+INCE_EPOPT: dict[str, Any] = {"worst_fraction": 0.2, "worst_fraction_episodes": 10, "worst_fraction_start": 25_000}
+#: The ensembles' shared settings (GamidTD3, AEAP and TD3 side by side): batch 256, a 1 000-step warm-up,
+#: [64, 64] networks, Gaussian exploration noise σ = 0.1; for the Fetch tasks HER with 4 future goals, γ = 0.95 and
+#: observations normalised as rl-zoo's Fetch configs do
+ENSEMBLE_HYPERPARAMS: dict[str, Any] = {
+    "learning_starts": 1_000,
+    "batch_size": 256,
+    "policy_kwargs": "dict(net_arch=[64, 64])",
+    "noise_type": "normal",
+    "noise_std": 0.1,
+}
+FETCH_HYPERPARAMS: dict[str, Any] = {
+    **ENSEMBLE_HYPERPARAMS,
+    "policy": "MultiInputPolicy",
+    "gamma": 0.95,
+    "normalize": "dict(norm_obs=True, norm_reward=False)",
+    "replay_buffer_class": "HerReplayBuffer",
+    "replay_buffer_kwargs": "dict(n_sampled_goal=4, goal_selection_strategy='future')",
+}
+#: The double integrator's recipe (docs/guide/double_integrator.md): a linear actor (u = 6 tanh(w x + b): the LQR
+#: policy is linear) and [64, 64] critics, learning rate 1e-3 decayed linearly to 0, batch 256, a 100-step warm-up,
+#: noise σ = 0.1, the env's γ = 0.99; TD3's target smoothing noise 0.05 (TD3, GamidTD3, AEAP)
+INTEGRATOR_HYPERPARAMS: dict[str, Any] = {
+    "learning_starts": 100,
+    "learning_rate": "lin_1e-3",
+    "batch_size": 256,
+    "gamma": 0.99,
+    "policy_kwargs": "dict(net_arch=dict(pi=[], qf=[64, 64]), n_critics=2)",
+    "noise_type": "normal",
+    "noise_std": 0.1,
+}
+INTEGRATOR_TD3: dict[str, Any] = {**INTEGRATOR_HYPERPARAMS, "target_policy_noise": 0.05}
+
+#: Named recipes of ``sb3-robust benchmark`` specs (a contender's ``recipe:``): the zoo key each trains, its
+#: hyperparameters in zoo-config syntax (the contender's own go over them), optionally ``zoo_block`` (an env id
+#: whose block of ``zoo_configs/<algo>.yml`` they start from) and, where SB3 has no such algorithm, ``class`` (the
+#: ``"module:Name"`` that trains them). A contender with a recipe takes nothing else from the zoo config.
 RECIPES: dict[str, dict[str, Any]] = {
+    # ActionRobustDDPG against DDPG, the original ActionRobustRL code's settings (benchmarks/specs/ar_ddpg_*.yml).
     # PR-MDP: α = 0.1, N = 10 actor steps per adversary step, actor and adversary on 1e-4
     "tessler_pr": {
         "algo": "ar_ddpg",
@@ -188,6 +261,66 @@ RECIPES: dict[str, dict[str, Any]] = {
         "algo": "ddpg",
         "class": "sb3_robust.recipes:SplitRateDDPG",
         "hyperparams": {**TESSLER_HYPERPARAMS, "actor_learning_rate": ACTOR_LEARNING_RATE},
+    },
+    # RobustDQN against DQN and DQN with domain randomisation on CartPole, and the ablations (benchmarks/specs/
+    # robust_dqn_cartpole.yml); the randomised contenders add the training wrapper in the spec
+    "ince_cartpole_dqn": {"algo": "dqn", "hyperparams": INCE_CARTPOLE},
+    "ince_cartpole_robust_dqn": {
+        "algo": "robust_dqn",
+        "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 1.0, **INCE_ADVERSARY, **INCE_EPOPT},
+    },
+    "ince_cartpole_adversary_only": {
+        "algo": "robust_dqn",
+        "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 2.0, **INCE_ADVERSARY},
+    },
+    "ince_cartpole_barron_only": {"algo": "robust_dqn", "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 1.0}},
+    "ince_cartpole_worst_fraction_only": {
+        "algo": "robust_dqn",
+        "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 2.0, **INCE_EPOPT},
+    },
+    # the same in the Random Barrier world (an adversary budget of 0.02)
+    "ince_barrier_dqn": {"algo": "dqn", "hyperparams": INCE_BARRIER},
+    "ince_barrier_robust_dqn": {
+        "algo": "robust_dqn",
+        "hyperparams": {**INCE_BARRIER, "loss_alpha": 1.0, **INCE_ADVERSARY, "adversary_budget": 0.02, **INCE_EPOPT},
+    },
+    # CVaRReinforce with and without its constraint: the zoo config's Random Barrier block, changing only the
+    # constraint (ROUTE_CHOICE_METHODS), in the world and on its route decision (benchmarks/specs/random_barrier_*.yml)
+    **{
+        f"barrier_{method}": {
+            "algo": "cvar_reinforce",
+            "zoo_block": "sb3_robust/RandomBarrier-v0",
+            "hyperparams": {**_constraint_defaults(), **constraint},
+        }
+        for method, constraint in ROUTE_CHOICE_METHODS.items()
+    },
+    # GamidTD3 and AEAP against TD3 (benchmarks/specs/ensembles_*.yml): K = 3 actors; AEAP's presets
+    "ensemble_td3": {"algo": "td3", "hyperparams": ENSEMBLE_HYPERPARAMS},
+    "ensemble_gamid_td3": {"algo": "gamid_td3", "hyperparams": ENSEMBLE_HYPERPARAMS},
+    "ensemble_aeap_conservative": {"algo": "aeap", "hyperparams": {**ENSEMBLE_HYPERPARAMS, "preset": "conservative"}},
+    "ensemble_aeap_aggressive": {"algo": "aeap", "hyperparams": {**ENSEMBLE_HYPERPARAMS, "preset": "aggressive"}},
+    "fetch_td3": {"algo": "td3", "hyperparams": FETCH_HYPERPARAMS},
+    "fetch_gamid_td3": {"algo": "gamid_td3", "hyperparams": FETCH_HYPERPARAMS},
+    "fetch_aeap_conservative": {"algo": "aeap", "hyperparams": {**FETCH_HYPERPARAMS, "preset": "conservative"}},
+    "fetch_aeap_aggressive": {"algo": "aeap", "hyperparams": {**FETCH_HYPERPARAMS, "preset": "aggressive"}},
+    # every continuous learner on the double integrator, scored against the LQR optimum (benchmarks/specs/
+    # double_integrator.yml)
+    "integrator_ddpg": {"algo": "ddpg", "hyperparams": INTEGRATOR_HYPERPARAMS},
+    "integrator_td3": {"algo": "td3", "hyperparams": INTEGRATOR_TD3},
+    "integrator_ar_ddpg": {
+        "algo": "ar_ddpg",
+        "hyperparams": {**INTEGRATOR_HYPERPARAMS, "mixture": "probabilistic", "alpha": 0.1},
+    },
+    "integrator_ar_ddpg_nr": {"algo": "ar_ddpg", "hyperparams": {**INTEGRATOR_HYPERPARAMS, "mixture": "noisy", "alpha": 0.1}},
+    "integrator_gamid_td3": {
+        "algo": "gamid_td3",
+        "hyperparams": {**INTEGRATOR_TD3, "policy_kwargs": "dict(net_arch=dict(pi=[], qf=[64, 64]), n_critics=2, n_actors=3)"},
+    },
+    # the critic target through the greedy target actor ("max"; with "random" the greedy policy lands at
+    # 1.05-1.08 x optimal, docs/modules/aeap.md)
+    "integrator_aeap": {
+        "algo": "aeap",
+        "hyperparams": {**INTEGRATOR_TD3, "preset": "conservative", "target_actor": "max"},
     },
 }
 
@@ -236,6 +369,14 @@ __all__ = [
     "DEMO_ENV_ID",
     "DEMO_TIMESTEPS",
     "DEMO_WALL_FACTORS",
+    "ENSEMBLE_HYPERPARAMS",
+    "FETCH_HYPERPARAMS",
+    "INCE_ADVERSARY",
+    "INCE_BARRIER",
+    "INCE_CARTPOLE",
+    "INCE_EPOPT",
+    "INTEGRATOR_HYPERPARAMS",
+    "INTEGRATOR_TD3",
     "RECIPES",
     "ROBUSTNESS_ENV_ID",
     "ROBUSTNESS_MASSES",

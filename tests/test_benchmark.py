@@ -505,3 +505,53 @@ def test_resume_after_the_launcher_is_killed_runs_only_the_missing_cells(tmp_pat
     infos = [trial.user_attrs[INFO_ATTR] for trial in after.values()]
     step = int(checkpoint.name.removeprefix("step_"))
     assert any(info["resumed_from"] is not None and info["resumed_from"] >= step for info in infos), infos
+
+
+# --- the studies of benchmarks/specs -------------------------------------------------------------------------------
+
+SPECS = sorted((Path(__file__).parent.parent / "benchmarks" / "specs").glob("*.yml"))
+
+
+def shrunk(path: Path, budget: int = 200) -> dict[str, Any]:
+    """A spec of benchmarks/specs at a smoke-test scale: one seed, ``budget`` steps, one episode per cell."""
+    spec = yaml.safe_load(path.read_text())
+    spec.update(seeds=[0], budget=budget, checkpoint_freq=0)
+    for env in spec["envs"]:
+        if isinstance(env, dict):
+            env.pop("budget", None)
+    if spec.get("training"):
+        spec["training"] = {"eval_freq": budget // 2, "eval_episodes": 1}
+    evaluations = spec.get("evaluations") or {"main": spec.pop("evaluation", None) or {}}
+    spec.pop("evaluation", None)
+    for evaluation in evaluations.values():
+        evaluation["episodes"] = 1
+        for part in ("attacks", "search"):
+            if isinstance(evaluation.get(part), dict):
+                evaluation[part]["episodes"] = 1
+        if isinstance(evaluation.get("search"), dict):
+            evaluation["search"]["trials"] = 2
+        if "attacks" in evaluation:
+            evaluation["attacks"]["eps"] = evaluation["attacks"]["eps"][:1]
+    spec["evaluations"] = evaluations
+    for contender in spec["contenders"]:
+        if contender.get("algo") not in (None, "cvar_reinforce", "cvar_ac"):  # an off-policy warm-up the budget passes
+            contender["hyperparams"] = {**contender.get("hyperparams", {}), "learning_starts": budget // 2}
+    return spec
+
+
+@pytest.mark.parametrize("path", SPECS, ids=[path.stem for path in SPECS])
+def test_every_study_spec_reads(path: Path) -> None:
+    spec = load_spec(path)
+    assert spec.name == path.stem
+    assert "sb3-robust benchmark " + f"benchmarks/specs/{path.name}" in path.read_text()  # the command it prints
+    assert all(set(spec.seeds).isdisjoint(e.seed_range) for e in spec.evaluations.values())
+
+
+@pytest.mark.parametrize("path", SPECS, ids=[path.stem for path in SPECS])
+def test_every_study_spec_runs_at_a_smoke_scale(path: Path, tmp_path: Path) -> None:
+    spec = write_spec(tmp_path, shrunk(path))
+    out = tmp_path / "out"
+    assert run_cli(str(spec), "--out", str(out)) == 0
+    study = study_of(spec, out)
+    assert complete_counts(study) == {cell.id: 1 for cell in load_spec(spec).cells()}
+    assert (out / "report" / "summary.md").is_file()

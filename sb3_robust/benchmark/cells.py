@@ -53,24 +53,22 @@ class TrainedModel:
 
 def hyperparameters(cell: Cell) -> dict[str, Any]:
     """
-    The zoo config block a cell trains with: the zoo config's block for the env (if ``zoo_configs/<algo>.yml`` has
-    one), then the recipe's hyperparameters, then the contender's own, then the wrappers, the env's keyword
-    arguments and the budget.
+    The zoo config block a cell trains with: its recipe's hyperparameters (over the zoo config's block of the
+    recipe's ``zoo_block`` env, if it names one) or, without a recipe, the zoo config's block for the env (when
+    ``zoo_configs/<algo>.yml`` has one, as ``sb3-robust train`` uses it); then the contender's own, the wrappers,
+    the env's keyword arguments and the budget.
 
     :param cell: the cell
     :return: the block (rl_zoo3 syntax: ``policy_kwargs`` may be a string it evaluates)
     """
     from sb3_robust.recipes import RECIPES
-    from sb3_robust.zoo import config_path
 
-    block: dict[str, Any] = {}
-    try:
-        with open(config_path(cell.contender.algo)) as file:
-            block = dict((yaml.safe_load(file) or {}).get(cell.env.id, {}))
-    except (FileNotFoundError, ValueError):
-        block = {}  # an SB3 algorithm (ddpg, td3, dqn): rl_zoo3's own configs are not used
-    if cell.contender.recipe is not None:
-        block.update(RECIPES[cell.contender.recipe]["hyperparams"])
+    recipe = RECIPES[cell.contender.recipe] if cell.contender.recipe is not None else None
+    if recipe is None:
+        block = zoo_block(cell.contender.algo, cell.env.id)
+    else:
+        block = zoo_block(cell.contender.algo, recipe["zoo_block"]) if "zoo_block" in recipe else {}
+        block.update(recipe["hyperparams"])
     block.update(cell.contender.hyperparams)
     if cell.contender.wrappers:
         block["env_wrapper"] = cell.contender.wrappers
@@ -79,6 +77,24 @@ def hyperparameters(cell: Cell) -> dict[str, Any]:
     block.setdefault("policy", "MlpPolicy")
     block["n_timesteps"] = cell.env.budget
     return block
+
+
+def zoo_block(algo: str, env_id: str) -> dict[str, Any]:
+    """
+    The block of ``zoo_configs/<algo>.yml`` for an env (empty where there is none: SB3's algorithms, whose
+    rl_zoo3 configs a benchmark does not use, or an env the config does not name).
+
+    :param algo: the zoo key
+    :param env_id: the env
+    :return: the block, a copy
+    """
+    from sb3_robust.zoo import config_path
+
+    try:
+        with open(config_path(algo)) as file:
+            return dict((yaml.safe_load(file) or {}).get(env_id, {}))
+    except (FileNotFoundError, ValueError):
+        return {}
 
 
 def training_key(cell: Cell, spec: Spec) -> str:
@@ -278,12 +294,14 @@ def _predictors(cell: Cell, spec: Spec, models: list[TrainedModel], env_kwargs: 
     algorithm = algorithm_class(cell)
     loaded = []
     for trained in models:
+        env = DummyVecEnv([lambda: gym.make(cell.env.id, **env_kwargs)])
         stats = None
         if trained.vec_normalize is not None:
-            env = DummyVecEnv([lambda: gym.make(cell.env.id, **env_kwargs)])
             stats = VecNormalize.load(str(trained.vec_normalize), env)
             stats.training = False
-        loaded.append((spec.seeds.index(trained.seed), algorithm.load(trained.model, device="cpu"), stats))
+        # with its env: a model with HER's replay buffer cannot be loaded without one (the evaluator plays its own)
+        model = algorithm.load(trained.model, env=env, device="cpu")
+        loaded.append((spec.seeds.index(trained.seed), model, stats))
     return loaded
 
 

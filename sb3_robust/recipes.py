@@ -1,28 +1,26 @@
 """
-Training recipes shared by the demo (``make demo``, :mod:`sb3_robust.demo`) and the benchmarks (``benchmarks/``).
+Training recipes shared by the demo (``make demo``, :mod:`sb3_robust.demo`) and the benchmark studies
+(``benchmarks/specs/*.yml``, run by ``sb3-robust benchmark``).
 
 One place for the settings every contender shares, so that a figure in the README, a benchmark table and a user's
 own run of the same recipe are made the same way:
 
 - the demo's: :class:`~sb3_robust.CVaRReinforce` with and without its risk constraint on the Random Barrier's route
-  decision (:func:`make_route_choice_model`, also ``benchmarks/random_barrier.py --task route_choice``);
-- the robustness benchmark's: ActionRobustDDPG against DDPG on a MuJoCo task over body masses
-  (:func:`make_model`, ``benchmarks/robustness.py``).
+  decision (:func:`make_route_choice_model`; the study ``benchmarks/specs/random_barrier_route_choice.yml``);
+- :data:`RECIPES`, the named recipes of the studies' contenders (``recipe:`` in a spec): zoo hyperparameters, so
+  that ``sb3-robust train --algo ALGO -params ...`` trains the same model.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 import yaml
 from stable_baselines3 import DDPG
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.noise import NormalActionNoise
-from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.utils import update_learning_rate
 
-from sb3_robust.common.checks import check_choice, check_float, check_int, check_seed, check_str
+from sb3_robust.common.checks import check_choice, check_float, check_int
 
 #: The demo's task: the Random Barrier world reduced to its route decision (one step per episode)
 DEMO_ENV_ID = "sb3_robust/RouteChoice-v0"
@@ -43,13 +41,6 @@ ROUTE_CHOICE_METHODS: dict[str, dict[str, Any]] = {
 }
 #: The config block's keys that are the constraint (each method sets its own)
 CONSTRAINT_KEYS = ("constraint", "confidence", "threshold", "lagrange_lr")
-
-#: The task, budget and mass grid of the robustness benchmark (``benchmarks/robustness.py``)
-ROBUSTNESS_ENV_ID = "InvertedDoublePendulum-v5"
-ROBUSTNESS_TIMESTEPS = 30_000
-ROBUSTNESS_MASSES = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
-#: The contenders :func:`make_model` builds.
-VARIANTS = ("ar_ddpg", "ar_ddpg_nr", "ddpg", "ddpg_mass_rand")
 
 
 def route_choice_config() -> dict[str, Any]:
@@ -123,27 +114,6 @@ class SplitRateDDPG(DDPG):
         update_learning_rate(self.actor.optimizer, self.actor_learning_rate)
 
 
-def common_kwargs(seed: int | None) -> dict[str, Any]:
-    """
-    The settings every contender shares: networks [64, 64], batch 128, a 1 000-step warm-up, the critic's learning
-    rate 1e-3 and τ = 0.01 (the original code's; the actor's 1e-4 is set by :func:`make_model`).
-
-    The Gaussian exploration noise (σ = 0.1 in SB3's [-1, 1] action units) needs the action dimension and is set by
-    :func:`make_model` once the model has its env.
-
-    :param seed: the seed
-    :return: constructor keyword arguments
-    """
-    return dict(
-        learning_starts=1_000,
-        batch_size=128,
-        learning_rate=CRITIC_LEARNING_RATE,
-        tau=TAU,
-        policy_kwargs=dict(net_arch=[64, 64]),
-        seed=seed,
-    )
-
-
 #: The original ActionRobustRL code's settings as zoo hyperparameters, shared by every contender of the robustness
 #: studies: networks [64, 64], batch 128, a 1 000-step warm-up, the critic's learning rate 1e-3, τ = 0.01 and
 #: Gaussian exploration noise σ = 0.1 (in SB3's [-1, 1] action units).
@@ -156,6 +126,7 @@ TESSLER_HYPERPARAMS: dict[str, Any] = {
     "noise_type": "normal",
     "noise_std": 0.1,
 }
+
 
 def _constraint_defaults() -> dict[str, Any]:
     """CVaRReinforce's own defaults of :data:`CONSTRAINT_KEYS`: a method sets those it needs, over these (as
@@ -325,43 +296,6 @@ RECIPES: dict[str, dict[str, Any]] = {
 }
 
 
-def make_model(variant: str, env_id: str = ROBUSTNESS_ENV_ID, seed: int | None = 0) -> BaseAlgorithm:
-    """
-    Build one contender of the robustness benchmark.
-
-    :param variant: ``"ar_ddpg"`` (PR-MDP, α = 0.1, N = 10), ``"ar_ddpg_nr"`` (NR-MDP, α = 0.1, N = 1), ``"ddpg"``,
-        or ``"ddpg_mass_rand"`` (DDPG trained with the masses of all bodies drawn per episode from U[0.5, 2.0])
-    :param env_id: the environment id
-    :param seed: the seed
-    :return: the model, not trained yet, with Gaussian exploration noise σ = 0.1, the actors (and the adversary) on
-        learning rate 1e-4, the critics on 1e-3 (DDPG as :class:`SplitRateDDPG`)
-    :raises ValueError: for an unknown variant
-    """
-    import gymnasium as gym
-
-    from sb3_robust.ar_ddpg import ActionRobustDDPG
-    from sb3_robust.wrappers import MassShiftWrapper
-
-    check_choice("variant", variant, VARIANTS)
-    check_str("env_id", env_id)
-    kwargs = common_kwargs(check_seed("seed", seed))
-    model: BaseAlgorithm
-    ar_kwargs = dict(actor_learning_rate=ACTOR_LEARNING_RATE, **kwargs)
-    if variant == "ar_ddpg":
-        model = ActionRobustDDPG("MlpPolicy", env_id, mixture="probabilistic", alpha=0.1, n_actor_steps=10, **ar_kwargs)
-    elif variant == "ar_ddpg_nr":
-        model = ActionRobustDDPG("MlpPolicy", env_id, mixture="noisy", alpha=0.1, n_actor_steps=1, **ar_kwargs)
-    elif variant == "ddpg":
-        model = SplitRateDDPG("MlpPolicy", env_id, **kwargs)
-    else:
-        env = MassShiftWrapper(gym.make(env_id), scale_range=(0.5, 2.0))
-        model = SplitRateDDPG("MlpPolicy", env, **kwargs)
-    n_actions = get_action_dim(model.action_space)
-    # Exploration noise ε ~ N(0, 0.1²) on the actor's action (SB3 rescales actions to [-1, 1])
-    model.action_noise = NormalActionNoise(np.zeros(n_actions), 0.1 * np.ones(n_actions))
-    return model
-
-
 __all__ = [
     "ACTOR_LEARNING_RATE",
     "CONSTRAINT_KEYS",
@@ -378,16 +312,10 @@ __all__ = [
     "INTEGRATOR_HYPERPARAMS",
     "INTEGRATOR_TD3",
     "RECIPES",
-    "ROBUSTNESS_ENV_ID",
-    "ROBUSTNESS_MASSES",
-    "ROBUSTNESS_TIMESTEPS",
     "ROUTE_CHOICE_METHODS",
     "TAU",
     "TESSLER_HYPERPARAMS",
-    "VARIANTS",
     "SplitRateDDPG",
-    "common_kwargs",
-    "make_model",
     "make_route_choice_model",
     "route_choice_config",
 ]

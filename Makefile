@@ -67,7 +67,7 @@ benchmarks: install
 	$(PY) benchmarks/throughput.py --algo ar_ddpg
 	$(PY) benchmarks/throughput.py --algo aeap --rounds 3 --steps 1000 --acting
 	$(PY) benchmarks/throughput.py --algo gamid_td3 --rounds 3 --steps 500 --acting
-	$(PY) benchmarks/random_barrier.py throughput --rounds 5 --steps 5000
+	$(PY) benchmarks/throughput.py --algo cvar_reinforce --rounds 5 --steps 5000
 	$(PY) benchmarks/evaluation.py throughput --rounds 3
 
 clean:

@@ -4,7 +4,9 @@ Training throughput of each sb3_robust algorithm relative to its SB3 base (``--a
 ``gamid_td3`` — GamidTD3 with K = 1, 3, 5, 7 against SB3's TD3;
 ``aeap`` — AEAP with N = 7 (and N = 3) against SB3's TD3;
 ``robust_dqn`` — RobustDQN (dueling double DQN with Barron's loss) with the adversary off, on, and with the
-worst-fraction buffer against SB3's DQN (``--env CartPole-v1``: train_freq 1, one gradient step per env step).
+worst-fraction buffer against SB3's DQN (``--env CartPole-v1``: train_freq 1, one gradient step per env step);
+``cvar_reinforce`` — CVaRReinforce (CVaR) against its own λ ≡ 0 run and SB3's A2C, and CVaRActorCritic against A2C,
+on the Random Barrier world (the default ``--env`` for it) with the zoo config's settings (below).
 
 Same env, networks, batch size and one gradient step per env step; the contenders are interleaved round by round
 in one process (so drifts of the machine's speed hit all of them alike), and each figure is the median over rounds.
@@ -24,11 +26,19 @@ where cost grows with the batch, its bound is about 0.5 for K = 3 (goal ≥ 0.45
 the double-DQN pass Q(s′) and the dueling heads (goal ≥ 0.85); with it, a protagonist step also runs the adversary on s
 and s′, an adversary step runs it once with its backward and the Q-network twice, and acting runs it once (goal ≥ 0.70).
 
+``cvar_reinforce`` is on-policy and has its own measures: env steps per second of ``learn()`` with the settings of
+the ``sb3_robust/RandomBarrier-v0`` block of ``zoo_configs/cvar_reinforce.yml`` (N = 100 episodes per update,
+[64, 64]; the constraint CVaR_0.95 of the cost at most −300), A2C and CVaRActorCritic with A2C's defaults
+(n_steps 5), against A2C and against the λ ≡ 0 run; and the time of one update on one and the same batch of N
+episodes, which isolates what the constraint adds (the policies act differently, so their episodes, and their
+updates per env step, differ). ``--net-arch``, ``--batch-size`` and ``--acting`` do not apply to it.
+
 Usage::
 
     python benchmarks/throughput.py --algo ar_ddpg --env Pendulum-v1 --rounds 5 --steps 1000
     python benchmarks/throughput.py --algo gamid_td3 --env Pendulum-v1 --rounds 5 --steps 1000 --acting
     python benchmarks/throughput.py --algo robust_dqn --env CartPole-v1 --rounds 5 --steps 1000
+    python benchmarks/throughput.py --algo cvar_reinforce --rounds 5 --steps 5000
 """
 
 import argparse
@@ -39,14 +49,18 @@ from typing import Any
 
 import numpy as np
 import torch as th
+import yaml
 from gymnasium import spaces
-from stable_baselines3 import DDPG, DQN, TD3
+from stable_baselines3 import A2C, DDPG, DQN, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_robust import AEAP, ActionRobustDDPG, GamidTD3, RobustDQN
+from sb3_robust import AEAP, ActionRobustDDPG, CVaRActorCritic, CVaRReinforce, GamidTD3, RobustDQN
 from sb3_robust.common.ensemble import ensemble_q_values
+from sb3_robust.recipes import CONSTRAINT_KEYS
+from sb3_robust.zoo import config_path
 
 
 def ar_ddpg_contenders(env_id: str, kwargs: dict[str, Any]) -> dict[str, BaseAlgorithm]:
@@ -97,6 +111,85 @@ CONTENDERS = {
     "aeap": aeap_contenders,
     "robust_dqn": robust_dqn_contenders,
 }
+
+#: The Random Barrier world, the env of ``--algo cvar_reinforce`` (its zoo config block gives the settings)
+BARRIER_ENV_ID = "sb3_robust/RandomBarrier-v0"
+#: The constraint of the CVaRReinforce contenders: CVaR_0.95 of the cost (the negated return) at most −300
+CVAR_CONSTRAINT: dict[str, Any] = dict(constraint="cvar", confidence=0.95, threshold=-300.0)
+
+
+def barrier_config() -> dict[str, Any]:
+    """The ``sb3_robust/RandomBarrier-v0`` block of ``zoo_configs/cvar_reinforce.yml`` as constructor arguments
+    (n_timesteps, policy and the constraint removed)."""
+    with open(config_path("cvar_reinforce")) as file:
+        block = dict(yaml.safe_load(file)[BARRIER_ENV_ID])
+    for key in ("n_timesteps", "policy", *CONSTRAINT_KEYS):
+        block.pop(key, None)
+    return block
+
+
+def cvar_reinforce_contenders(env_id: str, device: str) -> dict[str, BaseAlgorithm]:
+    """SB3's A2C (the base, first), CVaRReinforce with λ ≡ 0 (its own base) and with λ from 1, and CVaRActorCritic
+    (A2C's defaults on the augmented state, plus the ν and λ steps of every update); one env each, seed 0."""
+    block = {**barrier_config(), **CVAR_CONSTRAINT}
+
+    def env() -> Any:
+        return make_vec_env(env_id, n_envs=1, seed=0)
+
+    return {
+        "a2c": A2C("MlpPolicy", env(), seed=0, device=device),
+        "cvar_reinforce_lambda0": CVaRReinforce("MlpPolicy", env(), seed=0, device=device, **{**block, "lagrange_max": 0.0}),
+        "cvar_reinforce": CVaRReinforce("MlpPolicy", env(), seed=0, device=device, **{**block, "lagrange_init": 1.0}),
+        "cvar_actor_critic": CVaRActorCritic(
+            "MlpPolicy", env(), seed=0, device=device, threshold=-300.0, reward_scale=0.01, lagrange_init=1.0
+        ),
+    }
+
+
+def cvar_reinforce_throughput(args: argparse.Namespace) -> None:
+    """
+    Print the env steps per second of learn() of :func:`cvar_reinforce_contenders`, interleaved round by round,
+    against A2C and against λ ≡ 0; then the time of one update of the two CVaRReinforce runs on one and the same
+    batch of N episodes.
+    """
+    models: dict[str, Any] = dict(cvar_reinforce_contenders(args.env, args.device))
+    for model in models.values():
+        model.set_logger(configure(None, [""]))
+    rates: dict[str, list[float]] = {name: [] for name in models}
+    for _ in range(args.rounds):
+        for name, model in models.items():
+            start, steps = time.perf_counter(), model.num_timesteps
+            model.learn(args.steps, reset_num_timesteps=False)
+            rates[name].append((model.num_timesteps - steps) / (time.perf_counter() - start))
+
+    print(
+        f"algo={args.algo} env={args.env} rounds={args.rounds} steps/round={args.steps} threads={args.threads} "
+        f"device={args.device} torch={th.__version__}"
+    )
+    base = statistics.median(rates["a2c"])
+    own = statistics.median(rates["cvar_reinforce_lambda0"])
+    print(f"{'contender':<24} {'steps/s (median)':>17} {'vs A2C':>8} {'vs λ≡0':>8}")
+    for name, values in rates.items():
+        rate = statistics.median(values)
+        print(f"{name:<24} {rate:17.0f} {rate / base:8.2f} {rate / own:8.2f}")
+    # The policies above act differently (their episodes differ in length, so their updates per env step too): the
+    # cost of the update itself, on one and the same batch of N episodes, isolates what the constraint adds
+    print(f"\n{'update on one batch':<24} {'ms (median)':>17} {'vs λ≡0':>8}")
+    batch_model = models["cvar_reinforce_lambda0"]
+    _, callback = batch_model._setup_learn(10**9, None)
+    batch_model.collect_rollouts(batch_model.env, callback, batch_model.rollout_buffer, 0)
+    times: dict[str, float] = {}
+    for name in ("cvar_reinforce_lambda0", "cvar_reinforce"):
+        model = models[name]
+        model.rollout_buffer = batch_model.rollout_buffer
+        durations = []
+        for _ in range(args.rounds * 10):
+            start = time.perf_counter()
+            model.train()
+            durations.append(time.perf_counter() - start)
+        times[name] = statistics.median(durations)
+    for name, duration in times.items():
+        print(f"{name:<24} {1000 * duration:17.2f} {times['cvar_reinforce_lambda0'] / duration:8.2f}")
 
 
 def _acting_steps(policy: Any, obs: th.Tensor) -> tuple[Callable[[], Any], ...]:
@@ -159,8 +252,8 @@ def contenders(algo: str, env_id: str, net_arch: list[int], batch_size: int, dev
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algo", default="ar_ddpg", choices=sorted(CONTENDERS))
-    parser.add_argument("--env", default="Pendulum-v1")
+    parser.add_argument("--algo", default="ar_ddpg", choices=sorted([*CONTENDERS, "cvar_reinforce"]))
+    parser.add_argument("--env", default=None, help=f"default: {BARRIER_ENV_ID} (cvar_reinforce), Pendulum-v1 (others)")
     parser.add_argument("--net-arch", type=int, nargs="+", default=[256, 256])
     parser.add_argument("--batch-size", type=int, default=256)
     parser.add_argument("--rounds", type=int, default=5)
@@ -170,6 +263,11 @@ def main() -> None:
     parser.add_argument("--acting", action="store_true", help="also time one acting step, batched vs a loop")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
+    if args.algo == "cvar_reinforce":
+        args.env = args.env or BARRIER_ENV_ID
+        cvar_reinforce_throughput(args)
+        return
+    args.env = args.env or "Pendulum-v1"
 
     models = contenders(args.algo, args.env, args.net_arch, args.batch_size, args.device)
     base = next(iter(models))

@@ -14,8 +14,8 @@ more often than about 10 % of the time. Every random stream is seeded (the envs,
 numpy) and torch runs on one thread, so two runs of the same command print the same tables, to the last digit.
 
 Run it with ``make demo`` (or ``python -m sb3_robust.demo --out demo_output``). The same methods over more seeds are
-``benchmarks/random_barrier.py --task route_choice``; ActionRobustDDPG against DDPG over body masses on a MuJoCo
-task is ``benchmarks/robustness.py``.
+the study ``benchmarks/specs/random_barrier_route_choice.yml`` (``sb3-robust benchmark``); ActionRobustDDPG
+against DDPG over body masses on a MuJoCo task is ``benchmarks/specs/ar_ddpg_robustness.yml``.
 """
 
 from __future__ import annotations

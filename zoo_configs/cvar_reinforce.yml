@@ -7,7 +7,8 @@
 # The Random Barrier world (sb3_robust): the direct route returns 470 but crosses the band where the red wall may
 # appear (a crash returns about -65, ~6% of the time); the detour returns 415 and never crashes. The CVaR of the
 # direct route's cost at 0.95 is a crash's; a threshold of -300 admits only the detour.
-# The settings of benchmarks/random_barrier.py (docs/modules/cvar_reinforce.md).
+# The settings of benchmarks/specs/random_barrier_world.yml and random_barrier_route_choice.yml
+# (docs/modules/cvar_reinforce.md).
 sb3_robust/RandomBarrier-v0: &random-barrier
   n_timesteps: !!float 2e5
   policy: MlpPolicy

@@ -68,7 +68,7 @@ Humanoid-v5:
 
 
 # The double-integrator robot MDP (sb3_robust), with its exact LQR optimum as an oracle: the recipe of
-# benchmarks/double_integrator.py (docs/guide/double_integrator.md): training episodes truncated once ||x|| > 3
+# benchmarks/specs/double_integrator.yml (docs/guide/double_integrator.md): training episodes truncated once ||x|| > 3
 # (the optimal paths never leave ||x|| <= sqrt(2)), a linear actor and twin [64, 64] critics, the learning rate
 # decayed linearly from 1e-3 to 0, torque limit 6 (above the optimal policy's largest torque, 5.68).
 DoubleIntegrator-v0:

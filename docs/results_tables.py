@@ -57,6 +57,9 @@ LABELS = {
 }
 METRICS = {
     "nominal_return": "nominal return",
+    "cvar_return": "CVaR 10 % of the returns",
+    "vertex_worst_return": "worst case (vertices)",
+    "search_worst_return": "worst case (search)",
     "worst_case_return": "worst case (grid)",
     "overall_worst_return": "worst case (grid and search)",
     "normalized_auc": "normalised area",
@@ -83,9 +86,33 @@ def md_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
+#: The scripts ``sb3-robust benchmark`` specs replaced, and their specs: a table made by one of them says how to
+#: run it (the commit that has it) and which spec runs its study today
+REPLACED_SCRIPTS = {
+    "robustness.py": "ar_ddpg_robustness.yml",
+    "random_barrier.py": "random_barrier_world.yml and random_barrier_route_choice.yml",
+    "robust_dqn.py": "robust_dqn_cartpole.yml and robust_dqn_barrier.yml",
+    "ensembles.py": "ensembles_half_cheetah.yml and ensembles_fetch_reach.yml",
+    "double_integrator.py": "double_integrator.yml",
+}
+#: The last commit with those scripts
+SCRIPTS_COMMIT = "4862d21"
+
+
+def _replaced(commands: Sequence[str]) -> list[str]:
+    """``commands``, after a ``git checkout`` of the commit that has the script they run, if it was replaced."""
+    for command in commands:
+        match = re.match(r"python benchmarks/(\w+\.py)", command)
+        if match and match.group(1) in REPLACED_SCRIPTS:
+            script = match.group(1)
+            note = f"# benchmarks/{script} made these numbers; benchmarks/specs/{REPLACED_SCRIPTS[script]} runs the study now"
+            return [note, f"git checkout {SCRIPTS_COMMIT}", *commands]
+    return list(commands)
+
+
 def source_block(commands: Sequence[str], files: Sequence[Path], notes: Sequence[str] = ()) -> str:
     """The commands that produced a table, its files and the recorded versions/machine."""
-    parts = ["```bash", *commands, "```"]
+    parts = ["```bash", *_replaced(commands), "```"]
     rel = ", ".join(f"`{path.relative_to(ROOT).as_posix()}`" for path in files)
     text = f"Data: {rel}."
     if notes:
@@ -311,6 +338,124 @@ def report_section(title: str, folder: Path, commands: Sequence[str], metrics: S
 
 
 # --------------------------------------------------------------------------------------------------------------
+# Benchmark reports (sb3-robust benchmark: <out>/report/summary.json)
+# --------------------------------------------------------------------------------------------------------------
+
+#: The metrics of a benchmark table, in order (those the report has; the grid's only with parameter axes)
+BENCHMARK_METRICS = ("nominal_return", "cvar_return")
+BENCHMARK_GRID_METRICS = ("worst_case_return", "vertex_worst_return", "search_worst_return", "normalized_auc")
+
+
+def benchmark_summary(name: str) -> tuple[Path, dict[str, Any]] | None:
+    """The newest report of the study ``name`` (``benchmarks/results/<name>/report*/summary.json``), if any."""
+    folders = [path for path in (RESULTS / name).glob("report*") if (path / "summary.json").is_file()]
+    if not folders:
+        return None
+    folder = max(folders, key=lambda path: int(path.name.removeprefix("report").removeprefix("_") or 1))
+    with open(folder / "summary.json") as file:
+        return folder, json.load(file)
+
+
+def _iqm(row: dict[str, Any], digits: int) -> str:
+    text = fmt(row["iqm"], digits)
+    if row.get("iqm_ci_low") is not None and row["iqm_ci_low"] == row["iqm_ci_low"]:  # not NaN
+        text += f" [{fmt(row['iqm_ci_low'], digits)}, {fmt(row['iqm_ci_high'], digits)}]"
+    return text
+
+
+def _benchmark_table(data: dict[str, Any], contenders: Sequence[str] | None) -> str:
+    """One env's and evaluation's table: IQM [interval] per contender and metric, and the reference ratio."""
+    rows_by_model: dict[str, dict[str, Any]] = defaultdict(dict)
+    seeds: dict[str, int] = {}
+    for row in data["contenders"]:
+        rows_by_model[row["model"]][row["metric"]] = row
+        seeds[row["model"]] = int(row["n_members"])
+    ratios = {row["model"]: row for row in (data.get("reference") or {}).get("ratios", [])}
+    models = [m for m in rows_by_model if contenders is None or m in contenders]
+    candidates = [*BENCHMARK_METRICS, *(BENCHMARK_GRID_METRICS if data["settings"].get("params") else ())]
+    metrics = [m for m in candidates if any(m in rows_by_model[x] for x in models)]
+    attacks = sorted(
+        {m for x in models for m in rows_by_model[x] if m.startswith("strongest_attack_return")},
+        key=lambda m: float(m.rsplit("=", 1)[-1]),
+    )
+    header = ["contender", "seeds", *(METRICS.get(m, m.replace("_", " ")) for m in metrics)]
+    header += [f"strongest attack, ε = {m.rsplit('=', 1)[-1]}" for m in attacks]
+    if ratios:
+        header.append(f"nominal / {data['reference']['contender']}'s")
+    rows = []
+    for model in models:
+        values = [rows_by_model[model].get(m) for m in [*metrics, *attacks]]
+        large = max((abs(v["iqm"]) for v in values if v), default=0) >= 100
+        cells = [_iqm(v, 0 if large else 2) if v else "–" for v in values]
+        if ratios:
+            cells.append(_iqm(ratios[model], 3) if model in ratios else "–")
+        rows.append([label(model), str(seeds[model]), *cells])
+    return md_table(header, rows)
+
+
+def _benchmark_setup(env_id: str, budget: int, evaluation: str, settings: dict[str, Any]) -> str:
+    """What an evaluation of a benchmark played, in one sentence."""
+    setup = f"`{env_id}`, {fmt(budget)} steps per run; evaluation *{evaluation}*: "
+    setup += f"{fmt(settings['n_episodes'])} episodes per cell from seed {settings['seed']}"
+    if settings.get("params"):
+        setup += "; " + "; ".join(f"`{a}` × {', '.join(f'{v:g}' for v in vs)}" for a, vs in settings["params"].items())
+    if settings.get("worst_case_search"):
+        setup += f"; worst-case search ({settings['search_trials']} trials × {settings['search_episodes']} episodes)"
+    if not settings.get("deterministic", True):
+        setup += "; actions sampled"
+    if settings.get("discount", 1.0) != 1.0:
+        setup += f"; returns discounted by {settings['discount']}"
+    return setup + ". Each cell: IQM across the training seeds [95 % bootstrap interval]."
+
+
+def _benchmark_verdicts(comparison: Sequence[dict[str, Any]], contenders: Sequence[str] | None) -> str | None:
+    """The nominal-return comparisons of a benchmark table, in one sentence."""
+    verdicts = []
+    for row in comparison:
+        pair = {row["model_a"], row["model_b"]}
+        if row["metric"] != "nominal_return" or (contenders and not pair <= set(contenders)):
+            continue
+        a, b = label(row["model_a"]), label(row["model_b"])
+        if row["verdict"] == "overlap":
+            verdicts.append(f"{a} and {b}: the intervals overlap")
+        elif row["verdict"] in ("a", "b"):
+            high, low = (a, b) if row["verdict"] == "a" else (b, a)
+            verdicts.append(f"{high} above {low}")
+    return "Nominal return: " + "; ".join(verdicts) + "." if verdicts else None
+
+
+def benchmark_section(name: str, title: str, contenders: Sequence[str] | None = None, notes: Sequence[str] = ()) -> str:
+    """
+    The tables of one ``sb3-robust benchmark`` report: per env and evaluation, each contender's IQM across seeds
+    with its 95 % bootstrap interval, the ratio to the reference where the spec has one, the comparisons, the
+    command that made it and its versions.
+
+    :param name: the study (its folder in ``benchmarks/results/``)
+    :param title: the section's title
+    :param contenders: the contenders to show (default: all, the reference included)
+    :param notes: sentences under the title
+    """
+    found = benchmark_summary(name)
+    if found is None:
+        raise FileNotFoundError(f"no report of the study {name!r} in {rel(RESULTS / name)}: run its spec")
+    folder, summary = found
+    parts = [f"### {title}", *notes]
+    for env_id, result in summary["results"].items():
+        for evaluation, data in result["evaluations"].items():
+            parts += [
+                _benchmark_setup(env_id, result["budget"], evaluation, data["settings"]),
+                _benchmark_table(data, contenders),
+            ]
+            verdicts = _benchmark_verdicts(data["comparison"], contenders)
+            if verdicts:
+                parts.append(verdicts)
+    seconds = sum(float(c.get("train_seconds", 0)) + float(c.get("eval_seconds", 0)) for c in summary["cells"])
+    record = [versions_note(summary), f"{len(summary['cells'])} cells, {fmt(seconds / 60, 1)} minutes of cell time"]
+    parts.append(source_block([summary["command"]], [folder / "summary.json"], record))
+    return "\n\n".join(parts)
+
+
+# --------------------------------------------------------------------------------------------------------------
 # The pages
 # --------------------------------------------------------------------------------------------------------------
 
@@ -485,8 +630,18 @@ def aeap() -> str:
 
 def cvar_reinforce() -> str:
     """Results of CVaRReinforce and CVaRActorCritic on the Random Barrier world."""
-    parts = []
-    for task, title in (("route_choice", "The route decision"), ("world", "The navigation world")):
+    parts = [
+        benchmark_section(
+            "random_barrier_route_choice",
+            "The route decision",
+            notes=[
+                "Every trained policy plays 10 000 episodes sampling its actions (*sampled*) and 10 000 greedily "
+                "(*greedy*). The CVaR 10 % is the mean of each run's worst tenth of returns: a crash of the straight "
+                "route returns −65, the detour 415."
+            ],
+        )
+    ]
+    for task, title in (("world", "The navigation world"),):
         folder = RESULTS / "random_barrier" / task
         with open(folder / "summary.csv") as file:
             summary = list(csv.DictReader(file))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -25,6 +26,8 @@ from pathlib import Path
 from sb3_robust.zoo.parsers import DefaultsHelpFormatter, OneLineParser
 
 PROG = "sb3-robust benchmark"
+#: the study's user attribute holding the command that first ran it
+COMMAND_ATTR = "command"
 DESCRIPTION = (
     "Run a study spec (benchmarks/specs/*.yml): every (contender, env, seed) is one trial of an optuna study over "
     "those cells (GridSampler), on the journal file <out>/benchmark.log or --storage postgresql://... for several "
@@ -146,6 +149,8 @@ def _main(mode: str, args: argparse.Namespace, argv: list[str]) -> None:
         raise UsageError(str(error)) from None
     storage = mask_url(args.storage) if args.storage else str(studies.default_storage_path(out))
     command = ["sb3-robust", "benchmark", *([mode] if mode != "run" else []), *argv]
+    if mode == "run" and COMMAND_ATTR not in study.user_attrs:
+        study.set_user_attr(COMMAND_ATTR, shlex.join(command))  # the command that ran the study, for its reports
     if mode == "report":
         _report(spec, study, out, command, storage, args.overwrite)
         return

@@ -43,11 +43,14 @@ from sb3_robust.common.files import atomic_path
 #: the metrics of the summary's tables, in order, with their headers
 METRICS = {
     "nominal_return": "nominal",
+    "cvar_return": "CVaR 10 %",
     "worst_case_return": "worst (grid)",
     "vertex_worst_return": "worst (vertices)",
     "search_worst_return": "worst (search)",
     "normalized_auc": "normalised area",
 }
+#: the metrics of a parameter grid: an evaluation without one has only the nominal point, where they equal it
+GRID_METRICS = ("worst_case_return", "vertex_worst_return", "search_worst_return", "normalized_auc", "overall_worst_return")
 #: how the comparisons name the other metrics
 LABELS = {**METRICS, "overall_worst_return": "worst (grid and search)", "cvar_return": "CVaR of the returns (10 %)"}
 #: the file prefix of the per-env reports
@@ -183,17 +186,31 @@ def _interval(row: pd.Series, digits: int = 1) -> str:
     return value
 
 
-def contenders_markdown(contenders: pd.DataFrame, reference: dict[str, Any] | None = None) -> str:
+def shown_metrics(contenders: pd.DataFrame, has_grid: bool) -> list[str]:
+    """
+    The metrics a summary shows: those of :data:`METRICS` the table has (the grid's only with a parameter grid),
+    then the strongest attack's return at each ε.
+
+    :param contenders: the ``benchmark_contenders.csv`` of an env and evaluation
+    :param has_grid: whether the evaluation has parameter axes
+    :return: metric names
+    """
+    present = set(contenders["metric"]) if len(contenders) else set()
+    metrics = [m for m in METRICS if m in present and (has_grid or m not in GRID_METRICS)]
+    return metrics + [m for m in pd.unique(contenders["metric"]) if str(m).startswith("strongest_attack_return")]
+
+
+def contenders_markdown(contenders: pd.DataFrame, reference: dict[str, Any] | None = None, has_grid: bool = True) -> str:
     """
     The summary's table of one env and evaluation: a row per contender, a column per metric (IQM across seeds with
     its 95 % bootstrap interval), the strongest attack's return at each ε, then the ratio to the reference.
 
     :param contenders: the ``benchmark_contenders.csv`` of the env and evaluation
     :param reference: the reference ratios (``{"contender": name, "ratios": [rows of benchmark_reference.csv]}``)
+    :param has_grid: whether the evaluation has parameter axes (without, the grid's metrics equal the nominal one)
     :return: a Markdown table
     """
-    metrics = [m for m in METRICS if m in set(contenders["metric"])]
-    metrics += [m for m in pd.unique(contenders["metric"]) if str(m).startswith("strongest_attack_return")]
+    metrics = shown_metrics(contenders, has_grid)
     headers = ["contender", "seeds", *(METRICS.get(m, str(m).replace("strongest_attack_return@", "attack ")) for m in metrics)]
     ratios = {row["model"]: row for row in reference["ratios"]} if reference else {}
     if reference:
@@ -209,15 +226,18 @@ def contenders_markdown(contenders: pd.DataFrame, reference: dict[str, Any] | No
     return "\n".join(lines)
 
 
-def comparison_sentences(comparison: pd.DataFrame) -> list[str]:
+def comparison_sentences(comparison: pd.DataFrame, metrics: Sequence[str] | None = None) -> list[str]:
     """
     One line per pair and metric: whose IQM interval lies higher, or that the intervals overlap.
 
     :param comparison: the env's ``benchmark_comparison.csv``
+    :param metrics: the metrics to compare (default: all of the table)
     :return: the lines
     """
     lines = []
     for _, row in comparison.iterrows():
+        if metrics is not None and row["metric"] not in metrics:
+            continue
         metric = LABELS.get(row["metric"], str(row["metric"]).replace("strongest_attack_return@", "strongest attack at "))
         a, b = row["model_a"], row["model_b"]
         if row["verdict"] == "overlap":
@@ -303,9 +323,11 @@ def write_benchmark_report(
             results[env.id]["evaluations"][name] = found
             section += [f"### {name}", "", _settings_line(evaluation), ""]
             contenders = pd.DataFrame.from_records(found["contenders"])
+            has_grid = bool(evaluation.arguments["params"])
             if len(contenders):
-                section += [contenders_markdown(contenders, found.get("reference")), ""]
-            section += [*comparison_sentences(pd.DataFrame.from_records(found["comparison"])), ""]
+                section += [contenders_markdown(contenders, found.get("reference"), has_grid), ""]
+                shown = shown_metrics(contenders, has_grid)
+                section += [*comparison_sentences(pd.DataFrame.from_records(found["comparison"]), shown), ""]
         curves = curves_table(spec, study, env.id)
         if len(curves):
             (folder / env.folder).mkdir(parents=True, exist_ok=True)
@@ -324,7 +346,8 @@ def write_benchmark_report(
         "spec_data": spec.data,
         "study": study.study_name,
         "storage": storage,
-        "command": shlex.join(command),
+        "command": study.user_attrs.get("command", shlex.join(command)),
+        "report_command": shlex.join(command),
         "versions": package_versions(),
         "source": source,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
@@ -340,7 +363,8 @@ def write_benchmark_report(
         f"# Benchmark: {spec.name}",
         "",
         *([spec.description, ""] if spec.description else []),
-        f"- command: `{summary['command']}`",
+        f"- command: `{summary['command']}`"
+        + (f" (this report: `{summary['report_command']}`)" if summary["report_command"] != summary["command"] else ""),
         f"- spec: `{summary['spec_file']}` (hash {spec.hash[:12]}), study `{study.study_name}` on {storage}",
         f"- training seeds: {', '.join(map(str, spec.seeds))}; evaluation episodes from seed "
         + ", ".join(f"{seed} ({name})" for name, seed in summary["evaluation_seeds"].items()),

@@ -251,7 +251,12 @@ def comparison_sentences(comparison: pd.DataFrame, metrics: Sequence[str] | None
 
 
 def free_folder(out: Path) -> Path:
-    """``<out>/report``, or the first of ``report_2``, ``report_3``, ... that does not exist."""
+    """
+    The folder of a new report that replaces none.
+
+    :param out: the study's output folder
+    :return: ``<out>/report``, or the first of ``report_2``, ``report_3``, ... that does not exist
+    """
     folder, number = out / "report", 1
     while folder.exists():
         number += 1

@@ -58,7 +58,12 @@ class CellError(Exception):
 
 
 def default_storage_path(out: Path) -> Path:
-    """The journal file of a study in ``out`` (the default ``--storage``)."""
+    """
+    The journal file of a study (the default ``--storage``).
+
+    :param out: the study's output folder
+    :return: ``<out>/benchmark.log``
+    """
     return out / "benchmark.log"
 
 

@@ -144,6 +144,27 @@ def test_bad_spec_is_one_line_before_anything_trains(case: str, tmp_path: Path, 
     assert not out.exists()  # no study, no folder: nothing trained
 
 
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--n-workers", "0"], "argument --n-workers: must be >= 1, got 0"),
+        (["--max-retry", "-1"], "argument --max-retry: must be >= 0, got -1"),
+        (["--heartbeat-interval", "5", "--grace-period", "5"], "argument --grace-period: must be longer"),
+        (["--storage", "sqlite:///x.db", "--n-workers", "2"], "SQLite is not for parallel workers"),
+        (["--storage", "study.txt"], "is neither a journal file"),
+        (["--n-workers", "two"], "argument --n-workers: invalid int value: 'two'"),
+    ],
+)
+def test_bad_arguments_are_one_line(
+    argv: list[str], expected: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec = write_spec(tmp_path, tiny_spec())
+    assert run_cli(str(spec), "--out", str(tmp_path / "out"), *argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and expected in err, err
+    assert not (tmp_path / "out" / "cells").exists()
+
+
 def test_a_key_written_twice_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "spec.yml"
     path.write_text(yaml.safe_dump(tiny_spec(), sort_keys=False) + "budget: 400\n")

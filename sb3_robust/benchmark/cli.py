@@ -44,7 +44,13 @@ class UsageError(ValueError):
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser of ``sb3-robust benchmark``."""
-    parser = OneLineParser(prog=PROG, description=DESCRIPTION, formatter_class=DefaultsHelpFormatter, allow_abbrev=False)
+    parser = OneLineParser(
+        prog=PROG,
+        usage=f"{PROG} [report | check] SPEC.yml [--out DIR] [--storage URL] [--n-workers K] [--resume] [options]",
+        description=DESCRIPTION,
+        formatter_class=DefaultsHelpFormatter,
+        allow_abbrev=False,
+    )
     parser.add_argument("spec", metavar="SPEC.yml", help="the study spec")
     parser.add_argument("--out", default=None, help="the study's folder (default: runs/benchmark/<spec name>)")
     parser.add_argument(

@@ -282,6 +282,19 @@ def test_an_unfinished_study_needs_resume_and_its_report_names_the_missing_cells
     assert complete_counts(study_of(spec, out)) == {"ddpg:Pendulum-v1:0": 1, "td3:Pendulum-v1:0": 1}
 
 
+def test_resume_queues_an_interrupted_cell_again(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    spec = write_spec(tmp_path, tiny_spec(budget=200, seeds=[0]))
+    out = tmp_path / "out"
+    study = study_of(spec, out)
+    study.enqueue_trial({CELL_PARAM: "td3:Pendulum-v1:0"})
+    trial = study.ask()  # as a Ctrl-C leaves it: FAIL, with no error of its own and no retry
+    trial.suggest_categorical(CELL_PARAM, [c.id for c in load_spec(spec).cells()])
+    study.tell(trial, state=TrialState.FAIL)
+    assert run_cli(str(spec), "--out", str(out), "--resume") == 0
+    assert "queued again: td3:Pendulum-v1:0" in capsys.readouterr().out
+    assert complete_counts(study_of(spec, out)) == {"ddpg:Pendulum-v1:0": 1, "td3:Pendulum-v1:0": 1}
+
+
 def test_a_failing_cell_is_reported_and_queued_again_by_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # batch_size 0 passes the spec (a key DDPG has) and fails when the model is built
     bad = {"name": "bad", "algo": "ddpg", "hyperparams": {"batch_size": 0, "policy_kwargs": NET}}
@@ -292,7 +305,7 @@ def test_a_failing_cell_is_reported_and_queued_again_by_resume(tmp_path: Path, c
     assert run_cli("report", str(spec), "--out", str(out)) == 2
     assert "bad:Pendulum-v1:0 (failed: " in capsys.readouterr().err
     assert run_cli(str(spec), "--out", str(out), "--resume") == 1
-    assert "cells that failed, queued again: bad:Pendulum-v1:0" in capsys.readouterr().out
+    assert "cells that failed or were interrupted, queued again: bad:Pendulum-v1:0" in capsys.readouterr().out
     study = study_of(spec, out)
     assert complete_counts(study) == {"ddpg:Pendulum-v1:0": 1}
     assert len(study.get_trials(states=(TrialState.FAIL,))) == 2

@@ -22,6 +22,7 @@ import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from sb3_robust.zoo.parsers import DefaultsHelpFormatter, OneLineParser
 
@@ -161,35 +162,46 @@ def _main(mode: str, args: argparse.Namespace, argv: list[str]) -> None:
         _report(spec, study, out, command, storage, args.overwrite)
         return
     cells = spec.cells()
-    missing = studies.missing_cells(spec, study)
-    if not missing:
+    if not studies.missing_cells(spec, study):
         print(f"{PROG}: all {len(cells)} cells of {spec.name!r} are finished: nothing to train")
     else:
-        if study.get_trials(deepcopy=False) and not args.resume:
-            raise UsageError(
-                f"the study {study.study_name!r} in {storage} has {len(cells) - len(missing)} of {len(cells)} cells "
-                "finished; --resume finishes the missing ones"
-            )
-        if args.resume:
-            queued = studies.enqueue_failed(spec, study)
-            if queued:
-                print(f"{PROG}: cells that failed, queued again: {', '.join(queued)}")
-        print(f"{PROG}: {spec.name!r}: {len(missing)} of {len(cells)} cells to run, {args.n_workers} worker(s)", flush=True)
-        if args.n_workers == 1:
-            studies.run_worker(spec, args.storage, out, options)  # type: ignore[arg-type]
-            missing = studies.missing_cells(spec, study)
-        else:
-            worker_argv = [args.spec, "--out", str(out), *_storage_argv(args)]
-            missing = studies.run_launcher(spec, worker_argv, args.storage, out, options)  # type: ignore[arg-type]
-        if missing:
-            print(f"{PROG}: {len(missing)} cell(s) not finished: {', '.join(missing)}", file=sys.stderr)
-            sys.exit(1)
+        _run_cells(spec, study, args, out, options, storage)
     trials = {cell: trial.number for cell, trial in studies.completed(study).items()}
     existing = _up_to_date(out, spec.hash, trials)
     if existing is not None:
         print(f"{PROG}: the report of these cells is in {existing}")
         return
     _report(spec, study, out, command, storage, overwrite=False)
+
+
+def _run_cells(spec: Any, study: Any, args: argparse.Namespace, out: Path, options: Any, storage: str) -> None:
+    """Run the missing cells of a study (``--resume`` for one that has trials); exit 1 if some stay missing."""
+    from sb3_robust.benchmark import study as studies
+
+    cells, missing = spec.cells(), studies.missing_cells(spec, study)
+    if study.get_trials(deepcopy=False) and not args.resume:
+        raise UsageError(
+            f"the study {study.study_name!r} in {storage} has {len(cells) - len(missing)} of {len(cells)} cells "
+            "finished; --resume finishes the missing ones"
+        )
+    if args.resume:
+        queued = studies.enqueue_missing(spec, study)
+        if queued:
+            print(f"{PROG}: cells that failed or were interrupted, queued again: {', '.join(queued)}")
+    print(f"{PROG}: {spec.name!r}: {len(missing)} of {len(cells)} cells to run, {args.n_workers} worker(s)", flush=True)
+    try:
+        if args.n_workers == 1:
+            studies.run_worker(spec, args.storage, out, options)
+            missing = studies.missing_cells(spec, study)
+        else:
+            worker_argv = [args.spec, "--out", str(out), *_storage_argv(args)]
+            missing = studies.run_launcher(spec, worker_argv, args.storage, out, options)
+    except KeyboardInterrupt:
+        print(f"\n{PROG}: interrupted; the same command with --resume finishes the missing cells", file=sys.stderr)
+        sys.exit(130)
+    if missing:
+        print(f"{PROG}: {len(missing)} cell(s) not finished: {', '.join(missing)}", file=sys.stderr)
+        sys.exit(1)
 
 
 def _storage_argv(args: argparse.Namespace) -> list[str]:

@@ -316,6 +316,8 @@ def _name(where: str, value: Any) -> str:
 def _budget(where: str, value: Any) -> int:
     from sb3_robust.common.checks import check_int
 
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)  # YAML's !!float 2e5, as the zoo configs write budgets
     return int(_check(where, check_int, value, low=1))
 
 

@@ -122,9 +122,11 @@ def _has_failed(study: optuna.Study, cell_id: str) -> bool:
     )
 
 
-def enqueue_failed(spec: Spec, study: optuna.Study) -> list[str]:
+def enqueue_missing(spec: Spec, study: optuna.Study) -> list[str]:
     """
-    Queue again each cell whose trials failed with an error and none of which is queued or running (``--resume``).
+    Queue again each missing cell that has trials, none of them COMPLETE, RUNNING or WAITING (``--resume``): a cell
+    that failed with an error of its own, or whose run was interrupted (Ctrl-C) or whose retries ran out. A missing
+    cell with no trial at all is the sampler's to give.
 
     :param spec: the spec
     :param study: the study
@@ -132,9 +134,10 @@ def enqueue_failed(spec: Spec, study: optuna.Study) -> list[str]:
     """
     live = (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
     taken = {_cell_of(trial) for trial in study.get_trials(deepcopy=False, states=live)}
+    tried = {_cell_of(trial) for trial in study.get_trials(deepcopy=False, states=(TrialState.FAIL,))}
     queued = []
     for cell in spec.cells():
-        if cell.id not in taken and _has_failed(study, cell.id):
+        if cell.id in tried and cell.id not in taken:
             study.enqueue_trial({CELL_PARAM: cell.id})
             queued.append(cell.id)
     return queued
@@ -389,7 +392,7 @@ __all__ = [
     "CellError",
     "DuplicateCell",
     "completed",
-    "enqueue_failed",
+    "enqueue_missing",
     "episodes_table",
     "make_objective",
     "missing_cells",

@@ -20,7 +20,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import importlib
-import io
 import json
 import time
 from collections.abc import Iterator
@@ -234,22 +233,20 @@ def train_cell(cell: Cell, spec: Spec, folder: Path) -> tuple[list[TrainedModel]
             argv += ["--resume", str(run)]
             break
     start = time.perf_counter()
-    log, errors = io.StringIO(), io.StringIO()
+    log_path = folder / "train.log"  # written as the training goes: tail -f follows a long cell
     try:
         algorithm = algorithm_class(cell)
         with (
             _zoo_algorithm(cell.contender.algo, algorithm),
+            open(log_path, "a", buffering=1) as log,
             contextlib.redirect_stdout(log),
-            contextlib.redirect_stderr(errors),
+            contextlib.redirect_stderr(log),
         ):
             cli_main(argv)
     except SystemExit as exit_:  # sb3-robust train's usage error (2) or divergence (1): this cell fails, not the worker
         if exit_.code:
-            lines = errors.getvalue().strip().splitlines() or [f"exit status {exit_.code}"]
-            raise RuntimeError(f"sb3-robust train: {lines[-1]} (see {folder / 'train.log'})") from None
-    finally:
-        with open(folder / "train.log", "a") as file:
-            file.write(log.getvalue() + errors.getvalue())
+            lines = log_path.read_text().strip().splitlines() or [f"exit status {exit_.code}"]
+            raise RuntimeError(f"sb3-robust train: {lines[-1]} (see {log_path})") from None
     seconds = time.perf_counter() - start
     models = _final_models(_run_folders(train, cell)[-1], cell)
     if models is None:

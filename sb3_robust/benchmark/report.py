@@ -178,8 +178,15 @@ def plot_curves(curves: pd.DataFrame, path: Path, env_id: str) -> Path:
     return path
 
 
-def _interval(row: pd.Series, digits: int = 1) -> str:
+def _digits(value: float) -> int:
+    """Decimals that show a value to about four significant digits (one at least past 1 000)."""
+    magnitude = abs(value)
+    return 3 if magnitude < 10 else 2 if magnitude < 100 else 1
+
+
+def _interval(row: pd.Series, digits: int | None = None) -> str:
     """``IQM [low, high]`` of a contenders row (no interval with one seed)."""
+    digits = _digits(row["iqm"]) if digits is None else digits
     value = f"{row['iqm']:.{digits}f}"
     if math.isfinite(row["iqm_ci_low"]) and math.isfinite(row["iqm_ci_high"]):
         value += f" [{row['iqm_ci_low']:.{digits}f}, {row['iqm_ci_high']:.{digits}f}]"
@@ -245,8 +252,7 @@ def comparison_sentences(comparison: pd.DataFrame, metrics: Sequence[str] | None
         elif row["verdict"] in ("a", "b"):
             high, low = (a, b) if row["verdict"] == "a" else (b, a)
             lines.append(f"- {metric}: {high} above {low} (the intervals do not overlap)")
-        else:
-            lines.append(f"- {metric}: {a} against {b}: {row['verdict']}")
+        # no line where a side has one run (a fixed policy, one seed): no interval, no verdict
     return lines
 
 

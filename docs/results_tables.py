@@ -54,6 +54,8 @@ LABELS = {
     "adversary_only": "adversary only",
     "barron_only": "Barron's loss only",
     "worst_fraction_only": "worst fraction only",
+    "lqr": "LQR optimum (the reference)",
+    "aeap": "AEAP",
 }
 METRICS = {
     "nominal_return": "nominal return",
@@ -409,19 +411,21 @@ def _benchmark_setup(env_id: str, budget: int, evaluation: str, settings: dict[s
 
 
 def _benchmark_verdicts(comparison: Sequence[dict[str, Any]], contenders: Sequence[str] | None) -> str | None:
-    """The nominal-return comparisons of a benchmark table, in one sentence."""
-    verdicts = []
+    """The nominal-return comparisons of a benchmark table in one sentence: the pairs whose intervals are apart."""
+    apart, overlapping = [], 0
     for row in comparison:
         pair = {row["model_a"], row["model_b"]}
         if row["metric"] != "nominal_return" or (contenders and not pair <= set(contenders)):
             continue
-        a, b = label(row["model_a"]), label(row["model_b"])
         if row["verdict"] == "overlap":
-            verdicts.append(f"{a} and {b}: the intervals overlap")
+            overlapping += 1
         elif row["verdict"] in ("a", "b"):
-            high, low = (a, b) if row["verdict"] == "a" else (b, a)
-            verdicts.append(f"{high} above {low}")
-    return "Nominal return: " + "; ".join(verdicts) + "." if verdicts else None
+            high, low = (row["model_a"], row["model_b"]) if row["verdict"] == "a" else (row["model_b"], row["model_a"])
+            apart.append(f"{label(high)} above {label(low)}")
+    if not apart and not overlapping:
+        return None
+    text = "Nominal return, intervals apart: " + ("; ".join(apart) if apart else "none")
+    return text + f" ({overlapping} other pair{'s' if overlapping != 1 else ''} overlap)."
 
 
 def benchmark_section(name: str, title: str, contenders: Sequence[str] | None = None, notes: Sequence[str] = ()) -> str:
@@ -460,25 +464,39 @@ def benchmark_section(name: str, title: str, contenders: Sequence[str] | None = 
 # --------------------------------------------------------------------------------------------------------------
 
 
+def integrator_section(contenders: Sequence[str] | None = None) -> str:
+    """The double integrator's study (``benchmarks/specs/double_integrator.yml``): cost against the LQR optimum."""
+    return benchmark_section(
+        "double_integrator",
+        "Double integrator: discounted cost against the LQR optimum",
+        contenders,
+        notes=[
+            "The returns are discounted costs, negated; the last column is each run's cost over the LQR policy's on "
+            "the same 200 starts (the goal: ≤ 1.05). The recipe and why: {doc}`../guide/double_integrator`."
+        ],
+    )
+
+
+def double_integrator() -> str:
+    """The double-integrator guide's table: every learner against the LQR optimum."""
+    return integrator_section()
+
+
 def ar_ddpg() -> str:
     """Results of ActionRobustDDPG."""
-    folder = RESULTS / "ar_ddpg_robustness"
-    train = [
-        "python benchmarks/robustness.py train --seeds 0 1 2 &",
-        "python benchmarks/robustness.py train --seeds 4 3",
-    ]
-    metrics = ["nominal_return", "worst_case_return", "normalized_auc"]
     return "\n\n".join(
         [
             throughput_section(RESULTS / "throughput_pendulum_cpu.txt", "Throughput against SB3's DDPG"),
-            double_integrator_section(["ddpg", "ar_ddpg"], ["double_integrator.txt", "double_integrator_ensembles.txt"]),
-            report_section("Robustness to body mass (InvertedDoublePendulum-v5)", folder / "mass", train, metrics),
-            report_section("Robustness to joint damping (not trained against)", folder / "damping", train, metrics),
-            report_section(
-                "Worst case over a mass × actuator-gear box",
-                folder / "search",
-                train,
-                ["nominal_return", "worst_case_return", "overall_worst_return"],
+            integrator_section(["lqr", "ddpg", "ar_ddpg", "ar_ddpg_nr"]),
+            benchmark_section(
+                "ar_ddpg_robustness",
+                "Robustness on InvertedDoublePendulum-v5: body mass, joint damping, a mass × gear box",
+                notes=[
+                    "The original code's settings (`sb3_robust.recipes`: `tessler_pr`, `tessler_nr`, `tessler_ddpg`), "
+                    "30 000 steps per run, evaluated without the adversary. Mass randomisation trains for the *mass* "
+                    "axis; none of the contenders trains for *damping* (InvertedDoublePendulum-v5 has no contacts, so "
+                    "friction changes nothing); *search* looks for the worst point of a mass × actuator-gear box."
+                ],
             ),
         ]
     )
@@ -577,7 +595,7 @@ def gamid_td3() -> str:
         [
             _throughput_of(path, blocks, "Throughput against SB3's TD3"),
             ensembles_section(["td3", "gamid_td3"]),
-            double_integrator_section(["td3", "gamid_td3"], ["double_integrator.txt", "double_integrator_ensembles.txt"]),
+            integrator_section(["lqr", "td3", "gamid_td3"]),
         ]
     )
 
@@ -623,6 +641,8 @@ def aeap() -> str:
             "### Pruning rounds (HalfCheetah-v5, aggressive preset)",
             md_table(["agent", "seed", "step", "active after", "pruned: performance", "pruned: redundancy"], pruning),
             f"Data: `{rel(RESULTS / 'ensembles' / 'half_cheetah')}/*_pruning.csv` (every round's values).",
+            integrator_section(["lqr", "td3", "aeap"]),
+            # the choice of target_actor="max" in the recipe: the run with the default "random" beside it
             double_integrator_section(["aeap"], ["double_integrator_ensembles.txt"], di_labels),
         ]
     )
@@ -729,11 +749,13 @@ def robust_dqn() -> str:
             "observation units.",
             md_table(attack_header, attack_rows),
             source_block(train, [attacks_path], [versions_note(attacks_summary)]),
-            report_section(
+            benchmark_section(
+                "robust_dqn_barrier",
                 "Random Barrier under raised wall probability",
-                folder / "barrier" / "walls",
-                [c.replace("cartpole", "barrier") for c in train],
-                ["nominal_return", "worst_case_return"],
+                notes=[
+                    "Trained at the wall probability 0.03 (DQN), or with it × U[0.5, 4] per episode (DQN + domain "
+                    "randomisation, RobustDQN), and evaluated as the wall turns up more often (× 1 … 10)."
+                ],
             ),
         ]
     )
@@ -892,8 +914,32 @@ PAGES = {
     "robust_dqn": robust_dqn,
     "evaluation": evaluation,
     "multiseed": multiseed,
+    "double_integrator": double_integrator,
 }
 HEADER = "<!-- Generated by docs/results_tables.py from benchmarks/results/: do not edit. -->\n\n"
+
+
+#: Report figures the pages show, copied from their study's newest report: the guide "Run a benchmark" and the
+#: ActionRobustDDPG page show the mass curves of the robustness study
+FIGURES = {
+    "benchmark_example.png": ("ar_ddpg_robustness", "InvertedDoublePendulum-v5/mass/benchmark_parameter_curves.png"),
+    "ar_ddpg_robustness_mass.png": ("ar_ddpg_robustness", "InvertedDoublePendulum-v5/mass/benchmark_parameter_curves.png"),
+}
+
+
+def copy_figures(out: Path) -> list[Path]:
+    """Copy :data:`FIGURES` from their studies' newest reports into ``out`` (unchanged files are not rewritten)."""
+    paths = []
+    for name, (study, figure) in FIGURES.items():
+        found = benchmark_summary(study)
+        if found is None:
+            raise FileNotFoundError(f"no report of {study!r}: the figure {name} comes from it")
+        target = out / name
+        data = (found[0] / figure).read_bytes()
+        if not target.exists() or target.read_bytes() != data:
+            target.write_bytes(data)
+        paths.append(target)
+    return paths
 
 
 def write_all(out: Path = OUT) -> list[Path]:
@@ -903,7 +949,7 @@ def write_all(out: Path = OUT) -> list[Path]:
     :return: the paths written or already up to date
     """
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
+    paths = copy_figures(out)
     for name, build in PAGES.items():
         text = HEADER + build() + "\n"
         path = out / f"{name}.md"

@@ -502,87 +502,29 @@ def ar_ddpg() -> str:
     )
 
 
-def ensembles_runs(task: str) -> dict[str, dict[int, list[dict[str, str]]]]:
-    """The evaluation curves of ``benchmarks/ensembles.py`` per algorithm and seed."""
-    runs: dict[str, dict[int, list[dict[str, str]]]] = defaultdict(dict)
-    for path in sorted((RESULTS / "ensembles" / task).glob("*_seed[0-9].csv")):
-        with open(path) as file:
-            rows = list(csv.DictReader(file))
-        if rows:
-            runs[rows[0]["algo"]][int(rows[0]["seed"])] = rows
-    return runs
-
-
-# benchmarks/ensembles.py's "aeap" contender runs each task's own preset (its TASKS table).
-TASK_PRESETS = {"fetch_reach": "aggressive", "half_cheetah": "conservative"}
-
-
-def ensembles_label(algo: str, task: str) -> str:
-    """The display name of a contender of ``benchmarks/ensembles.py`` on ``task``."""
-    if algo == "aeap":
-        return label(f"aeap_{TASK_PRESETS[task]}")
-    return label(algo)
-
-
 def ensembles_section(algos: Sequence[str]) -> str:
-    """FetchReach-v4 (HER) and HalfCheetah-v5 curves of ``benchmarks/ensembles.py``."""
-    fetch = ensembles_runs("fetch_reach")
-    rows = []
-    for algo in algos:
-        seeds = sorted(fetch.get(algo, {}))
-        if not seeds:
-            continue
-        final = [float(fetch[algo][s][-1]["success_rate"]) for s in seeds]
-        first = []
-        for s in seeds:
-            hit = [int(r["timestep"]) for r in fetch[algo][s] if float(r["success_rate"]) >= 0.95]
-            first.append(fmt(hit[0]) if hit else "never")
-        steps = fmt(int(fetch[algo][seeds[0]][-1]["timestep"]))
-        rows.append([ensembles_label(algo, "fetch_reach"), ", ".join(f"{v:.2f}" for v in final), ", ".join(first), steps])
-    fetch_table = md_table(["agent", "success rate at the end (per seed)", "first evaluation ≥ 0.95", "steps"], rows)
-    cheetah = ensembles_runs("half_cheetah")
-    rows = []
-    for algo in algos:
-        seeds = sorted(cheetah.get(algo, {}))
-        if not seeds:
-            continue
-        final = [float(cheetah[algo][s][-1]["mean_return"]) for s in seeds]
-        actors = [cheetah[algo][s][-1].get("n_actors", "") for s in seeds]
-        mean, std = statistics.fmean(final), statistics.stdev(final) if len(final) > 1 else 0.0
-        rows.append(
-            [
-                ensembles_label(algo, "half_cheetah"),
-                ", ".join(fmt(v) for v in final),
-                f"{fmt(mean)} ± {fmt(std)}",
-                ", ".join(actors),
-            ]
-        )
-    cheetah_table = md_table(["agent", "return at 30 000 steps (seeds 0, 1, 2)", "mean ± std", "active actors"], rows)
-    algo_args = " ".join(["td3", *[a for a in algos if a != "td3"]])
+    """The ensembles' studies (``benchmarks/specs/ensembles_*.yml``): HalfCheetah-v5 and FetchReach-v4 with HER."""
     return "\n\n".join(
         [
-            "### FetchReach-v4 with HER",
-            "Sparse reward, [64, 64] networks, normalised observations; success rate of the greedy policy on 20 "
-            "episodes every 1 000 steps.",
-            fetch_table,
-            source_block(
-                [
-                    f"python benchmarks/ensembles.py run --task fetch_reach --algos {algo_args} --seeds 0 1 2",
-                    "python benchmarks/ensembles.py report",
+            benchmark_section(
+                "ensembles_half_cheetah",
+                "HalfCheetah-v5",
+                algos,
+                notes=[
+                    "[64, 64] networks, each final policy on 10 episodes; the learning curves (5 episodes every "
+                    "2 500 steps) are in the report's `HalfCheetah-v5/learning_curves.png`."
                 ],
-                [RESULTS / "ensembles" / "fetch_reach"],
             ),
-            "### HalfCheetah-v5",
-            "[64, 64] networks, 5 evaluation episodes every 2 500 steps; the last evaluation.",
-            cheetah_table,
-            source_block(
-                [
-                    f"python benchmarks/ensembles.py run --task half_cheetah --algos {algo_args} --seeds 0 1 2",
-                    "python benchmarks/ensembles.py report",
+            benchmark_section(
+                "ensembles_fetch_reach",
+                "FetchReach-v4 with HER",
+                algos,
+                notes=[
+                    "Sparse reward (−1 per step away from the goal, 50 steps), [64, 64] networks, normalised "
+                    "observations; each final policy on 20 episodes. The learning curves (20 episodes every 1 000 "
+                    "steps) are in the report's `FetchReach-v4/learning_curves.png`."
                 ],
-                [RESULTS / "ensembles" / "half_cheetah"],
-            )
-            + f" Curves: `{rel(RESULTS / 'ensembles' / 'half_cheetah.png')}`.",
+            ),
         ]
     )
 
@@ -637,10 +579,12 @@ def aeap() -> str:
     return "\n\n".join(
         [
             _throughput_of(path, blocks, "Throughput against SB3's TD3"),
-            ensembles_section(["td3", "aeap_conservative", "aeap", "aeap_aggressive"]),
+            ensembles_section(["td3", "aeap_conservative", "aeap_aggressive"]),
             "### Pruning rounds (HalfCheetah-v5, aggressive preset)",
             md_table(["agent", "seed", "step", "active after", "pruned: performance", "pruned: redundancy"], pruning),
-            f"Data: `{rel(RESULTS / 'ensembles' / 'half_cheetah')}/*_pruning.csv` (every round's values).",
+            f"Data: `{rel(RESULTS / 'ensembles' / 'half_cheetah')}/*_pruning.csv` (every round's values), made by "
+            f"the former `benchmarks/ensembles.py` (`git checkout {SCRIPTS_COMMIT}`; `benchmarks/specs/"
+            "ensembles_half_cheetah.yml` runs the study now, and its report does not record the pruning rounds).",
             integrator_section(["lqr", "td3", "aeap"]),
             # the choice of target_actor="max" in the recipe: the run with the default "random" beside it
             double_integrator_section(["aeap"], ["double_integrator_ensembles.txt"], di_labels),
@@ -716,39 +660,18 @@ def cvar_reinforce() -> str:
 
 def robust_dqn() -> str:
     """Results of RobustDQN."""
-    folder = RESULTS / "robust_dqn"
-    train = [
-        "python benchmarks/robust_dqn.py train --task cartpole --seeds 0 1 2 3 4",
-        "python benchmarks/robust_dqn.py evaluate --task cartpole --n-jobs 2",
-        "python benchmarks/robust_dqn.py report --task cartpole",
-    ]
-    metrics = ["nominal_return", "overall_worst_return", "normalized_auc"]
-    attacks_path = folder / "cartpole" / "attacks" / "robustness_attacks.csv"
-    with open(attacks_path) as file:
-        rows = [row for row in csv.DictReader(file) if row["attack"] != "strongest"]
-    returns: dict[tuple[str, str, float], list[float]] = defaultdict(list)
-    for row in rows:
-        returns[(row["model"], row["attack"], float(row["eps"]))].append(float(row["mean_return"]))
-    columns = sorted({(a, e) for (_, a, e) in returns}, key=lambda c: (c[1], c[0] != "none", c[0]))
-    models = list(dict.fromkeys(model for (model, _, _) in returns))
-    attack_rows = []
-    for model in models:
-        cells = []
-        for attack, eps in columns:
-            values = returns.get((model, attack, eps))
-            cells.append(f"{statistics.median(values):.0f} [{min(values):.0f}, {max(values):.0f}]" if values else "")
-        attack_rows.append([label(model), *cells])
-    attack_header = ["variant", *("none" if a == "none" else f"{a} {e:g}" for a, e in columns)]
-    attacks_summary = report(folder / "cartpole" / "attacks")
     return "\n\n".join(
         [
             guard_section(),
-            report_section("CartPole-v1: pole length × mass", folder / "cartpole" / "pole", train, metrics),
-            "### CartPole-v1: observation attacks at the nominal parameters",
-            "Each seed's mean return over the attack's episodes; median over the seeds [min, max]. L∞ budgets in "
-            "observation units.",
-            md_table(attack_header, attack_rows),
-            source_block(train, [attacks_path], [versions_note(attacks_summary)]),
+            benchmark_section(
+                "robust_dqn_cartpole",
+                "CartPole-v1: pole length × mass, and observation attacks",
+                notes=[
+                    "Evaluation *pole*: a grid of pole lengths × masses with a worst-case search over the same box. "
+                    "Evaluation *attacks*: at the nominal parameters, the strongest of uniform noise, FGSM and PGD "
+                    "(5 steps, against the Q-network) at each L∞ budget, in observation units."
+                ],
+            ),
             benchmark_section(
                 "robust_dqn_barrier",
                 "Random Barrier under raised wall probability",

@@ -219,6 +219,9 @@ def test_every_cell_completes_once_and_the_report_has_every_part(one_worker: tup
     study = study_of(spec, out)
     assert complete_counts(study) == {cell.id: 1 for cell in load_spec(spec).cells()}
     assert not study.get_trials(states=(TrialState.FAIL, TrialState.RUNNING, TrialState.WAITING))
+    from sb3_robust.evaluation.report import source_commit
+
+    assert all(t.user_attrs[INFO_ATTR]["source"] == source_commit() for t in study.get_trials())  # the code of each cell
     contenders = contenders_table(out)
     nominal = contenders[contenders["metric"] == "nominal_return"].set_index("model")
     assert list(nominal.index) == ["ddpg", "td3"]

@@ -35,6 +35,7 @@ from optuna.trial import FrozenTrial, TrialState
 from sb3_robust.benchmark.cells import TrainedModel, cell_folder, evaluate_cell, learning_curves, train_cell
 from sb3_robust.benchmark.spec import Spec
 from sb3_robust.common.files import atomic_path
+from sb3_robust.evaluation.report import source_commit
 from sb3_robust.zoo.options import TuningOptions
 from sb3_robust.zoo.tuning import SurplusTrial, make_storage, run_study
 
@@ -195,6 +196,7 @@ def make_objective(spec: Spec, study: optuna.Study, out: Path) -> Callable[[optu
         for name, df in tables.items():
             with atomic_path(folder / f"episodes_{name}.csv") as tmp:
                 df.to_csv(tmp, index=False)
+        info["source"] = source_commit()  # the code that trained and evaluated this cell
         info["models"] = [str(model.model) for model in models]
         info["seeds"] = [model.seed for model in models]
         info["curves"] = learning_curves(cell, folder) if models else {}

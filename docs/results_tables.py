@@ -605,55 +605,16 @@ def cvar_reinforce() -> str:
             ],
         )
     ]
-    for task, title in (("world", "The navigation world"),):
-        folder = RESULTS / "random_barrier" / task
-        with open(folder / "summary.csv") as file:
-            summary = list(csv.DictReader(file))
-        with open(folder / "runs.csv") as file:
-            runs = list(csv.DictReader(file))
-        steps = fmt(int(runs[0]["timesteps"]))
-        rows = [
-            [
-                label(row["method"]),
-                row["seeds"],
-                f"{float(row['mean']):.1f}",
-                f"{float(row['std']):.1f}",
-                f"{100 * float(row['crash_rate']):.2f} %",
-                f"{float(row['greedy_mean']):.1f}",
-                f"{100 * float(row['greedy_crash_rate']):.2f} %",
-            ]
-            for row in summary
-        ]
-        table = md_table(["method", "seeds", "mean return", "std", "crashes", "greedy: mean return", "greedy: crashes"], rows)
-        multipliers = md_table(
-            ["method", "seed", "mean return", "std", "λ at the end", "ν at the end"],
-            (
-                [
-                    label(r["method"]),
-                    r["seed"],
-                    f"{float(r['mean']):.1f}",
-                    f"{float(r['std']):.1f}",
-                    f"{float(r['lagrange_multiplier']):.3g}",
-                    f"{float(r['nu']):.1f}",
-                ]
-                for r in runs
-                if r["method"] != "reinforce"
-            ),
+    parts.append(
+        benchmark_section(
+            "random_barrier_world",
+            "The navigation world",
+            notes=[
+                "The same methods and evaluations in the world itself (200 000 steps per run): a crash into the red "
+                "wall returns about −65, the straight route 470, the detour about 415."
+            ],
         )
-        seeds = " ".join(sorted({r["seed"] for r in runs}))
-        parts += [
-            f"### {title} ({steps} steps per run)",
-            "Means over the seeds of each trained policy's evaluation (sampled actions, and greedy).",
-            table,
-            multipliers,
-            source_block(
-                [
-                    f"python benchmarks/random_barrier.py run --task {task} --seeds {seeds}",
-                    f"python benchmarks/random_barrier.py report --task {task}",
-                ],
-                [folder / "summary.csv", folder / "runs.csv"],
-            ),
-        ]
+    )
     parts.append(throughput_section(RESULTS / "random_barrier" / "throughput_cpu.txt", "Throughput"))
     return "\n\n".join(parts)
 

@@ -165,6 +165,38 @@ def test_bad_arguments_are_one_line(
     assert not (tmp_path / "out" / "cells").exists()
 
 
+DOES_NOT_BUILD = {
+    "a wrapper's argument": (
+        {"name": "ddpg", "algo": "ddpg", "wrappers": [{"sb3_robust.wrappers.ParameterRandomizationWrapper": {"scale": 2}}]},
+        "contenders[0] (ddpg) on Pendulum-v1 does not build: TypeError: ParameterRandomizationWrapper.__init__() got an "
+        "unexpected keyword argument 'scale'",
+    ),
+    "a hyperparameter's value": (
+        {"name": "ar", "algo": "ar_ddpg", "hyperparams": {"alpha": 2.0}},
+        "contenders[0] (ar) on Pendulum-v1 does not build: alpha must be in [0, 1], got 2.0",
+    ),
+    "a policy for another env": (
+        {"name": "lqr", "policy": "sb3_robust.envs.double_integrator:optimal_predictor"},
+        "contenders[0] (lqr) on Pendulum-v1 does not build: TypeError: optimal_predictor needs a DoubleIntegratorEnv",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(DOES_NOT_BUILD))
+def test_a_contender_that_does_not_build_is_one_line_before_anything_trains(
+    case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    contender, expected = DOES_NOT_BUILD[case]
+    path = write_spec(tmp_path, tiny_spec(seeds=[0], contenders=[contender]))
+    assert run_cli("check", str(path)) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and expected in err, err
+    out = tmp_path / "out"
+    assert run_cli(str(path), "--out", str(out)) == 2
+    assert expected in capsys.readouterr().err
+    assert not study_of(path, out).trials and not (out / "cells").exists()  # nothing trained
+
+
 def test_a_key_written_twice_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "spec.yml"
     path.write_text(yaml.safe_dump(tiny_spec(), sort_keys=False) + "budget: 400\n")
@@ -299,11 +331,14 @@ def test_resume_queues_an_interrupted_cell_again(tmp_path: Path, capsys: pytest.
 
 
 def test_a_failing_cell_is_reported_and_queued_again_by_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    # batch_size 0 passes the spec (a key DDPG has) and fails when the model is built
+    # batch_size 0 passes the spec (a key DDPG has) and diverges at the first gradient step. A new study's dry run
+    # catches it (test_a_contender_that_does_not_build_...); here the study has a trial already, as a study resumed
+    # after its code changed would, so the cell runs and fails
     bad = {"name": "bad", "algo": "ddpg", "hyperparams": {"batch_size": 0, "policy_kwargs": NET}}
     spec = write_spec(tmp_path, tiny_spec(budget=200, seeds=[0], contenders=[tiny_spec()["contenders"][0], bad]))
     out = tmp_path / "out"
-    assert run_cli(str(spec), "--out", str(out)) == 1
+    study_of(spec, out).enqueue_trial({CELL_PARAM: "ddpg:Pendulum-v1:0"})
+    assert run_cli(str(spec), "--out", str(out), "--resume") == 1
     assert "1 cell(s) not finished: bad:Pendulum-v1:0" in capsys.readouterr().err
     assert run_cli("report", str(spec), "--out", str(out)) == 2
     assert "bad:Pendulum-v1:0 (failed: " in capsys.readouterr().err
@@ -311,7 +346,8 @@ def test_a_failing_cell_is_reported_and_queued_again_by_resume(tmp_path: Path, c
     assert "cells that failed or were interrupted, queued again: bad:Pendulum-v1:0" in capsys.readouterr().out
     study = study_of(spec, out)
     assert complete_counts(study) == {"ddpg:Pendulum-v1:0": 1}
-    assert len(study.get_trials(states=(TrialState.FAIL,))) == 2
+    failed = [t for t in study.get_trials(states=(TrialState.FAIL,)) if t.params.get(CELL_PARAM) == "bad:Pendulum-v1:0"]
+    assert len(failed) == 2 and all("error" in t.user_attrs for t in failed)  # run, then queued again and run
 
 
 def test_recipes_wrappers_and_packed_seeds_train(tmp_path: Path) -> None:

@@ -21,6 +21,7 @@ import contextlib
 import hashlib
 import importlib
 import json
+import re
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -33,6 +34,22 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_robust.benchmark.spec import Cell, Spec
 from sb3_robust.common.files import atomic_path
+
+
+class TrainingFailed(RuntimeError):
+    """
+    ``sb3-robust train`` stopped with an error (a usage error, a diverged run): the cell fails, not its worker.
+
+    :param line: the last line it printed
+    :param log: the cell's training log
+    """
+
+    def __init__(self, line: str, log: Path) -> None:
+        # "sb3-robust train: error: the hyperparameters of ALGO for ENV (from CONFIG): REASON (see ...)" -> REASON
+        reason = re.sub(r"^sb3-robust train: (error: )?", "", line)
+        reason = re.sub(r"^the hyperparameters of \S+ for \S+ \(from [^)]*\): ", "", reason)
+        self.reason = re.sub(r" \(see '[^']*'\)$", "", reason)
+        super().__init__(f"sb3-robust train: {self.reason} (see {log})")
 
 
 @dataclass
@@ -246,7 +263,7 @@ def train_cell(cell: Cell, spec: Spec, folder: Path) -> tuple[list[TrainedModel]
     except SystemExit as exit_:  # sb3-robust train's usage error (2) or divergence (1): this cell fails, not the worker
         if exit_.code:
             lines = log_path.read_text().strip().splitlines() or [f"exit status {exit_.code}"]
-            raise RuntimeError(f"sb3-robust train: {lines[-1]} (see {log_path})") from None
+            raise TrainingFailed(lines[-1], log_path) from None
     seconds = time.perf_counter() - start
     models = _final_models(_run_folders(train, cell)[-1], cell)
     if models is None:
@@ -332,9 +349,31 @@ def evaluate_cell(cell: Cell, spec: Spec, models: list[TrainedModel]) -> dict[st
     return tables
 
 
+def dry_run(cell: Cell, spec: Spec) -> None:
+    """
+    Build a cell's model and train it for one step in a temporary folder, then load it as the evaluation will (or
+    build a fixed policy): a hyperparameter value, a wrapper's argument or a recipe that cannot work fails here, in
+    seconds, before the study trains anything.
+
+    :param cell: the cell
+    :param spec: its spec
+    :raises Exception: what the zoo, the algorithm or the loading raised
+    """
+    import dataclasses
+    import tempfile
+
+    one_step = dataclasses.replace(cell, env=dataclasses.replace(cell.env, budget=1))
+    with tempfile.TemporaryDirectory(prefix="sb3_robust_dry_run_") as folder:
+        models = [] if cell.contender.policy is not None else train_cell(one_step, spec, Path(folder))[0]
+        for evaluation in spec.evaluations.values():
+            _predictors(one_step, spec, models, {**cell.env.env_kwargs, **evaluation.env_kwargs})
+
+
 __all__ = [
     "TrainedModel",
+    "TrainingFailed",
     "cell_folder",
+    "dry_run",
     "evaluate_cell",
     "hyperparameters",
     "learning_curves",

@@ -138,7 +138,10 @@ def _main(mode: str, args: argparse.Namespace, argv: list[str]) -> None:
         raise UsageError(f"{args.spec}: {error}") from None
     if mode == "check":
         cells = spec.cells()
-        print(f"{spec.name}: {len(cells)} cells (study {spec.study_name})")
+        _dry_run(spec)
+        print(
+            f"{spec.name}: {len(cells)} cells (study {spec.study_name}); every contender builds and trains a step on every env"
+        )
         for cell in cells:
             print(f"  {cell.id} ({cell.env.budget} steps)")
         return
@@ -184,6 +187,8 @@ def _run_cells(spec: Any, study: Any, args: argparse.Namespace, out: Path, optio
             f"the study {study.study_name!r} in {storage} has {len(cells) - len(missing)} of {len(cells)} cells "
             "finished; --resume finishes the missing ones"
         )
+    if not study.get_trials(deepcopy=False):
+        _dry_run(spec)  # a new study: every contender builds on every env before anything trains
     if args.resume:
         queued = studies.enqueue_missing(spec, study)
         if queued:
@@ -202,6 +207,27 @@ def _run_cells(spec: Any, study: Any, args: argparse.Namespace, out: Path, optio
     if missing:
         print(f"{PROG}: {len(missing)} cell(s) not finished: {', '.join(missing)}", file=sys.stderr)
         sys.exit(1)
+
+
+def _dry_run(spec: Any) -> None:
+    """One training step of every (contender, env) (:func:`~sb3_robust.benchmark.cells.dry_run`), as a usage error."""
+    from sb3_robust.benchmark.cells import TrainingFailed, dry_run
+
+    seen = set()
+    for cell in spec.cells():
+        if (cell.contender.name, cell.env.id) in seen:
+            continue
+        seen.add((cell.contender.name, cell.env.id))
+        try:
+            dry_run(cell, spec)
+        except Exception as error:
+            index = [c.name for c in spec.contenders].index(cell.contender.name)
+            if isinstance(error, TrainingFailed):
+                reason = error.reason  # the zoo's own one-line message
+            else:
+                reason = f"{type(error).__name__}: {str(error).strip().splitlines()[-1] if str(error).strip() else ''}"
+            where = f"contenders[{index}] ({cell.contender.name}) on {cell.env.id}"
+            raise UsageError(f"{spec.path or spec.name}: {where} does not build: {reason}") from None
 
 
 def _storage_argv(args: argparse.Namespace) -> list[str]:

@@ -24,10 +24,18 @@ A spec::
       noise: {probs: [0.0, 0.1], mode: pr, episodes: 10}
       attacks: {kinds: [uniform, fgsm], eps: [0.05], episodes: 10, steps: 10, scale: raw}
       search: {trials: 10, episodes: 3, sampler: auto}
+      discount: 1.0                  # the return's γ (the double integrator's cost is discounted)
+      env_kwargs: {}                 # over the env's, for the evaluated env only
 
-A contender's hyperparameters are the zoo config's block for the env when ``zoo_configs/<algo>.yml`` has one (as
-``sb3-robust train`` uses them), then the recipe's, then its own ``hyperparams``: each later one replaces a key of
-the earlier. ``n_timesteps`` is the budget.
+``evaluations: {name: {...}, ...}`` gives several evaluations instead of one (``evaluation`` is named ``main``);
+``training: {eval_freq: N, eval_episodes: M}`` records learning curves; a contender may be a fixed policy
+(``policy: "module:function"``, called with the env id and keyword arguments, returning an object with SB3's
+``predict``), never trained; ``reference: NAME`` divides every run's nominal return by that contender's.
+
+A contender's hyperparameters are its recipe's (over the zoo config's block of the recipe's ``zoo_block`` env, if
+it names one) or, without a recipe, the zoo config's block for the env when ``zoo_configs/<algo>.yml`` has one (as
+``sb3-robust train`` uses them); then its own ``hyperparams``, each replacing a key of the earlier. ``n_timesteps``
+is the budget.
 
 Every error is one line naming the key and the value (:class:`SpecError`, a ``ValueError``): an unknown key, a
 contender twice (also a key written twice in a YAML mapping), an unknown zoo key, recipe or env, no seeds, a budget

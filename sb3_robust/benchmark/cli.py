@@ -35,7 +35,8 @@ DESCRIPTION = (
     "machines. Each cell trains with sb3-robust train, saves its model, is evaluated with the evaluator and stores "
     "its episodes in the study; a cell whose worker died is retried (from its last checkpoint with "
     "checkpoint_freq). 'report' writes the report (IQM with bootstrap intervals per contender and env, "
-    "comparisons, curves) to <out>/report/; 'check' reads the spec and lists its cells."
+    "comparisons, curves) to <out>/report/; 'check' reads the spec, builds every contender on every env and "
+    "lists the cells."
 )
 
 

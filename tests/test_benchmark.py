@@ -5,6 +5,7 @@ launchers SIGKILLed mid-cell on the journal file and on PostgreSQL, the cells re
 one-worker run.
 """
 
+import json
 import os
 import signal
 import subprocess
@@ -481,6 +482,10 @@ def _check_killed_worker_study(spec: Path, out: Path, storage: str | None, extra
     failed = [t for t in study.get_trials(states=(TrialState.FAIL,)) if t.params.get(CELL_PARAM) == cell]
     assert len(failed) == 1  # the killed trial, failed as stale ...
     assert completed(study)[cell].number > failed[0].number  # ... and its retry completed the cell
+    summary = json.loads((out / "report" / "summary.json").read_text())
+    assert {c["cell"]: c["failed_trials"] for c in summary["cells"]} == {
+        c.id: int(c.id == cell) for c in load_spec(spec).cells()
+    }
     return cell, study
 
 

@@ -37,7 +37,15 @@ import pandas as pd
 from optuna.trial import TrialState
 
 from sb3_robust.benchmark.spec import Spec
-from sb3_robust.benchmark.study import CELL_PARAM, ERROR_ATTR, INFO_ATTR, completed, episodes_table, missing_cells
+from sb3_robust.benchmark.study import (
+    CELL_PARAM,
+    DUPLICATE_ATTR,
+    ERROR_ATTR,
+    INFO_ATTR,
+    completed,
+    episodes_table,
+    missing_cells,
+)
 from sb3_robust.common.files import atomic_path
 
 #: the metrics of the summary's tables, in order, with their headers
@@ -276,7 +284,7 @@ def _cells(spec: Spec, study: optuna.Study) -> list[dict[str, Any]]:
     failed: dict[str, int] = {}
     for trial in study.get_trials(deepcopy=False, states=(TrialState.FAIL,)):
         cell = trial.params.get(CELL_PARAM)
-        if cell is not None and not trial.user_attrs.get("surplus"):
+        if cell is not None and not trial.user_attrs.get("surplus") and not trial.user_attrs.get(DUPLICATE_ATTR):
             failed[cell] = failed.get(cell, 0) + 1
     records = []
     for cell in spec.cells():

@@ -45,6 +45,7 @@ CELL_PARAM = "cell"
 EPISODES_ATTR = "episodes"
 INFO_ATTR = "cell_info"
 ERROR_ATTR = "error"
+DUPLICATE_ATTR = "duplicate"
 #: study user attributes
 SPEC_ATTR = "spec"
 SPEC_HASH_ATTR = "spec_hash"
@@ -176,6 +177,7 @@ def make_objective(spec: Spec, study: optuna.Study, out: Path) -> Callable[[optu
             print(f"trial {trial.number}: cell {cell_id} is done, running or failed in another trial: not run", flush=True)
             if not _unstarted(spec, study) and not study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
                 study.stop()
+            trial.set_user_attr(DUPLICATE_ATTR, True)  # not a failure of the cell: the report does not count it
             raise DuplicateCell(cell_id)
         cell = spec.cell(cell_id)
         folder = cell_folder(out, cell, spec)

@@ -27,7 +27,6 @@ from sb3_robust.benchmark.study import CELL_PARAM, INFO_ATTR, completed, open_st
 from sb3_robust.zoo.options import TuningOptions
 from sb3_robust.zoo.tuning import WORKER_ATTR
 
-POSTGRES_URL = os.environ.get("SB3_ROBUST_POSTGRES_URL", "postgresql://sb3_robust:sb3_robust@127.0.0.1:5432/sb3_robust")
 NET = "dict(net_arch=[16])"
 
 
@@ -509,23 +508,6 @@ def test_killed_worker_on_the_journal_file(kill_spec: Path, tmp_path: Path, kill
     out = tmp_path / "journal"
     _check_killed_worker_study(kill_spec, out, None, ())
     pd.testing.assert_frame_equal(contenders_table(out), kill_reference)
-
-
-@pytest.fixture
-def postgres_url() -> str:
-    import sqlalchemy
-
-    try:
-        engine = sqlalchemy.create_engine(POSTGRES_URL)
-        with engine.connect():
-            pass
-        engine.dispose()
-    except Exception as error:
-        reason = f"no PostgreSQL server: {str(error).splitlines()[0]}"
-        if os.environ.get("SB3_ROBUST_REQUIRE_POSTGRES") == "1":
-            pytest.fail(reason + " (SB3_ROBUST_REQUIRE_POSTGRES=1)")
-        pytest.skip(reason + " (.ci/postgres.sh starts one)")
-    return POSTGRES_URL
 
 
 @pytest.mark.crash

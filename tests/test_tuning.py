@@ -34,32 +34,12 @@ from sb3_robust.zoo.tuning import (
     completed_trial,
     is_surplus,
     make_storage,
-    mask_url,
     process_alive,
     process_start,
     worker_seed,
 )
 
 WORKER = Path(__file__).parent / "tuning_worker.py"
-POSTGRES_URL = os.environ.get("SB3_ROBUST_POSTGRES_URL", "postgresql://sb3_robust:sb3_robust@127.0.0.1:5432/sb3_robust")
-
-
-@pytest.fixture(scope="module")
-def postgres_url() -> str:
-    """The test server's URL; skip (or fail, where CI requires the server) when it cannot be reached."""
-    import sqlalchemy
-
-    try:
-        engine = sqlalchemy.create_engine(POSTGRES_URL)
-        with engine.connect():
-            pass
-        engine.dispose()
-    except Exception as error:  # no driver, no server, bad credentials
-        reason = f"no PostgreSQL server at {mask_url(POSTGRES_URL)}: {str(error).splitlines()[0]}"
-        if os.environ.get("SB3_ROBUST_REQUIRE_POSTGRES") == "1":
-            pytest.fail(reason + " (SB3_ROBUST_REQUIRE_POSTGRES=1)")
-        pytest.skip(reason + " (.ci/postgres.sh starts one)")
-    return POSTGRES_URL
 
 
 def _worker(storage: str, study: str, total: int, markers: Path, sleep: float = 1.0, grace: int = 30):

@@ -22,9 +22,15 @@ import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from sb3_robust.zoo.options import TuningOptions
 from sb3_robust.zoo.parsers import DefaultsHelpFormatter, OneLineParser
+
+if TYPE_CHECKING:
+    import optuna
+
+    from sb3_robust.benchmark.spec import Spec
 
 PROG = "sb3-robust benchmark"
 #: the study's user attribute holding the command that first ran it
@@ -80,22 +86,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _options(args: argparse.Namespace) -> object:
+def _options(args: argparse.Namespace) -> TuningOptions:
+    """The worker, heartbeat and retry options, checked (a bad value is a usage error naming its option)."""
     from sb3_robust.zoo import UsageError as ZooUsageError
-    from sb3_robust.zoo.options import TuningOptions
 
-    options = TuningOptions(
-        n_workers=args.n_workers,
-        worker_index=args.worker_index,
-        heartbeat_interval=args.heartbeat_interval,
-        grace_period=args.grace_period,
-        max_retry=args.max_retry,
-    )
     try:
-        options.check()
+        return TuningOptions.from_args(args)
     except ZooUsageError as error:
         raise UsageError(str(error)) from None
-    return options
 
 
 def _up_to_date(out: Path, spec_hash: str, trials: dict[str, int]) -> Path | None:
@@ -153,9 +151,9 @@ def _main(mode: str, args: argparse.Namespace, argv: list[str]) -> None:
 
     try:
         if args.worker_index is not None:
-            studies.run_worker(spec, args.storage, out, options)  # type: ignore[arg-type]
+            studies.run_worker(spec, args.storage, out, options)
             return
-        study = studies.open_study(spec, args.storage, out, options)  # type: ignore[arg-type]
+        study = studies.open_study(spec, args.storage, out, options)
     except ZooUsageError as error:
         raise UsageError(str(error)) from None
     storage = mask_url(args.storage) if args.storage else str(studies.default_storage_path(out))
@@ -237,11 +235,11 @@ def _storage_argv(args: argparse.Namespace) -> list[str]:
     return argv + ([] if args.grace_period is None else ["--grace-period", str(args.grace_period)])
 
 
-def _report(spec: object, study: object, out: Path, command: list[str], storage: str, overwrite: bool) -> None:
+def _report(spec: Spec, study: optuna.Study, out: Path, command: list[str], storage: str, overwrite: bool) -> None:
     from sb3_robust.benchmark.report import IncompleteStudy, write_benchmark_report
 
     try:
-        folder = write_benchmark_report(spec, study, out, command, storage, overwrite=overwrite)  # type: ignore[arg-type]
+        folder = write_benchmark_report(spec, study, out, command, storage, overwrite=overwrite)
     except IncompleteStudy as error:
         raise UsageError(str(error)) from None
     print(f"{PROG}: report written to {folder} ({folder / 'summary.md'})")

@@ -612,14 +612,7 @@ def _tune(argv: list[str]) -> None:
     ours, rest = _tune_options(argv)
     _check_budget(rest)
     _check_params(rest)
-    tuning = TuningOptions(
-        n_workers=ours.n_workers,
-        worker_index=ours.worker_index,
-        heartbeat_interval=ours.heartbeat_interval,
-        grace_period=ours.grace_period,
-        max_retry=ours.max_retry,
-    )
-    tuning.check()
+    tuning = TuningOptions.from_args(ours)
     flags = rest if ("-optimize" in rest or "--optimize-hyperparameters" in rest) else [*rest, "-optimize"]
     flags = _with_default_config(flags)
     options = RunOptions(tuning=tuning, divergence_guard=not ours.no_divergence_guard)

@@ -7,6 +7,7 @@ uses them without the tuning machinery (:mod:`sb3_robust.zoo.tuning`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from sb3_robust.zoo import UsageError
 
@@ -31,6 +32,26 @@ class TuningOptions:
     grace_period: int | None = None
     max_retry: int = 3
     mode: str = "run"
+
+    @classmethod
+    def from_args(cls, args: Any) -> TuningOptions:
+        """
+        The options of parsed arguments that have them (``tune`` and ``benchmark``), checked.
+
+        :param args: an ``argparse.Namespace`` with ``n_workers``, ``worker_index``, ``heartbeat_interval``,
+            ``grace_period`` and ``max_retry``
+        :return: the options
+        :raises UsageError: naming the argument of a bad value
+        """
+        options = cls(
+            n_workers=args.n_workers,
+            worker_index=args.worker_index,
+            heartbeat_interval=args.heartbeat_interval,
+            grace_period=args.grace_period,
+            max_retry=args.max_retry,
+        )
+        options.check()
+        return options
 
     def check(self) -> None:
         """Check the options, raising :class:`~sb3_robust.zoo.UsageError` naming the argument."""

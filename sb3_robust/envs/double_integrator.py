@@ -3,17 +3,23 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 import scipy.linalg
 from gymnasium import spaces
 
-from sb3_robust.common.checks import check_float, check_float_sequence, check_int
+from sb3_robust.common.checks import check_choice, check_float, check_float_sequence, check_int, check_probability
 from sb3_robust.envs.actions import check_action
 
+if TYPE_CHECKING:
+    from sb3_robust.envs.action_robust_game import ActionRobustGame, StateGrid
+
 LinearPolicy = Callable[[np.ndarray, int], np.ndarray]  # policy(x, t) -> u
+
+#: The games the env's own adversary can play (``adversary=``): the PR-MDP and the NR-MDP of Tessler et al. (2019)
+ADVERSARIES = ("probabilistic", "noisy")
 
 #: Largest time step ``dt``
 MAX_DT = 1.0
@@ -86,6 +92,21 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
     is never truncated under a bound of 3. Evaluate a learned policy without it: a truncated rollout stops
     accruing cost, so it would under-count a bad policy.
 
+    ``adversary`` is for evaluation only: how does a policy do against the optimal adversary of an action-robust
+    game (ActionRobustDDPG's PR-MDP or NR-MDP)? The env solves the game for its own parameters
+    (:func:`~sb3_robust.envs.action_robust_game.solve_action_robust_game`, cached: every env with the same
+    parameters shares one solve, of a few seconds, made at the first step) and at every step ``t``
+    (``elapsed_steps``, the steps since ``reset``, clamped to ``horizon - 1``) plays the saddle-point adversary
+    ``ubar in {-L, L}``: with ``"probabilistic"`` it replaces the agent's clipped action ``u`` by ``ubar`` with
+    probability ``adversary_alpha`` (a coin drawn from ``np_random``, only when ``0 < adversary_alpha < 1``, so
+    ``adversary_alpha=0`` draws nothing and replays the adversary-free env exactly); with ``"noisy"`` it applies
+    ``(1 - alpha) u + alpha ubar``, ``ubar`` the best response to the agent's ``u``. The reward is that of the
+    applied action; ``info`` holds ``"applied_action"``, ``"adversary_action"`` (when ``alpha > 0``) and, for
+    ``"probabilistic"``, ``"adversary_acted"``. By the saddle property every actor's expected discounted cost
+    against this adversary is at least the game's value (``ActionRobustGame.expected_value()``), with equality for
+    the game's optimal actor (:class:`ActionRobustGamePredictor`): cost / value >= 1 is a fair yardstick of a
+    policy's robustness. The game is solved on a grid; the values and strategies are exact up to its error.
+
     :param n_dof: Number of joints ``n`` (the state has dimension ``2n``, the action ``n``)
     :param dt: Integration time step, in ``(0, MAX_DT]`` (``MAX_DT`` = 1)
     :param q_weight: State-cost weight on the joint positions (scalar or one per joint), in ``[0, 1e6]``
@@ -101,6 +122,9 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         ``||x'|| > truncate_state_norm`` and the episode did not terminate (e.g. 3.0, for training only)
     :param render_mode: None or ``"rgb_array"`` (one row per joint: a red dot at ``q`` on a track over
         ``[-2 * init_high, 2 * init_high]``, drawn with numpy)
+    :param adversary: None (no adversary), or the action-robust game whose saddle-point adversary the env plays
+        against the agent: ``"probabilistic"`` (PR-MDP) or ``"noisy"`` (NR-MDP); ``n_dof=1`` only (see below)
+    :param adversary_alpha: The adversary's power ``alpha`` in ``[0, 1]`` (0: the adversary never changes an action)
     :raises TypeError: If ``n_dof`` or ``horizon`` is not an integer (``2.5``, ``2.0`` and booleans included; numpy
         integers are integers), a real-valued parameter is not a real number (strings and booleans included; numpy
         scalars are numbers), or ``render_mode`` is not None or ``"rgb_array"``
@@ -108,7 +132,9 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         ``r_weight``, ``action_limit`` in ``(0, 1e6]``; ``max_state_norm``, ``truncate_state_norm`` > 0; ``gamma`` in
         ``(0, 1]``; weights in ``[0, 1e6]``; ``init_low <= init_high``, both in ``[-1e6, 1e6]``), is NaN or infinite,
         or a per-joint value has the wrong length. The bounds (``MAX_DT``, ``MAX_MAGNITUDE``) keep the float32
-        observation and reward finite for at least 10^4 steps of any action sequence
+        observation and reward finite for at least 10^4 steps of any action sequence; or if ``adversary`` is not None,
+        ``"probabilistic"`` or ``"noisy"`` (``1`` included), is given with ``n_dof != 1``, or ``adversary_alpha`` is
+        not in ``[0, 1]`` (a non-number ``adversary_alpha`` is a ``TypeError``)
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -128,6 +154,8 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         max_state_norm: float | None = None,
         truncate_state_norm: float | None = None,
         render_mode: str | None = None,
+        adversary: str | None = None,
+        adversary_alpha: float = 0.0,
     ) -> None:
         n = self.n_dof = check_int("n_dof", n_dof, 1)
         dt = check_float("dt", dt, 0.0, MAX_DT, low_open=True)
@@ -141,6 +169,11 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
             truncate_state_norm = check_float("truncate_state_norm", truncate_state_norm, 0.0, low_open=True)
         if render_mode not in (None, "rgb_array"):
             raise TypeError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if adversary is not None:
+            check_choice("adversary", adversary, ADVERSARIES)
+            if n != 1:
+                raise ValueError(f"adversary needs n_dof=1 (the game is solved on a 2-D state grid), got n_dof={n}")
+        adversary_alpha = check_probability("adversary_alpha", adversary_alpha)
         q_w = _as_vector("q_weight", q_weight, n, 0.0, MAX_MAGNITUDE)
         dq_w = _as_vector("dq_weight", dq_weight, n, 0.0, MAX_MAGNITUDE)
         self.init_low = _as_vector("init_low", init_low, 2 * n, -MAX_MAGNITUDE, MAX_MAGNITUDE)
@@ -159,6 +192,9 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(2 * n,), dtype=np.float32)
         self.action_space = spaces.Box(-self.action_limit, self.action_limit, shape=(n,), dtype=np.float32)
         self.state = np.zeros(2 * n)
+        self.adversary, self.adversary_alpha = adversary, adversary_alpha
+        self.elapsed_steps = 0  # steps since reset: the adversary's time index
+        self._adversary_game: tuple[tuple[Any, ...], ActionRobustGame] | None = None  # (its env parameters, game)
 
     def update_dynamics(self) -> None:
         """
@@ -188,6 +224,7 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         :raises ValueError: If ``options["state"]`` has the wrong length or is not finite
         """
         super().reset(seed=seed)
+        self.elapsed_steps = 0
         if options is not None and "state" in options:
             state = check_float_sequence('options["state"]', options["state"])
             if len(state) != 2 * self.n_dof:
@@ -211,12 +248,52 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         u = check_action(self.action_space, action)
         u = np.clip(u, -self.action_limit, self.action_limit)
         x = self.state
+        info: dict[str, Any] = {}
+        if self.adversary is not None:
+            u, info = self._adversary_step(x, u)
+        self.elapsed_steps += 1
         reward = -float(x @ self.Q @ x + u @ self.R @ u)
         self.state = self.A @ x + self.B @ u  # dq' = dq + dt u, q' = q + dt dq'
         norm = float(np.linalg.norm(self.state))
         terminated = self.max_state_norm is not None and norm > self.max_state_norm
         truncated = not terminated and self.truncate_state_norm is not None and norm > self.truncate_state_norm
-        return self.state.astype(np.float32), reward, terminated, truncated, {}
+        return self.state.astype(np.float32), reward, terminated, truncated, info
+
+    def _adversary_step(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        """The applied action after the adversary's move, and the step's info (class docstring)."""
+        alpha = self.adversary_alpha
+        if alpha == 0.0:  # the adversary changes nothing: no solve, no coin
+            return u, {"applied_action": u.copy()}
+        game = self.adversary_game()
+        t = min(self.elapsed_steps, game.horizon - 1)
+        if self.adversary == "probabilistic":
+            adversary_action = np.array([game.adversary_action(x, t)])  # does not depend on u (separable game)
+            acted = alpha == 1.0 or bool(self.np_random.random() < alpha)
+            applied = adversary_action if acted else u
+            return applied, {"applied_action": applied.copy(), "adversary_action": adversary_action, "adversary_acted": acted}
+        adversary_action = np.array([game.adversary_action(x, t, float(u[0]))])  # the best response to u
+        applied = (1.0 - alpha) * u + alpha * adversary_action
+        return applied, {"applied_action": applied.copy(), "adversary_action": adversary_action}
+
+    def adversary_game(self) -> ActionRobustGame:
+        """
+        The action-robust game the env's adversary plays, solved for the env's current parameters (and cached).
+
+        :return: The :class:`~sb3_robust.envs.action_robust_game.ActionRobustGame` of ``adversary`` and
+            ``adversary_alpha``
+        :raises ValueError: If the env has no adversary
+        """
+        if self.adversary is None:
+            raise ValueError("adversary_game needs an env built with an adversary, got adversary=None")
+        parameters = (
+            self.A.tobytes(), self.B.tobytes(), self.Q.tobytes(), self.R.tobytes(), self.init_low.tobytes(),
+            self.init_high.tobytes(), self.action_limit, self.gamma, self.horizon,
+        )  # fmt: skip
+        if self._adversary_game is None or self._adversary_game[0] != parameters:
+            from sb3_robust.envs.action_robust_game import solve_action_robust_game
+
+            self._adversary_game = (parameters, solve_action_robust_game(self, self.adversary_alpha, self.adversary))
+        return self._adversary_game[1]
 
     # -------------------------------------------------------------------------------------- oracle
     def render(self) -> np.ndarray | None:
@@ -356,6 +433,13 @@ class DoubleIntegratorEnv(gym.Env[np.ndarray, np.ndarray]):
         return float(np.sum(np.diag(P) * variance) + mean @ P @ mean)
 
 
+def _episode_step(state: tuple[np.ndarray, ...] | None, episode_start: np.ndarray | None) -> int:
+    """A predictor's step ``t`` in its episode: 0 at a start (no ``state``, or ``episode_start``), else the count it
+    carries in ``state``."""
+    start = state is None or (episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]))
+    return 0 if start or state is None else int(state[0][0])
+
+
 class LQRPredictor:
     """
     The env's optimal policy with the ``predict`` of an SB3 model, so that the evaluator (and a benchmark spec's
@@ -390,8 +474,7 @@ class LQRPredictor:
         :param deterministic: unused (the policy is deterministic)
         :return: the action and the next state ``(t + 1,)``
         """
-        start = state is None or (episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]))
-        t = 0 if start or state is None else int(state[0][0])
+        t = _episode_step(state, episode_start)
         gain = self.gains[min(t, len(self.gains) - 1)]
         action = -gain @ np.asarray(observation, dtype=np.float64).reshape(-1)
         return action.astype(np.float32), (np.array([t + 1]),)
@@ -411,5 +494,81 @@ def optimal_predictor(env_id: str, env_kwargs: dict[str, Any] | None = None) -> 
         if not isinstance(env.unwrapped, DoubleIntegratorEnv):
             raise TypeError(f"optimal_predictor needs a DoubleIntegratorEnv, got {type(env.unwrapped).__name__} ({env_id!r})")
         return LQRPredictor(env.unwrapped)
+    finally:
+        env.close()
+
+
+class ActionRobustGamePredictor:
+    """
+    The optimal actor of an action-robust game (:func:`~sb3_robust.envs.action_robust_game.solve_action_robust_game`)
+    with the ``predict`` of an SB3 model, as :class:`LQRPredictor` is the LQR's: ``u*_t(x)``, the step ``t`` carried in
+    ``predict``'s ``state`` (reset by ``episode_start``) and clamped to ``horizon - 1``.
+
+    Against the game's adversary (``DoubleIntegratorEnv(adversary=mixture, adversary_alpha=alpha)``) its expected
+    discounted cost is the game's value, the least any actor can guarantee.
+
+    :param env: The env (``n_dof=1``) whose game to solve
+    :param alpha: The adversary's power, in ``[0, 1]``
+    :param mixture: ``"probabilistic"`` (PR-MDP) or ``"noisy"`` (NR-MDP)
+    :param grid: The state grid (default: :func:`~sb3_robust.envs.action_robust_game.default_grid`)
+    :param horizon: Number of steps ``H`` (default: the env's)
+    :param gamma: Discount (default: the env's)
+    """
+
+    def __init__(
+        self,
+        env: DoubleIntegratorEnv,
+        alpha: float = 0.1,
+        mixture: str = "probabilistic",
+        grid: StateGrid | None = None,
+        horizon: int | None = None,
+        gamma: float | None = None,
+    ) -> None:
+        from sb3_robust.envs.action_robust_game import solve_action_robust_game
+
+        self.game = solve_action_robust_game(env, alpha, mixture, grid, horizon, gamma)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """
+        The action of the game's optimal actor at this step.
+
+        :param observation: the state ``x`` (one observation)
+        :param state: ``(t,)`` from the previous call (``None`` or ``episode_start``: t = 0)
+        :param episode_start: whether the episode starts here
+        :param deterministic: unused (the policy is deterministic)
+        :return: the action and the next state ``(t + 1,)``
+        """
+        t = _episode_step(state, episode_start)
+        x = np.asarray(observation, dtype=np.float64).reshape(-1)
+        action = self.game.actor_action(x, min(t, self.game.horizon - 1))
+        return np.array([action], dtype=np.float32), (np.array([t + 1]),)
+
+
+def game_predictor(
+    env_id: str, env_kwargs: dict[str, Any] | None = None, alpha: float = 0.1, mixture: str = "probabilistic"
+) -> ActionRobustGamePredictor:
+    """
+    The :class:`ActionRobustGamePredictor` of ``gym.make(env_id, **env_kwargs)`` (a benchmark spec's ``policy:``
+    factory, like :func:`optimal_predictor`).
+
+    :param env_id: a double-integrator id (``DoubleIntegrator-v0``)
+    :param env_kwargs: its keyword arguments
+    :param alpha: the adversary's power, in ``[0, 1]``
+    :param mixture: ``"probabilistic"`` (PR-MDP) or ``"noisy"`` (NR-MDP)
+    :return: the game's optimal actor as a predictor
+    :raises TypeError: if the env is not a :class:`DoubleIntegratorEnv`
+    :raises ValueError: if its ``n_dof`` is not 1, ``alpha`` is not in ``[0, 1]`` or ``mixture`` is unknown
+    """
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        if not isinstance(env.unwrapped, DoubleIntegratorEnv):
+            raise TypeError(f"game_predictor needs a DoubleIntegratorEnv, got {type(env.unwrapped).__name__} ({env_id!r})")
+        return ActionRobustGamePredictor(env.unwrapped, alpha, mixture)
     finally:
         env.close()

@@ -387,3 +387,53 @@ def test_policy_kwargs_of_the_caller_are_not_changed() -> None:
     model = ActionRobustDDPG("MlpPolicy", "Pendulum-v1", buffer_size=100, policy_kwargs=policy_kwargs)
     assert policy_kwargs == dict(net_arch=[16])
     assert model.policy_kwargs["n_critics"] == 1 and model.critic.n_critics == 1
+
+
+def test_original_code_networks(tmp_path: Any) -> None:
+    """critic_layer_norm, critic_weight_decay and weight_init="tessler": the ActionRobustRL code's network.py/ddpg.py."""
+    kwargs = dict(
+        net_arch=[32, 32], activation_fn="tanh", critic_layer_norm=True, critic_weight_decay=1e-2, weight_init="tessler"
+    )
+    model = ActionRobustDDPG("MlpPolicy", "Pendulum-v1", alpha=0.1, seed=0, policy_kwargs=kwargs)
+    policy = model.policy
+    layers = [type(layer) for layer in policy.critic.qf0]
+    assert layers == [th.nn.Linear, th.nn.LayerNorm, th.nn.Tanh, th.nn.Linear, th.nn.LayerNorm, th.nn.Tanh, th.nn.Linear]
+    assert not any(isinstance(layer, th.nn.LayerNorm) for layer in policy.actor.mu)  # the actor has none
+    assert policy.critic.optimizer.defaults["weight_decay"] == 1e-2
+    assert policy.actor.optimizer.defaults["weight_decay"] == policy.adversary.optimizer.defaults["weight_decay"] == 0
+    for network in (policy.actor.mu, policy.adversary.mu, policy.critic.qf0):
+        linears = [layer for layer in network if isinstance(layer, th.nn.Linear)]
+        hidden = th.cat([layer.weight.detach().flatten() for layer in linears[:-1]])
+        assert float(hidden.std()) == pytest.approx(0.02, rel=0.15)  # N(0, 0.02)
+        assert float(linears[-1].weight.detach().abs().max()) <= 3e-3  # U(±3e-3)
+    assert th.equal(policy.critic_target.qf0[1].weight, policy.critic.qf0[1].weight)  # the target copies the critic
+    model.learn(200)
+    model.save(tmp_path / "tessler")
+    loaded = ActionRobustDDPG.load(tmp_path / "tessler")
+    assert (loaded.policy.critic_layer_norm, loaded.policy.critic_weight_decay, loaded.policy.weight_init) == (
+        True,
+        1e-2,
+        "tessler",
+    )
+    assert loaded.policy.critic.optimizer.defaults["weight_decay"] == 1e-2
+    for key, value in model.policy.state_dict().items():
+        assert th.equal(value, loaded.policy.state_dict()[key]), key
+    # the defaults are SB3's networks: DDPG's initial weights for the same seed
+    plain = ActionRobustDDPG("MlpPolicy", "Pendulum-v1", alpha=0.0, seed=3, policy_kwargs=dict(net_arch=[32]))
+    ddpg = DDPG("MlpPolicy", "Pendulum-v1", seed=3, policy_kwargs=dict(net_arch=[32]))
+    for key, value in ddpg.policy.state_dict().items():
+        assert th.equal(value, plain.policy.state_dict()[key]), key
+
+
+@pytest.mark.parametrize(
+    ("policy_kwargs", "error", "message"),
+    [
+        (dict(critic_layer_norm="yes"), TypeError, "critic_layer_norm"),
+        (dict(critic_weight_decay=-0.1), ValueError, "critic_weight_decay"),
+        (dict(critic_weight_decay="1e-2"), TypeError, "critic_weight_decay"),
+        (dict(weight_init="xavier"), ValueError, "weight_init"),
+    ],
+)
+def test_original_code_networks_bad_input(policy_kwargs: dict[str, Any], error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        ActionRobustDDPG("MlpPolicy", "Pendulum-v1", policy_kwargs=policy_kwargs)

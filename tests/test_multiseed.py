@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import copy
+import itertools
+from collections.abc import Callable
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
 from helpers import use_fixed_batch
 from stable_baselines3 import DDPG, DQN, SAC, TD3
 from stable_baselines3.common.buffers import ReplayBufferSamples
-from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise, VectorizedActionNoise
 from stable_baselines3.common.policies import ContinuousCritic
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.dqn.policies import QNetwork
 from stable_baselines3.td3.policies import Actor
 
@@ -48,6 +53,16 @@ CASES = {
         ActionRobustDDPG,
         "Pendulum-v1",
         dict(mixture="noisy", alpha=0.2, n_actor_steps=1, other_player="online", actor_learning_rate=3e-4),
+    ),
+    # the original ActionRobustRL code's networks: the critic's LayerNorm takes the vmap path, its own weight decay
+    "ar_ddpg_tessler_nets": (
+        ActionRobustDDPG,
+        "Pendulum-v1",
+        dict(
+            alpha=0.1,
+            n_actor_steps=1,
+            policy_kwargs=dict(activation_fn="tanh", critic_layer_norm=True, critic_weight_decay=1e-2, weight_init="tessler"),
+        ),
     ),
     # one protagonist step, then one adversary step, ...; the dueling network takes the vmap path
     "robust_dqn": (
@@ -189,9 +204,11 @@ def test_fast_path_is_the_modules_own_computation(name):
     batch = _stacked(_batches(multi._models[0], 2))
     for module_name, module in multi.update.modules.items():
         # SB3's own MLP classes and RobustDQN's take the batched-product path (a subclass would take vmap's)
-        own_class = type(getattr(multi._models[0].policy, module_name))
+        own_module = getattr(multi._models[0].policy, module_name)
         fast_classes = (Actor, ContinuousCritic, QNetwork, DuelingQNetwork, ObservationAdversary)
-        assert (module.fast is not None) == (own_class in fast_classes), module_name
+        # a LayerNorm (the original ActionRobustRL critic) is not element-wise: that network takes vmap's path
+        normed = any(isinstance(layer, th.nn.LayerNorm) for layer in own_module.modules())
+        assert (module.fast is not None) == (type(own_module) in fast_classes and not normed), module_name
         args = (batch.observations, batch.actions) if "critic" in module_name else (batch.observations,)
         fast, general = module(*args), module.vmap_call(*args)
         for a, b in zip(
@@ -265,6 +282,238 @@ def test_agents_follow_their_own_streams():
     assert np.array_equal(first.replay_buffer.actions, second.replay_buffer.actions)
 
 
+def _ou_noise() -> OrnsteinUhlenbeckActionNoise:
+    """An OU process that moves fast enough to see in a few steps, starting away from 0."""
+    return OrnsteinUhlenbeckActionNoise(np.zeros(1), 0.3 * np.ones(1), theta=0.5, dt=0.1, initial_noise=np.array([0.25]))
+
+
+def _episodes_of(lengths: list[int]) -> Callable[[], gym.Env]:
+    """A factory of Pendulum envs whose k-th env (agent k's) has episodes of ``lengths[k]`` steps, cycling on reload."""
+    counter = itertools.count()
+    return lambda: gym.make("Pendulum-v1", max_episode_steps=lengths[next(counter) % len(lengths)])
+
+
+def _record_noise(multi: MultiSeed) -> list[np.ndarray]:
+    """The agents' exploration noise of every step from now on, ``(S, action_dim)`` each."""
+    draws: list[np.ndarray] = []
+    draw = multi._exploration_noise
+
+    def recording() -> np.ndarray:
+        draws.append(draw())
+        return draws[-1]
+
+    multi._exploration_noise = recording  # type: ignore[method-assign]
+    return draws
+
+
+class RecordSteps(BaseCallback):
+    """Each step's locals: the agents' ``dones`` and ``new_obs``."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.dones: list[np.ndarray] = []
+        self.new_obs: list[np.ndarray] = []
+
+    def _on_step(self) -> bool:
+        self.dones.append(self.locals["dones"].copy())
+        self.new_obs.append(self.locals["new_obs"].copy())
+        return True
+
+
+def _reference_ou(noise: OrnsteinUhlenbeckActionNoise, rng: np.random.Generator, ends: np.ndarray, monkeypatch) -> np.ndarray:
+    """SB3's own OrnsteinUhlenbeckActionNoise driven by ``rng``, reset after each step that ended an episode."""
+    process = copy.deepcopy(noise)
+    process.reset()
+    draws = []
+    with monkeypatch.context() as patch:
+        patch.setattr(np.random, "normal", rng.normal)  # SB3's process draws from np.random
+        for end in ends:
+            draws.append(process())
+            if end:
+                process.reset()
+    return np.stack(draws)
+
+
+def test_ou_noise_is_each_agents_own_process(monkeypatch):
+    """With OrnsteinUhlenbeckActionNoise, agent i's noise is SB3's OU process with the model's parameters, drawn from
+    agent i's own noise stream and reset when agent i's episode ends (the agents' episodes end at other steps)."""
+    multi = MultiSeed(DDPG, "MlpPolicy", _episodes_of([7, 11]), seeds=[0, 1], action_noise=_ou_noise(), **tiny())
+    streams = [copy.deepcopy(rng) for rng in multi._noise_rngs]
+    draws, steps = _record_noise(multi), RecordSteps()
+    multi.learn(60, callback=steps)
+    draws, ends = np.stack(draws), np.stack(steps.dones)  # (60, S, 1), (60, S)
+    assert draws.dtype == np.float32 and [int(n) for n in ends.sum(axis=0)] == [60 // 7, 60 // 11]
+    for agent in range(2):
+        expected = _reference_ou(_ou_noise(), streams[agent], ends[:, agent], monkeypatch)
+        assert np.array_equal(draws[:, agent], expected), agent
+    assert not np.array_equal(draws[:, 0], draws[:, 1])
+
+
+def test_save_and_load_continue_the_ou_processes(tmp_path):
+    """save() keeps each agent's OU state with its streams: a loaded MultiSeed draws what the original draws next,
+    and each exported model (and its zip) holds its own agent's state."""
+    make = _episodes_of([7, 11])
+    multi = MultiSeed(DDPG, "MlpPolicy", make, seeds=[0, 1], action_noise=_ou_noise(), **tiny())
+    multi.learn(30)  # both agents mid-episode
+    states = [state.copy() for state in multi._ou_states]
+    assert not np.array_equal(states[0], states[1]) and not np.array_equal(states[0], _ou_noise().initial_noise)
+    path = multi.save(tmp_path / "agents")
+    loaded = MultiSeed.load(path, env=make)
+    for state, restored in zip(states, loaded._ou_states, strict=True):
+        assert np.array_equal(state, restored) and state.dtype == restored.dtype
+    for index, model in enumerate(loaded.models()):
+        assert np.array_equal(model.action_noise.noise_prev, states[index])
+        model.save(tmp_path / f"agent_{index}.zip")
+        assert np.array_equal(DDPG.load(tmp_path / f"agent_{index}.zip").action_noise.noise_prev, states[index])
+    continued, resumed = _record_noise(multi), _record_noise(loaded)
+    multi.learn(3, reset_num_timesteps=False)  # no episode ends before the third draw
+    loaded.learn(3, reset_num_timesteps=False)
+    assert np.array_equal(np.stack(continued), np.stack(resumed))
+
+
+NORMALIZE = dict(norm_obs=True, norm_reward=False)
+
+
+class Scaled(gym.ObservationWrapper):
+    """Observations times 10 (the space kept): an agent whose env differs from the others'."""
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        return (observation * 10).astype(observation.dtype)
+
+
+def _raw_history(multi: MultiSeed, agent: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Agent ``agent``'s raw observations as VecNormalize saw them (the first reset, then each step's new
+    observation, the next episode's first where one ended), its raw rewards and its episode ends, from the buffer."""
+    size = multi.replay_buffer.size()
+    observations = np.concatenate(
+        [multi.replay_buffer.observations[:size, agent], multi._last_obs[agent : agent + 1]]  # the last new observation
+    )
+    return observations, multi.replay_buffer.rewards[:size, agent], multi.replay_buffer.dones[:size, agent] > 0
+
+
+def _reference_statistics(
+    observations: np.ndarray, rewards: np.ndarray, ends: np.ndarray, gamma: float
+) -> tuple[RunningMeanStd, RunningMeanStd]:
+    """SB3's RunningMeanStd of the observations (one update per observation, as a one-env VecNormalize does) and of
+    the discounted returns (reset at each episode end)."""
+    obs_rms, ret_rms = RunningMeanStd(shape=observations.shape[1:]), RunningMeanStd(shape=())
+    for observation in observations:
+        obs_rms.update(observation[None])
+    returns = np.zeros(1)
+    for reward, end in zip(rewards, ends, strict=True):
+        returns = returns * gamma + np.array([reward], dtype=np.float32)
+        ret_rms.update(returns)
+        if end:
+            returns[:] = 0
+    return obs_rms, ret_rms
+
+
+def _same_statistics(a: RunningMeanStd, b: RunningMeanStd) -> bool:
+    return np.array_equal(a.mean, b.mean) and np.array_equal(a.var, b.var) and a.count == b.count
+
+
+def test_each_agent_keeps_its_own_observation_statistics():
+    """normalize: agent i's running mean and variance are SB3's RunningMeanStd updated with agent i's raw observations
+    at every step (its return statistics with its discounted returns); the agents' statistics differ, and an agent
+    whose env changes leaves the others' statistics, experience and actions bitwise unchanged."""
+    runs = []
+    for scaled in (False, True):
+        counter = itertools.count()
+
+        def make(scaled: bool = scaled, counter: itertools.count = counter) -> gym.Env:
+            index = next(counter)
+            env = gym.make("Pendulum-v1", max_episode_steps=(7, 11, 9)[index])
+            return Scaled(env) if scaled and index == 1 else env
+
+        multi = MultiSeed(DDPG, "MlpPolicy", make, seeds=[0, 1, 2], normalize=NORMALIZE, **tiny())
+        multi.learn(80)
+        runs.append(multi)
+    multi = runs[0]
+    assert multi.get_vec_normalize_env() is None  # one VecNormalize per agent, none for all
+    for agent, statistics in enumerate(multi._normalizers):
+        obs_rms, ret_rms = _reference_statistics(*_raw_history(multi, agent), gamma=0.99)
+        assert statistics.obs_rms.count == 81 + 1e-4  # the first reset, then 80 steps
+        assert _same_statistics(statistics.obs_rms, obs_rms) and _same_statistics(statistics.ret_rms, ret_rms)
+        assert statistics is multi.models()[agent].get_vec_normalize_env()
+    means = [statistics.obs_rms.mean for statistics in multi._normalizers]
+    assert not np.array_equal(means[0], means[1]) and not np.array_equal(means[1], means[2])
+    changed = runs[1]
+    assert not np.array_equal(changed._normalizers[1].obs_rms.mean, multi._normalizers[1].obs_rms.mean)
+    for agent in (0, 2):
+        assert _same_statistics(changed._normalizers[agent].obs_rms, multi._normalizers[agent].obs_rms)
+        for array in ("observations", "actions", "rewards"):
+            mine, theirs = getattr(multi.replay_buffer, array), getattr(changed.replay_buffer, array)
+            assert np.array_equal(mine[:, agent], theirs[:, agent]), (array, agent)
+
+
+def test_each_agent_acts_and_trains_on_its_own_normalised_observations():
+    """normalize: agent i acts on its observation normalised with its own statistics, and its batches, sampled from
+    raw transitions, are what SB3's ReplayBuffer.sample(env=VecNormalize) gives with agent i's statistics (observations
+    and rewards); on them the stacked update is the algorithm's own train()."""
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    multi = MultiSeed(
+        TD3, "MlpPolicy", _episodes_of([7, 11]), seeds=[0, 1], normalize=dict(norm_reward=True, clip_obs=2.0), **tiny()
+    )
+    multi.learn(70)
+    models = multi.models()
+    for agent, statistics in enumerate(multi._normalizers):
+        # the observation agent i acts on next: its raw observation in its own statistics' units, clipped at 2
+        raw, rms = multi._last_obs[agent], statistics.obs_rms
+        expected = np.clip((raw - rms.mean) / np.sqrt(rms.var + 1e-8), -2.0, 2.0).astype(np.float32)
+        assert np.array_equal(multi._last_policy_obs[agent], expected)
+        assert not np.allclose(expected, raw)
+        acted = multi._policy_actions(multi._last_policy_obs, exploring=False)[agent]
+        assert np.allclose(acted, models[agent].predict(expected, deterministic=True)[0], atol=1e-5)
+    # the batches: SB3's own buffer of agent i's transitions, sampled at the same rows with agent i's VecNormalize
+    rows = multi.replay_buffer.rows(16, multi._np_rngs)
+    batch = multi.replay_buffer.get(rows, multi._normalizers)
+    references = [copy.deepcopy(model) for model in models]
+    single_batches = []
+    size = multi.replay_buffer.size()
+    for agent, model in enumerate(models):
+        own = ReplayBuffer(size, model.observation_space, model.action_space, n_envs=1)
+        for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+            getattr(own, name)[:] = getattr(multi.replay_buffer, name)[:size, agent : agent + 1]
+        own.full = True
+        single = own._get_samples(rows[agent], env=multi._normalizers[agent])
+        single_batches.append(single)
+        for field in StackedSamples._fields:
+            assert th.equal(getattr(batch, field)[agent], getattr(single, field)), (agent, field)
+        raw_rewards = th.as_tensor(multi.replay_buffer.rewards[rows[agent], agent][:, None])
+        assert not th.allclose(single.rewards, raw_rewards)  # rewards normalised too
+    for index, generator in enumerate(multi._th_generators):
+        generator.manual_seed(100 + index)
+    multi.update.gradient_step(batch, multi._th_generators)
+    for index, (reference, single) in enumerate(zip(references, single_batches, strict=True)):
+        use_fixed_batch(reference, single)
+        th.manual_seed(100 + index)
+        reference.train(gradient_steps=1, batch_size=16)
+        assert _max_difference(reference.policy, multi.models()[index].policy) < 1e-6
+
+
+def test_save_load_and_export_keep_each_agents_statistics(tmp_path):
+    """save() keeps every agent's VecNormalize; a loaded MultiSeed continues them; an exported model's statistics,
+    saved as VecNormalize.save writes them, load into a VecNormalize with the agent's obs_rms."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    multi = MultiSeed(DDPG, "MlpPolicy", "Pendulum-v1", seeds=[3, 7], normalize=NORMALIZE, **tiny())
+    multi.learn(60)
+    path = multi.save(tmp_path / "agents")
+    loaded = MultiSeed.load(path)
+    assert loaded.normalize == NORMALIZE
+    for index, (mine, theirs) in enumerate(zip(multi._normalizers, loaded._normalizers, strict=True)):
+        assert _same_statistics(mine.obs_rms, theirs.obs_rms) and _same_statistics(mine.ret_rms, theirs.ret_rms)
+        assert (theirs.norm_obs, theirs.norm_reward, theirs.clip_obs) == (True, False, 10.0)
+        loaded.models()[index].get_vec_normalize_env().save(str(tmp_path / f"vecnormalize_{index}.pkl"))
+        again = VecNormalize.load(str(tmp_path / f"vecnormalize_{index}.pkl"), make_vec_env("Pendulum-v1"))
+        assert _same_statistics(again.obs_rms, mine.obs_rms)
+    assert np.array_equal(loaded._normalized(multi._last_obs), multi._last_policy_obs)  # the same units after loading
+    loaded.learn(20, reset_num_timesteps=False)
+    assert [statistics.obs_rms.count for statistics in loaded._normalizers] == [61 + 1e-4 + 21] * 2  # one reset more
+
+
 BAD = [
     (dict(seeds=[]), ValueError, r"seeds: need at least one seed"),
     (dict(seeds=[1, 2, 1]), ValueError, r"seeds: .*\[1\] repeated"),
@@ -284,11 +533,19 @@ BAD = [
         r"optimize_memory_usage",
     ),
     (
-        dict(seeds=[0], action_noise=OrnsteinUhlenbeckActionNoise(np.zeros(1), np.ones(1))),
+        dict(seeds=[0], action_noise=VectorizedActionNoise(NormalActionNoise(np.zeros(1), np.ones(1)), 1)),
         TypeError,
-        r"action_noise: .*OrnsteinUhlenbeckActionNoise",
+        r"action_noise: .*NormalActionNoise and OrnsteinUhlenbeckActionNoise; got VectorizedActionNoise",
     ),
     (dict(seeds=[0], optimizer_class=th.optim.LBFGS), TypeError, r"optimizer_class: LBFGS is not element-wise"),
+    (dict(seeds=[0], normalize="dict(norm_obs=True)"), TypeError, r"normalize: need True, False, None or a dict"),
+    (
+        dict(seeds=[0], normalize=dict(training=False)),
+        ValueError,
+        r"normalize: MultiSeed takes VecNormalize's .*\['training'\]",
+    ),
+    (dict(seeds=[0], normalize=dict(clip_obs=-1.0)), ValueError, r"normalize\['clip_obs'\] must be in \(0, inf\), got -1.0"),
+    (dict(seeds=[0], normalize=dict(norm_reward=1)), TypeError, r"normalize\['norm_reward'\] must be a bool, got 1"),
 ]
 
 
@@ -388,6 +645,10 @@ def test_cli_train_with_seeds(tmp_path):
 
 
 CLI_BAD = [
+    (
+        ["--seeds", "0", "-params", "normalize:dict(norm_obs=True, clip_obs=-1.0)"],
+        "argument -params: normalize['clip_obs'] must be in (0, inf), got -1.0",
+    ),
     (["--seeds", "0", "0"], "argument --seeds: each seed trains one agent, so no seed twice; [0] repeated in [0, 0]"),
     (["--seeds", "0", "1", "--seed", "3"], "argument --seeds: not with --seed (each agent's seed is one of --seeds)"),
     (
@@ -437,6 +698,53 @@ def test_cli_seeds_checkpoints_and_resume(tmp_path):
     assert read_checkpoint_state(latest_checkpoint(run / "checkpoints"))["buffer_pos"] == 600  # the buffer went on
     again = run_cli_here([*base, "-n", "700", "--resume", str(run)], tmp_path)
     assert again.returncode == 0 and "nothing to resume" in again.stdout
+
+
+def test_cli_seeds_with_ou_noise_and_normalisation(tmp_path):
+    """``--seeds`` with the original ActionRobustRL recipe's OU noise and observation normalisation: each agent's
+    statistics are written where a separate run writes them (``seed_<s>/<env>/vecnormalize.pkl``, which
+    ``sb3-robust robustness`` and the benchmark's cells find), and ``--resume`` continues them."""
+    from types import SimpleNamespace
+
+    from helpers import run_cli_here
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_robust.benchmark.cells import _final_models
+    from sb3_robust.common.checkpoints import latest_checkpoint, read_checkpoint_state
+    from sb3_robust.zoo.robustness import find_model
+
+    base = ["train", "--algo", "ddpg", "--env", "Pendulum-v1", "--seeds", "0", "1", "-f", "logs", "--eval-freq", "-1"]
+    base += ["--save-freq", "200", "-params", "learning_starts:100", "policy_kwargs:dict(net_arch=[16])"]
+    base += ["normalize:dict(norm_obs=True, norm_reward=False)", "noise_type:'ornstein-uhlenbeck'", "noise_std:0.2"]
+    result = run_cli_here([*base, "-n", "600"], tmp_path)
+    assert result.returncode == 0, result.stderr
+    run = tmp_path / "logs" / "ddpg" / "Pendulum-v1_1"
+    stacked = MultiSeed.load(run / "Pendulum-v1_seeds.zip")
+    assert stacked.normalize == dict(norm_obs=True, norm_reward=False, gamma=0.98)  # rl_zoo3 adds the config's gamma
+    assert len(stacked._ou_states) == 2 and type(stacked._models[0].action_noise) is OrnsteinUhlenbeckActionNoise
+    cell = SimpleNamespace(env=SimpleNamespace(folder="Pendulum-v1"), seeds=[0, 1])
+    for index, (seed, trained) in enumerate(zip((0, 1), _final_models(run, cell), strict=True)):
+        statistics = run / f"seed_{seed}" / "Pendulum-v1" / "vecnormalize.pkl"
+        assert find_model(run / f"seed_{seed}", "Pendulum-v1") == (run / f"seed_{seed}" / "Pendulum-v1.zip", statistics)
+        assert trained.vec_normalize == statistics
+        loaded = VecNormalize.load(str(statistics), make_vec_env("Pendulum-v1"))
+        assert _same_statistics(loaded.obs_rms, stacked._normalizers[index].obs_rms)
+        assert loaded.obs_rms.count == 601 + 1e-4 and not loaded.norm_reward
+    assert not _same_statistics(stacked._normalizers[0].obs_rms, stacked._normalizers[1].obs_rms)
+    checkpoint = latest_checkpoint(run / "checkpoints")
+    assert read_checkpoint_state(checkpoint)["num_timesteps"] == 400
+    (run / "Pendulum-v1_seeds.zip").unlink()  # "killed" after the checkpoint at step 400
+    result = run_cli_here([*base, "-n", "800", "--resume", str(run)], tmp_path)
+    assert result.returncode == 0, result.stderr
+    final = MultiSeed.load(run / "Pendulum-v1_seeds.zip")
+    assert final.num_timesteps == 800
+    # the checkpoint's statistics went on: 1 reset + 400 steps before it, 1 reset + 400 steps after
+    assert [statistics.obs_rms.count for statistics in final._normalizers] == [802 + 1e-4] * 2
+    (run / "Pendulum-v1_seeds.zip").unlink()
+    changed = [arg.replace("norm_reward=False", "norm_reward=True") for arg in base]
+    refused = run_cli_here([*changed, "-n", "900", "--resume", str(run)], tmp_path)
+    assert refused.returncode == 2 and "normalises with {'norm_obs': True, 'norm_reward': False" in refused.stderr
 
 
 def test_save_keeps_the_streams_and_the_buffer(tmp_path):

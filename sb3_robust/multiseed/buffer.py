@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
+from stable_baselines3.common.vec_env import VecNormalize
 
 
 class StackedSamples(NamedTuple):
@@ -29,11 +31,20 @@ class StackedSamples(NamedTuple):
         return StackedSamples(*(tensor[index : index + 1] for tensor in self))
 
 
+def _normalized(statistics: VecNormalize, observations: np.ndarray) -> np.ndarray:
+    """``statistics.normalize_obs`` of a Box observation batch (an array, not a dict)."""
+    normalized = statistics.normalize_obs(observations)
+    assert isinstance(normalized, np.ndarray)  # MultiSeed takes Box observation spaces
+    return normalized
+
+
 class StackedReplayBuffer:
     """
     SB3's ``ReplayBuffer`` with one column per agent (its ``n_envs`` axis): the same layout, dtypes and timeout
     handling (a transition cut by a time limit keeps its bootstrap: ``done * (1 - timeout)``), and a ``sample`` that
-    draws agent i's rows from agent i's own generator, so that the agents never read each other's experience.
+    draws agent i's rows from agent i's own generator, so that the agents never read each other's experience. It
+    holds raw observations and rewards; with VecNormalize statistics, agent i's batch is normalised with agent i's
+    when sampled (SB3's ``ReplayBuffer.sample(batch_size, env=vec_normalize)``).
 
     :param buffer_size: transitions kept per agent
     :param observation_space: the agents' observation space (a ``Box`` or ``Discrete``)
@@ -115,33 +126,44 @@ class StackedReplayBuffer:
         upper = self.size()
         return np.stack([generator.integers(0, upper, size=batch_size) for generator in generators])
 
-    def get(self, rows: np.ndarray) -> StackedSamples:
+    def get(self, rows: np.ndarray, normalizers: Sequence[VecNormalize] | None = None) -> StackedSamples:
         """
         The transitions at ``rows`` as stacked tensors.
 
         :param rows: ``(S, B)``: agent i's rows, read in its own column
+        :param normalizers: one VecNormalize per agent: agent i's observations, next observations and rewards are
+            normalised with ``normalizers[i]`` (``normalize_obs``, ``normalize_reward``: SB3's ``_get_samples`` with
+            ``env``); None: raw
         :return: the samples, ``(S, B, ...)``
         """
         agents = np.arange(self.n_agents)[:, None]
-
-        def tensor(array: np.ndarray) -> th.Tensor:
-            return th.as_tensor(array[rows, agents], device=self.device)
-
+        observations = self.observations[rows, agents]  # (S, B, *obs_shape)
+        next_observations = self.next_observations[rows, agents]
+        rewards = self.rewards[rows, agents][..., None]  # (S, B, 1)
+        if normalizers is not None:
+            observations = np.stack([_normalized(own, obs) for own, obs in zip(normalizers, observations, strict=True)])
+            next_observations = np.stack(
+                [_normalized(own, obs) for own, obs in zip(normalizers, next_observations, strict=True)]
+            )
+            rewards = np.stack([own.normalize_reward(reward) for own, reward in zip(normalizers, rewards, strict=True)])
         dones = self.dones[rows, agents] * (1 - self.timeouts[rows, agents])
         return StackedSamples(
-            observations=tensor(self.observations),
-            actions=tensor(self.actions),
-            next_observations=tensor(self.next_observations),
+            observations=th.as_tensor(observations, device=self.device),
+            actions=th.as_tensor(self.actions[rows, agents], device=self.device),
+            next_observations=th.as_tensor(next_observations, device=self.device),
             dones=th.as_tensor(dones[..., None], device=self.device),
-            rewards=th.as_tensor(self.rewards[rows, agents][..., None], device=self.device),
+            rewards=th.as_tensor(rewards, device=self.device),
         )
 
-    def sample(self, batch_size: int, generators: list[np.random.Generator]) -> StackedSamples:
+    def sample(
+        self, batch_size: int, generators: list[np.random.Generator], normalizers: Sequence[VecNormalize] | None = None
+    ) -> StackedSamples:
         """
         ``batch_size`` transitions per agent, agent i's rows drawn from ``generators[i]``.
 
         :param batch_size: transitions per agent
         :param generators: one numpy generator per agent
+        :param normalizers: one VecNormalize per agent, whose statistics normalise its batch (see :meth:`get`)
         :return: the samples, ``(S, B, ...)``
         """
-        return self.get(self.rows(batch_size, generators))
+        return self.get(self.rows(batch_size, generators), normalizers)

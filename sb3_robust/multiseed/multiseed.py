@@ -6,12 +6,14 @@ the ones a separate run with that seed starts from); training stacks their netwo
 (:mod:`sb3_robust.multiseed.stacked`), so that one vectorised forward and backward pass serves every agent, and
 transcribes the algorithm's ``collect_rollouts``/``train`` loop (SB3's off_policy_algorithm.py) for S agents at once:
 one VecEnv of S envs (env i is agent i's, seeded from seed i), one replay buffer whose column i only agent i samples,
-per-agent exploration noise and random streams, one element-wise optimizer over the stacked parameters (S independent
-optimizers). The agents never exchange information. :meth:`MultiSeed.models` hands back S ordinary models.
+per-agent exploration noise and random streams, per-agent ``VecNormalize`` statistics when observations (and rewards)
+are normalised, one element-wise optimizer over the stacked parameters (S independent optimizers). The agents never
+exchange information. :meth:`MultiSeed.models` hands back S ordinary models.
 """
 
 from __future__ import annotations
 
+import copy
 import io
 import json
 import numbers
@@ -34,14 +36,14 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import Logger
-from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.utils import configure_logger, safe_mean
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
 from sb3_robust.ar_ddpg import ActionRobustDDPG
 from sb3_robust.common.callbacks import DivergenceError
-from sb3_robust.common.checks import check_int
+from sb3_robust.common.checks import check_bool, check_float, check_int
 from sb3_robust.common.files import atomic_path
 from sb3_robust.multiseed.buffer import StackedReplayBuffer
 from sb3_robust.multiseed.updates import ActionRobustUpdate, DQNUpdate, RobustDQNUpdate, StackedUpdate, TD3Update
@@ -83,6 +85,13 @@ SHARED_SETTINGS = (
     "loss_scale",
 )
 ARCHIVE_META = "multiseed.json"
+#: The exploration noises MultiSeed draws per agent (exactly these classes: a subclass may draw otherwise)
+NOISES = (NormalActionNoise, OrnsteinUhlenbeckActionNoise)
+#: VecNormalize's arguments that ``normalize`` takes (its ``training`` is MultiSeed's: the statistics train with the
+#: agents; its ``norm_obs_keys`` is for Dict observations, which MultiSeed does not take)
+NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+#: Agent ``seed``'s VecNormalize statistics in a saved MultiSeed (VecNormalize.save's pickle)
+STATISTICS_ENTRY = "seed_{seed}_vecnormalize.pkl"
 
 
 def check_seeds(seeds: Any) -> list[int]:
@@ -120,6 +129,46 @@ def check_algorithm(algorithm: Any) -> type[BaseAlgorithm]:
         name = getattr(algorithm, "__name__", repr(algorithm))
         raise TypeError(f"algorithm: MultiSeed trains {supported}; got {name} ({NOT_YET})")
     return algorithm
+
+
+def check_normalize(normalize: Any) -> dict[str, Any] | None:
+    """
+    The ``VecNormalize`` arguments of every agent's statistics, as rl_zoo3 reads its ``normalize`` key: ``True``
+    is VecNormalize's defaults (observations and rewards), a dict its keyword arguments (``norm_obs``,
+    ``norm_reward``, ``clip_obs``, ``clip_reward``, ``gamma``, ``epsilon``).
+
+    :param normalize: what the user gave as ``normalize``
+    :return: the keyword arguments (``{}`` for ``True``), or None for ``None``/``False`` (no normalisation)
+
+    :raises TypeError: for something other than a bool, None or a dict, or a value of the wrong type
+    :raises ValueError: for another key, or a value out of range
+    """
+    if normalize is None or (_is_bool(normalize) and not normalize):
+        return None
+    if _is_bool(normalize):
+        return {}
+    if not isinstance(normalize, dict):
+        raise TypeError(f"normalize: need True, False, None or a dict of VecNormalize's arguments, got {normalize!r}")
+    unknown = sorted(str(key) for key in normalize if key not in NORMALIZE_KEYS)
+    if unknown:
+        raise ValueError(
+            f"normalize: MultiSeed takes VecNormalize's {', '.join(NORMALIZE_KEYS)} (its statistics train with the "
+            f"agents, on Box observations); got {unknown}"
+        )
+    settings: dict[str, Any] = {}
+    for key, value in normalize.items():
+        name = f"normalize[{key!r}]"
+        if key in ("norm_obs", "norm_reward"):
+            settings[key] = check_bool(name, value)
+        elif key == "gamma":
+            settings[key] = check_float(name, value, 0.0, 1.0)
+        else:  # clip_obs, clip_reward, epsilon
+            settings[key] = check_float(name, value, 0.0, low_open=True)
+    return settings
+
+
+def _is_bool(value: Any) -> bool:
+    return isinstance(value, bool | np.bool_)
 
 
 def check_env(env: Any) -> str | Callable[[], gym.Env]:
@@ -180,6 +229,12 @@ class MultiSeed:
     :param tensorboard_log: the log folder for tensorboard (one run for all agents: a ``seed_<s>/`` key per agent)
     :param verbose: 0 silent, 1 the logger's table
     :param device: where the stacked networks live (``"cpu"``, ``"cuda"``, ``"auto"``)
+    :param normalize: SB3's ``VecNormalize`` for each agent, with its own statistics (rl_zoo3's ``normalize`` key):
+        ``True`` for VecNormalize's defaults, or a dict of its arguments, e.g. ``dict(norm_obs=True,
+        norm_reward=False)``. Agent i's running mean and variance follow agent i's raw observations (and discounted
+        returns) at every step of training; agent i acts on its normalised observation; the replay buffer keeps raw
+        observations and rewards, and agent i's batches are normalised with agent i's statistics when sampled, as
+        SB3's off-policy algorithms do. ``None`` (or ``False``): no normalisation
     :param algorithm_kwargs: the algorithm's other constructor arguments, shared by every agent
     """
 
@@ -195,12 +250,14 @@ class MultiSeed:
         tensorboard_log: str | None = None,
         verbose: int = 0,
         device: th.device | str = "cpu",
+        normalize: bool | dict[str, Any] | None = None,
         **algorithm_kwargs: Any,
     ):
         self.algorithm = check_algorithm(algorithm)
         self.seeds = check_seeds(seeds)
         env = check_env(env)
         device = check_device(device)
+        self.normalize = check_normalize(normalize)
         for name in OWN_ARGUMENTS:
             if name in algorithm_kwargs:
                 raise ValueError(f"{name}: MultiSeed sets it for each agent; give the seeds as seeds=[...]")
@@ -218,9 +275,18 @@ class MultiSeed:
     # ----------------------------------------------------------------------------------------------------------------
     # Set-up (again after load)
 
-    def _agent_env(self, seed: int) -> VecEnv:
-        """Agent ``seed``'s own env: a one-env DummyVecEnv with SB3's Monitor, seeded as a separate run is."""
-        return make_vec_env(self._env_factory, n_envs=1, seed=seed, **self._env_settings)  # type: ignore[arg-type]
+    def _agent_env(self, seed: int, statistics: VecNormalize | None = None) -> VecEnv:
+        """
+        Agent ``seed``'s own env: a one-env DummyVecEnv with SB3's Monitor, seeded as a separate run is, in the
+        agent's VecNormalize when observations are normalised (new statistics, or ``statistics``, loaded).
+        """
+        env = make_vec_env(self._env_factory, n_envs=1, seed=seed, **self._env_settings)  # type: ignore[arg-type]
+        if statistics is not None:
+            statistics.set_venv(env)  # VecNormalize.load's second step
+            return statistics
+        if self.normalize is not None:
+            return VecNormalize(env, **self.normalize)
+        return env
 
     def _setup(self) -> None:
         """Check what stacking needs, then stack the networks and build the buffer, the VecEnv and the streams."""
@@ -244,7 +310,16 @@ class MultiSeed:
         self._np_rngs = [np.random.default_rng([seed, 0x5A3]) for seed in self.seeds]
         self._noise_rngs = [np.random.default_rng([seed, 0xA015E]) for seed in self.seeds]
         self._th_generators = [th.Generator(device=self.device).manual_seed(seed) for seed in self.seeds]
-        self._last_obs: np.ndarray | None = None
+        # Each agent's VecNormalize (its statistics; MultiSeed steps the envs beneath them), or None
+        self._normalizers: list[VecNormalize] | None = None
+        if self.normalize is not None:
+            self._normalizers = [self._statistics(agent) for agent in self._models]
+        # Each agent's Ornstein-Uhlenbeck state (SB3's noise_prev), from its initial value
+        self._ou_states: list[np.ndarray] = []
+        if isinstance(model.action_noise, OrnsteinUhlenbeckActionNoise):
+            self._ou_states = [self._ou_start(model.action_noise) for _ in self._models]
+        self._last_obs: np.ndarray | None = None  # raw, as stored
+        self._last_policy_obs: np.ndarray | None = None  # as the agents see it (normalised with their statistics)
         self._episode_num = 0
         self._n_calls = getattr(model, "_n_calls", 0)
         self.ep_info_buffers: list[deque] = [deque(maxlen=model._stats_window_size) for _ in self._models]
@@ -253,9 +328,19 @@ class MultiSeed:
 
     @staticmethod
     def _own_env(agent: BaseAlgorithm) -> DummyVecEnv:
+        """Agent ``agent``'s one-env DummyVecEnv (beneath its VecNormalize, if any)."""
         env = agent.get_env()
+        if isinstance(env, VecNormalize):
+            env = env.venv
         assert isinstance(env, DummyVecEnv)  # built by _agent_env
         return env
+
+    @staticmethod
+    def _statistics(agent: BaseAlgorithm) -> VecNormalize:
+        """Agent ``agent``'s VecNormalize (its env, built by :meth:`_agent_env`)."""
+        statistics = agent.get_vec_normalize_env()
+        assert statistics is not None  # built by _agent_env
+        return statistics
 
     def _check_shared(self) -> None:
         """The settings every agent must share (a file whose agents differ is refused, naming the setting)."""
@@ -294,10 +379,10 @@ class MultiSeed:
             )
         if model.optimize_memory_usage:
             raise ValueError("optimize_memory_usage: not supported by MultiSeed's stacked replay buffer; got True")
-        if model.action_noise is not None and type(model.action_noise) is not NormalActionNoise:
+        if model.action_noise is not None and type(model.action_noise) not in NOISES:
             raise TypeError(
-                f"action_noise: MultiSeed draws each agent's noise from its own stream and supports NormalActionNoise; "
-                f"got {type(model.action_noise).__name__}"
+                "action_noise: MultiSeed draws each agent's noise from its own stream and supports NormalActionNoise "
+                f"and OrnsteinUhlenbeckActionNoise; got {type(model.action_noise).__name__}"
             )
         if not isinstance(model.observation_space, spaces.Box):
             raise TypeError(f"observation_space: MultiSeed needs a Box observation space; got {model.observation_space}")
@@ -331,7 +416,8 @@ class MultiSeed:
         Each agent's action is computed by its own network alone, so that agent i's exported model predicts the same,
         bit for bit (training acts through the batched networks, equal to rounding).
 
-        :param observations: one observation per agent
+        :param observations: one observation per agent, as its policy takes it: with ``normalize``, normalised with
+            agent i's statistics (what an SB3 model's ``predict`` takes from its VecNormalize)
         :param deterministic: the greedy action (exploration noise and ε are training-time only)
         :return: the actions in the env's units, ``(S, *action_shape)``
         """
@@ -366,25 +452,55 @@ class MultiSeed:
         """SB3's ``_sample_action`` for every agent: the env actions and the actions stored in the buffer."""
         model: Any = self._models[0]
         warm_up = self.num_timesteps < model.learning_starts
-        assert self._last_obs is not None
+        assert self._last_policy_obs is not None
         if warm_up:
             actions = np.stack([agent.action_space.sample() for agent in self._models])
         else:
-            actions = self._policy_actions(self._last_obs, exploring=True)
+            actions = self._policy_actions(self._last_policy_obs, exploring=True)
         if isinstance(model.action_space, spaces.Box):
             scaled = model.policy.scale_action(actions)
             if model.action_noise is not None:
-                noise = model.action_noise
-                draws = np.stack([rng.normal(noise._mu, noise._sigma) for rng in self._noise_rngs])
-                scaled = np.clip(scaled + draws, -1, 1)
+                scaled = np.clip(scaled + self._exploration_noise(), -1, 1)
             if not warm_up:
-                scaled = self.update.behaviour(self._last_obs, scaled)
+                scaled = self.update.behaviour(self._last_policy_obs, scaled)
             return model.policy.unscale_action(scaled), scaled
         if not warm_up:  # DQN's ε-greedy, ε from its schedule, one draw per agent
             explore = np.array([rng.random() < self._exploration_rate for rng in self._np_rngs])
             for index in np.flatnonzero(explore):
                 actions[index] = self._models[index].action_space.sample()
         return actions, actions
+
+    def _exploration_noise(self) -> np.ndarray:
+        """
+        Every agent's exploration noise of this step, each drawn from the agent's own stream: SB3's
+        ``NormalActionNoise``, or a step of the agent's own Ornstein-Uhlenbeck process (SB3's
+        ``OrnsteinUhlenbeckActionNoise.__call__``, with the model's μ, σ, θ, dt).
+
+        :return: the noise, ``(S, action_dim)``
+        """
+        noise: Any = self._models[0].action_noise
+        if not isinstance(noise, OrnsteinUhlenbeckActionNoise):
+            return np.stack([rng.normal(noise._mu, noise._sigma) for rng in self._noise_rngs])
+        for index, rng in enumerate(self._noise_rngs):
+            previous = self._ou_states[index]
+            # x_{t+1} = x_t + θ (μ - x_t) dt + σ √dt ε, ε ~ N(0, 1) per action dimension (the operations in SB3's order)
+            self._ou_states[index] = (
+                previous
+                + noise._theta * (noise._mu - previous) * noise._dt
+                + noise._sigma * np.sqrt(noise._dt) * rng.normal(size=noise._mu.shape)
+            )
+        return np.stack([state.astype(noise._dtype) for state in self._ou_states])
+
+    @staticmethod
+    def _ou_start(noise: OrnsteinUhlenbeckActionNoise) -> np.ndarray:
+        """The state an Ornstein-Uhlenbeck process restarts from (SB3's ``reset``): ``initial_noise``, else 0."""
+        return np.array(noise.initial_noise) if noise.initial_noise is not None else np.zeros_like(noise._mu)
+
+    def _reset_noise(self, index: int) -> None:
+        """SB3's ``action_noise.reset(indices=[i])`` at the end of agent i's episode: its OU process restarts."""
+        if self._ou_states:
+            noise: Any = self._models[0].action_noise
+            self._ou_states[index] = self._ou_start(noise)
 
     # ----------------------------------------------------------------------------------------------------------------
     # Training
@@ -432,7 +548,8 @@ class MultiSeed:
             if reset_num_timesteps:
                 self.num_timesteps = 0
                 self._episode_num = 0
-            self._last_obs = np.concatenate([np.asarray(self._own_env(agent).reset()) for agent in self._models])
+            self._last_obs = np.concatenate([self._reset_env(agent) for agent in self._models])
+            self._last_policy_obs = self._normalized(self._last_obs)
         self._total_timesteps = total_timesteps + (0 if reset_num_timesteps else self.num_timesteps)
         total_timesteps = self._total_timesteps  # the callbacks' locals, as SB3's _setup_learn leaves them
         self._progress_remaining = 1.0
@@ -466,14 +583,19 @@ class MultiSeed:
         step_obs, rewards, dones, infos = self.env.step(actions)
         new_obs = np.asarray(step_obs)  # a Box observation space: one array
         self.num_timesteps += 1
-        # the names SB3's collect_rollouts hands its callbacks after env.step, for the S agents
+        policy_obs, policy_rewards = new_obs, rewards
+        if self._normalizers is not None:
+            self._update_statistics(new_obs, rewards, dones)
+            policy_obs, policy_rewards = self._normalized(new_obs), self._normalized_rewards(rewards)
+        # the names SB3's collect_rollouts hands its callbacks after env.step, for the S agents (with VecNormalize,
+        # the observations and rewards its step returned: normalised)
         callback.update_locals(
             {
                 "self": self,
                 "actions": actions,
                 "buffer_actions": buffer_actions,
-                "new_obs": new_obs,
-                "rewards": rewards,
+                "new_obs": policy_obs,
+                "rewards": policy_rewards,
                 "dones": dones,
                 "infos": infos,
             }
@@ -487,8 +609,9 @@ class MultiSeed:
             if done and infos[index].get("terminal_observation") is not None:
                 next_obs[index] = infos[index]["terminal_observation"]
                 self._check_finite("terminal observation", next_obs[index : index + 1], index)
+        # raw observations and rewards, as SB3's _store_transition stores get_original_obs() and get_original_reward()
         self.replay_buffer.add(self._last_obs, next_obs, buffer_actions, rewards, dones, infos)
-        self._last_obs = new_obs
+        self._last_obs, self._last_policy_obs = new_obs, policy_obs
         self._progress_remaining = 1.0 - self.num_timesteps / self._total_timesteps
         if isinstance(self.update, DQNUpdate):  # DQN's _on_step: the target network's schedule
             self._n_calls += 1
@@ -496,6 +619,7 @@ class MultiSeed:
                 self.update.update_target()
         for index, done in enumerate(dones):
             if done:
+                self._reset_noise(index)
                 episode = infos[index].get("episode")
                 if episode is not None:
                     self.ep_info_buffers[index].append(episode)
@@ -503,6 +627,48 @@ class MultiSeed:
                 if self._episode_num % (log_interval * self.n_agents) == 0:
                     self._dump_logs()
         return True
+
+    def _reset_env(self, agent: BaseAlgorithm) -> np.ndarray:
+        """Reset agent ``agent``'s env (through its VecNormalize, whose ``reset`` updates its statistics): the raw
+        first observation, ``(1, *obs_shape)``."""
+        env = agent.get_env()
+        assert env is not None
+        observation = env.reset()
+        if isinstance(env, VecNormalize):
+            return np.asarray(env.get_original_obs())
+        return np.asarray(observation)
+
+    def _normalized(self, observations: np.ndarray) -> np.ndarray:
+        """Every agent's observation normalised with its own statistics (``VecNormalize.normalize_obs``)."""
+        if self._normalizers is None:
+            return observations
+        return np.concatenate(
+            [own.normalize_obs(observations[index : index + 1]) for index, own in enumerate(self._normalizers)]
+        )
+
+    def _normalized_rewards(self, rewards: np.ndarray) -> np.ndarray:
+        """Every agent's reward normalised with its own statistics (``VecNormalize.normalize_reward``)."""
+        if self._normalizers is None:
+            return rewards
+        return np.concatenate(
+            [own.normalize_reward(rewards[index : index + 1]) for index, own in enumerate(self._normalizers)]
+        )
+
+    def _update_statistics(self, observations: np.ndarray, rewards: np.ndarray, dones: np.ndarray) -> None:
+        """
+        ``VecNormalize.step_wait`` of each agent's own one-env VecNormalize: agent i's running mean and variance of
+        observations take agent i's new raw observation (the first of the next episode where one ended, as
+        VecNormalize sees it), its return statistics agent i's discounted return, reset where its episode ended.
+        """
+        assert self._normalizers is not None
+        for index, statistics in enumerate(self._normalizers):
+            own = slice(index, index + 1)
+            statistics.old_obs, statistics.old_reward = observations[own], rewards[own]
+            if statistics.training and statistics.norm_obs:
+                statistics.obs_rms.update(observations[own])
+            if statistics.training:
+                statistics._update_reward(rewards[own])
+            statistics.returns[dones[own]] = 0
 
     def _check_finite(self, quantity: str, values: np.ndarray, index: int | None = None) -> None:
         """The divergence guard: a non-finite value of agent i stops every agent, naming agent i's seed."""
@@ -525,7 +691,7 @@ class MultiSeed:
         learning_rate = self.update.set_learning_rates(self._progress_remaining)
         totals: dict[str, list[th.Tensor]] = {}
         for _ in range(gradient_steps):
-            batch = self.replay_buffer.sample(model.batch_size, self._np_rngs)
+            batch = self.replay_buffer.sample(model.batch_size, self._np_rngs, self._normalizers)
             for key, losses in self.update.gradient_step(batch, self._th_generators).items():
                 totals.setdefault(key, []).append(losses)
         self.logger.record("train/learning_rate", learning_rate)
@@ -571,7 +737,11 @@ class MultiSeed:
         return self.update.n_updates
 
     def get_vec_normalize_env(self) -> None:
-        """No ``VecNormalize``: each agent's env is its own (SB3's API, read by checkpoints)."""
+        """
+        No single ``VecNormalize`` (SB3's API, read by checkpoints): each agent's statistics are its own, saved in
+        the MultiSeed's file by :meth:`save` (and so in a checkpoint's ``model.zip``); an exported model's
+        ``get_vec_normalize_env()`` is its agent's.
+        """
         return None
 
     def save_replay_buffer(self, path: str | os.PathLike) -> None:
@@ -611,6 +781,8 @@ class MultiSeed:
         mixture = getattr(self.update, "mixture_rngs", None)
         if mixture is not None:
             streams["mixture"] = [rng.bit_generator.state for rng in mixture]
+        if self._ou_states:  # each agent's Ornstein-Uhlenbeck state (JSON floats: exact)
+            streams["ou"] = [{"state": state.tolist(), "dtype": state.dtype.str} for state in self._ou_states]
         return streams
 
     def _restore_streams(self, streams: dict[str, Any]) -> None:
@@ -622,6 +794,10 @@ class MultiSeed:
             generator.set_state(th.tensor(state, dtype=th.uint8))
         for rng, state in zip(getattr(self.update, "mixture_rngs", []), streams.get("mixture", []), strict=True):
             rng.bit_generator.state = state
+        if self._ou_states and "ou" in streams:
+            self._ou_states = [
+                np.array(saved["state"], dtype=saved["dtype"]) for _, saved in zip(self._ou_states, streams["ou"], strict=True)
+            ]
         self._episode_num = int(streams["episode_num"])
         self._n_calls = int(streams["n_calls"])
 
@@ -632,6 +808,9 @@ class MultiSeed:
         """
         for index, agent in enumerate(self._models):
             self.update.export(index, agent)
+            if self._ou_states:  # the agent's own process, where it stands (SB3 saves noise_prev with the model)
+                agent.action_noise = copy.copy(agent.action_noise)
+                agent.action_noise.noise_prev = self._ou_states[index].copy()  # type: ignore[union-attr]
             agent.num_timesteps = self.num_timesteps
             if hasattr(agent, "_n_calls"):
                 agent._n_calls = self._n_calls
@@ -652,6 +831,7 @@ class MultiSeed:
             "seeds": self.seeds,
             "env_id": self.env_id,
             "num_timesteps": self.num_timesteps,
+            "normalize": self.normalize,
             "streams": self._streams(),
         }
         with atomic_path(target) as temporary, zipfile.ZipFile(temporary, "w") as archive:
@@ -660,6 +840,8 @@ class MultiSeed:
                 buffer = io.BytesIO()
                 agent.save(buffer)
                 archive.writestr(f"seed_{seed}.zip", buffer.getvalue())
+                if self.normalize is not None:  # what VecNormalize.save writes
+                    archive.writestr(STATISTICS_ENTRY.format(seed=seed), pickle.dumps(self._statistics(agent)))
         return target
 
     @classmethod
@@ -707,8 +889,13 @@ class MultiSeed:
             self._env_settings = {key: env_settings.get(key) for key in ("env_kwargs", "wrapper_class", "wrapper_kwargs")}
             self.tensorboard_log = None
             self.verbose = 0
+            self.normalize = check_normalize(meta.get("normalize"))
             self._models = [
-                algorithm.load(io.BytesIO(archive.read(f"seed_{seed}.zip")), env=self._agent_env(seed), device=device)
+                algorithm.load(
+                    io.BytesIO(archive.read(f"seed_{seed}.zip")),
+                    env=self._agent_env(seed, self._saved_statistics(archive, seed, path)),
+                    device=device,
+                )
                 for seed in self.seeds
             ]
         self.num_timesteps = int(meta["num_timesteps"])
@@ -716,3 +903,15 @@ class MultiSeed:
         if "streams" in meta:
             self._restore_streams(meta["streams"])
         return self
+
+    def _saved_statistics(self, archive: zipfile.ZipFile, seed: int, path: str | os.PathLike) -> VecNormalize | None:
+        """Agent ``seed``'s VecNormalize in a saved MultiSeed (None when it does not normalise)."""
+        if self.normalize is None:
+            return None
+        entry = STATISTICS_ENTRY.format(seed=seed)
+        if entry not in archive.namelist():
+            raise ValueError(f"path: {str(path)!r} normalises observations but lacks the statistics of seed {seed} ({entry})")
+        statistics = pickle.loads(archive.read(entry))
+        if not isinstance(statistics, VecNormalize):
+            raise ValueError(f"path: {str(path)!r}: {entry} holds a {type(statistics).__name__}, not VecNormalize statistics")
+        return statistics

@@ -696,3 +696,31 @@ def test_nan_reward_stops_with_the_default_guard() -> None:
     with pytest.raises(DivergenceError, match="reward"):
         model.learn(100)
     assert model.num_timesteps == 3
+
+
+def test_action_bias_init_sets_the_first_policy(tmp_path: Any) -> None:
+    """A goal bias: the action head's bias is set after the orthogonal init, kept by save/load, checked."""
+    env = gym.make("CartPole-v1")
+    model = CVaRReinforce("MlpPolicy", env, constraint=None, policy_kwargs=dict(net_arch=[], action_bias_init=[3.0, 0.0]))
+    head = model.policy.action_net
+    assert head.bias.tolist() == [3.0, 0.0] and float(head.weight.detach().abs().max()) < 0.1  # ortho init, gain 0.01
+    probs = model.policy.get_distribution(th.zeros(1, 4)).distribution.probs[0]
+    assert float(probs[0]) == pytest.approx(np.exp(3.0) / (np.exp(3.0) + 1.0), rel=1e-5)
+    model.save(tmp_path / "biased")
+    loaded = CVaRReinforce.load(tmp_path / "biased")
+    assert loaded.policy.action_bias_init == [3.0, 0.0] and loaded.policy.action_net.bias.tolist() == [3.0, 0.0]
+    with pytest.raises(ValueError, match=r"action_bias_init must have 2 entries"):
+        CVaRReinforce("MlpPolicy", env, policy_kwargs=dict(action_bias_init=[1.0, 0.0, 0.0]), constraint=None)
+    with pytest.raises(TypeError, match="action_bias_init"):
+        CVaRReinforce("MlpPolicy", env, policy_kwargs=dict(action_bias_init="up"), constraint=None)
+
+
+def test_stop_training_on_updates_ends_the_run_after_its_updates() -> None:
+    """A protocol counted in updates: the step budget is a cap, the run ends after exactly max_updates updates."""
+    from sb3_robust.common.callbacks import StopTrainingOnUpdates
+
+    model = CVaRReinforce("MlpPolicy", "CartPole-v1", constraint=None, n_episodes_per_update=2, seed=0)
+    model.learn(1_000_000, callback=StopTrainingOnUpdates(3))
+    assert model._n_updates == 3 and model.num_timesteps < 10_000
+    with pytest.raises(ValueError, match="max_updates"):
+        StopTrainingOnUpdates(0)

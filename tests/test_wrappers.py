@@ -542,3 +542,20 @@ def test_use_after_close_is_a_clear_error(wrapper) -> None:
     with pytest.raises(RuntimeError, match=r"step\(\) after close\(\)"):
         env.step(env.action_space.sample())
     env.close()  # closing twice is harmless
+
+
+def test_scale_reward_is_a_fixed_change_of_units() -> None:
+    from sb3_robust.wrappers import ScaleReward
+
+    plain, scaled = gym.make("CartPole-v1"), ScaleReward(gym.make("CartPole-v1"), scale=0.01)
+    plain.reset(seed=3)
+    scaled.reset(seed=3)
+    for _ in range(5):
+        obs, reward, terminated, truncated, _ = plain.step(0)
+        obs_s, reward_s, terminated_s, truncated_s, _ = scaled.step(0)
+        assert reward_s == pytest.approx(0.01 * reward) and np.array_equal(obs, obs_s)
+        assert (terminated, truncated) == (terminated_s, truncated_s)
+    assert scaled.spec is not None and scaled.spec.kwargs == plain.spec.kwargs  # the env itself is unchanged
+    for bad, error in ((0.0, ValueError), (-1.0, ValueError), (float("nan"), ValueError), ("0.01", TypeError)):
+        with pytest.raises(error, match="scale"):
+            ScaleReward(gym.make("CartPole-v1"), scale=bad)

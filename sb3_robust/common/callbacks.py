@@ -420,4 +420,30 @@ class DivergenceGuardMixin:
         return super()._init_callback(callback, progress_bar)  # type: ignore[misc]
 
 
-__all__ = ["UNCHECKED_KEYS", "DivergenceError", "DivergenceGuard", "DivergenceGuardMixin"]
+class StopTrainingOnUpdates(BaseCallback):
+    """
+    Stop training once the model has made ``max_updates`` updates (its ``_n_updates``, as ``train/n_updates`` logs
+    it): at the first env step after the last one, so that the run ends with exactly that many updates whatever the
+    step budget (an episodic method's rollout of N episodes has no fixed number of steps). For a protocol counted in
+    updates, e.g. the Random Barrier report's 10 updates of 1 000 episodes, with the step budget as a cap.
+
+    As an rl-zoo hyperparameter: ``callback: [{sb3_robust.common.callbacks.StopTrainingOnUpdates: {max_updates: 10}}]``.
+
+    :param max_updates: the number of updates after which training stops (>= 1)
+    :param verbose: 1 prints a line when it stops the run
+    """
+
+    def __init__(self, max_updates: int, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.max_updates = check_int("max_updates", max_updates, 1)
+
+    def _on_step(self) -> bool:
+        n_updates = int(getattr(self.model, "_n_updates", 0))
+        if n_updates < self.max_updates:
+            return True
+        if self.verbose:
+            print(f"StopTrainingOnUpdates: {n_updates} updates made, stopping at step {self.num_timesteps}")
+        return False
+
+
+__all__ = ["UNCHECKED_KEYS", "DivergenceError", "DivergenceGuard", "DivergenceGuardMixin", "StopTrainingOnUpdates"]

@@ -2,6 +2,7 @@
 The policy of CVaRReinforce: SB3's ActorCriticPolicy with its actor only (a policy gradient with no critic).
 """
 
+from collections.abc import Sequence
 from typing import Any, cast
 
 import torch as th
@@ -16,6 +17,8 @@ from stable_baselines3.common.torch_layers import (
 )
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
+
+from sb3_robust.common.checks import check_float_sequence
 
 
 class ReinforcePolicy(ActorCriticPolicy):
@@ -40,6 +43,9 @@ class ReinforcePolicy(ActorCriticPolicy):
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    :param action_bias_init: Initial bias of the action head, one number per logit (Discrete actions) or per action
+        dimension (the Gaussian's mean, Box actions), set after the (orthogonal) initialisation; None keeps it at 0.
+        A prior on the first policy: e.g. a goal bias, the warm start of the Random Barrier report's experiment
     """
 
     value_net: None  # type: ignore[assignment]
@@ -58,7 +64,11 @@ class ReinforcePolicy(ActorCriticPolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        action_bias_init: Sequence[float] | None = None,
     ):
+        if action_bias_init is not None:
+            action_bias_init = check_float_sequence("action_bias_init", action_bias_init)
+        self.action_bias_init = None if action_bias_init is None else [float(value) for value in action_bias_init]
         if net_arch is not None and not (isinstance(net_arch, (list, tuple)) and all(isinstance(n, int) for n in net_arch)):
             raise TypeError(f"net_arch must be a list of layer sizes (the policy has no value network), got {net_arch!r}")
         if net_arch is None:
@@ -92,12 +102,22 @@ class ReinforcePolicy(ActorCriticPolicy):
         # (tests/test_cvar_reinforce.py::test_policy_has_no_value_network)
         super()._build(lr_schedule)
         self.value_net = None  # type: ignore[assignment]
+        if self.action_bias_init is not None:
+            head = cast(nn.Linear, self.action_net)
+            if len(self.action_bias_init) != head.out_features:
+                raise ValueError(
+                    f"action_bias_init must have {head.out_features} entries (one per action output), "
+                    f"got {self.action_bias_init!r}"
+                )
+            with th.no_grad():
+                head.bias.copy_(th.as_tensor(self.action_bias_init, dtype=head.bias.dtype))
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         for key in ("use_sde", "squash_output", "full_std", "use_expln"):
             data.pop(key, None)
+        data["action_bias_init"] = self.action_bias_init
         return data
 
     def forward(self, obs: th.Tensor, deterministic: bool = False) -> th.Tensor:  # type: ignore[override]

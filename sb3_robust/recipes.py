@@ -128,6 +128,32 @@ TESSLER_HYPERPARAMS: dict[str, Any] = {
 }
 
 
+#: The original ActionRobustRL code's recipe, all of it (its main.py, ddpg.py and network.py; 2 000 000 steps there):
+#: cycles of 100 env steps then 50 gradient steps of batch 64, τ = 0.01, γ = 0.99, Ornstein-Uhlenbeck exploration
+#: noise σ = 0.2, observations normalised with running statistics (returns not), a replay of 10^6, the critic on 1e-3
+#: with weight decay 1e-2 and a LayerNorm after each hidden layer, the actor (and adversary) on 1e-4, [64, 64] tanh
+#: networks initialised N(0, 0.02) with U(±3e-3) output layers. (The code's actor and adversary losses evaluate
+#: Q(s, μ(s')), s' the next state: a defect we do not copy; ours use Q(s, μ(s)).)
+TESSLER_ORIGINAL: dict[str, Any] = {
+    "learning_starts": 100,
+    "batch_size": 64,
+    "buffer_size": 1_000_000,
+    "learning_rate": CRITIC_LEARNING_RATE,
+    "actor_learning_rate": ACTOR_LEARNING_RATE,
+    "tau": TAU,
+    "gamma": 0.99,
+    "train_freq": 100,
+    "gradient_steps": 50,
+    "noise_type": "ornstein-uhlenbeck",
+    "noise_std": 0.2,
+    "normalize": "dict(norm_obs=True, norm_reward=False)",
+    "policy_kwargs": (
+        "dict(net_arch=[64, 64], activation_fn='tanh', critic_layer_norm=True, critic_weight_decay=1e-2, "
+        "weight_init='tessler')"
+    ),
+}
+
+
 def _constraint_defaults() -> dict[str, Any]:
     """CVaRReinforce's own defaults of :data:`CONSTRAINT_KEYS`: a method sets those it needs, over these (as
     :func:`route_choice_config` leaves them out of the config block)."""
@@ -163,10 +189,61 @@ INCE_BARRIER: dict[str, Any] = {
     "exploration_fraction": 0.2,
     "exploration_final_eps": 0.05,
 }
+#: DQN settings that reach the goal in the Random Barrier world (benchmarks/specs/robust_dqn_world.yml): the rewards
+#: scaled by 0.01 for training (ScaleReward: TD errors of a few units, not hundreds; the world is unchanged), a
+#: slower learning rate (1e-4) and target (every 1 000 steps), ε decaying over half the budget from a 5 000-step
+#: warm-up. With INCE_BARRIER (CartPole's rates on the raw rewards) every run learns to crash at its second step (-55)
+#: rather than wander for 100 steps (-500): the goal's +500 is found by ε-greedy, but not kept.
+INCE_WORLD: dict[str, Any] = {
+    **INCE_BARRIER,
+    "learning_rate": 1e-4,
+    "learning_starts": 5_000,
+    "target_update_interval": 1_000,
+    "exploration_fraction": 0.5,
+    "env_wrapper": [{"sb3_robust.wrappers.ScaleReward": {"scale": 0.01}}],
+}
 #: RobustDQN's observation adversary (L-inf budget 0.05), and EPOpt's worst fraction with its warm start (every
 #: episode admitted in the first half of 50 000 steps)
 INCE_ADVERSARY: dict[str, Any] = {"adversary_budget": 0.05, "attenuation": 1.0, "protagonist_steps": 4, "adversary_steps": 1}
 INCE_EPOPT: dict[str, Any] = {"worst_fraction": 0.2, "worst_fraction_episodes": 10, "worst_fraction_start": 25_000}
+#: The Random Barrier report's own protocol (its Table 1; docs/modules/cvar_reinforce.md): a linear softmax policy
+#: (``net_arch=[]``: logits = W x + b on the 5 observations) started with a goal bias (the "up" logit at +2: the
+#: first policy goes up with probability 0.71), plain gradient steps (SGD), N = 1 000 episodes per update for 10
+#: updates (:class:`~sb3_robust.common.callbacks.StopTrainingOnUpdates`; the step budget is only a cap),
+#: ζ_1(k) = 0.01/(k+1)^0.65 for λ, ζ_2(k) = 0.01/(k+1)^0.55 for θ, λ_0 = 100, Θ = [-100, 100], γ = 1, the rewards
+#: unscaled, no baseline and no entropy bonus
+GOAL_BIAS = 2.0
+CHOW_PROTOCOL: dict[str, Any] = {
+    "policy": "MlpPolicy",
+    "policy_kwargs": f"dict(net_arch=[], optimizer_class=th.optim.SGD, action_bias_init=[{GOAL_BIAS}, 0.0, 0.0, 0.0])",
+    "n_episodes_per_update": 1000,
+    "gamma": 1.0,
+    "learning_rate": 0.01,
+    "step_size_exponents": [0.65, 0.55, 0.51],
+    "step_size_offset": 1.0,
+    "policy_bound": 100.0,
+    "lagrange_init": 100.0,
+    "lagrange_max": 100.0,
+    "lagrange_lr": 0.01,
+    "reward_scale": 1.0,
+    "baseline": False,
+    "ent_coef": 0.0,
+    "callback": [{"sb3_robust.common.callbacks.StopTrainingOnUpdates": {"max_updates": 10}}],
+}
+#: The protocol's constraints: the report's chance constraint (at most 1 % of the episodes return less than 300),
+#: and CVaR_0.95 of the cost at most -300 with ν on the quantile step (20 cost units: the rewards are unscaled)
+CHOW_METHODS: dict[str, dict[str, Any]] = {
+    "reinforce": dict(constraint=None),
+    "var": dict(constraint="var", confidence=0.99, threshold=-300.0),
+    "cvar": dict(constraint="cvar", confidence=0.95, threshold=-300.0, var_step="quantile", var_lr=20.0),
+}
+#: The two explanations tested where the protocol's result does not hold: the rewards scaled by 0.01 (the report's
+#: own suggestion: λ's step is a probability, too small beside returns of hundreds), and 3 times the updates
+CHOW_VARIANTS: dict[str, dict[str, Any]] = {
+    "": {},
+    "_scaled": {"reward_scale": 0.01},
+    "_long": {"callback": [{"sb3_robust.common.callbacks.StopTrainingOnUpdates": {"max_updates": 30}}]},
+}
 #: The ensembles' shared settings (GamidTD3, AEAP and TD3 side by side): batch 256, a 1 000-step warm-up,
 #: [64, 64] networks, Gaussian exploration noise σ = 0.1; for the Fetch tasks HER with 4 future goals, γ = 0.95 and
 #: observations normalised as rl-zoo's Fetch configs do
@@ -233,6 +310,17 @@ RECIPES: dict[str, dict[str, Any]] = {
         "class": "sb3_robust.recipes:SplitRateDDPG",
         "hyperparams": {**TESSLER_HYPERPARAMS, "actor_learning_rate": ACTOR_LEARNING_RATE},
     },
+    # the original code's whole recipe (benchmarks/specs/ar_ddpg_hopper.yml, ar_ddpg_alpha.yml): PR-MDP with N = 10,
+    # NR-MDP with N = 1, and DDPG as α = 0 of the same class (DDPG's update exactly, on the same networks)
+    "tessler_original_pr": {
+        "algo": "ar_ddpg",
+        "hyperparams": {**TESSLER_ORIGINAL, "mixture": "probabilistic", "alpha": 0.1, "n_actor_steps": 10},
+    },
+    "tessler_original_nr": {
+        "algo": "ar_ddpg",
+        "hyperparams": {**TESSLER_ORIGINAL, "mixture": "noisy", "alpha": 0.1, "n_actor_steps": 1},
+    },
+    "tessler_original_ddpg": {"algo": "ar_ddpg", "hyperparams": {**TESSLER_ORIGINAL, "alpha": 0.0}},
     # RobustDQN against DQN and DQN with domain randomisation on CartPole, and the ablations (benchmarks/specs/
     # robust_dqn_cartpole.yml); the randomised contenders add the training wrapper in the spec
     "ince_cartpole_dqn": {"algo": "dqn", "hyperparams": INCE_CARTPOLE},
@@ -255,6 +343,20 @@ RECIPES: dict[str, dict[str, Any]] = {
         "algo": "robust_dqn",
         "hyperparams": {**INCE_BARRIER, "loss_alpha": 1.0, **INCE_ADVERSARY, "adversary_budget": 0.02, **INCE_EPOPT},
     },
+    # the world's recipe that reaches the goal, for RobustDQN's success-against-obstacles study (robust_dqn_world.yml);
+    # the worst fraction admits every episode in the first third of 150 000 steps
+    "ince_world_dqn": {"algo": "dqn", "hyperparams": INCE_WORLD},
+    "ince_world_robust_dqn": {
+        "algo": "robust_dqn",
+        "hyperparams": {
+            **INCE_WORLD,
+            "loss_alpha": 1.0,
+            **INCE_ADVERSARY,
+            "adversary_budget": 0.02,
+            **INCE_EPOPT,
+            "worst_fraction_start": 50_000,
+        },
+    },
     # CVaRReinforce with and without its constraint: the zoo config's Random Barrier block, changing only the
     # constraint (ROUTE_CHOICE_METHODS), in the world and on its route decision (benchmarks/specs/random_barrier_*.yml)
     **{
@@ -264,6 +366,16 @@ RECIPES: dict[str, dict[str, Any]] = {
             "hyperparams": {**_constraint_defaults(), **constraint},
         }
         for method, constraint in ROUTE_CHOICE_METHODS.items()
+    },
+    # the report's protocol in the world itself, each method with the same warm start (benchmarks/specs/
+    # random_barrier_protocol.yml), and its two variants
+    **{
+        f"chow_{method}{variant}": {
+            "algo": "cvar_reinforce",
+            "hyperparams": {**CHOW_PROTOCOL, **constraint, **changes},
+        }
+        for method, constraint in CHOW_METHODS.items()
+        for variant, changes in CHOW_VARIANTS.items()
     },
     # GamidTD3 and AEAP against TD3 (benchmarks/specs/ensembles_*.yml): K = 3 actors; AEAP's presets
     "ensemble_td3": {"algo": "td3", "hyperparams": ENSEMBLE_HYPERPARAMS},
@@ -298,6 +410,9 @@ RECIPES: dict[str, dict[str, Any]] = {
 
 __all__ = [
     "ACTOR_LEARNING_RATE",
+    "CHOW_METHODS",
+    "CHOW_PROTOCOL",
+    "CHOW_VARIANTS",
     "CONSTRAINT_KEYS",
     "CRITIC_LEARNING_RATE",
     "DEMO_ENV_ID",
@@ -305,16 +420,19 @@ __all__ = [
     "DEMO_WALL_FACTORS",
     "ENSEMBLE_HYPERPARAMS",
     "FETCH_HYPERPARAMS",
+    "GOAL_BIAS",
     "INCE_ADVERSARY",
     "INCE_BARRIER",
     "INCE_CARTPOLE",
     "INCE_EPOPT",
+    "INCE_WORLD",
     "INTEGRATOR_HYPERPARAMS",
     "INTEGRATOR_TD3",
     "RECIPES",
     "ROUTE_CHOICE_METHODS",
     "TAU",
     "TESSLER_HYPERPARAMS",
+    "TESSLER_ORIGINAL",
     "SplitRateDDPG",
     "make_route_choice_model",
     "route_choice_config",

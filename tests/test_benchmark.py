@@ -22,6 +22,7 @@ import yaml
 from optuna.trial import TrialState
 
 from sb3_robust.benchmark import SpecError, load_spec, parse_spec
+from sb3_robust.benchmark.cells import training_key
 from sb3_robust.benchmark.cli import main as benchmark
 from sb3_robust.benchmark.study import CELL_PARAM, INFO_ATTR, completed, open_study
 from sb3_robust.zoo.options import TuningOptions
@@ -128,6 +129,16 @@ BAD_SPECS = {
     "neither algo nor policy": (dict(contenders=[{"name": "p"}]), "give algo (a zoo key to train) or policy"),
     "curves with packed seeds": (dict(pack_seeds=True, training={"eval_freq": 100}), "training.eval_freq: the learning"),
     "discount 0": (dict(evaluation={"discount": 0}), "evaluation.discount must be"),
+    "batch_size 0": (dict(evaluation={"batch_size": 0}), "evaluation.batch_size must be"),
+    "success threshold text": (dict(evaluation={"success_threshold": "goal"}), "evaluation.success_threshold must be"),
+    "evaluation reference unknown": (
+        dict(evaluation={"reference": "lqr"}),
+        "evaluations.main.reference: 'lqr' is not a contender",
+    ),
+    "policy kwargs of a trained contender": (
+        dict(contenders=[{"name": "ddpg", "algo": "ddpg", "policy_kwargs": {"alpha": 0.1}}]),
+        "contenders[0].policy_kwargs: the keyword arguments of a fixed policy's factory",
+    ),
     "bad evaluation name": (dict(evaluation=None, evaluations={"a b": {}}), "evaluations must be letters"),
 }
 
@@ -265,6 +276,11 @@ def test_every_cell_completes_once_and_the_report_has_every_part(one_worker: tup
     summary = (report / "summary.md").read_text()
     assert f"sb3-robust benchmark {spec} --out {out}" in summary
     assert "| ddpg | 3 | " in summary and "| td3 | 3 | " in summary
+    # the wall time spans the cells: at least the longest one, at most all of them one after the other (one worker)
+    record = json.loads((report / "summary.json").read_text())
+    seconds = [c["train_seconds"] + c["eval_seconds"] for c in record["cells"]]
+    assert max(seconds) <= record["wall_seconds"] <= sum(seconds) + 60
+    assert "- wall time: " in summary
     comparison = [line for line in summary.splitlines() if line.startswith("- nominal: ")]
     assert len(comparison) == 1 and "ddpg" in comparison[0] and "td3" in comparison[0]
     # the episodes: each seed's model its own member, evaluated on the evaluation seeds
@@ -395,7 +411,7 @@ def test_fixed_policy_reference_named_evaluations_and_learning_curves(tmp_path: 
         training={"eval_freq": 200, "eval_episodes": 2},
         evaluation=None,
         evaluations={
-            "cost": {"episodes": 4, "discount": 0.99, "env_kwargs": {"truncate_state_norm": None}},
+            "cost": {"episodes": 4, "discount": 0.99, "env_kwargs": {"truncate_state_norm": None}, "success_threshold": -1},
             "dt": {"episodes": 2, "params": {"dt": [0.5, 1.0]}},
         },
     )
@@ -407,6 +423,8 @@ def test_fixed_policy_reference_named_evaluations_and_learning_curves(tmp_path: 
     ]
     out = tmp_path / "out"
     assert run_cli(str(path), "--out", str(out)) == 0
+    infos = [trial.user_attrs[INFO_ATTR] for trial in study_of(path, out).get_trials(states=(TrialState.COMPLETE,))]
+    assert sorted(info["trained"] for info in infos) == [0, 400, 400]  # the steps each model made; the policy none
     report = out / "report" / "DoubleIntegrator-v0"
     reference = pd.read_csv(report / "cost" / "benchmark_reference.csv").set_index("model")
     assert reference.loc["lqr", "iqm"] == pytest.approx(1.0)
@@ -428,6 +446,13 @@ def test_fixed_policy_reference_named_evaluations_and_learning_curves(tmp_path: 
     summary = (out / "report" / "summary.md").read_text()
     assert "### cost" in summary and "### dt" in summary and "nominal / lqr's" in summary
     assert "returns discounted by 0.99" in summary
+    # the episodes that cost at most 1 are the successes; the spread of the returns is reported beside them
+    contenders = pd.read_csv(report / "cost" / "benchmark_contenders.csv").set_index(["model", "metric"])
+    rate = float((lqr_episodes["return"] >= -1).mean())
+    assert contenders.loc[("lqr", "success_rate"), "iqm"] == pytest.approx(rate)
+    assert contenders.loc[("lqr", "nominal_std"), "iqm"] == pytest.approx(float(lqr_episodes["return"].std(ddof=0)))
+    assert "success_rate" not in set(pd.read_csv(report / "dt" / "benchmark_contenders.csv")["metric"])
+    assert "an episode returning at least -1 is a success" in summary
 
 
 def test_discounted_return_is_the_discounted_sum() -> None:
@@ -615,3 +640,51 @@ def test_every_study_spec_runs_at_a_smoke_scale(path: Path, tmp_path: Path) -> N
     study = study_of(spec, out)
     assert complete_counts(study) == {cell.id: 1 for cell in load_spec(spec).cells()}
     assert (out / "report" / "summary.md").is_file()
+
+
+def test_policy_kwargs_and_a_reference_per_evaluation(tmp_path: Path) -> None:
+    """The PR-MDP game's optimal actor (a fixed policy with its α) as the reference of the evaluation against the
+    game's adversary, the LQR policy as the nominal one's."""
+    lqr = {"name": "lqr", "policy": "sb3_robust.envs.double_integrator:optimal_predictor"}
+    game = {"name": "game", "policy": "sb3_robust.envs.double_integrator:game_predictor", "policy_kwargs": {"alpha": 0.1}}
+    plain = {"episodes": 6, "discount": 0.99}
+    spec = tiny_spec(
+        envs=[{"id": "DoubleIntegrator-v0", "env_kwargs": {"action_limit": 6.0}}],
+        contenders=[lqr, game],
+        reference="lqr",
+        evaluation=None,
+        evaluations={
+            "nominal": plain,
+            "game": {**plain, "env_kwargs": {"adversary": "probabilistic", "adversary_alpha": 0.1}, "reference": "game"},
+        },
+    )
+    path = write_spec(tmp_path, spec)
+    out = tmp_path / "out"
+    assert run_cli(str(path), "--out", str(out)) == 0
+    report = out / "report" / "DoubleIntegrator-v0"
+    nominal = pd.read_csv(report / "nominal" / "benchmark_reference.csv").set_index("model")
+    against = pd.read_csv(report / "game" / "benchmark_reference.csv").set_index("model")
+    assert nominal.loc["lqr", "iqm"] == pytest.approx(1.0) and nominal.loc["game", "iqm"] > 1.0  # LQR is the optimum
+    assert against.loc["game", "iqm"] == pytest.approx(1.0) and against.loc["lqr", "iqm"] > 1.0  # the game's optimum
+    assert "nominal / game's" in (out / "report" / "summary.md").read_text()
+    # another α is another cell: the factory's keyword arguments are part of what the cell is
+    changed = {**spec, "contenders": [lqr, {**game, "policy_kwargs": {"alpha": 0.2}}]}
+    cells = {c.contender.name: c for c in parse_spec(changed).cells()}
+    first = {c.contender.name: c for c in parse_spec(spec).cells()}
+    assert training_key(cells["game"], parse_spec(changed)) != training_key(first["game"], parse_spec(spec))
+    assert training_key(cells["lqr"], parse_spec(changed)) == training_key(first["lqr"], parse_spec(spec))
+
+
+def test_a_contenders_wrappers_go_after_its_recipes() -> None:
+    """A recipe's own env_wrapper (the world's reward scale) stays, the contender's randomisation wraps after it."""
+    from sb3_robust.benchmark.cells import hyperparameters
+
+    randomise = {"sb3_robust.wrappers.ParameterRandomizationWrapper": {"scale_ranges": {"wall_prob": [0.5, 4.0]}}}
+    contenders = [
+        {"name": "dqn", "algo": "dqn", "recipe": "ince_world_dqn"},
+        {"name": "dqn_dr", "algo": "dqn", "recipe": "ince_world_dqn", "wrappers": [randomise]},
+    ]
+    spec = parse_spec(tiny_spec(envs=["sb3_robust/RandomBarrier-v0"], contenders=contenders, evaluation={"episodes": 1}))
+    plain, randomised = (hyperparameters(cell) for cell in spec.cells()[:: len(spec.seeds)])
+    scale = {"sb3_robust.wrappers.ScaleReward": {"scale": 0.01}}
+    assert plain["env_wrapper"] == [scale] and randomised["env_wrapper"] == [scale, randomise]

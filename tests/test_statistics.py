@@ -220,6 +220,7 @@ def test_member_summary_linear_two_axes() -> None:
         "search_worst_a",
         "search_worst_b",
         "overall_worst_return",
+        "nominal_std",
         "n_cells",
         "n_episodes",
     ]
@@ -237,6 +238,18 @@ def test_member_summary_linear_two_axes() -> None:
     assert (m["search_worst_a"], m["search_worst_b"]) == (0.7, 0.9)
     assert m["overall_worst_return"] == pytest.approx(121.0)  # the grid found worse than the search
     assert (m["n_cells"], m["n_episodes"]) == (9, 18)
+    nominal = df[(df["model"] == "m") & (df["member"] == 0) & (df["source"] == "grid") & (df["noise_prob"] == 0.0)]
+    nominal = nominal[(nominal["a"] == 1.0) & (nominal["b"] == 1.0)]["return"].to_numpy()
+    assert m["nominal_std"] == pytest.approx(float(np.std(nominal))) and m["nominal_std"] > 0
+    # the success rate counts the nominal point's episodes at or above the threshold
+    low, high = sorted(nominal)
+    rates = member_summary(df, success_threshold=high)
+    assert rates.iloc[0]["success_rate"] == pytest.approx(0.5)
+    assert member_summary(df, success_threshold=low - 1).iloc[0]["success_rate"] == 1.0
+    assert "success_rate" in set(contender_summary(df, success_threshold=high)["metric"])
+    assert "success_rate" not in set(contender_summary(df)["metric"])
+    with pytest.raises(TypeError, match="success_threshold"):
+        member_summary(df, success_threshold="high")
     other = runs.iloc[1]
     assert math.isnan(other["search_worst_return"]) and math.isnan(other["search_worst_a"])
     assert other["overall_worst_return"] == pytest.approx(121.0)
@@ -329,11 +342,12 @@ def test_contender_summary_one_and_five_members() -> None:
         "overall_worst_return",
         "normalized_auc",
         "cvar_return",
+        "nominal_std",
         "strongest_attack_return@eps=0.05",
         "strongest_attack_return@eps=0.1",
     ]
     assert table["metric"].tolist() == metrics * 2  # no search: no search_worst_return
-    assert table["model"].tolist() == ["five"] * 8 + ["one"] * 8
+    assert table["model"].tolist() == ["five"] * 9 + ["one"] * 9
     nominal = table.iloc[0]  # 130, 130, 140, 170, 230
     assert nominal["n_members"] == 5
     assert nominal["median"] == pytest.approx(140.0)
@@ -433,7 +447,10 @@ def test_compare_of_contender_summary() -> None:
 
     df = make_table(better, models=("plain", "good"), n_members=3)
     result = compare(contender_summary(df, n_resamples=200))
-    assert set(result["verdict"]) == {"b"} and (result["model_b"] == "good").all()
+    returns = result[result["metric"] != "nominal_std"]
+    assert set(returns["verdict"]) == {"b"} and (result["model_b"] == "good").all()
+    # the same spread of returns around a higher mean
+    assert result.loc[result["metric"] == "nominal_std", "verdict"].item() == "overlap"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -576,3 +593,20 @@ def test_cvar_tail_fraction_and_its_former_name() -> None:
         assert cvar(sample, alpha=0.2) == 0.5
     with pytest.raises(ValueError, match="tail"):
         cvar(sample, tail=0.0)
+
+
+def test_report_success_rates_per_cell(tmp_path) -> None:
+    """With a success threshold and a ranged axis, the report has the success rate of every cell and its curves."""
+    from sb3_robust.evaluation import write_report
+
+    df = make_table(models=("m", "other"), n_members=3, axes={"a": (0.5, 1.0, 1.5)})
+    # linear: 100 + 10 a + 20 ± 1, so the threshold 130 is passed by both episodes at a = 1.5 (134, 136), by one at
+    # a = 1.0 (129, 131) and by none at a = 0.5
+    paths = write_report(df, tmp_path, env_id="Test-v0", success_threshold=130.0)
+    table = pd.read_csv(paths["success_per_cell"])
+    rates = table[table["model"] == "m"].set_index("a")["iqm"]
+    assert rates.to_dict() == {0.5: 0.0, 1.0: 0.5, 1.5: 1.0}
+    assert paths["success_curves"].is_file() and paths["success_curves"].name == "robustness_success_curves.png"
+    members = pd.read_csv(paths["per_member"])
+    assert (members["success_rate"] == 0.5).all()  # at the nominal point a = 1.0
+    assert "success_per_cell" not in write_report(df, tmp_path / "plain", env_id="Test-v0")

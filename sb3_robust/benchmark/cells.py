@@ -23,6 +23,7 @@ import importlib
 import json
 import re
 import time
+import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -67,12 +68,18 @@ class TrainedModel:
     vec_normalize: Path | None
 
 
+def _num_timesteps(path: Path) -> int:
+    """The ``num_timesteps`` an SB3 model file was saved at (read from its ``data`` entry, not loading the model)."""
+    with zipfile.ZipFile(path) as archive:
+        return int(json.loads(archive.read("data"))["num_timesteps"])
+
+
 def hyperparameters(cell: Cell) -> dict[str, Any]:
     """
     The zoo config block a cell trains with: its recipe's hyperparameters (over the zoo config's block of the
     recipe's ``zoo_block`` env, if it names one) or, without a recipe, the zoo config's block for the env (when
-    ``zoo_configs/<algo>.yml`` has one, as ``sb3-robust train`` uses it); then the contender's own, the wrappers,
-    the env's keyword arguments and the budget.
+    ``zoo_configs/<algo>.yml`` has one, as ``sb3-robust train`` uses it); then the contender's own, the wrappers
+    (after the recipe's ``env_wrapper``, if it has one), the env's keyword arguments and the budget.
 
     :param cell: the cell
     :return: the block (rl_zoo3 syntax: ``policy_kwargs`` may be a string it evaluates)
@@ -86,8 +93,9 @@ def hyperparameters(cell: Cell) -> dict[str, Any]:
         block = zoo_block(cell.contender.algo, recipe["zoo_block"]) if "zoo_block" in recipe else {}
         block.update(recipe["hyperparams"])
     block.update(cell.contender.hyperparams)
-    if cell.contender.wrappers:
-        block["env_wrapper"] = cell.contender.wrappers
+    if cell.contender.wrappers:  # after the recipe's own (e.g. its reward scale): rl-zoo wraps in list order
+        own = block.get("env_wrapper") or []
+        block["env_wrapper"] = [*(own if isinstance(own, list) else [own]), *cell.contender.wrappers]
     if cell.env.env_kwargs:
         block["env_kwargs"] = cell.env.env_kwargs
     block.setdefault("policy", "MlpPolicy")
@@ -122,7 +130,9 @@ def training_key(cell: Cell, spec: Spec) -> str:
     :return: 8 hexadecimal digits
     """
     if cell.contender.policy is not None:
-        return hashlib.sha256(cell.contender.policy.encode()).hexdigest()[:8]
+        kwargs = cell.contender.policy_kwargs
+        factory = cell.contender.policy + (json.dumps(kwargs, sort_keys=True, default=str) if kwargs else "")
+        return hashlib.sha256(factory.encode()).hexdigest()[:8]
     what = {
         "algo": cell.contender.algo,
         "class": algorithm_class(cell).__qualname__,
@@ -268,7 +278,8 @@ def train_cell(cell: Cell, spec: Spec, folder: Path) -> tuple[list[TrainedModel]
     models = _final_models(_run_folders(train, cell)[-1], cell)
     if models is None:
         raise RuntimeError(f"cell {cell.id}: the training saved no final model (see {folder / 'train.log'})")
-    trained = cell.env.budget - (resumed_from or 0)
+    # the steps the model made (a callback such as StopTrainingOnUpdates may end a run before its budget)
+    trained = _num_timesteps(models[0].model) - (resumed_from or 0)
     return models, {"trained": trained, "resumed_from": resumed_from, "train_seconds": round(seconds, 3)}
 
 
@@ -304,7 +315,7 @@ def _predictors(cell: Cell, spec: Spec, models: list[TrainedModel], env_kwargs: 
     if cell.contender.policy is not None:
         module, _, name = cell.contender.policy.partition(":")
         factory = getattr(importlib.import_module(module), name)
-        return [(0, factory(cell.env.id, env_kwargs), None)]
+        return [(0, factory(cell.env.id, env_kwargs, **cell.contender.policy_kwargs), None)]
     algorithm = algorithm_class(cell)
     loaded = []
     for trained in models:

@@ -36,7 +36,7 @@ import optuna
 import pandas as pd
 from optuna.trial import TrialState
 
-from sb3_robust.benchmark.spec import Spec
+from sb3_robust.benchmark.spec import EvaluationSpec, Spec
 from sb3_robust.benchmark.study import (
     CELL_PARAM,
     DUPLICATE_ATTR,
@@ -56,6 +56,8 @@ METRICS = {
     "vertex_worst_return": "worst (vertices)",
     "search_worst_return": "worst (search)",
     "normalized_auc": "normalised area",
+    "nominal_std": "std (nominal)",
+    "success_rate": "success rate",
 }
 #: the metrics of a parameter grid: an evaluation without one has only the nominal point, where they equal it
 GRID_METRICS = ("worst_case_return", "vertex_worst_return", "search_worst_return", "normalized_auc", "overall_worst_return")
@@ -234,7 +236,7 @@ def contenders_markdown(contenders: pd.DataFrame, reference: dict[str, Any] | No
     for model, rows in contenders.groupby("model", sort=False):
         by_metric = {row["metric"]: row for _, row in rows.iterrows()}
         cells = [str(model), str(int(rows["n_members"].max()))]
-        cells += [_interval(by_metric[m]) if m in by_metric else "–" for m in metrics]
+        cells += [_interval(by_metric[m], digits=3 if m == "success_rate" else 1) if m in by_metric else "–" for m in metrics]
         if reference:
             cells.append(_interval(pd.Series(ratios[model]), digits=3) if model in ratios else "–")
         lines.append("| " + " | ".join(cells) + " |")
@@ -276,6 +278,14 @@ def free_folder(out: Path) -> Path:
         number += 1
         folder = out / f"report_{number}"
     return folder
+
+
+def _wall_seconds(spec: Spec, study: optuna.Study) -> float:
+    """The study's wall time: from the first cell's start to the last cell's end (a resumed study counts its pause)."""
+    trials = [completed(study)[cell.id] for cell in spec.cells()]
+    starts = [t.datetime_start for t in trials if t.datetime_start is not None]
+    ends = [t.datetime_complete for t in trials if t.datetime_complete is not None]
+    return round((max(ends) - min(starts)).total_seconds(), 1) if starts and ends else 0.0
 
 
 def _cells(spec: Spec, study: optuna.Study) -> list[dict[str, Any]]:
@@ -334,10 +344,10 @@ def write_benchmark_report(
     sections = []
     for env in spec.envs:
         results[env.id] = {"budget": env.budget, "evaluations": {}}
-        section = [f"## {env.id} ({env.budget} steps per run)", ""]
+        section = [f"## {env.id} (budget {env.budget} steps per run)", ""]
         for name, evaluation in spec.evaluations.items():
             where = Path(env.folder) / name
-            found = _evaluation_report(spec, tables[env.id, name], folder / where, env.id, evaluation.arguments)
+            found = _evaluation_report(spec, tables[env.id, name], folder / where, env.id, evaluation)
             found["files"] = {key: str(where / Path(path).name) for key, path in found["files"].items()}
             results[env.id]["evaluations"][name] = found
             section += [f"### {name}", "", _settings_line(evaluation), ""]
@@ -373,6 +383,7 @@ def write_benchmark_report(
         "seeds": list(spec.seeds),
         "evaluation_seeds": {name: e.arguments["seed"] for name, e in spec.evaluations.items()},
         "cells": _cells(spec, study),
+        "wall_seconds": _wall_seconds(spec, study),
         "results": results,
     }
     commit = (
@@ -390,6 +401,8 @@ def write_benchmark_report(
         f"- source commit: {commit}",
         "- versions: " + ", ".join(f"{k} {v}" for k, v in summary["versions"].items() if v),
         f"- date: {summary['date']}",
+        f"- wall time: {summary['wall_seconds'] / 60:.1f} min from the first cell's start to the last cell's end "
+        f"({len({c['worker'] for c in summary['cells']})} worker processes ran them)",
         "",
         "Each value: the interquartile mean across seeds, with its 95 % bootstrap interval.",
         "",
@@ -441,10 +454,12 @@ def _settings_line(evaluation: Any) -> str:
         parts.append(f"returns discounted by {arguments['discount']}")
     if evaluation.env_kwargs:
         parts.append(f"env_kwargs {evaluation.env_kwargs}")
+    if evaluation.success_threshold is not None:
+        parts.append(f"an episode returning at least {evaluation.success_threshold:g} is a success")
     return "Evaluation: " + "; ".join(parts) + "."
 
 
-def _evaluation_report(spec: Spec, df: pd.DataFrame, folder: Path, env_id: str, arguments: dict[str, Any]) -> dict[str, Any]:
+def _evaluation_report(spec: Spec, df: pd.DataFrame, folder: Path, env_id: str, evaluation: EvaluationSpec) -> dict[str, Any]:
     """One env's and one evaluation's files (:func:`~sb3_robust.evaluation.write_report`), and what they hold."""
     from sb3_robust.evaluation import write_report
 
@@ -456,18 +471,23 @@ def _evaluation_report(spec: Spec, df: pd.DataFrame, folder: Path, env_id: str, 
         env_id=env_id,
         metadata={"spec": spec.name, "spec_hash": spec.hash, "member_seeds": seeds},
         overwrite=True,
+        success_threshold=evaluation.success_threshold,
     )
-    found: dict[str, Any] = {"settings": arguments, "contenders": [], "comparison": []}
+    settings = dict(evaluation.arguments)
+    if evaluation.success_threshold is not None:
+        settings["success_threshold"] = evaluation.success_threshold
+    found: dict[str, Any] = {"settings": settings, "contenders": [], "comparison": []}
     if "contenders" in paths:
         found["contenders"] = pd.read_csv(paths["contenders"]).to_dict(orient="records")
     if "comparison" in paths:
         found["comparison"] = pd.read_csv(paths["comparison"]).to_dict(orient="records")
-    if spec.reference is not None and "per_member" in paths:
-        table = reference_table(pd.read_csv(paths["per_member"]), spec.reference)
+    reference = evaluation.reference or spec.reference
+    if reference is not None and "per_member" in paths:
+        table = reference_table(pd.read_csv(paths["per_member"]), reference)
         paths["reference"] = folder / f"{PREFIX}_reference.csv"
         with atomic_path(paths["reference"]) as tmp:
             table.to_csv(tmp, index=False)
-        found["reference"] = {"contender": spec.reference, "ratios": table.to_dict(orient="records")}
+        found["reference"] = {"contender": reference, "ratios": table.to_dict(orient="records")}
     found["files"] = {key: str(path) for key, path in paths.items()}
     return found
 

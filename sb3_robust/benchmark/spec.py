@@ -25,12 +25,15 @@ A spec::
       attacks: {kinds: [uniform, fgsm], eps: [0.05], episodes: 10, steps: 10, scale: raw}
       search: {trials: 10, episodes: 3, sampler: auto}
       discount: 1.0                  # the return's γ (the double integrator's cost is discounted)
+      batch_size: 1                  # episodes played in lockstep, one predict per step (evaluate_robustness)
       env_kwargs: {}                 # over the env's, for the evaluated env only
+      success_threshold: null        # an episode returning at least this is a success (the report's success rate)
 
 ``evaluations: {name: {...}, ...}`` gives several evaluations instead of one (``evaluation`` is named ``main``);
 ``training: {eval_freq: N, eval_episodes: M}`` records learning curves; a contender may be a fixed policy
-(``policy: "module:function"``, called with the env id and keyword arguments, returning an object with SB3's
-``predict``), never trained; ``reference: NAME`` divides every run's nominal return by that contender's.
+(``policy: "module:function"``, called with the env id, its keyword arguments and the contender's
+``policy_kwargs``, returning an object with SB3's ``predict``), never trained; ``reference: NAME`` divides every run's
+nominal return by that contender's (an evaluation's own ``reference`` replaces it for that evaluation).
 
 A contender's hyperparameters are its recipe's (over the zoo config's block of the recipe's ``zoo_block`` env, if
 it names one) or, without a recipe, the zoo config's block for the env when ``zoo_configs/<algo>.yml`` has one (as
@@ -79,6 +82,7 @@ CONTENDER_KEYS: dict[str, Any] = {
     "recipe": None,
     "hyperparams": {},
     "wrappers": [],
+    "policy_kwargs": {},
 }
 TRAINING_KEYS: dict[str, Any] = {"eval_freq": 0, "eval_episodes": 5}
 EVALUATION_KEYS: dict[str, Any] = {
@@ -86,11 +90,14 @@ EVALUATION_KEYS: dict[str, Any] = {
     "seed": 10_000,
     "deterministic": True,
     "discount": 1.0,
+    "batch_size": 1,
     "env_kwargs": {},
     "params": {},
     "noise": None,
     "attacks": None,
     "search": None,
+    "success_threshold": None,
+    "reference": None,
 }
 NOISE_KEYS: dict[str, Any] = {"probs": ..., "mode": "pr", "episodes": 10}
 ATTACK_KEYS: dict[str, Any] = {"kinds": ..., "eps": ..., "episodes": 10, "steps": 10, "scale": "raw"}
@@ -149,6 +156,7 @@ class ContenderSpec:
     :param wrappers: training-env wrappers (the zoo's ``env_wrapper``)
     :param policy: a factory ``"module:function"`` of a fixed policy, ``function(env_id, env_kwargs)`` returning an
         object with SB3's ``predict`` (e.g. an oracle): evaluated beside the trained models, never trained
+    :param policy_kwargs: more keyword arguments of the policy factory (e.g. a game's α)
     """
 
     name: str
@@ -157,6 +165,7 @@ class ContenderSpec:
     hyperparams: dict[str, Any]
     wrappers: list[Any]
     policy: str | None = None
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -167,11 +176,17 @@ class EvaluationSpec:
     :param name: its name (a spec's single ``evaluation`` is ``"main"``)
     :param arguments: its keyword arguments (``params``, ``n_episodes``, ``seed``, ...)
     :param env_kwargs: ``gym.make`` keyword arguments of the evaluated env, over the env's own
+    :param success_threshold: the return at and above which an episode is a success (the report's success rate;
+        None: none)
+    :param reference: the contender this evaluation's nominal returns are divided by, over the spec's ``reference``
+        (e.g. a game's own optimum for an evaluation against its adversary)
     """
 
     name: str
     arguments: dict[str, Any]
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    success_threshold: float | None = None
+    reference: str | None = None
 
     @property
     def seed_range(self) -> range:
@@ -393,6 +408,8 @@ def _trained_contender(where: str, name: str, entry: dict[str, Any], pack_seeds:
     algo, recipe = entry["algo"], entry["recipe"]
     if algo is None:
         raise SpecError(f"{where}: give algo (a zoo key to train) or policy (a fixed policy's factory)")
+    if entry["policy_kwargs"]:
+        raise SpecError(f"{where}.policy_kwargs: the keyword arguments of a fixed policy's factory; {name!r} is trained")
     if algo not in ALGOS:
         raise SpecError(f"{where}.algo: unknown zoo key {algo!r} (choose from {', '.join(sorted(ALGOS))})")
     if recipe is not None:
@@ -425,12 +442,15 @@ def _policy_contender(where: str, name: str, entry: dict[str, Any]) -> Contender
     policy = entry["policy"]
     given = [key for key in ("algo", "recipe") if entry[key] is not None]
     given += [key for key in ("hyperparams", "wrappers") if entry[key]]
+    policy_kwargs = entry["policy_kwargs"]
+    if not isinstance(policy_kwargs, Mapping):
+        raise SpecError(f"{where}.policy_kwargs must be a mapping of keyword arguments, got {policy_kwargs!r}")
     if given:
         raise SpecError(f"{where}: a policy is not trained: {given[0]!r} does not apply to it")
     if not isinstance(policy, str) or ":" not in policy:
         raise SpecError(f"{where}.policy must be 'module:function', got {policy!r}")
     _import_path(f"{where}.policy", policy.replace(":", "."), "policy factory")
-    return ContenderSpec(name, "", None, {}, [], policy)
+    return ContenderSpec(name, "", None, {}, [], policy, dict(policy_kwargs))
 
 
 def _check_hyperparams(where: str, algorithm: type, hyperparams: dict[str, Any]) -> None:
@@ -497,6 +517,9 @@ def _evaluation(where: str, name: str, value: Any, envs: Sequence[EnvSpec], seed
         "deterministic": _check(f"{where}.deterministic", check_bool, entry["deterministic"]),
         "discount": _check(f"{where}.discount", check_float, entry["discount"], 0.0, 1.0, low_open=True),
     }
+    batch_size = _check(f"{where}.batch_size", check_int, entry["batch_size"], low=1)
+    if batch_size != 1:  # the default stays out of the filled spec: a spec without the key keeps its hash (its study)
+        arguments["batch_size"] = batch_size
     env_kwargs = _check(f"{where}.env_kwargs", check_mapping, entry["env_kwargs"])
     params = entry["params"]
     if not isinstance(params, Mapping):
@@ -537,7 +560,13 @@ def _evaluation(where: str, name: str, value: Any, envs: Sequence[EnvSpec], seed
             raise SpecError(f"{where}.search: the worst-case search needs a box (evaluation.params with two values)")
     else:
         arguments["worst_case_search"] = False
-    evaluation = EvaluationSpec(name, arguments, env_kwargs)
+    threshold = entry["success_threshold"]
+    if threshold is not None:
+        threshold = _check(f"{where}.success_threshold", check_float, threshold)
+    reference = entry["reference"]
+    if reference is not None and not isinstance(reference, str):
+        raise SpecError(f"{where}.reference must be a contender's name, got {reference!r}")
+    evaluation = EvaluationSpec(name, arguments, env_kwargs, threshold, reference)
     overlap = sorted(set(seeds) & set(evaluation.seed_range))
     if overlap:
         span = evaluation.seed_range
@@ -585,10 +614,11 @@ def parse_spec(data: Any, path: Path | None = None) -> Spec:
     contenders = _contenders(entry["contenders"], pack_seeds)
     evaluations = _evaluations(entry, envs, seeds)
     reference = entry["reference"]
-    if reference is not None and reference not in [c.name for c in contenders]:
-        raise SpecError(
-            f"reference: {reference!r} is not a contender (the contenders: {', '.join(c.name for c in contenders)})"
-        )
+    names = [c.name for c in contenders]
+    references = [("reference", reference)] + [(f"evaluations.{k}.reference", e.reference) for k, e in evaluations.items()]
+    for where, name_ in references:
+        if name_ is not None and name_ not in names:
+            raise SpecError(f"{where}: {name_!r} is not a contender (the contenders: {', '.join(names)})")
     training = _fields("training", entry["training"] if entry["training"] is not None else {}, TRAINING_KEYS)
     eval_freq = _check("training.eval_freq", check_int, training["eval_freq"], low=0)
     eval_episodes = _check("training.eval_episodes", check_int, training["eval_episodes"], low=1)
@@ -609,6 +639,7 @@ def parse_spec(data: Any, path: Path | None = None) -> Spec:
                 "hyperparams": c.hyperparams,
                 "wrappers": c.wrappers,
                 "policy": c.policy,
+                **({"policy_kwargs": c.policy_kwargs} if c.policy_kwargs else {}),  # the hash of older specs stays
             }
             for c in contenders
         ],

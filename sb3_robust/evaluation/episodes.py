@@ -4,8 +4,10 @@ The episodes of a robustness evaluation: parameter axes, the env of one cell, an
 A *cell* is one evaluation condition: a point of the parameter grid (one factor per axis), an action perturbation
 (PR-style replacement or NR-style mixing with probability/weight ``p``) and an observation attack with budget ε.
 :func:`run_cell` plays ``n`` episodes of every contender in one cell, episode ``i`` from ``env.reset(seed=base + i)``,
-so every model, member and cell sees the same initial states. The orchestration (grids, workers, the worst-case
-search) is in :mod:`sb3_robust.evaluation.grid` and :mod:`sb3_robust.evaluation.search`.
+so every model, member and cell sees the same initial states. With ``batch_size > 1`` (:class:`EpisodeSettings`) it
+plays up to ``batch_size`` episodes of a model in lockstep, one env each, with one ``predict`` per step for all of them,
+where that is sound (:func:`plays_in_batches`). The orchestration (grids, workers, the worst-case search) is in
+:mod:`sb3_robust.evaluation.grid` and :mod:`sb3_robust.evaluation.search`.
 
 Three guards keep a broken run from looking like a robust one:
 
@@ -379,6 +381,8 @@ class EpisodeSettings:
     :param attack_scale: ``"raw"`` or ``"normalized"`` (see :meth:`Contender.attack_bound`)
     :param attack_steps: gradient steps of PGD and MAD
     :param discount: γ of the episode's return ``sum_t γ^t r_t`` (1: the undiscounted return)
+    :param batch_size: episodes of a model played in lockstep, one ``predict`` per step for all of them, where
+        :func:`plays_in_batches` allows it (1: one episode at a time)
     """
 
     seed: int = 0
@@ -386,9 +390,81 @@ class EpisodeSettings:
     attack_scale: str = "raw"
     attack_steps: int = 10
     discount: float = 1.0
+    batch_size: int = 1
 
 
 Row = tuple[Any, ...]
+
+
+def plays_in_batches(contender: Contender, cell: Cell, deterministic: bool) -> bool:
+    """
+    Whether a model's episodes in a cell can be played in batches: one ``predict`` on the stacked observations of
+    several envs, each env stepped with its row of the actions, gives each episode what its own ``predict`` would.
+
+    That holds for an unattacked cell (``cell.attack == "none"``: the attacks perturb one observation at a time)
+    and a model that is
+
+    - a Stable-Baselines3 ``BasePolicy`` whose ``predict`` is ``BasePolicy.predict``, or a ``BaseAlgorithm`` whose
+      ``predict`` is ``BaseAlgorithm.predict`` (or, with ``deterministic=True``, DQN's and QR-DQN's ε-greedy
+      ``predict``, which then only calls the policy's) and whose policy is such a ``BasePolicy``: a policy that
+      overrides ``predict`` (sb3_contrib's recurrent policies, which carry ``state`` from step to step, and its
+      maskable ones) plays one episode at a time, and so does anything else with a ``predict`` (a fixed predictor
+      such as :class:`~sb3_robust.envs.double_integrator.LQRPredictor` counts the steps of its episode in
+      ``state``);
+    - without a ``wrap_env``, or with :class:`~sb3_robust.cvar_ac.CVaRActorCritic`'s own (each env gets its
+      :class:`~sb3_robust.cvar_ac.budget.BudgetWrapper`, whose only state, the budget, restarts at ν on each
+      reset): another ``wrap_env`` may share state between envs;
+    - with ``deterministic=False``, a policy with no behaviour actors left from training (AEAP's ``acting_actors``,
+      which answer a batch of the training's ``n_envs`` observations differently from one observation).
+
+    With ``deterministic=False`` DQN's ε-greedy ``predict`` draws one coin per call, for every row of a batch: its
+    episodes would no longer be independent, so it plays one episode at a time.
+
+    :param contender: the run
+    :param cell: the condition
+    :param deterministic: the ``predict(deterministic=...)`` of the evaluation
+    :return: whether :func:`run_cell` may batch its episodes
+    """
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.policies import BasePolicy
+
+    if cell.attack != "none":
+        return False
+    model = contender.model
+    if isinstance(model, BaseAlgorithm):
+        if type(model).predict not in _batch_predicts(deterministic):
+            return False
+        policy = model.policy
+    elif isinstance(model, BasePolicy):
+        policy = model
+    else:
+        return False
+    if not isinstance(policy, BasePolicy) or type(policy).predict is not BasePolicy.predict:
+        return False
+    if not deterministic and getattr(policy, "acting_actors", None) is not None:
+        return False
+    if getattr(model, "wrap_env", None) is not None:
+        from sb3_robust.cvar_ac import CVaRActorCritic
+
+        return "wrap_env" not in vars(model) and getattr(type(model), "wrap_env", None) is CVaRActorCritic.wrap_env
+    return True
+
+
+def _batch_predicts(deterministic: bool) -> set[Any]:
+    """The algorithms' ``predict`` functions that answer a batch row by row, as one call per row would."""
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
+    predicts: set[Any] = {BaseAlgorithm.predict}
+    if deterministic:  # ε-greedy acting is off: the policy's predict
+        predicts.add(DQN.predict)
+        try:
+            from sb3_contrib import QRDQN
+        except ImportError:  # pragma: no cover - sb3_contrib is a dependency
+            pass
+        else:
+            predicts.add(QRDQN.predict)
+    return predicts
 
 
 def run_cell(
@@ -406,6 +482,16 @@ def run_cell(
     number and, when ``predict`` is stochastic, torch's generator is seeded with it too (inside a forked RNG state,
     so the caller's is untouched): the table is the same whatever process plays the episode.
 
+    With ``settings.batch_size`` B > 1, a contender that :func:`plays_in_batches` plays the episodes in batches, the
+    consecutive chunks ``episodes[0:B]``, ``episodes[B:2B]``, ... of the episodes this call plays: each episode in
+    its own env (built by :meth:`EnvPlan.make`, reset with its own seed), one ``predict`` per step on the stacked
+    observations of the batch's live episodes (an episode that has ended leaves the batch). With a stochastic
+    ``predict``, torch's generator is seeded once per batch, with its first episode's seed: the sampled actions,
+    hence the returns, are other draws of the same distribution than with B = 1, a deterministic function of the
+    seed and B. A deterministic ``predict`` gives the same actions as B = 1 up to the rounding of batched matrix
+    products (the returns agree to high precision in smooth envs, and may drift apart in chaotic ones). The other
+    contenders play one episode at a time, as with B = 1.
+
     :param plan: the env plan
     :param contenders: the runs to evaluate
     :param cell: the condition
@@ -414,9 +500,28 @@ def run_cell(
     :return: one row per episode, the columns of the per-episode table
     """
     env = plan.make(cell.point, cell.noise_mode, cell.noise_prob)
+    spare: list[gym.Env] = []  # the batches' other envs, built when a batch first needs them
     rows: list[Row] = []
     try:
         for contender in contenders:
+            if settings.batch_size > 1 and plays_in_batches(contender, cell, settings.deterministic):
+                played = list(range(cell.n_episodes)) if episodes is None else [int(e) for e in episodes]
+                n_envs = min(settings.batch_size, len(played))
+                while len(spare) < n_envs - 1:
+                    spare.append(plan.make(cell.point, cell.noise_mode, cell.noise_prob))
+                model_envs = [contender.env_for(e) for e in [env, *spare[: n_envs - 1]]]
+                for start in range(0, len(played), settings.batch_size):
+                    batch = played[start : start + settings.batch_size]
+                    seeds = [settings.seed + episode for episode in batch]
+                    if settings.deterministic:
+                        results = _run_batch(plan, contender, model_envs, cell, batch, seeds, True, settings.discount)
+                    else:
+                        with th.random.fork_rng(devices=[]):
+                            th.manual_seed(seeds[0])
+                            results = _run_batch(plan, contender, model_envs, cell, batch, seeds, False, settings.discount)
+                    for episode, seed, (episode_return, length) in zip(batch, seeds, results, strict=True):
+                        rows.append(_row(contender, cell, episode, seed, episode_return, length))
+                continue
             model_env = contender.env_for(env)
             attack = None if cell.attack == "none" else contender.attack(cell.attack, settings.attack_steps)
             bound = contender.attack_bound(cell.eps, settings.attack_scale) if attack is not None else 0.0
@@ -432,26 +537,31 @@ def run_cell(
                         episode_return, length = _run_episode(
                             plan, contender, model_env, cell, episode, seed, attack, bound, False, settings.discount
                         )
-                rows.append(
-                    (
-                        contender.name,
-                        contender.member,
-                        *cell.point,
-                        cell.noise_mode,
-                        cell.noise_prob,
-                        cell.attack,
-                        cell.eps,
-                        cell.source,
-                        cell.trial,
-                        episode,
-                        seed,
-                        episode_return,
-                        length,
-                    )
-                )
+                rows.append(_row(contender, cell, episode, seed, episode_return, length))
     finally:
         env.close()
+        for other in spare:
+            other.close()
     return rows
+
+
+def _row(contender: Contender, cell: Cell, episode: int, seed: int, episode_return: float, length: int) -> Row:
+    """One row of the per-episode table."""
+    return (
+        contender.name,
+        contender.member,
+        *cell.point,
+        cell.noise_mode,
+        cell.noise_prob,
+        cell.attack,
+        cell.eps,
+        cell.source,
+        cell.trial,
+        episode,
+        seed,
+        episode_return,
+        length,
+    )
 
 
 def _run_episode(
@@ -498,3 +608,68 @@ def _run_episode(
         length += 1
         done = bool(terminated or truncated)
     return episode_return, length
+
+
+def _stack(observations: Sequence[Any]) -> Any:
+    """The observations of a batch as one: an array ``(B, *obs_shape)``, or a dict of them for a Dict space."""
+    if isinstance(observations[0], Mapping):
+        return {key: np.stack([obs[key] for obs in observations]) for key in observations[0]}
+    return np.stack([np.asarray(obs) for obs in observations])
+
+
+def _run_batch(
+    plan: EnvPlan,
+    contender: Contender,
+    envs: Sequence[gym.Env],
+    cell: Cell,
+    episodes: Sequence[int],
+    seeds: Sequence[int],
+    deterministic: bool,
+    discount: float = 1.0,
+) -> list[tuple[float, int]]:
+    """
+    Play the episodes ``episodes`` in lockstep, episode ``episodes[j]`` in ``envs[j]`` from
+    ``reset(seed=seeds[j])``, with one ``predict`` per step on the stacked observations of the episodes still
+    running; return each episode's return (discounted by ``discount``) and length. The checks are
+    :func:`_run_episode`'s, with its messages.
+    """
+    cell_text = cell.describe(plan.axes)
+    wheres = [f"{cell_text}, episode {episode} (seed {seed})" for episode, seed in zip(episodes, seeds, strict=True)]
+    name, model, normalizer = contender.name, contender.model, contender.normalizer
+    observations: list[Any] = []
+    for env, seed, where in zip(envs, seeds, wheres, strict=False):  # the last batch may need fewer envs
+        obs, _ = env.reset(seed=seed)
+        plan.check_parameters(env, cell.point, where)
+        observations.append(obs)
+    returns = [0.0] * len(episodes)
+    lengths = [0] * len(episodes)
+    live = list(range(len(episodes)))  # the episodes still running, in batch order
+    while live:
+        batch = _stack([observations[j] for j in live])  # (n_live, *obs_shape)
+        if not is_finite(batch):  # one check for the batch; the message names the first episode at fault
+            j = next(j for j in live if not is_finite(observations[j]))
+            raise ValueError(
+                f"env {plan.env_id!r} returned a non-finite observation {observations[j]!r} {wheres[j]}, step {lengths[j]}"
+            )
+        model_obs = normalizer.normalize_obs(batch) if normalizer is not None else batch
+        actions, _ = model.predict(model_obs, deterministic=deterministic)  # (n_live, *action_shape)
+        if not is_finite(actions):
+            # MuJoCo resets an unstable simulation: without this check a NaN policy can score a full return
+            row, j = next((row, j) for row, j in enumerate(live) if not is_finite(actions[row]))
+            raise ValueError(f"model {name!r} returned a non-finite action {actions[row]!r} {wheres[j]}, step {lengths[j]}")
+        running = []
+        for row, j in enumerate(live):
+            obs, reward, terminated, truncated, _ = envs[j].step(actions[row])
+            reward = float(reward)
+            if not math.isfinite(reward):
+                raise ValueError(
+                    f"env {plan.env_id!r} returned a non-finite reward {reward!r} {wheres[j]}, step {lengths[j]} "
+                    f"(model {name!r})"
+                )
+            returns[j] += reward if discount == 1.0 else discount ** lengths[j] * reward
+            lengths[j] += 1
+            observations[j] = obs
+            if not (terminated or truncated):
+                running.append(j)
+        live = running
+    return list(zip(returns, lengths, strict=True))

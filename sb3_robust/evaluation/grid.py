@@ -244,6 +244,7 @@ def evaluate_robustness(
     discount: float = 1.0,
     vec_normalize: VecNormalize | Mapping[str, VecNormalize | Sequence[VecNormalize | None] | None] | None = None,
     n_jobs: int = 1,
+    batch_size: int = 1,
     progress_bar: bool = False,
 ) -> pd.DataFrame:
     """
@@ -275,6 +276,21 @@ def evaluate_robustness(
 
     Every cell's episode ``i`` is reset with ``seed + i`` (and its attack noise seeded with it): every model, member
     and cell sees the same initial states, and a rerun (with any ``n_jobs``) reproduces the table exactly.
+
+    Batches (``batch_size`` B > 1): a model plays up to B episodes of a cell in lockstep, each in its own env, with
+    one ``predict`` per step on their stacked observations, which saves most of the per-step ``predict`` overhead
+    (long MuJoCo episodes spend much of their time there; a cell builds its B - 1 extra envs once, a few ms each for
+    MuJoCo, so episodes of a few steps gain nothing). It applies to unattacked cells and SB3 algorithms and
+    policies with the stock ``predict`` (not to recurrent or maskable policies, fixed predictors such as
+    :class:`~sb3_robust.envs.double_integrator.LQRPredictor`, or a ``wrap_env`` other than
+    :class:`~sb3_robust.cvar_ac.CVaRActorCritic`'s): :func:`~sb3_robust.evaluation.episodes.plays_in_batches` says
+    exactly when; the other cells and models play one episode at a time, with the same results as B = 1. Batch
+    ``k`` of a cell holds its episodes ``kB .. kB + B - 1`` (worker processes share a cell's whole batches), and with
+    ``deterministic=False`` torch is seeded once per batch, with its first episode's seed: the table is a
+    deterministic function of ``seed`` and ``batch_size`` (whatever ``n_jobs``), but the sampled actions, hence the
+    returns, are other draws of the same distribution than with ``batch_size=1``. Deterministic policies give the
+    same actions up to the rounding of batched matrix products: returns equal to high precision in smooth envs,
+    which may drift apart in chaotic ones.
 
     Before any episode runs, every argument is checked, the env is built once per axis (an unknown field is an error
     naming the fields the env has), and the attacks are checked against every model (a gradient attack needs a
@@ -329,6 +345,8 @@ def evaluate_robustness(
         ``predict`` (statistics are not updated). Returns are always the raw env rewards.
     :param n_jobs: worker processes playing the cells (1: in this process). Workers load a copy of each model (saved
         to a temporary folder, or pickled if it is not an SB3 algorithm) and use one torch thread each.
+    :param batch_size: episodes of a model played in lockstep with one ``predict`` per step, >= 1 (1: one episode
+        at a time; see "Batches" above for where it applies and how it changes the sampled actions).
     :param progress_bar: display a tqdm progress bar over episodes.
     :return: the per-episode table (columns above); ``df.attrs["sb3_robust"]`` holds the settings, for the report.
     :raises TypeError: for an argument of the wrong kind, a model without ``predict``
@@ -351,6 +369,7 @@ def evaluate_robustness(
             ("search_trials", search_trials),
             ("search_episodes", search_episodes),
             ("n_jobs", n_jobs),
+            ("batch_size", batch_size),
         )
     }
     from sb3_robust.evaluation.attacks import MAX_ATTACK_STEPS
@@ -416,14 +435,16 @@ def evaluate_robustness(
     if attacks:
         # the attacks' reference: the same episodes (seeds seed .. seed + attack_n_episodes - 1) unattacked
         cells.append(Cell(nominal, noise_mode, source="attack", n_episodes=counts["attack_n_episodes"]))
-    settings = EpisodeSettings(seed, deterministic, attack_scale, counts["attack_steps"], discount)
-    # with workers, each run's cell is shared out in chunks of episodes (each episode's seeds are its own: the table
-    # does not depend on the split)
+    settings = EpisodeSettings(
+        seed, deterministic, attack_scale, counts["attack_steps"], discount, batch_size=counts["batch_size"]
+    )
+    # with workers, each run's cell is shared out in chunks of whole batches (each episode's seeds are its own, and a
+    # batch's torch seed its first episode's: the table does not depend on the split)
     tasks: list[tuple[Callable[..., list[Row]], tuple[Any, ...], int]] = [
-        (_cell_task, (cell, index, [int(e) for e in chunk]), len(chunk))
+        (_cell_task, (cell, index, chunk), len(chunk))
         for cell in cells
         for index in range(len(contenders))
-        for chunk in np.array_split(np.arange(cell.n_episodes), min(counts["n_jobs"], cell.n_episodes))
+        for chunk in _episode_chunks(cell.n_episodes, counts["n_jobs"], counts["batch_size"])
     ]
     columns = episode_columns([axis.name for axis in axes])
     search = dict(
@@ -470,8 +491,22 @@ def evaluate_robustness(
         "deterministic": deterministic,
         "discount": discount,
         "n_jobs": counts["n_jobs"],
+        "batch_size": counts["batch_size"],
     }
     return df
+
+
+def _episode_chunks(n_episodes: int, n_jobs: int, batch_size: int) -> list[list[int]]:
+    """
+    A cell's episodes shared out among ``n_jobs`` workers in contiguous chunks of whole batches (batch ``k``: episodes
+    ``k * batch_size .. (k + 1) * batch_size - 1``), so that :func:`~sb3_robust.evaluation.episodes.run_cell` forms
+    the same batches whatever the split; ``batch_size=1`` is the split of the cell's episodes into ``n_jobs`` chunks.
+    """
+    n_batches = -(-n_episodes // batch_size)
+    return [
+        list(range(int(part[0]) * batch_size, min((int(part[-1]) + 1) * batch_size, n_episodes)))
+        for part in np.array_split(np.arange(n_batches), min(n_jobs, n_batches))
+    ]
 
 
 def _grid_worst(grid: pd.DataFrame, contender: Contender, axes: Mapping[Axis, Sequence[float]]) -> tuple[float, ...]:

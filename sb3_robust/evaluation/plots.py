@@ -104,7 +104,9 @@ def _panel_grid(fig: Figure, count: int) -> list[Any]:
     return panels[:count]
 
 
-def plot_parameter_curves(df: pd.DataFrame, path: str | Path, env_id: str | None = None, title: str | None = None) -> Path:
+def plot_parameter_curves(
+    df: pd.DataFrame, path: str | Path, env_id: str | None = None, title: str | None = None, y_label: str | None = None
+) -> Path:
     """
     The return against each parameter factor: one panel per parameter axis (x = the factor on the nominal value),
     one line per model, from the grid episodes without action noise nor attack.
@@ -120,6 +122,8 @@ def plot_parameter_curves(df: pd.DataFrame, path: str | Path, env_id: str | None
     :param path: Output file (PNG, or any format matplotlib infers from the suffix); its folder is created.
     :param env_id: The evaluated env id, named in the default title.
     :param title: Figure title; defaults to ``"{env_id}: return vs parameter factor"``.
+    :param y_label: The panels' y label (default ``"Episode return (IQM, 95% CI)"``; e.g. a success rate plotted
+        from a table whose returns are 0/1 successes).
     :return: The path of the written image.
     :raises TypeError: for a ``df`` that is not a DataFrame, a ``path`` that is not a path, or an ``env_id`` or
         ``title`` that is not a string
@@ -129,6 +133,7 @@ def plot_parameter_curves(df: pd.DataFrame, path: str | Path, env_id: str | None
     _check_episode_frame(df, _REQUIRED)
     env_id = _check_env_id(env_id)
     title = _title(env_id, "return vs parameter factor") if title is None else check_str("title", title)
+    y_label = "Episode return (IQM, 95% CI)" if y_label is None else check_str("y_label", y_label)
     axes = parameter_columns(df)
     if not axes:
         raise ValueError(f"df has no parameter axis (no column between 'member' and 'noise_mode'), got {list(df.columns)}")
@@ -159,7 +164,7 @@ def plot_parameter_curves(df: pd.DataFrame, path: str | Path, env_id: str | None
         panel.set_xlabel(f"{axis} factor (× nominal)")
         panel.grid(True, alpha=0.3)
     for panel in panels[::columns]:
-        panel.set_ylabel("Episode return (IQM, 95% CI)")
+        panel.set_ylabel(y_label)
     panels[0].legend(fontsize=8)
     fig.suptitle(title)
     return _save(fig, path)

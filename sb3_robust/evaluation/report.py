@@ -73,6 +73,8 @@ REPORT_FILES: dict[str, str] = {
     "heatmap": "heatmap.png",
     "noise_heatmap": "noise_heatmap.png",
     "attacks_plot": "attacks.png",
+    "success_per_cell": "success_per_cell.csv",
+    "success_curves": "success_curves.png",
     "summary_json": "summary.json",
     "summary_md": "summary.md",
 }
@@ -186,6 +188,56 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
+def _figures(
+    df: pd.DataFrame,
+    out_dir: Path,
+    prefix: str,
+    env_id: str | None,
+    ranged: list[str],
+    attacked: bool,
+    successes: pd.DataFrame | None,
+) -> dict[str, Path]:
+    """The report's figures: parameter curves and heatmaps, action noise, attacks, success rates."""
+    axes = parameter_columns(df)
+    paths: dict[str, Path] = {}
+    if ranged:
+        paths["parameter_curves"] = plot_parameter_curves(df, out_dir / f"{prefix}_parameter_curves.png", env_id=env_id)
+    if len(ranged) >= 2:
+        paths["heatmap"] = plot_heatmap(df, out_dir / f"{prefix}_heatmap.png", x=ranged[0], y=ranged[1], env_id=env_id)
+    noisy = df[(df["source"] == "grid") & (df["attack"] == "none")]
+    if axes and noisy["noise_prob"].nunique() > 1:
+        axis = ranged[0] if ranged else axes[0]
+        paths["noise_heatmap"] = plot_heatmap(
+            df, out_dir / f"{prefix}_noise_heatmap.png", x=axis, y="noise_prob", env_id=env_id
+        )
+    if attacked:
+        paths["attacks_plot"] = plot_attack_curves(df, out_dir / f"{prefix}_attacks.png", env_id=env_id)
+    if successes is not None:
+        title = f"{env_id}: success rate vs parameter factor" if env_id else "success rate vs parameter factor"
+        paths["success_curves"] = plot_parameter_curves(
+            successes,
+            out_dir / f"{prefix}_success_curves.png",
+            env_id=env_id,
+            title=title,
+            y_label="Success rate (IQM, 95% CI)",
+        )
+    return paths
+
+
+def _successes(df: pd.DataFrame, threshold: float | None) -> pd.DataFrame | None:
+    """The episode table with each return replaced by its success, 1.0 or 0.0 (None without a threshold)."""
+    if threshold is None:
+        return None
+    table = df.copy()
+    table["return"] = (df["return"].to_numpy(dtype=float) >= threshold).astype(float)
+    return table
+
+
+def _optional_float(name: str, value: Any) -> float | None:
+    """None, or ``value`` checked to be a real number."""
+    return None if value is None else check_float(name, value)
+
+
 def write_report(
     df: pd.DataFrame,
     out_dir: str | Path,
@@ -196,6 +248,7 @@ def write_report(
     n_resamples: int = 2000,
     seed: int = 0,
     overwrite: bool = False,
+    success_threshold: float | None = None,
 ) -> dict[str, Path]:
     """
     Write the evaluation's files to ``out_dir`` (created if needed), each ``{prefix}_<key>.<ext>``
@@ -205,12 +258,16 @@ def write_report(
     - ``per_cell.csv``: :func:`~sb3_robust.evaluation.statistics.summarize` (per model and cell: mean, std,
       quartiles, median, IQM with its bootstrap interval, episodes, members);
     - ``per_member.csv``: :func:`~sb3_robust.evaluation.statistics.member_summary` (per trained run: nominal return,
-      grid, vertex and search worst case, normalised area, CVaR of the returns), when the grid has noise-free cells;
+      grid, vertex and search worst case, normalised area, CVaR and spread of the returns, success rate), when
+      the grid has noise-free cells;
     - ``contenders.csv``: :func:`~sb3_robust.evaluation.statistics.contender_summary` (per model and metric, the
       median and IQM across runs with bootstrap intervals) and ``comparison.csv``:
       :func:`~sb3_robust.evaluation.statistics.compare` (every pair of models: do the intervals overlap), the latter
       with two models or more; both, like ``per_member.csv``, only when the grid has noise-free cells;
     - ``attacks.csv``: :func:`~sb3_robust.evaluation.statistics.attack_summary` and ``attacks.png``, when attacks ran;
+    - ``success_per_cell.csv`` and ``success_curves.png``, with ``success_threshold`` and an axis of two values or
+      more: the per-cell statistics and the curves of the success rate (each episode a 0/1 success, so the IQM is
+      across the runs' success rates), e.g. success against the frequency of obstacles;
     - ``parameter_curves.png`` (return vs each axis, IQM with its interval) when an axis has two values or more,
       ``heatmap.png`` over the first two such axes, and ``noise_heatmap.png`` (axis x action noise) when several
       noise levels ran;
@@ -234,6 +291,8 @@ def write_report(
     :param n_resamples: bootstrap resamples, >= 100.
     :param seed: seed of the bootstrap.
     :param overwrite: replace an earlier report with this ``prefix`` in ``out_dir`` (default: refuse it).
+    :param success_threshold: the return at and above which an episode is a success: the runs' ``success_rate``
+        (:func:`~sb3_robust.evaluation.statistics.member_summary`; None: not reported).
     :return: mapping from the keys above (``"episodes"``, ``"per_cell"``, ..., ``"summary_md"``, ``"summary_json"``)
         to the written paths.
     :raises TypeError: for arguments of the wrong type
@@ -255,6 +314,7 @@ def write_report(
     n_resamples = check_int("n_resamples", n_resamples, low=100)
     seed = check_int("seed", seed, low=0)
     overwrite = check_bool("overwrite", overwrite)
+    settings["success_threshold"] = success_threshold = _optional_float("success_threshold", success_threshold)
     if not overwrite:
         _refuse_earlier_report(out_dir, prefix)
     stats: dict[str, Any] = {"confidence": confidence, "n_resamples": n_resamples, "seed": seed}
@@ -265,34 +325,26 @@ def write_report(
     axes = parameter_columns(df)
     grid = df[(df["source"] == "grid") & (df["noise_prob"] == 0.0) & (df["attack"] == "none")]
     # the per-run metrics (nominal, worst case, area) are those of the noise-free grid: without it there are none
-    contenders = contender_summary(df, **stats) if len(grid) else pd.DataFrame()
+    contenders = contender_summary(df, **stats, success_threshold=success_threshold) if len(grid) else pd.DataFrame()
     if len(grid):
-        tables["per_member"] = member_summary(df)
+        tables["per_member"] = member_summary(df, success_threshold=success_threshold)
         tables["contenders"] = contenders
         if df["model"].nunique() > 1:
             tables["comparison"] = compare(contenders)
     attacked = bool((df["source"] == "attack").any())
     if attacked:
         tables["attacks"] = attack_summary(df)
+    ranged = [axis for axis in axes if grid[axis].nunique() > 1] if len(grid) else []
+    successes = _successes(df, success_threshold) if ranged else None
+    if successes is not None:
+        tables["success_per_cell"] = summarize(successes, **stats)
 
     paths: dict[str, Path] = {}
     for key, table in tables.items():
         paths[key] = out_dir / f"{prefix}_{key}.csv"
         with atomic_path(paths[key]) as tmp:  # a kill mid-write keeps the previous file
             table.to_csv(tmp, index=False)
-    ranged = [axis for axis in axes if grid[axis].nunique() > 1] if len(grid) else []
-    if ranged:
-        paths["parameter_curves"] = plot_parameter_curves(df, out_dir / f"{prefix}_parameter_curves.png", env_id=env_id)
-    if len(ranged) >= 2:
-        paths["heatmap"] = plot_heatmap(df, out_dir / f"{prefix}_heatmap.png", x=ranged[0], y=ranged[1], env_id=env_id)
-    noisy = df[(df["source"] == "grid") & (df["attack"] == "none")]
-    if axes and noisy["noise_prob"].nunique() > 1:
-        axis = ranged[0] if ranged else axes[0]
-        paths["noise_heatmap"] = plot_heatmap(
-            df, out_dir / f"{prefix}_noise_heatmap.png", x=axis, y="noise_prob", env_id=env_id
-        )
-    if attacked:
-        paths["attacks_plot"] = plot_attack_curves(df, out_dir / f"{prefix}_attacks.png", env_id=env_id)
+    paths |= _figures(df, out_dir, prefix, env_id, ranged, attacked, successes)
 
     summary = {
         "env_id": env_id,

@@ -104,6 +104,8 @@ _MEMBER_METRICS = (
     "overall_worst_return",
     "normalized_auc",
     "cvar_return",
+    "nominal_std",
+    "success_rate",
 )
 # scipy >= 1.15 takes the Generator as ``rng``; older versions (pyproject allows scipy >= 1.11) as ``random_state``
 _RNG_KEYWORD = "rng" if "rng" in inspect.signature(scipy.stats.bootstrap).parameters else "random_state"
@@ -443,7 +445,17 @@ def _search_metrics(rows: pd.DataFrame, axes: Sequence[str]) -> dict[str, float]
     return metrics | {f"search_worst_{axis}": float(value) for axis, value in zip(axes, point, strict=True)}
 
 
-def member_summary(df: pd.DataFrame, tail: float = 0.1, *, alpha: float | None = None) -> pd.DataFrame:
+def _nominal_episodes(rows: pd.DataFrame, axes: Sequence[str]) -> np.ndarray:
+    """The returns of the episodes at the nominal point (every axis at 1.0; all of them without an axis)."""
+    at_nominal = np.ones(len(rows), dtype=bool)
+    for axis in axes:
+        at_nominal &= np.isclose(rows[axis].to_numpy(dtype=float), 1.0)
+    return rows.loc[at_nominal, "return"].to_numpy(dtype=float)
+
+
+def member_summary(
+    df: pd.DataFrame, tail: float = 0.1, *, alpha: float | None = None, success_threshold: float | None = None
+) -> pd.DataFrame:
     """
     The robustness metrics of every trained run, one row per ``(model, member)``, from its grid episodes without
     action noise nor attack (``source == "grid"``, ``noise_prob == 0``, ``attack == "none"``; the two noise modes
@@ -464,15 +476,23 @@ def member_summary(df: pd.DataFrame, tail: float = 0.1, *, alpha: float | None =
       search;
     - ``overall_worst_return``: the lower of ``worst_case_return`` and ``search_worst_return``: the worst case
       actually found;
+    - ``nominal_std``: the standard deviation (``ddof=0``) of the episode returns at the nominal point, how much
+      one episode varies from the next (NaN if that point is not on the grid);
+    - ``success_rate`` (only with ``success_threshold``): the fraction of the nominal point's episodes whose return
+      is at least ``success_threshold`` (e.g. ``0`` in the Random Barrier world, where only an episode that reaches
+      the goal returns more than 0);
     - ``n_cells`` and ``n_episodes``: the grid points and the episodes these metrics come from.
 
     :param df: Per-episode table from :func:`~sb3_robust.evaluation.grid.evaluate_robustness`.
     :param tail: Tail fraction of ``cvar_return``, in (0, 1].
     :param alpha: Deprecated name of ``tail`` (same meaning).
+    :param success_threshold: the return at and above which an episode counts as a success (None: no
+        ``success_rate``)
     :return: Columns ``model``, ``member``, ``nominal_return``, ``worst_case_return``, ``worst_case_<axis>`` for
         every axis, ``vertex_worst_return``, ``normalized_auc``, ``cvar_return``, ``search_worst_return``,
-        ``search_worst_<axis>`` for every axis, ``overall_worst_return``, ``n_cells``, ``n_episodes``; sorted by
-        model (in order of first appearance), then member.
+        ``search_worst_<axis>`` for every axis, ``overall_worst_return``, ``nominal_std``, ``success_rate`` (with
+        ``success_threshold``), ``n_cells``, ``n_episodes``; sorted by model (in order of first appearance), then
+        member.
     :raises TypeError: if ``df`` is not a DataFrame, a column has the wrong type or ``tail`` is not a number
     :raises ValueError: if ``df`` is empty or lacks a column, if a member of a model that has noise-free grid
         episodes has none, if a member's grid misses a cell of the Cartesian product of its axis values, or if
@@ -480,6 +500,8 @@ def member_summary(df: pd.DataFrame, tail: float = 0.1, *, alpha: float | None =
     """
     _check_episode_frame(df, ("model", "member", *CONDITION_COLUMNS, "return"))
     tail = _tail_argument(tail, alpha, "member_summary")
+    if success_threshold is not None:
+        success_threshold = check_float("success_threshold", success_threshold)
     axes = parameter_columns(df)
     grid_rows = _nominal_grid_rows(df)
     if len(grid_rows) == 0:
@@ -499,6 +521,10 @@ def member_summary(df: pd.DataFrame, tail: float = 0.1, *, alpha: float | None =
             own_search = search_rows[(search_rows["model"] == name).to_numpy() & (search_rows["member"] == member).to_numpy()]
             record |= _search_metrics(own_search, axes)
             record["overall_worst_return"] = float(np.fmin(record["worst_case_return"], record["search_worst_return"]))
+            nominal = _nominal_episodes(rows, axes)
+            record["nominal_std"] = float(np.std(nominal)) if len(nominal) else float("nan")
+            if success_threshold is not None:
+                record["success_rate"] = float(np.mean(nominal >= success_threshold)) if len(nominal) else float("nan")
             record |= {"n_cells": int(grid.size), "n_episodes": len(rows)}
             records.append(record)
     return pd.DataFrame.from_records(records)
@@ -571,10 +597,11 @@ def attack_summary(df: pd.DataFrame) -> pd.DataFrame:
 # ---------------------------------------------------------------------------------------------
 
 
-def _member_metrics_long(df: pd.DataFrame, tail: float) -> pd.DataFrame:
+def _member_metrics_long(df: pd.DataFrame, tail: float, success_threshold: float | None) -> pd.DataFrame:
     """One row per (model, member, metric) with its value (NaN values dropped), metrics in report order."""
-    runs = member_summary(df, tail)
-    metrics = [m for m in _MEMBER_METRICS if m != "search_worst_return" or (df["source"] == "search").any()]
+    runs = member_summary(df, tail, success_threshold=success_threshold)
+    metrics = [m for m in _MEMBER_METRICS if m in runs.columns]
+    metrics = [m for m in metrics if m != "search_worst_return" or (df["source"] == "search").any()]
     long = runs.melt(id_vars=["model", "member"], value_vars=metrics, var_name="metric", value_name="value")
     parts = [long]
     if (df["source"] == "attack").any():
@@ -601,15 +628,17 @@ def contender_summary(
     seed: int = 0,
     *,
     alpha: float | None = None,
+    success_threshold: float | None = None,
 ) -> pd.DataFrame:
     """
     The robustness metrics of every contender across its runs (members), with percentile-bootstrap intervals of
     the median and of the IQM across runs: one row per ``(model, metric)``.
 
     The metrics are :func:`member_summary`'s ``nominal_return``, ``worst_case_return``, ``vertex_worst_return``,
-    ``search_worst_return`` (when ``df`` has a search), ``overall_worst_return``, ``normalized_auc`` and
-    ``cvar_return``, then, when ``df`` has attacks, ``strongest_attack_return@eps=<eps>`` for every budget
-    ``ε > 0`` (:func:`attack_summary`'s ``"strongest"``). A member whose value is NaN (e.g. no nominal point on the
+    ``search_worst_return`` (when ``df`` has a search), ``overall_worst_return``, ``normalized_auc``,
+    ``cvar_return``, ``nominal_std`` and ``success_rate`` (with ``success_threshold``), then, when ``df`` has
+    attacks, ``strongest_attack_return@eps=<eps>`` for every budget ``ε > 0`` (:func:`attack_summary`'s
+    ``"strongest"``). A member whose value is NaN (e.g. no nominal point on the
     grid) does not count; a metric no member of a model has gets no row for that model.
 
     With one member, the statistics are that run's value, the interval columns are NaN and ``note`` says
@@ -622,6 +651,7 @@ def contender_summary(
     :param n_resamples: Bootstrap resamples per interval.
     :param seed: Seed of the bootstrap.
     :param alpha: Deprecated name of ``tail`` (same meaning).
+    :param success_threshold: :func:`member_summary`'s (None: no ``success_rate``)
     :return: Columns :data:`CONTENDER_COLUMNS`: ``model``, ``metric``, ``n_members``, ``median``,
         ``median_ci_low``, ``median_ci_high``, ``iqm``, ``iqm_ci_low``, ``iqm_ci_high`` (NaN with one member),
         ``min``, ``max``, ``note`` (:data:`NO_INTERVAL` with one member, else empty); sorted by model (in order of
@@ -630,7 +660,7 @@ def contender_summary(
     :raises ValueError: as :func:`member_summary`, or for an out-of-range argument
     """
     _check_episode_frame(df, ("model", "member", *CONDITION_COLUMNS, "return"))
-    long = _member_metrics_long(df, _tail_argument(tail, alpha, "contender_summary"))
+    long = _member_metrics_long(df, _tail_argument(tail, alpha, "contender_summary"), success_threshold)
     records = []
     metric_order = list(pd.unique(long["metric"]))
     for name in _model_order(df):
@@ -667,7 +697,8 @@ def compare(contenders_table: pd.DataFrame) -> pd.DataFrame:
     """
     Pairwise comparison of contenders from :func:`contender_summary`: for every pair of models ``(a, b)``, ``a``
     before ``b`` in the table's order, and every metric both have, their IQMs and IQM intervals, whether the
-    intervals intersect, and a verdict. Every metric is a return: higher is better.
+    intervals intersect, and a verdict. Every metric but ``nominal_std`` is a return or a rate, higher the better; for
+    ``nominal_std`` the verdict names the model with the wider spread of returns (higher is less steady).
 
     The verdict is ``"overlap"`` when the intervals intersect (no claim), else the model whose interval lies
     higher (``"a"`` or ``"b"``). Disjoint percentile intervals are a conservative, not an exact, test. Where either

@@ -444,6 +444,9 @@ class RobustExperimentManager(ExperimentManager):
             result = super().setup_experiment()
             if result is None and self.options.tuning.mode != "report":
                 self._check_trial_arguments()
+            if result is not None and self.options.seeds is not None:
+                # MultiSeed's own checks (what it does not stack, its normalize settings) are hyperparameter errors too
+                result = self._multiseed(*result)
         except (ValueError, TypeError) as error:
             if not self._building_model:
                 raise
@@ -454,7 +457,7 @@ class RobustExperimentManager(ExperimentManager):
                 raise
             raise self._hyperparameter_error(error) from error
         if result is not None and self.options.seeds is not None:
-            return self._multiseed(*result)
+            return result
         if result is not None:
             self._guard_saved = vars(result[0]).get("divergence_guard", _MISSING)
             if not self.options.divergence_guard:
@@ -482,10 +485,23 @@ class RobustExperimentManager(ExperimentManager):
             env_kwargs=self.env_kwargs,
             wrapper_class=self.env_wrapper,
         )
+        from sb3_robust.multiseed.multiseed import check_normalize
+
+        wanted = check_normalize(self._normalize_settings())
+        if multi.normalize != wanted:
+            raise UsageError(
+                f"argument --seeds: the checkpoint {str(self.checkpoint)!r} normalises with {multi.normalize}, the "
+                f"config block and -params with {wanted}: resume with the settings it was trained with"
+            )
         multi.load_replay_buffer(self.checkpoint / REPLAY_BUFFER_FILE)
         multi.tensorboard_log = self.tensorboard_log
         multi.verbose = self.verbose
         return multi
+
+    def _normalize_settings(self) -> dict[str, Any] | None:
+        """The config's ``normalize`` as MultiSeed takes it: rl_zoo3's VecNormalize arguments (its ``gamma`` the
+        algorithm's), each agent's statistics built with them; None without ``normalize``."""
+        return dict(self.normalize_kwargs) if self.normalize else None
 
     def _check_stacked_algorithm(self) -> None:
         """``--seeds`` with an algorithm that MultiSeed does not stack: a usage error before any folder is made."""
@@ -512,7 +528,6 @@ class RobustExperimentManager(ExperimentManager):
         algorithm = ALGOS[self.algo]
         stacked_only = [
             (self.n_envs != 1, f"n_envs {self.n_envs} (one env per agent)"),
-            (bool(self.normalize), "normalize (VecNormalize)"),
             (bool(self.frame_stack), "frame_stack"),
             (self.vec_env_wrapper is not None, "a vec_env_wrapper"),
         ]
@@ -533,6 +548,7 @@ class RobustExperimentManager(ExperimentManager):
             tensorboard_log=self.tensorboard_log,
             verbose=self.verbose,
             device=self.device,
+            normalize=self._normalize_settings(),
             **hyperparams,
         )
         print(f"Training {len(multi.seeds)} agents in one process (seeds {multi.seeds})")
@@ -700,6 +716,7 @@ class RobustExperimentManager(ExperimentManager):
             for seed, agent in zip(stacked.seeds, stacked.models(), strict=True):
                 os.makedirs(f"{self.save_path}/seed_{seed}", exist_ok=True)
                 atomic_save(agent.save, f"{self.save_path}/seed_{seed}/{self.env_name}", "zip")
+                self._save_agent_statistics(agent, f"{self.save_path}/seed_{seed}")
             return
         # the saved model keeps its own guard setting (not --no-divergence-guard of this run)
         saved = getattr(self, "_guard_saved", _MISSING)
@@ -717,6 +734,19 @@ class RobustExperimentManager(ExperimentManager):
             vec_normalize = model.get_vec_normalize_env()
             assert vec_normalize is not None
             atomic_save(lambda path: vec_normalize.save(str(path)), os.path.join(self.params_path, "vecnormalize.pkl"))
+
+    def _save_agent_statistics(self, agent: BaseAlgorithm, folder: str) -> None:
+        """
+        A ``--seeds`` agent's VecNormalize statistics (if it normalises) where a separate run keeps them,
+        ``<folder>/<env>/vecnormalize.pkl``, atomically.
+
+        :param agent: the exported agent
+        :param folder: its own run folder, ``<run>/seed_<s>``
+        """
+        vec_normalize = agent.get_vec_normalize_env()
+        if vec_normalize is not None:
+            os.makedirs(f"{folder}/{self.env_name}", exist_ok=True)
+            atomic_save(lambda path: vec_normalize.save(str(path)), f"{folder}/{self.env_name}/vecnormalize.pkl")
 
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
         """

@@ -113,6 +113,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--search-episodes", type=int, default=5, help="episodes per search trial")
     parser.add_argument("--search-sampler", choices=["auto", "cmaes", "tpe", "random"], default="auto", help="optuna sampler")
     parser.add_argument("--n-jobs", type=int, default=1, help="worker processes playing the episodes (one thread each)")
+    parser.add_argument(
+        "--batch-size",
+        type=int,
+        default=1,
+        help="episodes of a model played in lockstep with one predict per step (unattacked cells, SB3 models with the "
+        "stock predict)",
+    )
     parser.add_argument("--num-threads", type=int, default=DEFAULT_NUM_THREADS, help=NUM_THREADS_HELP)
     parser.add_argument("--seed", type=int, default=0, help="seed of episode 0 (episode i uses seed + i)")
     parser.add_argument(
@@ -167,6 +174,7 @@ def _check_numbers(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
                 "--search-trials",
                 "--search-episodes",
                 "--n-jobs",
+                "--batch-size",
             )
         }
         check_int("--attack-steps", args.attack_steps, low=1, high=MAX_ATTACK_STEPS)
@@ -192,6 +200,7 @@ def _check_numbers(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
         search_sampler=args.search_sampler,
         seed=args.seed,
         n_jobs=counts["--n-jobs"],
+        batch_size=counts["--batch-size"],
     )
 
 

@@ -54,7 +54,10 @@ LABELS = {
     "adversary_only": "adversary only",
     "barron_only": "Barron's loss only",
     "worst_fraction_only": "worst fraction only",
-    "lqr": "LQR optimum (the reference)",
+    "lqr": "LQR optimum",
+    "pr_game": "PR-MDP game's optimum (α = 0.1)",
+    "ar_ddpg_n1": "AR-DDPG, PR-MDP (α = 0.1, N = 1)",
+    "nr_game": "NR-MDP game's optimum (α = 0.1)",
     "aeap": "AEAP",
 }
 METRICS = {
@@ -65,6 +68,8 @@ METRICS = {
     "worst_case_return": "worst case (grid)",
     "overall_worst_return": "worst case (grid and search)",
     "normalized_auc": "normalised area",
+    "nominal_std": "std of the returns",
+    "success_rate": "success rate",
 }
 # The versions worth printing, in this order, where a report records them.
 VERSION_KEYS = ("python", "stable-baselines3", "gymnasium", "mujoco", "torch", "numpy", "rl_zoo3", "optuna")
@@ -344,7 +349,9 @@ def report_section(title: str, folder: Path, commands: Sequence[str], metrics: S
 # --------------------------------------------------------------------------------------------------------------
 
 #: The metrics of a benchmark table, in order (those the report has; the grid's only with parameter axes)
-BENCHMARK_METRICS = ("nominal_return", "cvar_return")
+BENCHMARK_METRICS = ("nominal_return", "cvar_return", "nominal_std", "success_rate")
+#: metrics shown with three decimals whatever the size of the returns beside them
+RATE_METRICS = ("success_rate",)
 BENCHMARK_GRID_METRICS = ("worst_case_return", "vertex_worst_return", "search_worst_return", "normalized_auc")
 
 
@@ -386,18 +393,26 @@ def _benchmark_table(data: dict[str, Any], contenders: Sequence[str] | None) -> 
         header.append(f"nominal / {data['reference']['contender']}'s")
     rows = []
     for model in models:
-        values = [rows_by_model[model].get(m) for m in [*metrics, *attacks]]
-        large = max((abs(v["iqm"]) for v in values if v), default=0) >= 100
-        cells = [_iqm(v, 0 if large else 2) if v else "–" for v in values]
+        names = [*metrics, *attacks]
+        values = [rows_by_model[model].get(m) for m in names]
+        large = (
+            max((abs(v["iqm"]) for m, v in zip(names, values, strict=True) if v and m not in RATE_METRICS), default=0) >= 100
+        )
+        digits = [3 if m in RATE_METRICS else 0 if large else 2 for m in names]
+        cells = [_iqm(v, d) if v else "–" for v, d in zip(values, digits, strict=True)]
         if ratios:
             cells.append(_iqm(ratios[model], 3) if model in ratios else "–")
         rows.append([label(model), str(seeds[model]), *cells])
     return md_table(header, rows)
 
 
-def _benchmark_setup(env_id: str, budget: int, evaluation: str, settings: dict[str, Any]) -> str:
-    """What an evaluation of a benchmark played, in one sentence."""
-    setup = f"`{env_id}`, {fmt(budget)} steps per run; evaluation *{evaluation}*: "
+def _benchmark_setup(env_id: str, budget: int, evaluation: str, settings: dict[str, Any], trained: Sequence[int] = ()) -> str:
+    """What an evaluation of a benchmark played, in one sentence (``trained``: the steps each cell's runs made)."""
+    steps = f"{fmt(budget)} steps per run"
+    made = [steps for steps in trained if steps > 0]
+    if made and max(made) < budget:  # a run that stops itself (e.g. after a number of updates): the budget is a cap
+        steps = f"{fmt(min(made))}–{fmt(max(made))} steps per run (each stopped by its own rule; a cap of {fmt(budget)})"
+    setup = f"`{env_id}`, {steps}; evaluation *{evaluation}*: "
     setup += f"{fmt(settings['n_episodes'])} episodes per cell from seed {settings['seed']}"
     if settings.get("params"):
         setup += "; " + "; ".join(f"`{a}` × {', '.join(f'{v:g}' for v in vs)}" for a, vs in settings["params"].items())
@@ -407,6 +422,8 @@ def _benchmark_setup(env_id: str, budget: int, evaluation: str, settings: dict[s
         setup += "; actions sampled"
     if settings.get("discount", 1.0) != 1.0:
         setup += f"; returns discounted by {settings['discount']}"
+    if settings.get("success_threshold") is not None:
+        setup += f"; an episode returning at least {settings['success_threshold']:g} is a success"
     return setup + ". Each cell: IQM across the training seeds [95 % bootstrap interval]."
 
 
@@ -428,6 +445,44 @@ def _benchmark_verdicts(comparison: Sequence[dict[str, Any]], contenders: Sequen
     return text + f" ({overlapping} other pair{'s' if overlapping != 1 else ''} overlap)."
 
 
+def report_row(name: str, env_id: str, evaluation: str, model: str, metric: str = "nominal_return") -> dict[str, Any]:
+    """
+    One row of a benchmark report's contenders table (``metric`` ``"reference"``: of its reference ratios).
+
+    :param name: the study
+    :param env_id: the env
+    :param evaluation: the evaluation
+    :param model: the contender
+    :param metric: a metric of the contenders' table, or ``"reference"``
+    :return: the row (``iqm``, ``iqm_ci_low``, ``iqm_ci_high``, ...)
+    """
+    found = benchmark_summary(name)
+    if found is None:
+        raise FileNotFoundError(f"no report of the study {name!r} in {rel(RESULTS / name)}: run its spec")
+    data = found[1]["results"][env_id]["evaluations"][evaluation]
+    rows = data["reference"]["ratios"] if metric == "reference" else data["contenders"]
+    for row in rows:
+        if row["model"] == model and (metric == "reference" or row["metric"] == metric):
+            return dict(row)
+    raise KeyError(f"{name}: no {metric!r} of {model!r} in {env_id} / {evaluation}")
+
+
+def measured(name: str, env_id: str, evaluation: str, model: str, metric: str = "nominal_return", digits: int = 0) -> str:
+    """
+    One number of a benchmark report for a verdict sentence: the IQM across seeds and its 95 % interval, read from
+    the report at build time (so the sentence and the table cannot disagree).
+
+    :param name: the study
+    :param env_id: the env
+    :param evaluation: the evaluation
+    :param model: the contender
+    :param metric: a metric of the contenders' table, or ``"reference"`` (the ratio to the reference contender)
+    :param digits: decimals
+    :return: e.g. ``"454 [451, 454]"``
+    """
+    return _iqm(report_row(name, env_id, evaluation, model, metric), digits)
+
+
 def benchmark_section(name: str, title: str, contenders: Sequence[str] | None = None, notes: Sequence[str] = ()) -> str:
     """
     The tables of one ``sb3-robust benchmark`` report: per env and evaluation, each contender's IQM across seeds
@@ -446,8 +501,9 @@ def benchmark_section(name: str, title: str, contenders: Sequence[str] | None = 
     parts = [f"### {title}", *notes]
     for env_id, result in summary["results"].items():
         for evaluation, data in result["evaluations"].items():
+            trained = [int(c.get("trained", 0)) for c in summary["cells"] if c["cell"].split(":")[1:-1] == [env_id]]
             parts += [
-                _benchmark_setup(env_id, result["budget"], evaluation, data["settings"]),
+                _benchmark_setup(env_id, result["budget"], evaluation, data["settings"], trained),
                 _benchmark_table(data, contenders),
             ]
             verdicts = _benchmark_verdicts(data["comparison"], contenders)
@@ -455,6 +511,8 @@ def benchmark_section(name: str, title: str, contenders: Sequence[str] | None = 
                 parts.append(verdicts)
     seconds = sum(float(c.get("train_seconds", 0)) + float(c.get("eval_seconds", 0)) for c in summary["cells"])
     record = [versions_note(summary), f"{len(summary['cells'])} cells, {fmt(seconds / 60, 1)} minutes of cell time"]
+    if summary.get("wall_seconds"):
+        record.append(f"{fmt(summary['wall_seconds'] / 60, 1)} minutes of wall time on this 2-core machine")
     parts.append(source_block([summary["command"]], [folder / "summary.json"], record))
     return "\n\n".join(parts)
 
@@ -464,15 +522,57 @@ def benchmark_section(name: str, title: str, contenders: Sequence[str] | None = 
 # --------------------------------------------------------------------------------------------------------------
 
 
+#: each learner of the double-integrator study and the evaluation whose optimum is its yardstick: the LQR policy
+#: for the nominal learners, the PR-MDP (NR-MDP) game's optimal actor for ActionRobustDDPG trained on that game
+INTEGRATOR_YARDSTICKS = {
+    "ddpg": "nominal",
+    "td3": "nominal",
+    "gamid_td3": "nominal",
+    "aeap": "nominal",
+    "ar_ddpg": "pr_game",
+    "ar_ddpg_nr": "nr_game",
+}
+
+
+def integrator_verdict() -> str | None:
+    """The double integrator's verdict: each learner's cost over its own optimum's, against the goal of 1.05."""
+    found = benchmark_summary("double_integrator")
+    if found is None or "pr_game" not in found[1]["results"]["DoubleIntegrator-v0"]["evaluations"]:
+        return None
+    held, missed = [], []
+    for model, evaluation in INTEGRATOR_YARDSTICKS.items():
+        row = report_row("double_integrator", "DoubleIntegrator-v0", evaluation, model, "reference")
+        text = f"{label(model)} {_iqm(row, 3)} ({evaluation.replace('_', ' ')})"
+        (held if row["iqm"] <= 1.05 else missed).append(text)
+    verdict = "**Verdict: " + ("reproduced" if not missed else f"reproduced for {len(held)} of 6 learners") + ".** "
+    verdict += "Cost over the optimum of the MDP each learner solves (IQM across 5 seeds [95 % interval]; the goal "
+    verdict += "≤ 1.05): " + "; ".join(held) + "."
+    if missed:
+        verdict += " **Not reproduced at this budget:** " + "; ".join(missed) + "."
+        games = [
+            f"{measured('double_integrator', 'DoubleIntegrator-v0', game, 'ddpg', 'reference', 3)} in the {kind} game"
+            for game, kind in (("pr_game", "PR"), ("nr_game", "NR"))
+        ]
+        verdict += " DDPG, which trains for neither game, costs " + " and ".join(games) + " over those games' optima."
+    return verdict
+
+
 def integrator_section(contenders: Sequence[str] | None = None) -> str:
-    """The double integrator's study (``benchmarks/specs/double_integrator.yml``): cost against the LQR optimum."""
+    """The double integrator's study (``benchmarks/specs/double_integrator.yml``): cost against the exact optima."""
+    verdict = integrator_verdict()
     return benchmark_section(
         "double_integrator",
-        "Double integrator: discounted cost against the LQR optimum",
+        "Double integrator: discounted cost against the exact optima",
         contenders,
         notes=[
-            "The returns are discounted costs, negated; the last column is each run's cost over the LQR policy's on "
-            "the same 200 starts (the goal: ≤ 1.05). The recipe and why: {doc}`../guide/double_integrator`."
+            "The returns are discounted costs, negated; the last column is each run's cost over the reference's on "
+            "the same 200 starts (the goal: ≤ 1.05). *nominal*: the reference is the LQR policy. *pr_game* and "
+            "*nr_game*: the env plays the PR-MDP (NR-MDP) game's saddle-point adversary with α = 0.1, and the "
+            "reference is that game's optimal actor (`sb3_robust.envs.action_robust_game`, dynamic programming on a "
+            "state grid): against that adversary every actor costs at least the game's value, so ActionRobustDDPG, "
+            "which solves that game, is scored against its optimum, not the LQR policy's. The recipe and why: "
+            "{doc}`../guide/double_integrator`.",
+            *([verdict] if verdict else []),
         ],
     )
 
@@ -487,7 +587,8 @@ def ar_ddpg() -> str:
     return "\n\n".join(
         [
             throughput_section(RESULTS / "throughput_pendulum_cpu.txt", "Throughput against SB3's DDPG"),
-            integrator_section(["lqr", "ddpg", "ar_ddpg", "ar_ddpg_nr"]),
+            integrator_section(["lqr", "pr_game", "nr_game", "ddpg", "ar_ddpg", "ar_ddpg_nr"]),
+            *schedule_section(),
             benchmark_section(
                 "ar_ddpg_robustness",
                 "Robustness on InvertedDoublePendulum-v5: body mass, joint damping, a mass × gear box",
@@ -500,6 +601,27 @@ def ar_ddpg() -> str:
             ),
         ]
     )
+
+
+def schedule_section() -> list[str]:
+    """The first explanation tested of ActionRobustDDPG's distance to its game's optimum: N = 1 (none before it ran)."""
+    name = "double_integrator_ar_ddpg"
+    if benchmark_summary(name) is None:
+        return []
+    n1 = report_row(name, "DoubleIntegrator-v0", "main", "ar_ddpg_n1", "reference")
+    n10 = measured("double_integrator", "DoubleIntegrator-v0", "pr_game", "ar_ddpg", "reference", 3)
+    verdict = (
+        f"With N = 1 the PR-MDP agent costs {_iqm(n1, 3)} times the PR game's optimum, against {n10} with the default "
+        f"N = 10: the adversary's schedule {'explains' if n1['iqm'] <= 1.05 else 'does not explain'} the gap"
+        + ("." if n1["iqm"] <= 1.05 else " (the other explanation to test is the budget).")
+    )
+    return [
+        benchmark_section(
+            name,
+            "Double integrator, one explanation: the adversary's schedule",
+            notes=["The PR-MDP agent of the study above with N = 1 actor step per adversary step.", verdict],
+        )
+    ]
 
 
 def ensembles_section(algos: Sequence[str]) -> str:
@@ -615,8 +737,46 @@ def cvar_reinforce() -> str:
             ],
         )
     )
+    parts.append(protocol_section())
     parts.append(throughput_section(RESULTS / "random_barrier" / "throughput_cpu.txt", "Throughput"))
     return "\n\n".join(parts)
+
+
+BARRIER = "sb3_robust/RandomBarrier-v0"
+
+
+def protocol_section() -> str:
+    """The Random Barrier report's own experiment (its Table 1) in the world, with the verdict."""
+    name = "random_barrier_protocol"
+    std = {m: report_row(name, BARRIER, "main", m, "nominal_std")["iqm"] for m in ("reinforce", "var", "cvar")}
+
+    def number(model: str, metric: str, digits: int = 0) -> str:
+        return measured(name, BARRIER, "main", model, metric, digits)
+
+    verdict = (
+        "**Verdict: not reproduced at the report's budget.** The report's Table 1 has the risk-sensitive policy's "
+        "return std at 1.00 against the risk-neutral one's 59.55 (a ratio of 0.017). With the report's own protocol "
+        f"the return std is {number('var', 'nominal_std', 1)} for VaR and {number('cvar', 'nominal_std', 1)} for CVaR "
+        f"against REINFORCE's {number('reinforce', 'nominal_std', 1)}: ratios of {std['var'] / std['reinforce']:.2f} "
+        f"and {std['cvar'] / std['reinforce']:.2f}, not ≤ 0.1. The constrained policies do crash less, by little: "
+        f"success rates {number('var', 'success_rate', 3)} (VaR) and {number('cvar', 'success_rate', 3)} (CVaR) "
+        f"against {number('reinforce', 'success_rate', 3)}. Every policy drives the straight route, whose crashes "
+        "(3 % of the episodes, the hidden wall) keep the std near 90 whatever the method; the CVaR policy is the most "
+        "deterministic of the three (its std is that of the straight route alone)."
+    )
+    return benchmark_section(
+        name,
+        "The report's own protocol in the world",
+        notes=[
+            "The Random Barrier report's experiment as it describes it (`benchmarks/specs/random_barrier_protocol.yml`; "
+            "`sb3_robust.recipes`: `CHOW_PROTOCOL`): a linear softmax policy on the 5 observations, started with a goal "
+            "bias (the *up* logit at +2), plain gradient steps, 1 000 episodes per update for 10 updates, "
+            "ζ₁(k) = 0.01/(k+1)^0.65 for λ and ζ₂(k) = 0.01/(k+1)^0.55 for θ, λ₀ = 100, Θ = [−100, 100], γ = 1, the "
+            "rewards unscaled; the same warm start for REINFORCE, the VaR constraint P(return < 300) ≤ 1 % and "
+            "CVaR₀.₉₅ of the cost ≤ −300; 10 seeds, each final policy run 10 000 times with sampled actions.",
+            verdict,
+        ],
+    )
 
 
 def robust_dqn() -> str:

@@ -18,7 +18,7 @@ results_tables.write_all()
 
 project = "sb3_robust"
 author = "sb3_robust contributors"
-copyright = "sb3_robust contributors"  # noqa: A001
+copyright = "sb3_robust contributors"
 release = (ROOT / "sb3_robust" / "version.txt").read_text().strip()
 version = release
 

@@ -587,6 +587,7 @@ def ar_ddpg() -> str:
     return "\n\n".join(
         [
             throughput_section(RESULTS / "throughput_pendulum_cpu.txt", "Throughput against SB3's DDPG"),
+            *hopper_section(),
             integrator_section(["lqr", "pr_game", "nr_game", "ddpg", "ar_ddpg", "ar_ddpg_nr"]),
             *schedule_section(),
             benchmark_section(
@@ -601,6 +602,74 @@ def ar_ddpg() -> str:
             ),
         ]
     )
+
+
+def compared(name: str, env_id: str, evaluation: str, model: str, baseline: str, metric: str) -> str:
+    """
+    How one contender's IQM stands against another's in a benchmark report: ``"above"`` or ``"below"`` where the
+    two 95 % intervals are apart, ``"overlap"`` where they are not.
+
+    :param name: the study
+    :param env_id: the env
+    :param evaluation: the evaluation
+    :param model: the contender
+    :param baseline: the contender it is set against
+    :param metric: a metric of the comparisons' table
+    :return: ``"above"``, ``"below"`` or ``"overlap"``
+    """
+    found = benchmark_summary(name)
+    if found is None:
+        raise FileNotFoundError(f"no report of the study {name!r} in {rel(RESULTS / name)}: run its spec")
+    for row in found[1]["results"][env_id]["evaluations"][evaluation]["comparison"]:
+        if row["metric"] == metric and {row["model_a"], row["model_b"]} == {model, baseline}:
+            if row["verdict"] == "overlap":
+                return "overlap"
+            return "above" if (row["verdict"] == "a") == (row["model_a"] == model) else "below"
+    raise KeyError(f"{name}: no {metric!r} comparison of {model!r} and {baseline!r} in {env_id} / {evaluation}")
+
+
+#: the verdict on a robust method against its baseline, from how their intervals stand
+VERDICTS = {"above": "reproduced", "overlap": "not reproduced at this budget", "below": "contradicted"}
+
+
+def hopper_verdict(env_id: str) -> str:
+    """The Tessler et al. claim on one locomotion task: PR-MDP and NR-MDP hold more return than DDPG over the masses."""
+    name = "ar_ddpg_hopper"
+    parts = []
+    for model in ("ar_ddpg", "ar_ddpg_nr"):
+        verdict = VERDICTS[compared(name, env_id, "main", model, "ddpg", "normalized_auc")]
+        numbers = ", ".join(
+            f"{METRICS[metric]} {measured(name, env_id, 'main', model, metric)} against "
+            f"{measured(name, env_id, 'main', 'ddpg', metric)}"
+            for metric in ("normalized_auc", "worst_case_return", "nominal_return")
+        )
+        parts.append(f"{label(model)}: **{verdict}** ({numbers})")
+    return f"**`{env_id}`.** " + "; ".join(parts) + "."
+
+
+def hopper_section() -> list[str]:
+    """The paper's headline experiment: PR-MDP, NR-MDP and DDPG on Hopper-v5 and Walker2d-v5 over body masses."""
+    name = "ar_ddpg_hopper"
+    found = benchmark_summary(name)
+    if found is None:
+        return []
+    verdicts = [hopper_verdict(env_id) for env_id in found[1]["results"]]
+    return [
+        benchmark_section(
+            name,
+            "Hopper-v5 and Walker2d-v5: return over body masses 0.5–2.0 (the paper's Figure 2)",
+            notes=[
+                "The original ActionRobustRL code's whole recipe (`sb3_robust.recipes`: `TESSLER_ORIGINAL`; "
+                "`tessler_original_pr`, `tessler_original_nr`, `tessler_original_ddpg`, the last ActionRobustDDPG "
+                "with α = 0, which is DDPG's update exactly), the 5 seeds of each contender trained in one process, "
+                "evaluated without the adversary with every body's mass scaled by the same factor. The claim: PR-MDP "
+                "and NR-MDP (α = 0.1) keep more return than DDPG as the mass moves away from nominal. Each verdict "
+                "reads the normalised area (the return averaged over the mass range) against DDPG's, IQM across the "
+                "seeds [95 % interval]; 'reproduced' needs the two intervals apart.",
+                *verdicts,
+            ],
+        )
+    ]
 
 
 def schedule_section() -> list[str]:

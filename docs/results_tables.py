@@ -406,8 +406,18 @@ def _benchmark_table(data: dict[str, Any], contenders: Sequence[str] | None) -> 
     return md_table(header, rows)
 
 
-def _benchmark_setup(env_id: str, budget: int, evaluation: str, settings: dict[str, Any], trained: Sequence[int] = ()) -> str:
-    """What an evaluation of a benchmark played, in one sentence (``trained``: the steps each cell's runs made)."""
+def _benchmark_setup(
+    env_id: str,
+    budget: int,
+    evaluation: str,
+    settings: dict[str, Any],
+    trained: Sequence[int] = (),
+    reports_success: bool = False,
+) -> str:
+    """
+    What an evaluation of a benchmark played, in one sentence (``trained``: the steps each cell's runs made;
+    ``reports_success``: the success rates come from the env's own ``info["is_success"]``).
+    """
     steps = f"{fmt(budget)} steps per run"
     made = [steps for steps in trained if steps > 0]
     if made and max(made) < budget:  # a run that stops itself (e.g. after a number of updates): the budget is a cap
@@ -424,6 +434,8 @@ def _benchmark_setup(env_id: str, budget: int, evaluation: str, settings: dict[s
         setup += f"; returns discounted by {settings['discount']}"
     if settings.get("success_threshold") is not None:
         setup += f"; an episode returning at least {settings['success_threshold']:g} is a success"
+    elif reports_success:
+        setup += "; an episode is a success when the env's `info['is_success']` says so at its end"
     return setup + ". Each cell: IQM across the training seeds [95 % bootstrap interval]."
 
 
@@ -502,8 +514,9 @@ def benchmark_section(name: str, title: str, contenders: Sequence[str] | None = 
     for env_id, result in summary["results"].items():
         for evaluation, data in result["evaluations"].items():
             trained = [int(c.get("trained", 0)) for c in summary["cells"] if c["cell"].split(":")[1:-1] == [env_id]]
+            reports_success = any(row["metric"] == "success_rate" for row in data["contenders"])
             parts += [
-                _benchmark_setup(env_id, result["budget"], evaluation, data["settings"], trained),
+                _benchmark_setup(env_id, result["budget"], evaluation, data["settings"], trained, reports_success),
                 _benchmark_table(data, contenders),
             ]
             verdicts = _benchmark_verdicts(data["comparison"], contenders)

@@ -95,6 +95,21 @@ def test_dict_observations_in_batches() -> None:
     _assert_same_table(one, batched)
 
 
+def test_the_envs_own_success_is_recorded_one_at_a_time_and_in_batches() -> None:
+    """``success`` is the last step's ``info["is_success"]`` (BitFlipping: the bits match the goal), NaN for an env
+    that reports none (CartPole)."""
+    model = PPO("MultiInputPolicy", gym.make(BIT_FLIPPING, n_bits=3), policy_kwargs=NET, n_steps=64, batch_size=64, seed=0)
+    kwargs: dict[str, Any] = dict(n_episodes=12, deterministic=False, seed=5, env_kwargs={"n_bits": 3})
+    one = evaluate_robustness(model, BIT_FLIPPING, **kwargs)
+    batched = evaluate_robustness(model.policy, BIT_FLIPPING, batch_size=4, **kwargs)
+    for table in (one, batched):
+        assert set(table["success"]) == {0.0, 1.0}  # random flips of 3 bits: some episodes find the goal
+        # BitFlipping ends an episode at its goal, else after n_bits = 3 steps
+        assert ((table["episode_length"] < 3) <= (table["success"] == 1.0)).all()
+    plain = evaluate_robustness(DQN("MlpPolicy", "CartPole-v1", policy_kwargs=NET), "CartPole-v1", n_episodes=2)
+    assert plain["success"].isna().all()
+
+
 def test_cvar_actor_critic_plays_each_env_with_its_own_budget() -> None:
     model = CVaRActorCritic("MlpPolicy", "Pendulum-v1", threshold=100.0, policy_kwargs=NET, seed=0)
     kwargs: dict[str, Any] = dict(n_episodes=3, discount=0.9)

@@ -610,3 +610,21 @@ def test_report_success_rates_per_cell(tmp_path) -> None:
     members = pd.read_csv(paths["per_member"])
     assert (members["success_rate"] == 0.5).all()  # at the nominal point a = 1.0
     assert "success_per_cell" not in write_report(df, tmp_path / "plain", env_id="Test-v0")
+
+
+def test_success_rate_from_the_envs_own_success_column(tmp_path) -> None:
+    """Without a threshold, an env that reports ``info["is_success"]`` (the table's ``success`` column) gives the
+    success rates; a threshold, when given, decides instead; a column with a missing report gives none."""
+    from sb3_robust.evaluation import write_report
+
+    df = make_table(models=("m",), n_members=2, axes={"a": (0.5, 1.0, 1.5)}, n_episodes=4)
+    df["success"] = (df["a"] * (1 + df["episode"]) >= 2.0).astype(float)  # at a = 1: episodes 1, 2, 3 succeed
+    runs = member_summary(df)
+    assert runs["success_rate"].tolist() == [0.75, 0.75]
+    assert member_summary(df, success_threshold=1e9)["success_rate"].tolist() == [0.0, 0.0]
+    paths = write_report(df, tmp_path, env_id="Test-v0")
+    rates = pd.read_csv(paths["success_per_cell"]).set_index("a")["iqm"]
+    assert rates.to_dict() == {0.5: 0.25, 1.0: 0.75, 1.5: 0.75}
+    unreported = df.assign(success=np.where(df["episode"] == 0, np.nan, df["success"]))
+    assert "success_rate" not in member_summary(unreported).columns
+    assert "success_per_cell" not in write_report(unreported, tmp_path / "unreported", env_id="Test-v0")

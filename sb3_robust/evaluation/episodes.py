@@ -37,7 +37,8 @@ from stable_baselines3.common.vec_env import VecNormalize
 from sb3_robust.common.checks import check_str
 from sb3_robust.wrappers import ActionPerturbationWrapper, ParameterRandomizationWrapper, read_parameter, resolve_rows
 
-#: Columns of the per-episode table before the parameter axes, and after them (the axes lie in between).
+#: Columns of the per-episode table before the parameter axes, and after them (the axes lie in between). ``success``
+#: is the env's ``info["is_success"]`` at the episode's last step, 1.0 or 0.0 (NaN where the env reports none).
 LEADING_COLUMNS: tuple[str, ...] = ("model", "member")
 TRAILING_COLUMNS: tuple[str, ...] = (
     "noise_mode",
@@ -50,6 +51,7 @@ TRAILING_COLUMNS: tuple[str, ...] = (
     "seed",
     "return",
     "episode_length",
+    "success",
 )
 #: Action perturbations: ``"pr"`` replaces the action by a uniform random one with probability p (PR-MDP style),
 #: ``"nr"`` plays (1 − p)·a + p·u with u uniform (NR-MDP style).
@@ -519,8 +521,8 @@ def run_cell(
                         with th.random.fork_rng(devices=[]):
                             th.manual_seed(seeds[0])
                             results = _run_batch(plan, contender, model_envs, cell, batch, seeds, False, settings.discount)
-                    for episode, seed, (episode_return, length) in zip(batch, seeds, results, strict=True):
-                        rows.append(_row(contender, cell, episode, seed, episode_return, length))
+                    for episode, seed, result in zip(batch, seeds, results, strict=True):
+                        rows.append(_row(contender, cell, episode, seed, *result))
                 continue
             model_env = contender.env_for(env)
             attack = None if cell.attack == "none" else contender.attack(cell.attack, settings.attack_steps)
@@ -528,16 +530,16 @@ def run_cell(
             for episode in range(cell.n_episodes) if episodes is None else episodes:
                 seed = settings.seed + episode
                 if settings.deterministic:
-                    episode_return, length = _run_episode(
+                    result = _run_episode(
                         plan, contender, model_env, cell, episode, seed, attack, bound, True, settings.discount
                     )
                 else:
                     with th.random.fork_rng(devices=[]):
                         th.manual_seed(seed)
-                        episode_return, length = _run_episode(
+                        result = _run_episode(
                             plan, contender, model_env, cell, episode, seed, attack, bound, False, settings.discount
                         )
-                rows.append(_row(contender, cell, episode, seed, episode_return, length))
+                rows.append(_row(contender, cell, episode, seed, *result))
     finally:
         env.close()
         for other in spare:
@@ -545,7 +547,7 @@ def run_cell(
     return rows
 
 
-def _row(contender: Contender, cell: Cell, episode: int, seed: int, episode_return: float, length: int) -> Row:
+def _row(contender: Contender, cell: Cell, episode: int, seed: int, episode_return: float, length: int, success: float) -> Row:
     """One row of the per-episode table."""
     return (
         contender.name,
@@ -561,7 +563,13 @@ def _row(contender: Contender, cell: Cell, episode: int, seed: int, episode_retu
         seed,
         episode_return,
         length,
+        success,
     )
+
+
+def _success(info: Mapping[str, Any]) -> float:
+    """The env's ``info["is_success"]`` at an episode's last step as 1.0 or 0.0, NaN where it reports none."""
+    return float(bool(info["is_success"])) if "is_success" in info else math.nan
 
 
 def _run_episode(
@@ -575,8 +583,11 @@ def _run_episode(
     bound: float | np.ndarray,
     deterministic: bool,
     discount: float = 1.0,
-) -> tuple[float, int]:
-    """Play one episode from ``env.reset(seed=seed)``; return its return (discounted by ``discount``) and length."""
+) -> tuple[float, int, float]:
+    """
+    Play one episode from ``env.reset(seed=seed)``; return its return (discounted by ``discount``), its length and
+    its success (:func:`_success` of the last step's info).
+    """
     where = f"{cell.describe(plan.axes)}, episode {episode} (seed {seed})"
     name, model, normalizer = contender.name, contender.model, contender.normalizer
     obs, _ = env.reset(seed=seed)
@@ -598,7 +609,7 @@ def _run_episode(
         if not is_finite(action):
             # MuJoCo resets an unstable simulation: without this check a NaN policy can score a full return
             raise ValueError(f"model {name!r} returned a non-finite action {action!r} {where}, step {length}")
-        obs, reward, terminated, truncated, _ = env.step(action)
+        obs, reward, terminated, truncated, info = env.step(action)
         reward = float(reward)
         if not math.isfinite(reward):
             raise ValueError(
@@ -607,7 +618,7 @@ def _run_episode(
         episode_return += reward if discount == 1.0 else discount**length * reward
         length += 1
         done = bool(terminated or truncated)
-    return episode_return, length
+    return episode_return, length, _success(info)
 
 
 def _stack(observations: Sequence[Any]) -> Any:
@@ -626,11 +637,11 @@ def _run_batch(
     seeds: Sequence[int],
     deterministic: bool,
     discount: float = 1.0,
-) -> list[tuple[float, int]]:
+) -> list[tuple[float, int, float]]:
     """
     Play the episodes ``episodes`` in lockstep, episode ``episodes[j]`` in ``envs[j]`` from
     ``reset(seed=seeds[j])``, with one ``predict`` per step on the stacked observations of the episodes still
-    running; return each episode's return (discounted by ``discount``) and length. The checks are
+    running; return each episode's return (discounted by ``discount``), length and success. The checks are
     :func:`_run_episode`'s, with its messages.
     """
     cell_text = cell.describe(plan.axes)
@@ -643,6 +654,7 @@ def _run_batch(
         observations.append(obs)
     returns = [0.0] * len(episodes)
     lengths = [0] * len(episodes)
+    successes = [math.nan] * len(episodes)
     live = list(range(len(episodes)))  # the episodes still running, in batch order
     while live:
         batch = _stack([observations[j] for j in live])  # (n_live, *obs_shape)
@@ -659,7 +671,7 @@ def _run_batch(
             raise ValueError(f"model {name!r} returned a non-finite action {actions[row]!r} {wheres[j]}, step {lengths[j]}")
         running = []
         for row, j in enumerate(live):
-            obs, reward, terminated, truncated, _ = envs[j].step(actions[row])
+            obs, reward, terminated, truncated, info = envs[j].step(actions[row])
             reward = float(reward)
             if not math.isfinite(reward):
                 raise ValueError(
@@ -669,7 +681,9 @@ def _run_batch(
             returns[j] += reward if discount == 1.0 else discount ** lengths[j] * reward
             lengths[j] += 1
             observations[j] = obs
-            if not (terminated or truncated):
+            if terminated or truncated:
+                successes[j] = _success(info)
+            else:
                 running.append(j)
         live = running
-    return list(zip(returns, lengths, strict=True))
+    return list(zip(returns, lengths, successes, strict=True))

@@ -15,7 +15,7 @@ Protocols behind it:
 
 :func:`evaluate_robustness` returns the long-format per-episode table (its columns: ``model``, ``member``, one column
 per parameter axis, ``noise_mode``, ``noise_prob``, ``attack``, ``eps``, ``source``, ``trial``, ``episode``, ``seed``,
-``return``, ``episode_length``); the statistics are in :mod:`sb3_robust.evaluation.statistics`, the figures in
+``return``, ``episode_length``, ``success``); the statistics are in :mod:`sb3_robust.evaluation.statistics`, the figures in
 :mod:`sb3_robust.evaluation.plots`, the files in :mod:`sb3_robust.evaluation.report`.
 """
 
@@ -89,7 +89,7 @@ def episode_columns(axes: Sequence[str]) -> list[str]:
     The columns of the per-episode table for these parameter axes.
 
     :param axes: the axis names, in order
-    :return: ``["model", "member", *axes, "noise_mode", ..., "return", "episode_length"]``
+    :return: ``["model", "member", *axes, "noise_mode", ..., "return", "episode_length", "success"]``
     """
     return [*LEADING_COLUMNS, *axes, *TRAILING_COLUMNS]
 
@@ -468,7 +468,7 @@ def evaluate_robustness(
 
     df = pd.DataFrame(rows, columns=columns)
     df = df.astype(
-        {**{axis.name: float for axis in axes}, "noise_prob": float, "eps": float, "return": float}
+        {**{axis.name: float for axis in axes}, "noise_prob": float, "eps": float, "return": float, "success": float}
         | {key: int for key in ("member", "trial", "episode", "seed", "episode_length")}
     )
     df.attrs["sb3_robust"] = {

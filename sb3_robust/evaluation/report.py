@@ -225,11 +225,17 @@ def _figures(
 
 
 def _successes(df: pd.DataFrame, threshold: float | None) -> pd.DataFrame | None:
-    """The episode table with each return replaced by its success, 1.0 or 0.0 (None without a threshold)."""
-    if threshold is None:
-        return None
+    """
+    The episode table with each return replaced by its success, 1.0 or 0.0: the return at least ``threshold``, or
+    without one the env's own ``success`` column where every episode reports one (None otherwise).
+    """
     table = df.copy()
-    table["return"] = (df["return"].to_numpy(dtype=float) >= threshold).astype(float)
+    if threshold is not None:
+        table["return"] = (df["return"].to_numpy(dtype=float) >= threshold).astype(float)
+    elif "success" in df.columns and len(df) and not df["success"].isna().any():
+        table["return"] = df["success"].to_numpy(dtype=float)
+    else:
+        return None
     return table
 
 
@@ -265,9 +271,10 @@ def write_report(
       :func:`~sb3_robust.evaluation.statistics.compare` (every pair of models: do the intervals overlap), the latter
       with two models or more; both, like ``per_member.csv``, only when the grid has noise-free cells;
     - ``attacks.csv``: :func:`~sb3_robust.evaluation.statistics.attack_summary` and ``attacks.png``, when attacks ran;
-    - ``success_per_cell.csv`` and ``success_curves.png``, with ``success_threshold`` and an axis of two values or
-      more: the per-cell statistics and the curves of the success rate (each episode a 0/1 success, so the IQM is
-      across the runs' success rates), e.g. success against the frequency of obstacles;
+    - ``success_per_cell.csv`` and ``success_curves.png``, with ``success_threshold`` (or an env that reports
+      ``info["is_success"]``, the table's ``success`` column) and an axis of two values or more: the per-cell
+      statistics and the curves of the success rate (each episode a 0/1 success, so the IQM is across the runs'
+      success rates), e.g. success against the frequency of obstacles;
     - ``parameter_curves.png`` (return vs each axis, IQM with its interval) when an axis has two values or more,
       ``heatmap.png`` over the first two such axes, and ``noise_heatmap.png`` (axis x action noise) when several
       noise levels ran;
@@ -292,7 +299,8 @@ def write_report(
     :param seed: seed of the bootstrap.
     :param overwrite: replace an earlier report with this ``prefix`` in ``out_dir`` (default: refuse it).
     :param success_threshold: the return at and above which an episode is a success: the runs' ``success_rate``
-        (:func:`~sb3_robust.evaluation.statistics.member_summary`; None: not reported).
+        (:func:`~sb3_robust.evaluation.statistics.member_summary`; None: from the env's ``success`` column where it
+        has one, else not reported).
     :return: mapping from the keys above (``"episodes"``, ``"per_cell"``, ..., ``"summary_md"``, ``"summary_json"``)
         to the written paths.
     :raises TypeError: for arguments of the wrong type

@@ -17,7 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from sb3_robust.evaluation.episodes import Cell, Contender, EnvPlan, EpisodeSettings, Row, run_cell
+from sb3_robust.evaluation.episodes import TRAILING_COLUMNS, Cell, Contender, EnvPlan, EpisodeSettings, Row, run_cell
+
+#: where a row of the per-episode table holds its return, counted from the row's end (the axes lie before it)
+RETURN_FROM_END = TRAILING_COLUMNS.index("return") - len(TRAILING_COLUMNS)
 
 
 def make_sampler(sampler: str, n_searched: int, seed: int) -> Any:
@@ -94,7 +97,7 @@ def search_worst_case(
         cell = Cell(point_of(trial), noise_mode, source="search_trial", trial=trial.number, n_episodes=n_episodes)
         trial_rows = run_cell(plan, [contender], cell, settings)
         rows.extend(trial_rows)
-        return float(np.mean([row[-2] for row in trial_rows]))  # the "return" column
+        return float(np.mean([row[RETURN_FROM_END] for row in trial_rows]))
 
     verbosity = optuna.logging.get_verbosity()
     optuna.logging.set_verbosity(logging.WARNING)

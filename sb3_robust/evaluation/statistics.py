@@ -445,12 +445,27 @@ def _search_metrics(rows: pd.DataFrame, axes: Sequence[str]) -> dict[str, float]
     return metrics | {f"search_worst_{axis}": float(value) for axis, value in zip(axes, point, strict=True)}
 
 
-def _nominal_episodes(rows: pd.DataFrame, axes: Sequence[str]) -> np.ndarray:
-    """The returns of the episodes at the nominal point (every axis at 1.0; all of them without an axis)."""
+def _nominal_episodes(rows: pd.DataFrame, axes: Sequence[str], column: str = "return") -> np.ndarray:
+    """A column of the episodes at the nominal point (every axis at 1.0; all of them without an axis)."""
     at_nominal = np.ones(len(rows), dtype=bool)
     for axis in axes:
         at_nominal &= np.isclose(rows[axis].to_numpy(dtype=float), 1.0)
-    return rows.loc[at_nominal, "return"].to_numpy(dtype=float)
+    return rows.loc[at_nominal, column].to_numpy(dtype=float)
+
+
+def _success_rate(rows: pd.DataFrame, axes: Sequence[str], threshold: float | None) -> float | None:
+    """
+    The fraction of the nominal point's episodes that succeed: by ``threshold`` on the return when it is given,
+    else by the env's own ``success`` column (its ``info["is_success"]``) when every one of them reports it; None
+    when neither applies.
+    """
+    if threshold is not None:
+        nominal = _nominal_episodes(rows, axes)
+        return float(np.mean(nominal >= threshold)) if len(nominal) else float("nan")
+    if "success" not in rows.columns:
+        return None
+    reported = _nominal_episodes(rows, axes, "success")
+    return float(np.mean(reported)) if len(reported) and not np.isnan(reported).any() else None
 
 
 def member_summary(
@@ -478,20 +493,22 @@ def member_summary(
       actually found;
     - ``nominal_std``: the standard deviation (``ddof=0``) of the episode returns at the nominal point, how much
       one episode varies from the next (NaN if that point is not on the grid);
-    - ``success_rate`` (only with ``success_threshold``): the fraction of the nominal point's episodes whose return
-      is at least ``success_threshold`` (e.g. ``0`` in the Random Barrier world, where only an episode that reaches
-      the goal returns more than 0);
+    - ``success_rate``: the fraction of the nominal point's episodes that succeed: whose return is at least
+      ``success_threshold`` when it is given (e.g. ``0`` in the Random Barrier world, where only an episode that
+      reaches the goal returns more than 0), else whose ``success`` (the env's ``info["is_success"]`` at the last
+      step: Fetch tasks, the Random Barrier world) is 1; absent when there is no threshold and the env reports
+      no success;
     - ``n_cells`` and ``n_episodes``: the grid points and the episodes these metrics come from.
 
     :param df: Per-episode table from :func:`~sb3_robust.evaluation.grid.evaluate_robustness`.
     :param tail: Tail fraction of ``cvar_return``, in (0, 1].
     :param alpha: Deprecated name of ``tail`` (same meaning).
-    :param success_threshold: the return at and above which an episode counts as a success (None: no
-        ``success_rate``)
+    :param success_threshold: the return at and above which an episode counts as a success (None: the env's
+        ``success`` column where it has one)
     :return: Columns ``model``, ``member``, ``nominal_return``, ``worst_case_return``, ``worst_case_<axis>`` for
         every axis, ``vertex_worst_return``, ``normalized_auc``, ``cvar_return``, ``search_worst_return``,
-        ``search_worst_<axis>`` for every axis, ``overall_worst_return``, ``nominal_std``, ``success_rate`` (with
-        ``success_threshold``), ``n_cells``, ``n_episodes``; sorted by model (in order of first appearance), then
+        ``search_worst_<axis>`` for every axis, ``overall_worst_return``, ``nominal_std``, ``success_rate`` (where
+        it applies), ``n_cells``, ``n_episodes``; sorted by model (in order of first appearance), then
         member.
     :raises TypeError: if ``df`` is not a DataFrame, a column has the wrong type or ``tail`` is not a number
     :raises ValueError: if ``df`` is empty or lacks a column, if a member of a model that has noise-free grid
@@ -523,8 +540,9 @@ def member_summary(
             record["overall_worst_return"] = float(np.fmin(record["worst_case_return"], record["search_worst_return"]))
             nominal = _nominal_episodes(rows, axes)
             record["nominal_std"] = float(np.std(nominal)) if len(nominal) else float("nan")
-            if success_threshold is not None:
-                record["success_rate"] = float(np.mean(nominal >= success_threshold)) if len(nominal) else float("nan")
+            success_rate = _success_rate(rows, axes, success_threshold)
+            if success_rate is not None:
+                record["success_rate"] = success_rate
             record |= {"n_cells": int(grid.size), "n_episodes": len(rows)}
             records.append(record)
     return pd.DataFrame.from_records(records)
@@ -636,7 +654,7 @@ def contender_summary(
 
     The metrics are :func:`member_summary`'s ``nominal_return``, ``worst_case_return``, ``vertex_worst_return``,
     ``search_worst_return`` (when ``df`` has a search), ``overall_worst_return``, ``normalized_auc``,
-    ``cvar_return``, ``nominal_std`` and ``success_rate`` (with ``success_threshold``), then, when ``df`` has
+    ``cvar_return``, ``nominal_std`` and ``success_rate`` (where it applies), then, when ``df`` has
     attacks, ``strongest_attack_return@eps=<eps>`` for every budget ``ε > 0`` (:func:`attack_summary`'s
     ``"strongest"``). A member whose value is NaN (e.g. no nominal point on the
     grid) does not count; a metric no member of a model has gets no row for that model.
@@ -651,7 +669,7 @@ def contender_summary(
     :param n_resamples: Bootstrap resamples per interval.
     :param seed: Seed of the bootstrap.
     :param alpha: Deprecated name of ``tail`` (same meaning).
-    :param success_threshold: :func:`member_summary`'s (None: no ``success_rate``)
+    :param success_threshold: :func:`member_summary`'s (None: the env's ``success`` column where it has one)
     :return: Columns :data:`CONTENDER_COLUMNS`: ``model``, ``metric``, ``n_members``, ``median``,
         ``median_ci_low``, ``median_ci_high``, ``iqm``, ``iqm_ci_low``, ``iqm_ci_high`` (NaN with one member),
         ``min``, ``max``, ``note`` (:data:`NO_INTERVAL` with one member, else empty); sorted by model (in order of

@@ -597,9 +597,41 @@ def test_resume_after_the_launcher_is_killed_runs_only_the_missing_cells(tmp_pat
 SPECS = sorted((Path(__file__).parent.parent / "benchmarks" / "specs").glob("*.yml"))
 
 
+def _contender_key(contender: dict[str, Any]) -> str:
+    """What a contender's smoke run exercises: its algo, recipe, the keys its hyperparameters override, wrappers."""
+    return yaml.safe_dump([contender.get("algo"), contender.get("recipe"), sorted(contender.get("hyperparams", {}))])
+
+
+def _smoke_contenders() -> dict[str, set[str]]:
+    """
+    Per spec of benchmarks/specs, the contenders its smoke run trains: each distinct trained contender
+    (:func:`_contender_key`, its wrappers included) once across the specs in their order, the contenders a reference
+    names, and at least one per spec; every fixed policy runs (they cost nothing).
+    """
+    seen: set[str] = set()
+    kept: dict[str, set[str]] = {}
+    for path in SPECS:
+        spec = yaml.safe_load(path.read_text())
+        references = {spec.get("reference")} | {e.get("reference") for e in (spec.get("evaluations") or {}).values()}
+        trained = [c for c in spec["contenders"] if "policy" not in c]
+        names = set()
+        for contender in trained:
+            key = _contender_key(contender) + yaml.safe_dump(contender.get("wrappers"))
+            if key not in seen or contender["name"] in references:
+                names.add(contender["name"])
+            seen.add(key)
+        kept[path.stem] = names or {trained[0]["name"]}
+    return kept
+
+
 def shrunk(path: Path, budget: int = 200) -> dict[str, Any]:
-    """A spec of benchmarks/specs at a smoke-test scale: one seed, ``budget`` steps, one episode per cell."""
+    """
+    A spec of benchmarks/specs at a smoke-test scale: one seed, ``budget`` steps, one episode per cell, and of its
+    trained contenders those that no earlier spec's smoke run covers (:func:`_smoke_contenders`).
+    """
     spec = yaml.safe_load(path.read_text())
+    kept = _smoke_contenders()[path.stem]
+    spec["contenders"] = [c for c in spec["contenders"] if "policy" in c or c["name"] in kept]
     spec.update(seeds=[0], budget=budget, checkpoint_freq=0)
     for env in spec["envs"]:
         if isinstance(env, dict):

@@ -601,6 +601,7 @@ def ar_ddpg() -> str:
         [
             throughput_section(RESULTS / "throughput_pendulum_cpu.txt", "Throughput against SB3's DDPG"),
             *hopper_section(),
+            *alpha_section(),
             integrator_section(["lqr", "pr_game", "nr_game", "ddpg", "ar_ddpg", "ar_ddpg_nr"]),
             *schedule_section(),
             benchmark_section(
@@ -682,6 +683,54 @@ def hopper_section() -> list[str]:
                 *verdicts,
             ],
         )
+    ]
+
+
+#: the α study's contenders: α = 0 is DDPG's update (shared by both mixtures), then PR-MDP and NR-MDP at each α
+ALPHAS = (0.0, 0.05, 0.1, 0.2, 0.3)
+
+
+IQM_KEYS = ("iqm", "iqm_ci_low", "iqm_ci_high")
+
+
+def _alpha_contender(mixture: str, alpha: float) -> str:
+    """The α study's contender of ``mixture`` (``"pr"``, ``"nr"``) at ``alpha``."""
+    return "alpha_0" if alpha == 0 else f"{mixture}_{alpha:g}"
+
+
+def alpha_section() -> list[str]:
+    """The paper's Figure 1 shape (``benchmarks/specs/ar_ddpg_alpha.yml``): return at each mass against α."""
+    name = "ar_ddpg_alpha"
+    found = benchmark_summary(name)
+    if found is None:
+        return []
+    folder, summary = found
+    env_id = next(iter(summary["results"]))
+    with open(folder / env_id / "main" / "benchmark_per_cell.csv") as file:
+        cells = [
+            row
+            for row in csv.DictReader(file)
+            if row["source"] == "grid" and float(row["noise_prob"]) == 0.0 and row["attack"] == "none"
+        ]
+    found_at = {(row["model"], float(row["body_mass"])): row for row in cells}
+    masses = sorted({mass for _, mass in found_at})
+    header = ["α", *(f"{mixture} at mass × {mass:g}" for mixture in ("PR", "NR") for mass in masses)]
+    rows = []
+    for alpha in ALPHAS:
+        row = [f"{alpha:g}"]
+        for mixture in ("pr", "nr"):
+            for mass in masses:
+                at = found_at.get((_alpha_contender(mixture, alpha), mass))
+                row.append(_iqm({key: float(at[key]) for key in IQM_KEYS}, 0) if at else "–")
+        rows.append(row)
+    notes = [
+        "Each cell: the IQM of the episode returns of the 5 seeds at that mass [95 % bootstrap interval]; α = 0 is "
+        "DDPG's update, the same run for both columns. The paper's Figure 1: the nominal return falls slowly with "
+        "α while the return at shifted masses rises up to a moderate α."
+    ]
+    return [
+        benchmark_section(name, f"α on {env_id}: return at nominal and shifted mass (the paper's Figure 1)", notes=notes),
+        md_table(header, rows),
     ]
 
 

@@ -604,6 +604,7 @@ def ar_ddpg() -> str:
             *alpha_section(),
             integrator_section(["lqr", "pr_game", "nr_game", "ddpg", "ar_ddpg", "ar_ddpg_nr"]),
             *schedule_section(),
+            *budget_section(),
             benchmark_section(
                 "ar_ddpg_robustness",
                 "Robustness on InvertedDoublePendulum-v5: body mass, joint damping, a mass × gear box",
@@ -736,6 +737,33 @@ def alpha_section() -> list[str]:
     return [
         benchmark_section(name, f"α on {env_id}: return at nominal and shifted mass (the paper's Figure 1)", notes=notes),
         md_table(header, rows),
+    ]
+
+
+def budget_section() -> list[str]:
+    """The second explanation tested of ActionRobustDDPG's distance to its game's optimum: three times the budget."""
+    name = "double_integrator_budget"
+    if benchmark_summary(name) is None:
+        return []
+    parts = []
+    for model, game, kind in (("ar_ddpg", "pr_game", "PR"), ("ar_ddpg_nr", "nr_game", "NR")):
+        longer = report_row(name, "DoubleIntegrator-v0", game, model, "reference")
+        before = measured("double_integrator", "DoubleIntegrator-v0", game, model, "reference", 3)
+        parts.append(
+            f"the {kind}-MDP agent costs {_iqm(longer, 3)} times its game's optimum at 150 000 steps, against {before} "
+            f"at 50 000 ({'within' if longer['iqm'] <= 1.05 else 'still above'} the goal of 1.05)"
+        )
+    verdict = "With three times the steps " + "; ".join(parts) + "."
+    return [
+        benchmark_section(
+            name,
+            "Double integrator, the other explanation: the budget",
+            notes=[
+                "The PR-MDP and NR-MDP agents of the study above with the same recipes at 150 000 steps per run, the "
+                "5 seeds of each trained in one process, each scored against its own game's optimal actor.",
+                verdict,
+            ],
+        )
     ]
 
 

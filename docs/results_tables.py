@@ -754,6 +754,11 @@ def budget_section() -> list[str]:
             f"at 50 000 ({'within' if longer['iqm'] <= 1.05 else 'still above'} the goal of 1.05)"
         )
     verdict = "With three times the steps " + "; ".join(parts) + "."
+    cross = measured(name, "DoubleIntegrator-v0", "pr_game", "ar_ddpg_nr", "reference", 3)
+    verdict += (
+        " Neither the budget nor the adversary's schedule (above) brings ActionRobustDDPG to its game's optimum; in "
+        f"the PR game even the NR-MDP agent, which trains for the other game, costs less ({cross})."
+    )
     return [
         benchmark_section(
             name,

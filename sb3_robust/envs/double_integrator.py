@@ -440,7 +440,49 @@ def _episode_step(state: tuple[np.ndarray, ...] | None, episode_start: np.ndarra
     return 0 if start or state is None else int(state[0][0])
 
 
-class LQRPredictor:
+class _StepPredictor:
+    """
+    A fixed policy ``u_t(x)`` of the double integrator with the ``predict`` of an SB3 model: the step ``t`` is
+    carried in ``predict``'s ``state`` and reset by ``episode_start``, as the evaluator passes them.
+    """
+
+    def _action(self, x: np.ndarray, t: int) -> np.ndarray:
+        """The action at state ``x`` (float64, shape ``(2 n_dof,)``) and step ``t``."""
+        raise NotImplementedError
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """
+        The policy's action at this step.
+
+        :param observation: the state ``x`` (one observation)
+        :param state: ``(t,)`` from the previous call (``None`` or ``episode_start``: t = 0)
+        :param episode_start: whether the episode starts here
+        :param deterministic: unused (the policy is deterministic)
+        :return: the action and the next state ``(t + 1,)``
+        """
+        t = _episode_step(state, episode_start)
+        action = self._action(np.asarray(observation, dtype=np.float64).reshape(-1), t)
+        return np.asarray(action, dtype=np.float32).reshape(-1), (np.array([t + 1]),)
+
+
+def _integrator_of(env_id: str, env_kwargs: dict[str, Any] | None, factory: str, build: Any) -> Any:
+    """``build(env.unwrapped)`` for ``env = gym.make(env_id, **env_kwargs)``, which must be a double integrator."""
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        if not isinstance(env.unwrapped, DoubleIntegratorEnv):
+            raise TypeError(f"{factory} needs a DoubleIntegratorEnv, got {type(env.unwrapped).__name__} ({env_id!r})")
+        return build(env.unwrapped)
+    finally:
+        env.close()
+
+
+class LQRPredictor(_StepPredictor):
     """
     The env's optimal policy with the ``predict`` of an SB3 model, so that the evaluator (and a benchmark spec's
     ``policy:`` contender) can play it beside learned policies on the same episodes: ``u_t = -K_t x_t`` with the
@@ -458,26 +500,9 @@ class LQRPredictor:
     def __init__(self, env: DoubleIntegratorEnv, horizon: int | None = None, gamma: float | None = None) -> None:
         self.gains = env.lqr_gain(horizon, gamma)
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """
-        The action of the optimal policy at this step.
-
-        :param observation: the state ``x`` (one observation)
-        :param state: ``(t,)`` from the previous call (``None`` or ``episode_start``: t = 0)
-        :param episode_start: whether the episode starts here
-        :param deterministic: unused (the policy is deterministic)
-        :return: the action and the next state ``(t + 1,)``
-        """
-        t = _episode_step(state, episode_start)
-        gain = self.gains[min(t, len(self.gains) - 1)]
-        action = -gain @ np.asarray(observation, dtype=np.float64).reshape(-1)
-        return action.astype(np.float32), (np.array([t + 1]),)
+    def _action(self, x: np.ndarray, t: int) -> np.ndarray:
+        """``u_t = -K_t x`` (the last gain past the horizon)."""
+        return -self.gains[min(t, len(self.gains) - 1)] @ x
 
 
 def optimal_predictor(env_id: str, env_kwargs: dict[str, Any] | None = None) -> LQRPredictor:
@@ -489,16 +514,10 @@ def optimal_predictor(env_id: str, env_kwargs: dict[str, Any] | None = None) -> 
     :return: the optimal policy as a predictor
     :raises TypeError: if the env is not a :class:`DoubleIntegratorEnv`
     """
-    env = gym.make(env_id, **(env_kwargs or {}))
-    try:
-        if not isinstance(env.unwrapped, DoubleIntegratorEnv):
-            raise TypeError(f"optimal_predictor needs a DoubleIntegratorEnv, got {type(env.unwrapped).__name__} ({env_id!r})")
-        return LQRPredictor(env.unwrapped)
-    finally:
-        env.close()
+    return _integrator_of(env_id, env_kwargs, "optimal_predictor", LQRPredictor)
 
 
-class ActionRobustGamePredictor:
+class ActionRobustGamePredictor(_StepPredictor):
     """
     The optimal actor of an action-robust game (:func:`~sb3_robust.envs.action_robust_game.solve_action_robust_game`)
     with the ``predict`` of an SB3 model, as :class:`LQRPredictor` is the LQR's: ``u*_t(x)``, the step ``t`` carried in
@@ -528,26 +547,9 @@ class ActionRobustGamePredictor:
 
         self.game = solve_action_robust_game(env, alpha, mixture, grid, horizon, gamma)
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """
-        The action of the game's optimal actor at this step.
-
-        :param observation: the state ``x`` (one observation)
-        :param state: ``(t,)`` from the previous call (``None`` or ``episode_start``: t = 0)
-        :param episode_start: whether the episode starts here
-        :param deterministic: unused (the policy is deterministic)
-        :return: the action and the next state ``(t + 1,)``
-        """
-        t = _episode_step(state, episode_start)
-        x = np.asarray(observation, dtype=np.float64).reshape(-1)
-        action = self.game.actor_action(x, min(t, self.game.horizon - 1))
-        return np.array([action], dtype=np.float32), (np.array([t + 1]),)
+    def _action(self, x: np.ndarray, t: int) -> np.ndarray:
+        """``u*_t(x)``, the step clamped to ``horizon - 1``."""
+        return np.array([self.game.actor_action(x, min(t, self.game.horizon - 1))])
 
 
 def game_predictor(
@@ -565,10 +567,4 @@ def game_predictor(
     :raises TypeError: if the env is not a :class:`DoubleIntegratorEnv`
     :raises ValueError: if its ``n_dof`` is not 1, ``alpha`` is not in ``[0, 1]`` or ``mixture`` is unknown
     """
-    env = gym.make(env_id, **(env_kwargs or {}))
-    try:
-        if not isinstance(env.unwrapped, DoubleIntegratorEnv):
-            raise TypeError(f"game_predictor needs a DoubleIntegratorEnv, got {type(env.unwrapped).__name__} ({env_id!r})")
-        return ActionRobustGamePredictor(env.unwrapped, alpha, mixture)
-    finally:
-        env.close()
+    return _integrator_of(env_id, env_kwargs, "game_predictor", lambda env: ActionRobustGamePredictor(env, alpha, mixture))

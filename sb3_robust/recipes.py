@@ -165,8 +165,9 @@ def _constraint_defaults() -> dict[str, Any]:
     return {key: parameters[key].default for key in CONSTRAINT_KEYS}
 
 
-#: rl_zoo3's tuned DQN settings for CartPole-v1 (its hyperparams/dqn.yml) with a [64, 64] network: RobustDQN's
-#: benchmark (Ince et al.) and its ablations share them
+#: rl_zoo3's tuned DQN settings for CartPole-v1 (its hyperparams/dqn.yml, its [256, 256] network included): RobustDQN's
+#: benchmark (Ince et al.) and its ablations share them. The zoo trains them for 50 000 steps; on this machine
+#: SB3's DQN with them has not settled there on every seed (benchmarks/specs/robust_dqn_cartpole.yml trains 100 000)
 INCE_CARTPOLE: dict[str, Any] = {
     "learning_rate": 2.3e-3,
     "batch_size": 64,
@@ -178,11 +179,13 @@ INCE_CARTPOLE: dict[str, Any] = {
     "gradient_steps": 128,
     "exploration_fraction": 0.16,
     "exploration_final_eps": 0.04,
-    "policy_kwargs": "dict(net_arch=[64, 64])",
+    "policy_kwargs": "dict(net_arch=[256, 256])",
 }
-#: The Random Barrier world's DQN settings: 100-step episodes, four actions, one gradient step every 4 env steps
+#: The Random Barrier world's DQN settings: 100-step episodes, four actions, one gradient step every 4 env steps,
+#: a [64, 64] network
 INCE_BARRIER: dict[str, Any] = {
     **INCE_CARTPOLE,
+    "policy_kwargs": "dict(net_arch=[64, 64])",
     "learning_rate": 1e-3,
     "train_freq": 4,
     "gradient_steps": 1,
@@ -206,6 +209,8 @@ INCE_WORLD: dict[str, Any] = {
 #: episode admitted in the first half of 50 000 steps)
 INCE_ADVERSARY: dict[str, Any] = {"adversary_budget": 0.05, "attenuation": 1.0, "protagonist_steps": 4, "adversary_steps": 1}
 INCE_EPOPT: dict[str, Any] = {"worst_fraction": 0.2, "worst_fraction_episodes": 10, "worst_fraction_start": 25_000}
+#: the same on CartPole's 100 000 steps: every episode admitted in the first half
+CARTPOLE_EPOPT: dict[str, Any] = {**INCE_EPOPT, "worst_fraction_start": 50_000}
 #: The Random Barrier report's own protocol (its Table 1; docs/modules/cvar_reinforce.md): a linear softmax policy
 #: (``net_arch=[]``: logits = W x + b on the 5 observations) started with a goal bias (the "up" logit at +2: the
 #: first policy goes up with probability 0.71), plain gradient steps (SGD), N = 1 000 episodes per update for 10
@@ -326,7 +331,7 @@ RECIPES: dict[str, dict[str, Any]] = {
     "ince_cartpole_dqn": {"algo": "dqn", "hyperparams": INCE_CARTPOLE},
     "ince_cartpole_robust_dqn": {
         "algo": "robust_dqn",
-        "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 1.0, **INCE_ADVERSARY, **INCE_EPOPT},
+        "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 1.0, **INCE_ADVERSARY, **CARTPOLE_EPOPT},
     },
     "ince_cartpole_adversary_only": {
         "algo": "robust_dqn",
@@ -335,7 +340,7 @@ RECIPES: dict[str, dict[str, Any]] = {
     "ince_cartpole_barron_only": {"algo": "robust_dqn", "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 1.0}},
     "ince_cartpole_worst_fraction_only": {
         "algo": "robust_dqn",
-        "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 2.0, **INCE_EPOPT},
+        "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 2.0, **CARTPOLE_EPOPT},
     },
     # the same in the Random Barrier world (an adversary budget of 0.02)
     "ince_barrier_dqn": {"algo": "dqn", "hyperparams": INCE_BARRIER},
@@ -410,6 +415,7 @@ RECIPES: dict[str, dict[str, Any]] = {
 
 __all__ = [
     "ACTOR_LEARNING_RATE",
+    "CARTPOLE_EPOPT",
     "CHOW_METHODS",
     "CHOW_PROTOCOL",
     "CHOW_VARIANTS",

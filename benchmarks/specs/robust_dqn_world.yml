@@ -10,7 +10,7 @@ name: robust_dqn_world
 description: RobustDQN, DQN and DQN + randomisation in the Random Barrier world, success against the wall's frequency
 envs:
   - {id: sb3_robust/RandomBarrier-v0, env_kwargs: {wall_mode: step}}
-seeds: [0, 1, 2, 3, 4]
+seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
 budget: 150000
 contenders:
   - {name: dqn, algo: dqn, recipe: ince_world_dqn}

@@ -907,6 +907,7 @@ def cvar_reinforce() -> str:
         )
     )
     parts.append(protocol_section())
+    parts += protocol_variants_section()
     parts.append(throughput_section(RESULTS / "random_barrier" / "throughput_cpu.txt", "Throughput"))
     return "\n\n".join(parts)
 
@@ -948,11 +949,156 @@ def protocol_section() -> str:
     )
 
 
+#: RobustDQN's study in the Random Barrier world (success against the wall's frequency)
+WORLD = "robust_dqn_world"
+
+
+def _success_cells(name: str, env_id: str, param: str) -> dict[tuple[str, float], dict[str, float]]:
+    """A benchmark's success rate per contender and value of ``param``: IQM across seeds and its interval."""
+    found = benchmark_summary(name)
+    if found is None:
+        raise FileNotFoundError(f"no report of the study {name!r} in {rel(RESULTS / name)}: run its spec")
+    folder = found[0] / env_id.replace("/", "-") / "main"
+    with open(folder / "benchmark_success_per_cell.csv") as file:
+        return {
+            (row["model"], float(row[param])): {key: float(row[key]) for key in IQM_KEYS}
+            for row in csv.DictReader(file)
+            if row["source"] == "grid" and row["attack"] == "none"
+        }
+
+
+#: the two explanations tested of the world study's result, and what each changes
+WORLD_EXPLANATIONS = {
+    "robust_dqn_world_frequent": "the wall five times as frequent in training (0.15 per step)",
+    "robust_dqn_world_long": "twice the steps (300 000 per run)",
+}
+
+
+def _side(model: dict[str, float], other: dict[str, float]) -> str:
+    """``"above"``, ``"below"`` or ``"overlap"``: how one 95 % interval stands against another."""
+    if model["iqm_ci_low"] > other["iqm_ci_high"]:
+        return "above"
+    if model["iqm_ci_high"] < other["iqm_ci_low"]:
+        return "below"
+    return "overlap"
+
+
+def world_explanations(before: dict[tuple[str, float], dict[str, float]]) -> list[str]:
+    """What each explanation study changed: success at the most frequent wall, against the study's own."""
+    lines = []
+    for name, change in WORLD_EXPLANATIONS.items():
+        if benchmark_summary(name) is None:
+            continue
+        cells = _success_cells(name, BARRIER, "wall_prob")
+        most = max(factor for _, factor in cells)
+        parts = [
+            f"{label(model)} {_iqm(cells[(model, most)], 3)} (before: {_iqm(before[(model, most)], 3)})"
+            for model in ("dqn", "dqn_dr", "robust_dqn")
+        ]
+        side = _side(cells[("robust_dqn", most)], cells[("dqn", most)])
+        lines.append(
+            f"**Explanation: {change}** (`benchmarks/specs/{name}.yml`, 5 seeds). Success with the wall {most:g} times "
+            f"as frequent as the world's: " + "; ".join(parts) + f". RobustDQN against DQN: {side}."
+        )
+    return lines
+
+
+def world_verdict(cells: dict[tuple[str, float], dict[str, float]]) -> str:
+    """Ince et al.'s claim in the world: RobustDQN reaches the goal more often than DQN when walls are frequent."""
+    most = max(factor for _, factor in cells)
+    robust = cells[("robust_dqn", most)]
+    parts = [
+        f"against {label(baseline)} ({_iqm(cells[(baseline, most)], 3)}): "
+        f"**{VERDICTS[_side(robust, cells[(baseline, most)])]}**"
+        for baseline in ("dqn", "dqn_dr")
+    ]
+    return (
+        f"**Verdict** (the claim: with ten intruders, 80 % success against 60 % for plain RL). With the wall "
+        f"{most:g} times as frequent as the world's (0.03 per step), RobustDQN reaches the goal in {_iqm(robust, 3)} of its "
+        "episodes; " + "; ".join(parts) + "."
+    )
+
+
+def world_section() -> list[str]:
+    """RobustDQN's success against the obstacles' frequency in the Random Barrier world (robust_dqn_world.yml)."""
+    if benchmark_summary(WORLD) is None:
+        return []
+    cells = _success_cells(WORLD, BARRIER, "wall_prob")
+    models = list(dict.fromkeys(model for model, _ in cells))
+    factors = sorted({factor for _, factor in cells})
+    rows = [[label(model), *(_iqm(cells[(model, f)], 3) if (model, f) in cells else "–" for f in factors)] for model in models]
+    return [
+        benchmark_section(
+            WORLD,
+            "Random Barrier world: success as the wall turns up more often",
+            notes=[
+                "The wall appears on the way at any step with probability 0.03 (`wall_mode: step`) and is seen from then "
+                "on. DQN trains at that probability; DQN + domain randomisation and RobustDQN (observation adversary "
+                "of budget 0.02, Barron's loss with α = 1, EPOpt's worst 20 %) train with it × U[0.5, 4] per episode. "
+                "Every one uses the recipe that reaches the goal (`sb3_robust.recipes`: `INCE_WORLD`, the rewards "
+                "scaled by 0.01 for training only) and is evaluated greedily, 100 episodes per wall frequency; a "
+                "success is an episode that reaches the goal (a return > 0)."
+            ],
+        ),
+        "Success rate against the wall's frequency (× the training probability 0.03), IQM across the seeds [95 % interval]:",
+        md_table(["contender", *(f"× {f:g}" for f in factors)], rows),
+        world_verdict(cells),
+        *world_explanations(cells),
+    ]
+
+
+#: the two explanations tested of the protocol's result: what each variant changes
+PROTOCOL_VARIANTS = {
+    "_scaled": "the rewards scaled by 0.01 (the report's suggestion: λ's step, a probability, is small beside "
+    "returns of hundreds)",
+    "_long": "30 updates instead of 10",
+}
+
+
+def protocol_variants_section() -> list[str]:
+    """The two explanations of the protocol's result (``random_barrier_protocol_variants.yml``), each against it."""
+    name = "random_barrier_protocol_variants"
+    if benchmark_summary(name) is None:
+        return []
+    lines = []
+    for variant, change in PROTOCOL_VARIANTS.items():
+        std = {m: report_row(name, BARRIER, "main", m + variant, "nominal_std")["iqm"] for m in ("reinforce", "var", "cvar")}
+
+        def number(model: str, metric: str, digits: int, variant: str = variant) -> str:
+            return measured(name, BARRIER, "main", model + variant, metric, digits)
+
+        ratios = {m: std[m] / std["reinforce"] for m in ("var", "cvar")}
+        holds = [m.upper() for m, ratio in ratios.items() if ratio <= 0.1]
+        lines.append(
+            f"**With {change}:** the return std is {number('var', 'nominal_std', 1)} for VaR and "
+            f"{number('cvar', 'nominal_std', 1)} for CVaR against REINFORCE's {number('reinforce', 'nominal_std', 1)} "
+            f"(ratios {ratios['var']:.2f} and {ratios['cvar']:.2f}: "
+            + (f"≤ 0.1 for {' and '.join(holds)}" if holds else "not ≤ 0.1")
+            + f"); success rates {number('var', 'success_rate', 3)} (VaR), {number('cvar', 'success_rate', 3)} (CVaR) "
+            f"and {number('reinforce', 'success_rate', 3)} (REINFORCE); mean return "
+            f"{number('var', 'nominal_return', 1)}, {number('cvar', 'nominal_return', 1)} and "
+            f"{number('reinforce', 'nominal_return', 1)}."
+        )
+    return [
+        benchmark_section(
+            name,
+            "The protocol's result, two explanations tested",
+            notes=[
+                "The protocol above with one change each, for REINFORCE, VaR and CVaR alike (`sb3_robust.recipes`: "
+                "`CHOW_VARIANTS`; `chow_<method>_scaled`, `chow_<method>_long`), 5 seeds, each final policy run "
+                "10 000 times with sampled actions.",
+                *lines,
+            ],
+        )
+    ]
+
+
 def robust_dqn() -> str:
     """Results of RobustDQN."""
     return "\n\n".join(
         [
             guard_section(),
+            *world_section(),
             benchmark_section(
                 "robust_dqn_cartpole",
                 "CartPole-v1: pole length × mass, and observation attacks",
@@ -1139,6 +1285,7 @@ FIGURES = {
     "ar_ddpg_robustness_mass.png": ("ar_ddpg_robustness", "InvertedDoublePendulum-v5/mass/benchmark_parameter_curves.png"),
     "ar_ddpg_hopper_mass.png": ("ar_ddpg_hopper", "Hopper-v5/main/benchmark_parameter_curves.png"),
     "ar_ddpg_walker2d_mass.png": ("ar_ddpg_hopper", "Walker2d-v5/main/benchmark_parameter_curves.png"),
+    "robust_dqn_world_success.png": (WORLD, "sb3_robust-RandomBarrier-v0/main/benchmark_success_curves.png"),
 }
 
 

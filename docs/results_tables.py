@@ -1093,6 +1093,30 @@ def protocol_variants_section() -> list[str]:
     ]
 
 
+#: RobustDQN's claims on CartPole, each a metric of one evaluation: the worst case over the pole box (grid and
+#: search), and the return under the strongest attack at the adversary's own training budget
+CARTPOLE_CLAIMS = {
+    "overall_worst_return": ("pole", "the worst case over the pole box (grid and search)"),
+    "strongest_attack_return@eps=0.05": ("attacks", "the return under the strongest attack at ε = 0.05"),
+}
+
+
+def cartpole_verdict() -> str:
+    """RobustDQN against DQN and DQN + domain randomisation on CartPole, per claim, from the report's intervals."""
+    name, env_id = "robust_dqn_cartpole", "CartPole-v1"
+    parts = []
+    for metric, (evaluation, what) in CARTPOLE_CLAIMS.items():
+        against = [
+            f"{label(baseline)} {measured(name, env_id, evaluation, baseline, metric)}: "
+            f"**{VERDICTS[compared(name, env_id, evaluation, 'robust_dqn', baseline, metric)]}**"
+            for baseline in ("dqn", "dqn_dr")
+        ]
+        parts.append(
+            f"On {what}, RobustDQN {measured(name, env_id, evaluation, 'robust_dqn', metric)} against " + "; ".join(against)
+        )
+    return "**Verdict.** " + ". ".join(parts) + "."
+
+
 def robust_dqn() -> str:
     """Results of RobustDQN."""
     return "\n\n".join(
@@ -1105,7 +1129,8 @@ def robust_dqn() -> str:
                 notes=[
                     "Evaluation *pole*: a grid of pole lengths × masses with a worst-case search over the same box. "
                     "Evaluation *attacks*: at the nominal parameters, the strongest of uniform noise, FGSM and PGD "
-                    "(5 steps, against the Q-network) at each L∞ budget, in observation units."
+                    "(5 steps, against the Q-network) at each L∞ budget, in observation units.",
+                    cartpole_verdict(),
                 ],
             ),
             benchmark_section(

@@ -1,14 +1,18 @@
 # RobustDQN (Ince et al.: dueling double DQN, an observation adversary, Barron's loss, EPOpt's worst fraction)
-# against DQN and DQN with domain randomisation on CartPole-v1, with the three ablations. The randomised contenders
+# against DQN and DQN with domain randomisation on CartPole-v1, with the three ablations, every one with rl_zoo3's
+# tuned DQN settings and network (sb3_robust.recipes: INCE_CARTPOLE) for 100 000 steps (the zoo trains 50 000; its
+# DQN had not settled there on every seed on this machine), EPOpt's warm start the first half. The randomised contenders
 # train with the pole's mass and length x U[0.5, 2] per episode; every one is evaluated over a pole length x mass
 # grid with a worst-case search over the same box, and under observation attacks at L-inf budgets 0.02, 0.05 (the
-# adversary's training budget) and 0.1.
+# adversary's training budget) and 0.1. Learning curves every 20 000 steps on 5 episodes show how far each run has
+# settled (DQN's return on CartPole swings between 100 and 500 from one evaluation to the next).
 #   sb3-robust benchmark benchmarks/specs/robust_dqn_cartpole.yml --n-workers 2 --out benchmarks/results/robust_dqn_cartpole
 name: robust_dqn_cartpole
 description: RobustDQN, its ablations, DQN and DQN + domain randomisation on CartPole-v1
 envs: [CartPole-v1]
 seeds: [0, 1, 2, 3, 4]
-budget: 50000
+budget: 100000
+training: {eval_freq: 20000, eval_episodes: 5}
 contenders:
   - {name: dqn, algo: dqn, recipe: ince_cartpole_dqn}
   - name: dqn_dr

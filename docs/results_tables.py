@@ -984,7 +984,7 @@ def _side(model: dict[str, float], other: dict[str, float]) -> str:
 
 
 def world_explanations(before: dict[tuple[str, float], dict[str, float]]) -> list[str]:
-    """What each explanation study changed: success at the most frequent wall, against the study's own."""
+    """Each explanation study's tables, and what it changed: success at the most frequent wall, against the study's."""
     lines = []
     for name, change in WORLD_EXPLANATIONS.items():
         if benchmark_summary(name) is None:
@@ -996,10 +996,11 @@ def world_explanations(before: dict[tuple[str, float], dict[str, float]]) -> lis
             for model in ("dqn", "dqn_dr", "robust_dqn")
         ]
         side = _side(cells[("robust_dqn", most)], cells[("dqn", most)])
-        lines.append(
-            f"**Explanation: {change}** (`benchmarks/specs/{name}.yml`, 5 seeds). Success with the wall {most:g} times "
-            f"as frequent as the world's: " + "; ".join(parts) + f". RobustDQN against DQN: {side}."
+        line = (
+            f"Success with the wall {most:g} times as frequent as the world's: " + "; ".join(parts) + ". RobustDQN "
+            f"against DQN: {side}."
         )
+        lines.append(benchmark_section(name, f"Random Barrier world, one explanation: {change}", notes=[line]))
     return lines
 
 

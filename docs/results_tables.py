@@ -1118,6 +1118,42 @@ def cartpole_verdict() -> str:
     return "**Verdict.** " + ". ".join(parts) + "."
 
 
+#: how a contender's interval stands against another's, in words
+SIDES = {"above": "RobustDQN's interval lies above", "below": "RobustDQN's interval lies below", "overlap": "they overlap"}
+
+
+def cartpole_range_section() -> list[str]:
+    """One explanation of the CartPole result: the same runs evaluated inside the training box only."""
+    name, study, env_id, metric = "robust_dqn_cartpole_range", "robust_dqn_cartpole", "CartPole-v1", "overall_worst_return"
+    if benchmark_summary(name) is None:
+        return []
+
+    def inside_and_wider(model: str) -> str:
+        wider = measured(study, env_id, "pole", model, metric)
+        return f"{measured(name, env_id, 'pole', model, metric)} (over the wider box: {wider})"
+
+    against = []
+    for baseline in ("dqn", "dqn_dr"):
+        side = SIDES[compared(name, env_id, "pole", "robust_dqn", baseline, metric)]
+        against.append(f"{label(baseline)} {inside_and_wider(baseline)}: {side}")
+    line = (
+        f"Inside the training box RobustDQN's worst case (grid and search) is {inside_and_wider('robust_dqn')}; "
+        + "; ".join(against)
+        + "."
+    )
+    return [
+        benchmark_section(
+            name,
+            "CartPole-v1, one explanation: the evaluation range",
+            notes=[
+                "The runs of the study above, evaluated only inside the box the randomised contenders train on "
+                "(pole length and mass × 0.5 … 2), 10 episodes per point from new evaluation seeds.",
+                line,
+            ],
+        )
+    ]
+
+
 def robust_dqn() -> str:
     """Results of RobustDQN."""
     return "\n\n".join(
@@ -1134,6 +1170,7 @@ def robust_dqn() -> str:
                     cartpole_verdict(),
                 ],
             ),
+            *cartpole_range_section(),
             benchmark_section(
                 "robust_dqn_barrier",
                 "Random Barrier under raised wall probability",

@@ -181,6 +181,9 @@ INCE_CARTPOLE: dict[str, Any] = {
     "exploration_final_eps": 0.04,
     "policy_kwargs": "dict(net_arch=[256, 256])",
 }
+#: The same with a learning rate ten times smaller (2.3e-4): one explanation tested of the CartPole result, whose
+#: runs swing between 100 and 500 from one evaluation to the next (benchmarks/specs/robust_dqn_cartpole_slow.yml)
+INCE_CARTPOLE_SLOW: dict[str, Any] = {**INCE_CARTPOLE, "learning_rate": 2.3e-4}
 #: The Random Barrier world's DQN settings: 100-step episodes, four actions, one gradient step every 4 env steps,
 #: a [64, 64] network
 INCE_BARRIER: dict[str, Any] = {
@@ -337,6 +340,11 @@ RECIPES: dict[str, dict[str, Any]] = {
         "algo": "robust_dqn",
         "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 2.0, **INCE_ADVERSARY},
     },
+    "ince_cartpole_slow_dqn": {"algo": "dqn", "hyperparams": INCE_CARTPOLE_SLOW},
+    "ince_cartpole_slow_robust_dqn": {
+        "algo": "robust_dqn",
+        "hyperparams": {**INCE_CARTPOLE_SLOW, "loss_alpha": 1.0, **INCE_ADVERSARY, **CARTPOLE_EPOPT},
+    },
     "ince_cartpole_barron_only": {"algo": "robust_dqn", "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 1.0}},
     "ince_cartpole_worst_fraction_only": {
         "algo": "robust_dqn",
@@ -430,6 +438,7 @@ __all__ = [
     "INCE_ADVERSARY",
     "INCE_BARRIER",
     "INCE_CARTPOLE",
+    "INCE_CARTPOLE_SLOW",
     "INCE_EPOPT",
     "INCE_WORLD",
     "INTEGRATOR_HYPERPARAMS",

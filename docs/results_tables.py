@@ -1118,40 +1118,49 @@ def cartpole_verdict() -> str:
     return "**Verdict.** " + ". ".join(parts) + "."
 
 
-#: how a contender's interval stands against another's, in words
+#: how RobustDQN's interval stands against another contender's, in words
 SIDES = {"above": "RobustDQN's interval lies above", "below": "RobustDQN's interval lies below", "overlap": "they overlap"}
 
+#: the explanations tested of the CartPole result: each study's title, what it changed, and how its sentence starts
+CARTPOLE_EXPLANATIONS = {
+    "robust_dqn_cartpole_range": (
+        "the evaluation range",
+        "The runs of the study above, evaluated only inside the box the randomised contenders train on (pole length "
+        "and mass × 0.5 … 2), 10 episodes per point from new evaluation seeds.",
+        "Inside the training box",
+    ),
+    "robust_dqn_cartpole_slow": (
+        "the learning rate",
+        "DQN, DQN + domain randomisation and RobustDQN as in the study above with a learning rate ten times smaller "
+        "(2.3e-4; `sb3_robust.recipes`: `INCE_CARTPOLE_SLOW`), 5 seeds.",
+        "With the smaller learning rate",
+    ),
+}
 
-def cartpole_range_section() -> list[str]:
-    """One explanation of the CartPole result: the same runs evaluated inside the training box only."""
-    name, study, env_id, metric = "robust_dqn_cartpole_range", "robust_dqn_cartpole", "CartPole-v1", "overall_worst_return"
-    if benchmark_summary(name) is None:
-        return []
 
-    def inside_and_wider(model: str) -> str:
-        wider = measured(study, env_id, "pole", model, metric)
-        return f"{measured(name, env_id, 'pole', model, metric)} (over the wider box: {wider})"
+def cartpole_explanations() -> list[str]:
+    """The explanation studies of the CartPole result run so far, each against the study's own numbers."""
+    study, env_id = "robust_dqn_cartpole", "CartPole-v1"
+    sections = []
+    for name, (title, note, lead) in CARTPOLE_EXPLANATIONS.items():
+        if benchmark_summary(name) is None:
+            continue
 
-    against = []
-    for baseline in ("dqn", "dqn_dr"):
-        side = SIDES[compared(name, env_id, "pole", "robust_dqn", baseline, metric)]
-        against.append(f"{label(baseline)} {inside_and_wider(baseline)}: {side}")
-    line = (
-        f"Inside the training box RobustDQN's worst case (grid and search) is {inside_and_wider('robust_dqn')}; "
-        + "; ".join(against)
-        + "."
-    )
-    return [
-        benchmark_section(
-            name,
-            "CartPole-v1, one explanation: the evaluation range",
-            notes=[
-                "The runs of the study above, evaluated only inside the box the randomised contenders train on "
-                "(pole length and mass × 0.5 … 2), 10 episodes per point from new evaluation seeds.",
-                line,
-            ],
-        )
-    ]
+        def now_and_before(model: str, metric: str, name: str = name) -> str:
+            before = measured(study, env_id, "pole", model, metric)
+            return f"{measured(name, env_id, 'pole', model, metric)} (in the study: {before})"
+
+        parts = []
+        for metric, what in (("overall_worst_return", "worst case (grid and search)"), ("nominal_return", "nominal return")):
+            against = [
+                f"{label(baseline)} {now_and_before(baseline, metric)}: "
+                f"{SIDES[compared(name, env_id, 'pole', 'robust_dqn', baseline, metric)]}"
+                for baseline in ("dqn", "dqn_dr")
+            ]
+            parts.append(f"RobustDQN's {what} is {now_and_before('robust_dqn', metric)}; " + "; ".join(against))
+        line = f"{lead}, " + ". ".join(parts) + "."
+        sections.append(benchmark_section(name, f"CartPole-v1, one explanation: {title}", notes=[note, line]))
+    return sections
 
 
 def robust_dqn() -> str:
@@ -1170,7 +1179,7 @@ def robust_dqn() -> str:
                     cartpole_verdict(),
                 ],
             ),
-            *cartpole_range_section(),
+            *cartpole_explanations(),
             benchmark_section(
                 "robust_dqn_barrier",
                 "Random Barrier under raised wall probability",

@@ -395,6 +395,10 @@ def test_recipes_wrappers_and_packed_seeds_train(tmp_path: Path) -> None:
     assert run_cli(str(packed), "--out", str(tmp_path / "packed")) == 0
     (trial,) = study_of(packed, tmp_path / "packed").get_trials(states=(TrialState.COMPLETE,))
     assert trial.user_attrs[INFO_ATTR]["seeds"] == [0, 1]
+    # return against compute: the packed cell's training seconds shared equally between its two seeds
+    compute = pd.read_csv(tmp_path / "packed" / "report" / "Pendulum-v1" / "main" / "benchmark_compute.csv")
+    assert compute["seed"].tolist() == [0, 1]
+    assert compute["train_seconds"].tolist() == pytest.approx([trial.user_attrs[INFO_ATTR]["train_seconds"] / 2] * 2)
     assert len(list((tmp_path / "packed").glob("cells/*/*/seeds_0-1-*/train/td3/*/seed_*/Pendulum-v1.zip"))) == 2
 
 
@@ -425,6 +429,15 @@ def test_fixed_policy_reference_named_evaluations_and_learning_curves(tmp_path: 
     assert run_cli(str(path), "--out", str(out)) == 0
     infos = [trial.user_attrs[INFO_ATTR] for trial in study_of(path, out).get_trials(states=(TrialState.COMPLETE,))]
     assert sorted(info["trained"] for info in infos) == [0, 400, 400]  # the steps each model made; the policy none
+    # return against compute: the trained runs only (the fixed policy has no training time), each with its own
+    compute = pd.read_csv(out / "report" / "DoubleIntegrator-v0" / "cost" / "benchmark_compute.csv")
+    assert compute["model"].tolist() == ["ddpg", "ddpg"] and compute["seed"].tolist() == [0, 1]
+    seconds = sorted(info["train_seconds"] for info in infos if info["trained"])
+    assert sorted(compute["train_seconds"]) == pytest.approx(seconds)
+    per_member = pd.read_csv(out / "report" / "DoubleIntegrator-v0" / "cost" / "benchmark_per_member.csv")
+    ddpg_members = per_member[per_member["model"] == "ddpg"].sort_values("member")
+    assert compute["nominal_return"].tolist() == pytest.approx(ddpg_members["nominal_return"].tolist())
+    assert (out / "report" / "DoubleIntegrator-v0" / "cost" / "benchmark_compute.png").is_file()
     report = out / "report" / "DoubleIntegrator-v0"
     reference = pd.read_csv(report / "cost" / "benchmark_reference.csv").set_index("model")
     assert reference.loc["lqr", "iqm"] == pytest.approx(1.0)
@@ -446,6 +459,7 @@ def test_fixed_policy_reference_named_evaluations_and_learning_curves(tmp_path: 
     summary = (out / "report" / "summary.md").read_text()
     assert "### cost" in summary and "### dt" in summary and "nominal / lqr's" in summary
     assert "returns discounted by 0.99" in summary
+    assert "Training time per run, minutes: ddpg " in summary and "benchmark_compute.png" in summary
     # the episodes that cost at most 1 are the successes; the spread of the returns is reported beside them
     contenders = pd.read_csv(report / "cost" / "benchmark_contenders.csv").set_index(["model", "metric"])
     rate = float((lqr_episodes["return"] >= -1).mean())

@@ -188,6 +188,91 @@ def plot_curves(curves: pd.DataFrame, path: Path, env_id: str) -> Path:
     return path
 
 
+def compute_table(spec: Spec, study: optuna.Study, env_id: str, per_member: pd.DataFrame) -> pd.DataFrame:
+    """
+    Each trained run's final nominal return beside the seconds its training took (return against compute: a
+    trade-off such as AEAP's pruning shows only on both axes). A packed cell's seconds are shared equally among its
+    seeds; the seconds include the learning-curve evaluations during training, and a contender with a fixed policy
+    (no training) has no row.
+
+    :param spec: the spec
+    :param study: its study
+    :param env_id: the env
+    :param per_member: an evaluation's per-member table (``model``, ``member``, ``nominal_return``)
+    :return: columns ``model``, ``seed``, ``train_seconds``, ``nominal_return`` (empty when nothing trained)
+    """
+    done = completed(study)
+    seconds: dict[tuple[str, int], float] = {}
+    for cell in spec.cells():
+        info = done[cell.id].user_attrs.get(INFO_ATTR, {})
+        if cell.env.id != env_id or not info.get("trained"):
+            continue
+        seeds = info.get("seeds") or list(cell.seeds)
+        for seed in seeds:
+            seconds[cell.contender.name, int(seed)] = float(info["train_seconds"]) / len(seeds)
+    rows = []
+    for row in per_member.itertuples(index=False):
+        seed = spec.seeds[int(row.member)]
+        if (row.model, seed) in seconds:
+            rows.append((row.model, seed, seconds[row.model, seed], float(row.nominal_return)))
+    return pd.DataFrame(rows, columns=["model", "seed", "train_seconds", "nominal_return"])
+
+
+def compute_rows(table: pd.DataFrame) -> list[dict[str, Any]]:
+    """
+    Per contender of a :func:`compute_table`: the IQM across seeds of the training seconds and of the nominal
+    return, each with its 95 % bootstrap interval (none with one seed).
+
+    :param table: :func:`compute_table`
+    :return: one record per contender, in the table's order
+    """
+    from sb3_robust.evaluation import bootstrap_ci, iqm
+
+    records = []
+    for model, rows in table.groupby("model", sort=False):
+        record: dict[str, Any] = {"model": model, "n_members": len(rows)}
+        for key in ("train_seconds", "nominal_return"):
+            values = rows[key].to_numpy(dtype=float)
+            low, high = bootstrap_ci(values, "iqm") if len(values) >= 2 else (math.nan, math.nan)
+            record.update({key: iqm(values), f"{key}_ci_low": low, f"{key}_ci_high": high})
+        records.append(record)
+    return records
+
+
+def plot_compute(table: pd.DataFrame, path: Path, env_id: str) -> Path:
+    """
+    Return against training time: each run a small dot, each contender's IQM a large one with its 95 % bootstrap
+    intervals on both axes.
+
+    :param table: :func:`compute_table`
+    :param path: the PNG to write (atomically)
+    :param env_id: the env, for the title
+    :return: the path
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.0))
+    axis = fig.add_subplot()
+    for record in compute_rows(table):
+        rows = table[table["model"] == record["model"]]
+        dots = axis.scatter(rows["train_seconds"] / 60, rows["nominal_return"], s=12, alpha=0.4)
+        x, y = record["train_seconds"] / 60, record["nominal_return"]
+        bounds = [record[f"{key}_ci_{side}"] for key in ("train_seconds", "nominal_return") for side in ("low", "high")]
+        xerr = yerr = None
+        if not any(math.isnan(b) for b in bounds):
+            xerr = [[x - bounds[0] / 60], [bounds[1] / 60 - x]]
+            yerr = [[y - bounds[2]], [bounds[3] - y]]
+        axis.errorbar(x, y, xerr=xerr, yerr=yerr, fmt="o", color=dots.get_facecolor()[0][:3], label=str(record["model"]))
+    axis.set_xlabel("training time per run (minutes)")
+    axis.set_ylabel("final nominal return")
+    axis.set_title(f"{env_id}: return against training time")
+    axis.legend()
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+    return path
+
+
 def _digits(value: float) -> int:
     """Decimals that show a value to about four significant digits (one at least past 1 000)."""
     magnitude = abs(value)
@@ -348,6 +433,7 @@ def write_benchmark_report(
         for name, evaluation in spec.evaluations.items():
             where = Path(env.folder) / name
             found = _evaluation_report(spec, tables[env.id, name], folder / where, env.id, evaluation)
+            _compute_report(spec, study, env.id, found, folder / where)
             found["files"] = {key: str(where / Path(path).name) for key, path in found["files"].items()}
             results[env.id]["evaluations"][name] = found
             section += [f"### {name}", "", _settings_line(evaluation), ""]
@@ -357,6 +443,8 @@ def write_benchmark_report(
                 section += [contenders_markdown(contenders, found.get("reference"), has_grid), ""]
                 shown = shown_metrics(contenders, has_grid)
                 section += [*comparison_sentences(pd.DataFrame.from_records(found["comparison"]), shown), ""]
+            if found.get("compute"):
+                section += [_compute_line(found["compute"], found["files"]["compute_plot"]), ""]
         curves = curves_table(spec, study, env.id)
         if len(curves):
             (folder / env.folder).mkdir(parents=True, exist_ok=True)
@@ -434,6 +522,31 @@ def write_benchmark_report(
     else:
         folder.rename(target)
     return target
+
+
+def _compute_report(spec: Spec, study: optuna.Study, env_id: str, found: dict[str, Any], folder: Path) -> None:
+    """Add an evaluation's return-against-training-time table, plot and per-contender IQMs to ``found``."""
+    if "per_member" not in found["files"]:
+        return
+    table = compute_table(spec, study, env_id, pd.read_csv(found["files"]["per_member"]))
+    if not len(table):
+        return
+    found["files"]["compute"] = str(folder / f"{PREFIX}_compute.csv")
+    with atomic_path(Path(found["files"]["compute"])) as tmp:
+        table.to_csv(tmp, index=False)
+    found["files"]["compute_plot"] = str(plot_compute(table, folder / f"{PREFIX}_compute.png", env_id))
+    found["compute"] = compute_rows(table)
+
+
+def _compute_line(rows: Sequence[dict[str, Any]], plot: str) -> str:
+    """The training time per run of each contender, in one line of the summary."""
+    times = []
+    for row in rows:
+        text = f"{row['model']} {row['train_seconds'] / 60:.1f}"
+        if not math.isnan(row["train_seconds_ci_low"]):
+            text += f" [{row['train_seconds_ci_low'] / 60:.1f}, {row['train_seconds_ci_high'] / 60:.1f}]"
+        times.append(text)
+    return f"Training time per run, minutes: {'; '.join(times)} (return against it: `{plot}`)"
 
 
 def _settings_line(evaluation: Any) -> str:

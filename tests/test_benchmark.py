@@ -402,6 +402,30 @@ def test_recipes_wrappers_and_packed_seeds_train(tmp_path: Path) -> None:
     assert len(list((tmp_path / "packed").glob("cells/*/*/seeds_0-1-*/train/td3/*/seed_*/Pendulum-v1.zip"))) == 2
 
 
+def test_pruning_rounds_reach_the_report(tmp_path: Path) -> None:
+    """AEAP's pruning rounds, saved with each model, go into the trial and the report's ``pruning.csv``."""
+    aeap = {
+        "name": "aeap",
+        "algo": "aeap",
+        "hyperparams": {"learning_starts": 50, "batch_size": 16, "policy_kwargs": NET, "prune_interval": 100},
+    }
+    spec = write_spec(tmp_path, tiny_spec(budget=300, seeds=[0, 1], contenders=[aeap], evaluation={"episodes": 1}))
+    out = tmp_path / "out"
+    assert run_cli(str(spec), "--out", str(out)) == 0
+    from sb3_robust import AEAP
+
+    pruning = pd.read_csv(out / "report" / "Pendulum-v1" / "pruning.csv")
+    for seed in (0, 1):
+        history = AEAP.load(next(out.glob(f"cells/aeap/*/seed_{seed}-*/train/aeap/*/Pendulum-v1.zip"))).pruning_history
+        rows = pruning[pruning["seed"] == seed]
+        assert len(history) >= 2 and rows["timestep"].tolist() == [record["timestep"] for record in history]
+        assert [json.loads(active) for active in rows["active"]] == [record["active"] for record in history]
+        assert rows["n_active"].tolist() == [len(record["active"]) for record in history]
+    assert "Pruning rounds: `Pendulum-v1/pruning.csv`; active actors at the end, per seed: aeap " in (
+        out / "report" / "summary.md"
+    ).read_text()
+
+
 def test_fixed_policy_reference_named_evaluations_and_learning_curves(tmp_path: Path) -> None:
     """The double integrator's LQR optimum as a fixed-policy reference, discounted returns, two evaluations."""
     ddpg = {"name": "ddpg", "algo": "ddpg", "hyperparams": {"learning_starts": 100, "batch_size": 32, "policy_kwargs": NET}}

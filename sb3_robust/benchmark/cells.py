@@ -24,7 +24,7 @@ import json
 import re
 import time
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -307,6 +307,26 @@ def learning_curves(cell: Cell, folder: Path) -> dict[str, dict[str, list[float]
     return {str(cell.seeds[0]): {"timesteps": [float(t) for t in steps], "returns": [points[t] for t in steps]}}
 
 
+def pruning_rounds(models: Sequence[TrainedModel]) -> dict[str, list[dict[str, Any]]]:
+    """
+    The pruning rounds of each of a cell's models that prunes (AEAP's ``pruning_history``, saved with the model):
+    read from the saved model's data, without building the model.
+
+    :param models: the cell's trained models
+    :return: seed → the rounds (step, active actors, actors pruned by each test, ``Q̄_i``, ``R``); empty for an
+        algorithm without pruning
+    """
+    from stable_baselines3.common.save_util import json_to_data
+
+    rounds = {}
+    for trained in models:
+        with zipfile.ZipFile(trained.model) as archive:
+            data = json_to_data(archive.read("data").decode())
+        if "pruning_history" in data:
+            rounds[str(trained.seed)] = list(data["pruning_history"])
+    return rounds
+
+
 def _predictors(cell: Cell, spec: Spec, models: list[TrainedModel], env_kwargs: dict[str, Any]) -> list[tuple[int, Any, Any]]:
     """(member, predictor, VecNormalize or None) of each model, or of the contender's fixed policy."""
     import gymnasium as gym
@@ -388,6 +408,7 @@ __all__ = [
     "evaluate_cell",
     "hyperparameters",
     "learning_curves",
+    "pruning_rounds",
     "train_cell",
     "training_key",
 ]

@@ -152,6 +152,40 @@ def curves_table(spec: Spec, study: optuna.Study, env_id: str) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["model", "seed", "timesteps", "return"])
 
 
+def pruning_table(spec: Spec, study: optuna.Study, env_id: str) -> pd.DataFrame:
+    """
+    The pruning rounds of an env's cells that prune (AEAP): one row per contender, seed and round.
+
+    :param spec: the spec
+    :param study: its study
+    :param env_id: the env
+    :return: columns ``model``, ``seed``, ``timestep``, ``n_active``, ``active``, ``pruned_performance``,
+        ``pruned_redundancy`` (JSON lists; a redundancy entry is ``[pruned, kept]``) and ``reference`` (``R``);
+        empty without pruning
+    """
+    done = completed(study)
+    rows = []
+    for cell in spec.cells():
+        if cell.env.id != env_id:
+            continue
+        for seed, rounds in done[cell.id].user_attrs.get(INFO_ATTR, {}).get("pruning", {}).items():
+            for record in rounds:
+                rows.append(
+                    (
+                        cell.contender.name,
+                        int(seed),
+                        int(record["timestep"]),
+                        len(record["active"]),
+                        json.dumps(record["active"]),
+                        json.dumps(record["performance"]),
+                        json.dumps(record["redundancy"]),
+                        float(record["reference"]),
+                    )
+                )
+    columns = ["model", "seed", "timestep", "n_active", "active", "pruned_performance", "pruned_redundancy", "reference"]
+    return pd.DataFrame(rows, columns=columns)
+
+
 def plot_curves(curves: pd.DataFrame, path: Path, env_id: str) -> Path:
     """
     The learning curves: per contender, the IQM across seeds at each evaluation, with its 95 % bootstrap band.
@@ -453,6 +487,15 @@ def write_benchmark_report(
             plot_curves(curves, folder / env.folder / "learning_curves.png", env.id)
             results[env.id]["learning_curves"] = [f"{env.folder}/learning_curves.csv", f"{env.folder}/learning_curves.png"]
             section += [f"Learning curves: `{env.folder}/learning_curves.png`", ""]
+        pruning = pruning_table(spec, study, env.id)
+        if len(pruning):
+            (folder / env.folder).mkdir(parents=True, exist_ok=True)
+            with atomic_path(folder / env.folder / "pruning.csv") as tmp:
+                pruning.to_csv(tmp, index=False)
+            results[env.id]["pruning"] = f"{env.folder}/pruning.csv"
+            last = pruning.groupby(["model", "seed"], sort=False)["n_active"].last().groupby(level=0, sort=False)
+            actors = "; ".join(f"{model} {', '.join(map(str, values))}" for model, values in last)
+            section += [f"Pruning rounds: `{env.folder}/pruning.csv`; active actors at the end, per seed: {actors}", ""]
         sections.append("\n".join(section))
     source = source_commit()
     summary: dict[str, Any] = {

@@ -32,7 +32,14 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_robust.benchmark.cells import TrainedModel, cell_folder, evaluate_cell, learning_curves, train_cell
+from sb3_robust.benchmark.cells import (
+    TrainedModel,
+    cell_folder,
+    evaluate_cell,
+    learning_curves,
+    pruning_rounds,
+    train_cell,
+)
 from sb3_robust.benchmark.spec import Spec
 from sb3_robust.common.files import atomic_path
 from sb3_robust.evaluation.report import source_commit
@@ -202,6 +209,9 @@ def make_objective(spec: Spec, study: optuna.Study, out: Path) -> Callable[[optu
         info["models"] = [str(model.model) for model in models]
         info["seeds"] = [model.seed for model in models]
         info["curves"] = learning_curves(cell, folder) if models else {}
+        rounds = pruning_rounds(models)
+        if rounds:  # AEAP's pruning rounds, per seed
+            info["pruning"] = rounds
         trial.set_user_attr(INFO_ATTR, info)
         stored = {name: {"columns": list(df.columns), "rows": df.to_numpy().tolist()} for name, df in tables.items()}
         trial.set_user_attr(EPISODES_ATTR, stored)

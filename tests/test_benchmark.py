@@ -421,9 +421,10 @@ def test_pruning_rounds_reach_the_report(tmp_path: Path) -> None:
         assert len(history) >= 2 and rows["timestep"].tolist() == [record["timestep"] for record in history]
         assert [json.loads(active) for active in rows["active"]] == [record["active"] for record in history]
         assert rows["n_active"].tolist() == [len(record["active"]) for record in history]
-    assert "Pruning rounds: `Pendulum-v1/pruning.csv`; active actors at the end, per seed: aeap " in (
-        out / "report" / "summary.md"
-    ).read_text()
+    assert (
+        "Pruning rounds: `Pendulum-v1/pruning.csv`; active actors at the end, per seed: aeap "
+        in (out / "report" / "summary.md").read_text()
+    )
 
 
 def test_fixed_policy_reference_named_evaluations_and_learning_curves(tmp_path: Path) -> None:

@@ -345,6 +345,16 @@ RECIPES: dict[str, dict[str, Any]] = {
         "algo": "robust_dqn",
         "hyperparams": {**INCE_CARTPOLE_SLOW, "loss_alpha": 1.0, **INCE_ADVERSARY, **CARTPOLE_EPOPT},
     },
+    # the ablations at the smaller learning rate (benchmarks/specs/robust_dqn_cartpole_slow_ablations.yml)
+    "ince_cartpole_slow_adversary_only": {
+        "algo": "robust_dqn",
+        "hyperparams": {**INCE_CARTPOLE_SLOW, "loss_alpha": 2.0, **INCE_ADVERSARY},
+    },
+    "ince_cartpole_slow_barron_only": {"algo": "robust_dqn", "hyperparams": {**INCE_CARTPOLE_SLOW, "loss_alpha": 1.0}},
+    "ince_cartpole_slow_worst_fraction_only": {
+        "algo": "robust_dqn",
+        "hyperparams": {**INCE_CARTPOLE_SLOW, "loss_alpha": 2.0, **CARTPOLE_EPOPT},
+    },
     "ince_cartpole_barron_only": {"algo": "robust_dqn", "hyperparams": {**INCE_CARTPOLE, "loss_alpha": 1.0}},
     "ince_cartpole_worst_fraction_only": {
         "algo": "robust_dqn",

@@ -820,6 +820,154 @@ def ensembles_section(algos: Sequence[str]) -> str:
     )
 
 
+#: the ensembles' studies at 200 000 steps (benchmarks/specs/ensembles_*_200k.yml)
+ENSEMBLE_STUDIES = ("ensembles_half_cheetah_200k", "ensembles_hopper_200k")
+
+
+def _apart(row: dict[str, Any], other: dict[str, Any], key: str) -> str:
+    """``"above"``/``"below"``/``"overlap"``: how ``row``'s 95 % interval of ``key`` stands against ``other``'s."""
+    if row[f"{key}_ci_low"] > other[f"{key}_ci_high"]:
+        return "above"
+    if row[f"{key}_ci_high"] < other[f"{key}_ci_low"]:
+        return "below"
+    return "overlap"
+
+
+def compute_of(name: str, env_id: str) -> dict[str, dict[str, Any]]:
+    """A benchmark report's training time and return per contender (the report's ``compute``), by contender."""
+    found = benchmark_summary(name)
+    if found is None:
+        raise FileNotFoundError(f"no report of the study {name!r} in {rel(RESULTS / name)}: run its spec")
+    return {row["model"]: row for row in found[1]["results"][env_id]["evaluations"]["main"].get("compute", [])}
+
+
+def _of(row: dict[str, Any], key: str, digits: int, scale: float = 1.0) -> str:
+    """``IQM [interval]`` of ``key`` in a report's ``compute`` row (``train_seconds`` or ``nominal_return``)."""
+    suffixes = {"iqm": "", "iqm_ci_low": "_ci_low", "iqm_ci_high": "_ci_high"}
+    return _iqm({name: row[key + suffix] * scale for name, suffix in suffixes.items()}, digits)
+
+
+def _minutes(row: dict[str, Any]) -> str:
+    """A contender's training time per run in minutes, IQM [95 % interval]."""
+    return _of(row, "train_seconds", 1, 1 / 60)
+
+
+def ensemble_verdict(name: str, env_id: str, algo: str) -> str:
+    """
+    The seed deck's claim for one ensemble on one task, from the intervals: GamidTD3's return at least TD3's;
+    AEAP's return-versus-compute trade-off (no other agent both returns more and trains faster).
+    """
+    numbers = f"{measured(name, env_id, 'main', algo)} against TD3's {measured(name, env_id, 'main', 'td3')}"
+    side = compared(name, env_id, "main", algo, "td3", "nominal_return")
+    if algo == "gamid_td3":
+        return f"{label(algo)}'s return ≥ TD3's: **{VERDICTS[side]}** ({numbers})."
+    rows = compute_of(name, env_id)
+    mine = rows[algo]
+    dominated, resolved = [], []
+    for other, row in rows.items():
+        if other == algo:
+            continue
+        returns, time = _apart(mine, row, "nominal_return"), _apart(mine, row, "train_seconds")
+        if returns == "below" and time == "above":
+            dominated.append(label(other))
+        elif returns == "above" or time == "below":
+            resolved.append(label(other))
+    if dominated:
+        verdict = f"contradicted** ({', '.join(dominated)} returns more in less time, both intervals apart"
+    elif len(resolved) == len(rows) - 1:
+        verdict = "reproduced** (against every other agent it returns more or trains faster, the intervals apart"
+    else:
+        verdict = "not reproduced at this budget** (no agent dominates it, but the intervals do not separate it"
+    times = "; ".join(f"{label(model)} {_minutes(row)}" for model, row in rows.items())
+    return (
+        f"{label(algo)}'s return against compute (no other agent both returns more and trains faster): **{verdict}); "
+        f"return {numbers}; training minutes per run: {times}."
+    )
+
+
+def ensembles_200k_section(algo: str) -> list[str]:
+    """The ensembles' studies at 200 000 steps: the return table, the verdict on ``algo``'s claim, the training time."""
+    parts = []
+    for name in ENSEMBLE_STUDIES:
+        found = benchmark_summary(name)
+        if found is None:
+            continue
+        env_id = next(iter(found[1]["results"]))
+        parts.append(
+            benchmark_section(
+                name,
+                f"{env_id}, 200 000 steps",
+                notes=[
+                    "GamidTD3 (K = 3) and AEAP (its conservative preset, N = 3) against TD3, [64, 64] networks "
+                    "(`sb3_robust.recipes`: `ensemble_*`), 5 seeds each, the training seeds 0–4 and evaluation "
+                    "episodes from seed 10 000; each final policy on 10 episodes. The training time is each run's "
+                    "`learn()` (learning-curve evaluations included), two runs at a time on the 2 cores, one thread "
+                    f"each: the report's `{env_id}/main/benchmark_compute.png` plots return against it.",
+                    ensemble_verdict(name, env_id, algo),
+                ],
+            )
+        )
+    return parts
+
+
+#: the pruning ablation's contenders (benchmarks/specs/aeap_pruning.yml), without pruning first
+PRUNING_MODES = {"aeap_none": "none", "aeap_p": "+P", "aeap_r": "+R", "aeap_pr": "+PR"}
+
+
+def pruning_verdict(name: str, env_id: str) -> str:
+    """The ablation's claim, from the intervals: pruning (+PR) saves training time without losing return."""
+    rows = compute_of(name, env_id)
+    full, none = rows["aeap_pr"], rows["aeap_none"]
+    returns, time = _apart(full, none, "nominal_return"), _apart(full, none, "train_seconds")
+    if returns == "below" or time == "above":
+        verdict = "contradicted"
+    elif time == "below":
+        verdict = "reproduced"
+    else:
+        verdict = "not reproduced at this budget"
+    numbers = "; ".join(
+        f"{mode} return {_of(row, 'nominal_return', 0)} in {_minutes(row)} min"
+        for model, mode in PRUNING_MODES.items()
+        if (row := rows.get(model))
+    )
+    return f"Pruning (+PR) saves training time without losing return: **{verdict}** ({numbers})."
+
+
+def pruning_section() -> list[str]:
+    """AEAP's pruning ablation: the return and training time of none, +P, +R, +PR, and the actors each run kept."""
+    name = "aeap_pruning"
+    found = benchmark_summary(name)
+    if found is None:
+        return []
+    folder, summary = found
+    env_id = next(iter(summary["results"]))
+    rows = []
+    pruning = summary["results"][env_id].get("pruning")
+    if pruning:
+        with open(folder / pruning) as file:
+            last: dict[tuple[str, str], dict[str, str]] = {}
+            for row in csv.DictReader(file):
+                last[row["model"], row["seed"]] = row
+        for model, mode in PRUNING_MODES.items():
+            kept = [int(row["n_active"]) for (m, _), row in sorted(last.items()) if m == model]
+            rows.append([mode, ", ".join(map(str, kept))])
+    parts = [
+        benchmark_section(
+            name,
+            f"The pruning ablation on {env_id} (none, +P, +R, +PR)",
+            notes=[
+                "AEAP's conservative preset (N = 3, c = 1.0, κ = 10 000) with the performance test alone (+P), the "
+                "redundancy test alone (+R), both (+PR, the paper's AEAP) or neither, 5 seeds each, each final policy "
+                "on 10 episodes; the training time is each run's `learn()`, two runs at a time on the 2 cores.",
+                pruning_verdict(name, env_id),
+            ],
+        )
+    ]
+    if rows:
+        parts += ["Active actors at the end of each run (seeds 0–4):", md_table(["pruning", "actors kept"], rows)]
+    return parts
+
+
 def gamid_td3() -> str:
     """Results of GamidTD3."""
     path = RESULTS / "throughput_ensembles_cpu.txt"
@@ -827,6 +975,7 @@ def gamid_td3() -> str:
     return "\n\n".join(
         [
             _throughput_of(path, blocks, "Throughput against SB3's TD3"),
+            *ensembles_200k_section("gamid_td3"),
             ensembles_section(["td3", "gamid_td3"]),
             integrator_section(["lqr", "td3", "gamid_td3"]),
         ]
@@ -870,6 +1019,8 @@ def aeap() -> str:
     return "\n\n".join(
         [
             _throughput_of(path, blocks, "Throughput against SB3's TD3"),
+            *ensembles_200k_section("aeap_conservative"),
+            *pruning_section(),
             ensembles_section(["td3", "aeap_conservative", "aeap_aggressive"]),
             "### Pruning rounds (HalfCheetah-v5, aggressive preset)",
             md_table(["agent", "seed", "step", "active after", "pruned: performance", "pruned: redundancy"], pruning),

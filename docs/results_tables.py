@@ -799,7 +799,7 @@ def ensembles_section(algos: Sequence[str]) -> str:
         [
             benchmark_section(
                 "ensembles_half_cheetah",
-                "HalfCheetah-v5",
+                "HalfCheetah-v5, 30 000 steps",
                 algos,
                 notes=[
                     "[64, 64] networks, each final policy on 10 episodes; the learning curves (5 episodes every "
@@ -822,6 +822,13 @@ def ensembles_section(algos: Sequence[str]) -> str:
 
 #: the ensembles' studies at 200 000 steps (benchmarks/specs/ensembles_*_200k.yml)
 ENSEMBLE_STUDIES = ("ensembles_half_cheetah_200k", "ensembles_hopper_200k")
+#: what else ran on the machine during a study (its wall and training times include it)
+ENSEMBLE_NOTES = {
+    "ensembles_half_cheetah_200k": [
+        "The machine ran a few short tests during the study's first minutes, and another study during the last "
+        "GamidTD3 run's final 8 minutes (that run's 25 minutes is the longest)."
+    ]
+}
 
 
 def _apart(row: dict[str, Any], other: dict[str, Any], key: str) -> str:
@@ -860,7 +867,7 @@ def ensemble_verdict(name: str, env_id: str, algo: str) -> str:
     numbers = f"{measured(name, env_id, 'main', algo)} against TD3's {measured(name, env_id, 'main', 'td3')}"
     side = compared(name, env_id, "main", algo, "td3", "nominal_return")
     if algo == "gamid_td3":
-        return f"{label(algo)}'s return ≥ TD3's: **{VERDICTS[side]}** ({numbers})."
+        return f"The claim that {label(algo)} returns at least as much as TD3: **{VERDICTS[side]}** ({numbers})."
     rows = compute_of(name, env_id)
     mine = rows[algo]
     dominated, resolved = [], []
@@ -880,7 +887,8 @@ def ensemble_verdict(name: str, env_id: str, algo: str) -> str:
         verdict = "not reproduced at this budget** (no agent dominates it, but the intervals do not separate it"
     times = "; ".join(f"{label(model)} {_minutes(row)}" for model, row in rows.items())
     return (
-        f"{label(algo)}'s return against compute (no other agent both returns more and trains faster): **{verdict}); "
+        f"The claim of a return-versus-compute trade-off for {label(algo)} (no other agent both returns more and "
+        f"trains faster): **{verdict}); "
         f"return {numbers}; training minutes per run: {times}."
     )
 
@@ -903,6 +911,7 @@ def ensembles_200k_section(algo: str) -> list[str]:
                     "episodes from seed 10 000; each final policy on 10 episodes. The training time is each run's "
                     "`learn()` (learning-curve evaluations included), two runs at a time on the 2 cores, one thread "
                     f"each: the report's `{env_id}/main/benchmark_compute.png` plots return against it.",
+                    *ENSEMBLE_NOTES.get(name, ()),
                     ensemble_verdict(name, env_id, algo),
                 ],
             )
@@ -1509,6 +1518,8 @@ FIGURES = {
     "ar_ddpg_hopper_mass.png": ("ar_ddpg_hopper", "Hopper-v5/main/benchmark_parameter_curves.png"),
     "ar_ddpg_walker2d_mass.png": ("ar_ddpg_hopper", "Walker2d-v5/main/benchmark_parameter_curves.png"),
     "robust_dqn_world_success.png": (WORLD, "sb3_robust-RandomBarrier-v0/main/benchmark_success_curves.png"),
+    "ensembles_half_cheetah_compute.png": ("ensembles_half_cheetah_200k", "HalfCheetah-v5/main/benchmark_compute.png"),
+    "ensembles_half_cheetah_curves.png": ("ensembles_half_cheetah_200k", "HalfCheetah-v5/learning_curves.png"),
 }
 
 

@@ -833,11 +833,11 @@ ENSEMBLE_NOTES = {
 
 def _apart(row: dict[str, Any], other: dict[str, Any], key: str) -> str:
     """``"above"``/``"below"``/``"overlap"``: how ``row``'s 95 % interval of ``key`` stands against ``other``'s."""
-    if row[f"{key}_ci_low"] > other[f"{key}_ci_high"]:
-        return "above"
-    if row[f"{key}_ci_high"] < other[f"{key}_ci_low"]:
-        return "below"
-    return "overlap"
+
+    def interval(of: dict[str, Any]) -> dict[str, float]:
+        return {"iqm_ci_low": of[f"{key}_ci_low"], "iqm_ci_high": of[f"{key}_ci_high"]}
+
+    return _side(interval(row), interval(other))
 
 
 def compute_of(name: str, env_id: str) -> dict[str, dict[str, Any]]:
@@ -1278,6 +1278,8 @@ def cartpole_verdict() -> str:
     return "**Verdict.** " + ". ".join(parts) + "."
 
 
+#: how one interval stands against another, in words
+SIDES_OF = {"above": "above", "below": "below", "overlap": "overlaps"}
 #: how RobustDQN's interval stands against another contender's, in words
 SIDES = {"above": "RobustDQN's interval lies above", "below": "RobustDQN's interval lies below", "overlap": "they overlap"}
 
@@ -1323,6 +1325,37 @@ def cartpole_explanations() -> list[str]:
     return sections
 
 
+#: RobustDQN's ablations at the smaller learning rate, set against the study of that learning rate
+SLOW_ABLATIONS = ("robust_dqn_cartpole_slow_ablations", "robust_dqn_cartpole_slow")
+
+
+def slow_ablations_section() -> list[str]:
+    """The three ablations at the smaller learning rate: each one's worst case against RobustDQN's, DQN's and DR's."""
+    name, study = SLOW_ABLATIONS
+    env_id, metric = "CartPole-v1", "overall_worst_return"
+    if benchmark_summary(name) is None or benchmark_summary(study) is None:
+        return []
+    baselines = {model: report_row(study, env_id, "pole", model, metric) for model in ("robust_dqn", "dqn", "dqn_dr")}
+    parts = []
+    for model in ("adversary_only", "barron_only", "worst_fraction_only"):
+        row = report_row(name, env_id, "pole", model, metric)
+        sides = "; ".join(f"{SIDES_OF[_side(row, other)]} {label(base)}'s" for base, other in baselines.items())
+        parts.append(f"{label(model)} {_iqm(row, 0)} ({sides})")
+    line = (
+        "Worst case over the pole box (grid and search), against the study of that learning rate (RobustDQN "
+        + ", DQN ".join(_iqm(baselines[m], 0) for m in ("robust_dqn", "dqn"))
+        + f", DQN + domain randomisation {_iqm(baselines['dqn_dr'], 0)}): "
+        + "; ".join(parts)
+        + "."
+    )
+    note = (
+        "RobustDQN's three ablations (the adversary alone; Barron's loss alone; EPOpt's worst fraction alone, on the "
+        "randomised pole) with the learning rate of the explanation above (2.3e-4; `sb3_robust.recipes`: "
+        "`ince_cartpole_slow_*`), 5 seeds, the same evaluation, so the rows read with that study's."
+    )
+    return [benchmark_section(name, "CartPole-v1 at the smaller learning rate: the ablations", notes=[note, line])]
+
+
 def robust_dqn() -> str:
     """Results of RobustDQN."""
     return "\n\n".join(
@@ -1340,6 +1373,7 @@ def robust_dqn() -> str:
                 ],
             ),
             *cartpole_explanations(),
+            *slow_ablations_section(),
             benchmark_section(
                 "robust_dqn_barrier",
                 "Random Barrier under raised wall probability",

@@ -365,6 +365,14 @@ def benchmark_summary(name: str) -> tuple[Path, dict[str, Any]] | None:
         return folder, json.load(file)
 
 
+def _study_env(name: str) -> tuple[Path, dict[str, Any], str] | None:
+    """The newest report of a one-env study: its folder, its summary and its env (``None`` before it is run)."""
+    found = benchmark_summary(name)
+    if found is None:
+        return None
+    return found[0], found[1], next(iter(found[1]["results"]))
+
+
 def _iqm(row: dict[str, Any], digits: int) -> str:
     text = fmt(row["iqm"], digits)
     if row.get("iqm_ci_low") is not None and row["iqm_ci_low"] == row["iqm_ci_low"]:  # not NaN
@@ -707,11 +715,10 @@ def _alpha_contender(mixture: str, alpha: float) -> str:
 def alpha_section() -> list[str]:
     """The paper's Figure 1 shape (``benchmarks/specs/ar_ddpg_alpha.yml``): return at each mass against α."""
     name = "ar_ddpg_alpha"
-    found = benchmark_summary(name)
+    found = _study_env(name)
     if found is None:
         return []
-    folder, summary = found
-    env_id = next(iter(summary["results"]))
+    folder, _, env_id = found
     with open(folder / env_id / "main" / "benchmark_per_cell.csv") as file:
         cells = [
             row
@@ -945,11 +952,10 @@ def pruning_verdict(name: str, env_id: str) -> str:
 def pruning_section() -> list[str]:
     """AEAP's pruning ablation: the return and training time of none, +P, +R, +PR, and the actors each run kept."""
     name = "aeap_pruning"
-    found = benchmark_summary(name)
+    found = _study_env(name)
     if found is None:
         return []
-    folder, summary = found
-    env_id = next(iter(summary["results"]))
+    folder, summary, env_id = found
     rows = []
     pruning = summary["results"][env_id].get("pruning")
     if pruning:

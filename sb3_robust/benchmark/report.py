@@ -186,6 +186,25 @@ def pruning_table(spec: Spec, study: optuna.Study, env_id: str) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=columns)
 
 
+def _new_plot() -> Any:
+    """One empty axis of a report figure."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(6.4, 4.0)).add_subplot()
+
+
+def _save_plot(axis: Any, path: Path, xlabel: str, ylabel: str, title: str) -> Path:
+    """Label a report figure's axis, add its legend, and write the figure as a PNG (atomically)."""
+    axis.set_xlabel(xlabel)
+    axis.set_ylabel(ylabel)
+    axis.set_title(title)
+    axis.legend()
+    axis.figure.tight_layout()
+    with atomic_path(path) as tmp:
+        axis.figure.savefig(tmp, format="png", dpi=100)
+    return path
+
+
 def plot_curves(curves: pd.DataFrame, path: Path, env_id: str) -> Path:
     """
     The learning curves: per contender, the IQM across seeds at each evaluation, with its 95 % bootstrap band.
@@ -195,12 +214,9 @@ def plot_curves(curves: pd.DataFrame, path: Path, env_id: str) -> Path:
     :param env_id: the env, for the title
     :return: the path
     """
-    from matplotlib.figure import Figure
-
     from sb3_robust.evaluation import bootstrap_ci, iqm
 
-    fig = Figure(figsize=(6.4, 4.0))
-    axis = fig.add_subplot()
+    axis = _new_plot()
     for model, rows in curves.groupby("model", sort=False):
         steps, centre, lows, highs = [], [], [], []
         for step, group in rows.groupby("timesteps"):
@@ -212,14 +228,7 @@ def plot_curves(curves: pd.DataFrame, path: Path, env_id: str) -> Path:
             highs.append(high)
         axis.plot(steps, centre, label=str(model))
         axis.fill_between(steps, lows, highs, alpha=0.2)
-    axis.set_xlabel("environment steps")
-    axis.set_ylabel("evaluation return (IQM across seeds)")
-    axis.set_title(f"{env_id}: learning curves")
-    axis.legend()
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
-    return path
+    return _save_plot(axis, path, "environment steps", "evaluation return (IQM across seeds)", f"{env_id}: learning curves")
 
 
 def compute_table(spec: Spec, study: optuna.Study, env_id: str, per_member: pd.DataFrame) -> pd.DataFrame:
@@ -283,10 +292,7 @@ def plot_compute(table: pd.DataFrame, path: Path, env_id: str) -> Path:
     :param env_id: the env, for the title
     :return: the path
     """
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6.4, 4.0))
-    axis = fig.add_subplot()
+    axis = _new_plot()
     for record in compute_rows(table):
         rows = table[table["model"] == record["model"]]
         dots = axis.scatter(rows["train_seconds"] / 60, rows["nominal_return"], s=12, alpha=0.4)
@@ -297,14 +303,9 @@ def plot_compute(table: pd.DataFrame, path: Path, env_id: str) -> Path:
             xerr = [[x - bounds[0] / 60], [bounds[1] / 60 - x]]
             yerr = [[y - bounds[2]], [bounds[3] - y]]
         axis.errorbar(x, y, xerr=xerr, yerr=yerr, fmt="o", color=dots.get_facecolor()[0][:3], label=str(record["model"]))
-    axis.set_xlabel("training time per run (minutes)")
-    axis.set_ylabel("final nominal return")
-    axis.set_title(f"{env_id}: return against training time")
-    axis.legend()
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
-    return path
+    return _save_plot(
+        axis, path, "training time per run (minutes)", "final nominal return", f"{env_id}: return against training time"
+    )
 
 
 def _digits(value: float) -> int:

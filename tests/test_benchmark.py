@@ -629,6 +629,14 @@ def test_resume_after_the_launcher_is_killed_runs_only_the_missing_cells(tmp_pat
     infos = [trial.user_attrs[INFO_ATTR] for trial in after.values()]
     step = int(checkpoint.name.removeprefix("step_"))
     assert any(info["resumed_from"] is not None and info["resumed_from"] >= step for info in infos), infos
+    # return against compute: a resumed cell's seconds are only its last part, so it has no row
+    compute = pd.read_csv(out / "report" / "Pendulum-v1" / "main" / "benchmark_compute.csv")
+    whole = {
+        (cell.split(":")[0], int(cell.split(":")[-1]))
+        for cell, trial in after.items()
+        if trial.user_attrs[INFO_ATTR]["resumed_from"] is None and trial.user_attrs[INFO_ATTR]["trained"]
+    }
+    assert set(zip(compute["model"], compute["seed"], strict=True)) == whole and len(whole) < 4
 
 
 # --- the studies of benchmarks/specs -------------------------------------------------------------------------------

@@ -235,8 +235,8 @@ def compute_table(spec: Spec, study: optuna.Study, env_id: str, per_member: pd.D
     """
     Each trained run's final nominal return beside the seconds its training took (return against compute: a
     trade-off such as AEAP's pruning shows only on both axes). A packed cell's seconds are shared equally among its
-    seeds; the seconds include the learning-curve evaluations during training, and a contender with a fixed policy
-    (no training) has no row.
+    seeds; the seconds include the learning-curve evaluations during training. A contender with a fixed policy (no
+    training) has no row, nor has a cell resumed from a checkpoint (its seconds cover only the part after the resume).
 
     :param spec: the spec
     :param study: its study
@@ -248,8 +248,8 @@ def compute_table(spec: Spec, study: optuna.Study, env_id: str, per_member: pd.D
     seconds: dict[tuple[str, int], float] = {}
     for cell in spec.cells():
         info = done[cell.id].user_attrs.get(INFO_ATTR, {})
-        if cell.env.id != env_id or not info.get("trained"):
-            continue
+        if cell.env.id != env_id or not info.get("trained") or info.get("resumed_from") is not None:
+            continue  # not trained here, or resumed: its seconds are not its whole training
         seeds = info.get("seeds") or list(cell.seeds)
         for seed in seeds:
             seconds[cell.contender.name, int(seed)] = float(info["train_seconds"]) / len(seeds)
